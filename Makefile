@@ -1,0 +1,39 @@
+# Set-up and checks. `make demo` and `make test` do all set-up on a fresh machine.
+SHELL := /bin/bash
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+SCENE ?= configs/scenes/g.yaml
+
+.PHONY: demo test test-fast bench clean system-deps
+
+# open3d's wheel links against libusb-1.0; Debian does not always ship it.
+system-deps:
+	@if ! ldconfig -p | grep -q 'libusb-1.0.so.0'; then \
+		echo "installing libusb-1.0-0 (needed by open3d)"; \
+		SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+		$$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null; \
+	fi
+
+$(STAMP): pyproject.toml
+	$(MAKE) system-deps
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+demo: $(STAMP) system-deps
+	$(BIN)/tamp inspect $(SCENE)
+
+test: $(STAMP) system-deps
+	$(BIN)/python -m pytest -q
+
+test-fast: $(STAMP) system-deps
+	$(BIN)/python -m pytest -q -m "not slow"
+
+bench: $(STAMP) system-deps
+	$(BIN)/python benchmarks/visibility.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -1,0 +1,1 @@
+"""bridge layer of ario-tamp (see DESIGN.md)."""

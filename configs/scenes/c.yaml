@@ -1,0 +1,31 @@
+format: tamp-scene/1
+name: c
+description: 1 irregular object and 2 PET bottles placed loosely, 6-7 cm apart
+robot: ario
+workspace:
+  min: [0.635, -0.275, 0.93]
+  max: [0.985, 0.275, 1.27]
+  voxel: 0.01
+objects:
+- id: snack
+  shape:
+    type: prism
+    height: 0.16
+    footprint:
+    - [-0.04, -0.03]
+    - [0.05, -0.02]
+    - [0.03, 0.04]
+    - [-0.03, 0.03]
+  pose: [0.786594, -0.011522, 95.0]
+- id: bottle_1
+  shape: {type: cylinder, radius: 0.033, height: 0.22}
+  pose: [0.671222, 0.082432, 0.0]
+- id: bottle_2
+  shape: {type: cylinder, radius: 0.033, height: 0.22}
+  pose: [0.727832, 0.2033, 0.0]
+target:
+  shape: {type: cylinder, radius: 0.033, height: 0.12}
+  pose: [0.89, 0.11, 0.0]
+placement:
+  gap: [0.06, 0.07]
+  target_hidden: true

@@ -1,0 +1,1 @@
+"""motion layer of ario-tamp (see DESIGN.md)."""

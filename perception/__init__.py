@@ -1,0 +1,1 @@
+"""perception layer of ario-tamp (see DESIGN.md)."""

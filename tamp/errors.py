@@ -1,0 +1,43 @@
+"""The exception tree: every error the product raises derives from `TampError`.
+
+Each class builds its own message from structured fields, as mcap's `McapError` does.
+Only the CLI prints them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class TampError(Exception):
+    """Base of every error raised by ario-tamp."""
+
+
+class SceneError(TampError):
+    """A scene or robot file broke a rule: names the file, the field and the rule."""
+
+    def __init__(self, file: str | Path, field: str, rule: str) -> None:
+        self.file = str(file)
+        self.field = field
+        self.rule = rule
+        super().__init__(f"{self.file}: {field}: {rule}")
+
+
+class NoPlanFound(TampError):
+    """The planner ran but found no plan within its limits."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(f"no plan found: {reason}")
+
+
+class MotionError(TampError):
+    """The motion layer could not set up or answer a motion question."""
+
+
+class PerceptionError(TampError):
+    """Perception could not turn a point cloud into a world model."""
+
+
+class DriverError(TampError):
+    """A robot driver did not answer, answered with an error, or was lost."""

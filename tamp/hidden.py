@@ -1,0 +1,185 @@
+"""Possible hidden-target poses HT, the reveal condition and the reveal state (thesis 4.2.3).
+
+2.5D (DESIGN.md): the target stands on the floor, so a pose is possible when every floor
+cell of its footprint is unknown in all layers below the target's height: an erosion of a
+2D map by the footprint. A pose is revealed when some voxel of it above half the target's
+height is seen: a dilation of the 2D map "some voxel of the band is seen", evaluated as one
+gather over the poses' footprint cells.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tamp.geometry import Cylinder, Pose2, Shape, distinct_yaws_deg, footprint_contains, footprint_polygon
+from tamp.world import Workspace
+
+
+@dataclass(frozen=True)
+class RevealState:
+    """Which poses of HT have been revealed: an immutable bitset (bit i is pose i)."""
+
+    bits: int
+    n: int
+
+    @classmethod
+    def none(cls, n: int) -> "RevealState":
+        return cls(0, n)
+
+    @property
+    def count(self) -> int:
+        return self.bits.bit_count()
+
+    @property
+    def remaining(self) -> int:
+        return self.n - self.count
+
+    @property
+    def complete(self) -> bool:
+        return self.count == self.n
+
+    def union(self, bits: int) -> "RevealState":
+        return RevealState(self.bits | bits, self.n)
+
+    def newly_revealed(self, bits: int) -> int:
+        """How many of `bits` were not revealed yet."""
+        return (bits & ~self.bits).bit_count()
+
+    def mask(self) -> np.ndarray:
+        """The state as a bool array of length n."""
+        raw = self.bits.to_bytes((self.n + 7) // 8 or 1, "little")
+        return np.unpackbits(np.frombuffer(raw, dtype=np.uint8), bitorder="little")[: self.n].astype(bool)
+
+
+def bits_from_mask(mask: np.ndarray) -> int:
+    """A bool array as an integer bitset (element i is bit i)."""
+    return int.from_bytes(np.packbits(np.asarray(mask, dtype=bool), bitorder="little").tobytes(), "little")
+
+
+def footprint_offsets(shape: Shape, yaw_deg: float, voxel_m: float) -> np.ndarray:
+    """Cell offsets (dx, dy) whose centres lie in the footprint centred on a cell centre."""
+    reach = int(math.ceil(shape.bounding_radius_m / voxel_m)) + 1
+    r = np.arange(-reach, reach + 1)
+    dx, dy = np.meshgrid(r, r, indexing="ij")
+    xy = np.stack([dx, dy], axis=-1) * voxel_m
+    inside = footprint_contains(shape, Pose2(0.0, 0.0, yaw_deg), xy)
+    return np.stack([dx[inside], dy[inside]], axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class HiddenPoses:
+    """HT: the target poses that lie only in unknown space, in a fixed order."""
+
+    ix: np.ndarray
+    """Cell index along x of each pose's centre."""
+    iy: np.ndarray
+    """Cell index along y."""
+    yaw_deg: np.ndarray
+    """Orientation on the yaw grid, symmetry folded."""
+    xy_m: np.ndarray
+    """(n, 2) centre positions, global frame."""
+    cells: np.ndarray
+    """Flat floor-cell indices (ix * ny + iy) of every pose's footprint, concatenated."""
+    cell_start: np.ndarray
+    """Start of each pose's run in `cells`."""
+    grid_xy: tuple[int, int]
+    """Floor grid (nx, ny)."""
+    band: slice
+    """Voxel layers strictly between half and full target height: the reveal band."""
+
+    @property
+    def n(self) -> int:
+        return len(self.ix)
+
+    def pose(self, i: int) -> Pose2:
+        return Pose2(float(self.xy_m[i, 0]), float(self.xy_m[i, 1]), float(self.yaw_deg[i]))
+
+    def revealed(self, visible: np.ndarray) -> np.ndarray:
+        """(n,) which poses have a seen voxel in the reveal band."""
+        if self.n == 0:
+            return np.zeros(0, dtype=bool)
+        band_seen = visible[:, :, self.band].any(axis=2).ravel()
+        return np.logical_or.reduceat(band_seen[self.cells], self.cell_start)
+
+    def revealed_bits(self, visible: np.ndarray) -> int:
+        return bits_from_mask(self.revealed(visible))
+
+    def cell_counts(self) -> np.ndarray:
+        """(nx, ny) how many poses cover each floor cell (the hidden-pose density)."""
+        counts = np.bincount(self.cells, minlength=self.grid_xy[0] * self.grid_xy[1])
+        return counts.reshape(self.grid_xy)
+
+    def cell_mask(self, mask: np.ndarray) -> np.ndarray:
+        """(nx, ny) the floor cells covered by the poses selected by `mask`."""
+        out = np.zeros(self.grid_xy[0] * self.grid_xy[1], dtype=bool)
+        if self.n:
+            lengths = np.diff(np.append(self.cell_start, len(self.cells)))
+            out[self.cells[np.repeat(np.asarray(mask, dtype=bool), lengths)]] = True
+        return out.reshape(self.grid_xy)
+
+
+def reveal_band(workspace: Workspace, target: Shape) -> slice:
+    """Layers whose centre is above half the target's height and below its top."""
+    v = workspace.voxel_m
+    half = target.height_m / 2
+    first = int(math.floor(half / v - 0.5 + 1e-9)) + 1  # first layer with centre strictly above half
+    return slice(max(0, first), workspace.layers_below(target.height_m))
+
+
+def possible_target_poses(workspace: Workspace, target: Shape, unknown: np.ndarray, yaw_step_deg: float) -> HiddenPoses:
+    """HT from an (nx, ny, nl) unknown-voxel map whose layers start at the floor (4.2.3)."""
+    nx, ny = unknown.shape[:2]
+    nl = workspace.layers_below(target.height_m)
+    if unknown.shape[2] < nl:
+        raise ValueError(f"need {nl} layers below the target's height, got {unknown.shape[2]}")
+    free = unknown[:, :, :nl].all(axis=2)
+    v = workspace.voxel_m
+    xs, ys = workspace.centres(0), workspace.centres(1)
+    ix_all, iy_all, yaw_all, cells_all, lengths = [], [], [], [], []
+    for yaw in distinct_yaws_deg(target, yaw_step_deg):
+        offsets = footprint_offsets(target, yaw, v)
+        poly = footprint_polygon(target, Pose2(0.0, 0.0, yaw))
+        if isinstance(target, Cylinder):
+            lo = np.array([-target.radius_m, -target.radius_m])
+            hi = -lo
+        else:
+            lo, hi = poly.min(axis=0), poly.max(axis=0)
+        # Centres whose whole footprint is inside the workspace walls.
+        ok_x = (xs + lo[0] >= workspace.min_m[0] - 1e-9) & (xs + hi[0] <= workspace.max_m[0] + 1e-9)
+        ok_y = (ys + lo[1] >= workspace.min_m[1] - 1e-9) & (ys + hi[1] <= workspace.max_m[1] + 1e-9)
+        possible = ok_x[:, None] & ok_y[None, :]
+        for dx, dy in offsets:
+            possible &= _shifted(free, int(dx), int(dy))
+        pix, piy = np.nonzero(possible)
+        if len(pix) == 0:
+            continue
+        cells = ((pix[:, None] + offsets[None, :, 0]) * ny + (piy[:, None] + offsets[None, :, 1])).ravel()
+        ix_all.append(pix)
+        iy_all.append(piy)
+        yaw_all.append(np.full(len(pix), yaw))
+        cells_all.append(cells)
+        lengths.append(np.full(len(pix), len(offsets)))
+    if not ix_all:
+        empty = np.zeros(0, dtype=np.int64)
+        return HiddenPoses(empty, empty, np.zeros(0), np.zeros((0, 2)), empty, empty, (nx, ny), reveal_band(workspace, target))
+    ix = np.concatenate(ix_all)
+    iy = np.concatenate(iy_all)
+    lengths_arr = np.concatenate(lengths)
+    start = np.concatenate([[0], np.cumsum(lengths_arr)[:-1]]).astype(np.int64)
+    xy = np.column_stack([np.round(xs[ix], 6), np.round(ys[iy], 6)])
+    return HiddenPoses(ix, iy, np.concatenate(yaw_all), xy, np.concatenate(cells_all), start, (nx, ny), reveal_band(workspace, target))
+
+
+def _shifted(grid: np.ndarray, dx: int, dy: int) -> np.ndarray:
+    """out[i, j] = grid[i + dx, j + dy], False outside."""
+    out = np.zeros_like(grid)
+    nx, ny = grid.shape
+    xs_dst = slice(max(0, -dx), min(nx, nx - dx))
+    ys_dst = slice(max(0, -dy), min(ny, ny - dy))
+    xs_src = slice(max(0, dx), min(nx, nx + dx))
+    ys_src = slice(max(0, dy), min(ny, ny + dy))
+    out[xs_dst, ys_dst] = grid[xs_src, ys_src]
+    return out

@@ -1,0 +1,89 @@
+"""Random re-placement of a scene's objects for benchmark trials (thesis 5.2).
+
+Objects keep their shapes; poses are drawn so that every pair is at least `gap[0]` apart,
+every object has a neighbour within `gap[1]`, every object is at least partly visible from
+the start pose, and (with `target_hidden`) the target stands at a possible hidden pose at
+least `gap[0]` from every object.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from tamp.errors import TampError
+from tamp.geometry import Cylinder, Pose2, canonical_pose, distinct_yaws_deg, footprint_distance, footprint_polygon
+from tamp.problem import build_problem
+from tamp.world import Placement, Scene, SceneObject, Target
+
+
+class PlacementFailed(TampError):
+    """No placement satisfying the scene's placement rules was found within the tries."""
+
+
+def _inside(scene: Scene, obj: SceneObject) -> bool:
+    ws = scene.workspace
+    if isinstance(obj.shape, Cylinder):
+        r = obj.shape.radius_m
+        lo = (obj.pose.x_m - r, obj.pose.y_m - r)
+        hi = (obj.pose.x_m + r, obj.pose.y_m + r)
+    else:
+        poly = footprint_polygon(obj.shape, obj.pose)
+        lo, hi = poly.min(axis=0), poly.max(axis=0)
+    return lo[0] >= ws.min_m[0] and lo[1] >= ws.min_m[1] and hi[0] <= ws.max_m[0] and hi[1] <= ws.max_m[1]
+
+
+def random_placement(scene: Scene, rng: np.random.Generator, max_tries: int = 500) -> Scene:
+    """A new scene with the same objects re-placed by the scene's placement rules."""
+    rules = scene.placement or Placement()
+    gap_lo, gap_hi = rules.gap_m
+    ws = scene.workspace
+    step = scene.robot.planning.yaw_step_deg
+    for _ in range(max_tries):
+        placed: list[SceneObject] = []
+        for obj in scene.objects:
+            yaws = distinct_yaws_deg(obj.shape, step)
+            for _attempt in range(200):
+                if not placed:
+                    x = rng.uniform(ws.min_m[0], ws.max_m[0])
+                    y = rng.uniform(ws.min_m[1], ws.max_m[1])
+                else:
+                    anchor = placed[int(rng.integers(len(placed)))]
+                    ang = rng.uniform(0, 2 * math.pi)
+                    dist = anchor.shape.bounding_radius_m + obj.shape.bounding_radius_m + rng.uniform(gap_lo, gap_hi)
+                    x = anchor.pose.x_m + dist * math.cos(ang)
+                    y = anchor.pose.y_m + dist * math.sin(ang)
+                yaw = float(yaws[int(rng.integers(len(yaws)))])
+                cand = SceneObject(obj.id, obj.shape, canonical_pose(x, y, yaw))
+                if not _inside(scene, cand):
+                    continue
+                dists = [footprint_distance(cand.shape, cand.pose, p.shape, p.pose) for p in placed]
+                if dists and (min(dists) < gap_lo or min(dists) > gap_hi):
+                    continue
+                placed.append(cand)
+                break
+            else:
+                break
+        if len(placed) != len(scene.objects):
+            continue
+        candidate = dataclasses.replace(scene, objects=tuple(placed), target=Target(scene.target.shape, None))
+        problem = build_problem(candidate)
+        objs = problem.objects()
+        if not all(problem.visibility.object_seen(problem.robot_poses.start, objs, i) for i in range(len(objs))):
+            continue
+        if problem.hidden.n == 0:
+            continue
+        if not rules.target_hidden:
+            return dataclasses.replace(candidate, target=scene.target)
+        ok = [
+            i
+            for i in range(problem.hidden.n)
+            if all(footprint_distance(scene.target.shape, problem.hidden.pose(i), o.shape, o.pose) >= gap_lo for o in placed)
+        ]
+        if not ok:
+            continue
+        pose: Pose2 = problem.hidden.pose(ok[int(rng.integers(len(ok)))])
+        return dataclasses.replace(candidate, target=Target(scene.target.shape, canonical_pose(pose.x_m, pose.y_m, pose.yaw_deg)))
+    raise PlacementFailed(f"scene {scene.name!r}: no placement found in {max_tries} tries")

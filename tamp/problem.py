@@ -1,0 +1,51 @@
+"""The planning problem built from a scene: robot pose candidates, visibility, and HT.
+
+This is where robot and scene numbers are unpacked into the plain values the core's
+constructors take (kiss-icp's `get_registration(config)` pattern).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tamp.hidden import HiddenPoses, possible_target_poses
+from tamp.visibility import PinholeCamera, VisibilityModel, View, transform_from_xyz_rpy
+from tamp.world import RobotPoses, Scene, robot_pose_candidates
+
+
+@dataclass(frozen=True, eq=False)
+class SearchProblem:
+    """Everything the search needs that does not change while it runs."""
+
+    scene: Scene
+    robot_poses: RobotPoses
+    visibility: VisibilityModel
+    hidden: HiddenPoses
+    """HT from the start observation (4.2.3)."""
+    start_view: View
+
+    def objects(self) -> list[tuple]:
+        return [(o.shape, o.pose) for o in self.scene.objects]
+
+
+def visibility_model(scene: Scene, robot_poses: RobotPoses, n_layers: int | None = None) -> VisibilityModel:
+    """The head camera's visibility model over the layers below the target's height."""
+    cam = scene.robot.head_camera
+    layers = scene.workspace.layers_below(scene.target.shape.height_m) if n_layers is None else n_layers
+    return VisibilityModel(
+        scene.workspace,
+        PinholeCamera.from_spec(cam),
+        transform_from_xyz_rpy(cam.xyz_m, cam.rpy_deg),
+        robot_poses.poses,
+        n_layers=layers,
+    )
+
+
+def build_problem(scene: Scene) -> SearchProblem:
+    """Robot pose candidates (4.1), the start view and HT for a scene."""
+    planning = scene.robot.planning
+    poses = robot_pose_candidates(scene.workspace, scene.objects, planning.n_poses, planning.d_wr_m)
+    vis = visibility_model(scene, poses)
+    view = vis.view(poses.start, [(o.shape, o.pose) for o in scene.objects])
+    hidden = possible_target_poses(scene.workspace, scene.target.shape, view.unknown, planning.yaw_step_deg)
+    return SearchProblem(scene, poses, vis, hidden, view)

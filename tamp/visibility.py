@@ -1,0 +1,320 @@
+"""Camera model and voxel visibility: occupied, seen-empty or unknown (thesis 4.2.2).
+
+A voxel is seen when the segment from the camera centre to the voxel's centre lies in the
+camera's field of view and range, enters the shelf cell through its open front (so it
+crosses no board), and crosses no object. Objects are vertical extrusions standing on the
+floor, so a segment-object test is a 2D clip of the segment against the footprint
+intersected with the parameter interval of the object's height: exact, and vectorised over
+all voxels at once. Each object's shadow is computed once per (robot pose, shape, pose) and
+cached; a view of a configuration is then a few boolean array operations.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from tamp.geometry import Cylinder, Pose2, Shape, footprint_contains, footprint_polygon
+from tamp.world import CameraSpec, Workspace
+
+
+@dataclass(frozen=True)
+class PinholeCamera:
+    """Pinhole intrinsics and range of a depth camera; the body frame is x forward, y left, z up."""
+
+    width_px: int
+    height_px: int
+    fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
+    min_range_m: float
+    max_range_m: float
+
+    @classmethod
+    def from_spec(cls, spec: CameraSpec) -> "PinholeCamera":
+        return cls(spec.width_px, spec.height_px, spec.fx_px, spec.fy_px, spec.cx_px, spec.cy_px, spec.min_range_m, spec.max_range_m)
+
+    def intrinsic_matrix(self) -> np.ndarray:
+        """K of the optical frame (z forward, x right, y down)."""
+        return np.array([[self.fx_px, 0, self.cx_px], [0, self.fy_px, self.cy_px], [0, 0, 1.0]])
+
+    def project(self, p_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pixel (u, v) and depth of body-frame points (..., 3)."""
+        depth = p_camera[..., 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = self.cx_px - self.fx_px * p_camera[..., 1] / depth
+            v = self.cy_px - self.fy_px * p_camera[..., 2] / depth
+        return u, v, depth
+
+    def in_view(self, p_camera: np.ndarray) -> np.ndarray:
+        """Points inside the image and the depth range (pixel centres at integer coordinates)."""
+        u, v, depth = self.project(p_camera)
+        return (
+            (depth >= self.min_range_m)
+            & (depth <= self.max_range_m)
+            & (u >= -0.5)
+            & (u < self.width_px - 0.5)
+            & (v >= -0.5)
+            & (v < self.height_px - 0.5)
+        )
+
+
+# Body frame (x forward, y left, z up) to the optical frame (z forward, x right, y down).
+R_BODY_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def transform_from_xyz_rpy(xyz: Sequence[float], rpy_deg: Sequence[float]) -> np.ndarray:
+    """A 4x4 transform from a translation and roll-pitch-yaw (URDF convention, Rz Ry Rx)."""
+    r, p, y = (math.radians(a) for a in rpy_deg)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    rot = np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+    T = np.eye(4)
+    T[:3, :3] = rot
+    T[:3, 3] = xyz
+    return T
+
+
+def T_world_base(robot_pose: Pose2) -> np.ndarray:
+    """The base frame of a robot standing at `robot_pose` on the floor."""
+    return transform_from_xyz_rpy((robot_pose.x_m, robot_pose.y_m, 0.0), (0.0, 0.0, robot_pose.yaw_deg))
+
+
+@dataclass(frozen=True, eq=False)
+class View:
+    """What one observation knows about the voxels of the evaluated layers."""
+
+    visible: np.ndarray
+    """(nx, ny, nl) bool: seen and empty."""
+    occupied: np.ndarray
+    """(nx, ny, nl) bool: inside an object."""
+
+    @property
+    def unknown(self) -> np.ndarray:
+        return ~self.visible & ~self.occupied
+
+
+class VisibilityModel:
+    """Voxel visibility for the robot pose candidates over the lowest `n_layers` voxel layers.
+
+    The planner only needs the layers below the target's height (DESIGN.md, 2.5D), so it
+    builds the model with that many layers; tests build it for the whole grid.
+    """
+
+    def __init__(
+        self,
+        workspace: Workspace,
+        camera: PinholeCamera,
+        T_base_camera: np.ndarray,
+        robot_poses: Sequence[Pose2],
+        n_layers: int | None = None,
+        cache_entries: int = 8192,
+    ) -> None:
+        self.workspace = workspace
+        self.camera = camera
+        nx, ny, nz = workspace.shape
+        self.n_layers = nz if n_layers is None else max(1, min(nz, n_layers))
+        self.grid_shape = (nx, ny, self.n_layers)
+        x, y, z = workspace.centres(0), workspace.centres(1), workspace.centres(2)[: self.n_layers]
+        X, Y, Z = np.meshgrid(x, y, z, indexing="ij")
+        self._points = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
+        self.robot_poses = tuple(robot_poses)
+        self.T_world_camera = tuple(T_world_base(p) @ T_base_camera for p in self.robot_poses)
+        self._static = tuple(self._static_visible(T) for T in self.T_world_camera)
+        self._cache_entries = cache_entries
+        self._shadows: OrderedDict[tuple[int, Shape, Pose2], np.ndarray] = OrderedDict()
+        self._occupancy: OrderedDict[tuple[Shape, Pose2], np.ndarray] = OrderedDict()
+        self.shadow_computations = 0
+
+    # -- public ------------------------------------------------------------------------------
+
+    def camera_centre(self, robot_pose: int) -> np.ndarray:
+        return self.T_world_camera[robot_pose][:3, 3].copy()
+
+    def static_visible(self, robot_pose: int) -> np.ndarray:
+        """Voxels in view and range and not behind a board, with no objects."""
+        return self._static[robot_pose]
+
+    def occupancy(self, shape: Shape, pose: Pose2) -> np.ndarray:
+        """(nx, ny, nl) voxels whose centre lies inside the object."""
+        key = (shape, pose)
+        hit = self._occupancy.get(key)
+        if hit is not None:
+            self._occupancy.move_to_end(key)
+            return hit
+        nl = self.workspace.layers_below(shape.height_m)
+        cols = footprint_contains(shape, pose, self.workspace.cell_xy())
+        occ = np.zeros(self.grid_shape, dtype=bool)
+        occ[:, :, : min(nl, self.n_layers)] = cols[:, :, None]
+        occ.setflags(write=False)
+        self._remember(self._occupancy, key, occ)
+        return occ
+
+    def shadow(self, robot_pose: int, shape: Shape, pose: Pose2) -> np.ndarray:
+        """(nx, ny, nl) voxels whose segment to the camera crosses this object before the voxel."""
+        key = (robot_pose, shape, pose)
+        hit = self._shadows.get(key)
+        if hit is not None:
+            self._shadows.move_to_end(key)
+            return hit
+        self.shadow_computations += 1
+        sh = segment_hits_object(self.camera_centre(robot_pose), self._points, shape, pose, self.workspace.min_m[2])
+        sh = sh.reshape(self.grid_shape)
+        sh.setflags(write=False)
+        self._remember(self._shadows, key, sh)
+        return sh
+
+    def view(self, robot_pose: int, objects: Sequence[tuple[Shape, Pose2]]) -> View:
+        """Seen and occupied voxels from one robot pose with these objects in the shelf."""
+        occupied = np.zeros(self.grid_shape, dtype=bool)
+        blocked = np.zeros(self.grid_shape, dtype=bool)
+        for shape, pose in objects:
+            occupied |= self.occupancy(shape, pose)
+            blocked |= self.shadow(robot_pose, shape, pose)
+        visible = self._static[robot_pose] & ~blocked & ~occupied
+        return View(visible, occupied)
+
+    def object_seen(self, robot_pose: int, objects: Sequence[tuple[Shape, Pose2]], index: int) -> bool:
+        """Whether the camera sees some point of object `index`'s surface past the others.
+
+        A surface point is seen when its segment is in view, enters through the front, crosses
+        no other object and does not pass through the object's own interior (tested against
+        the object shrunk by a millimetre, exact for convex extrusions).
+        """
+        shape, pose = objects[index]
+        pts = surface_points(shape, pose, self.workspace.min_m[2], self.workspace.voxel_m)
+        centre = self.camera_centre(robot_pose)
+        T = self.T_world_camera[robot_pose]
+        seen = self.camera.in_view((pts - centre) @ T[:3, :3]) & enters_through_front(centre, pts, self.workspace)
+        seen &= ~segment_hits_object(centre, pts, shape, pose, self.workspace.min_m[2], margin_m=-1e-3)
+        for j, (s, p) in enumerate(objects):
+            if j != index and seen.any():
+                seen &= ~segment_hits_object(centre, pts, s, p, self.workspace.min_m[2])
+        return bool(seen.any())
+
+    def clear_cache(self) -> None:
+        """Forget every cached shadow and occupancy (benchmarks use it to time cold views)."""
+        self._shadows.clear()
+        self._occupancy.clear()
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _remember(self, cache: OrderedDict, key: object, value: np.ndarray) -> None:
+        cache[key] = value
+        if len(cache) > self._cache_entries:
+            cache.popitem(last=False)
+
+    def _static_visible(self, T_world_camera: np.ndarray) -> np.ndarray:
+        centre = T_world_camera[:3, 3]
+        p_camera = (self._points - centre) @ T_world_camera[:3, :3]
+        in_view = self.camera.in_view(p_camera)
+        through_front = enters_through_front(centre, self._points, self.workspace)
+        return (in_view & through_front).reshape(self.grid_shape)
+
+
+def surface_points(shape: Shape, pose: Pose2, floor_z_m: float, spacing_m: float) -> np.ndarray:
+    """Points on the side and top of an upright extrusion, about `spacing_m` apart."""
+    poly = footprint_polygon(shape, pose)
+    ring = []
+    for i in range(len(poly)):
+        a, b = poly[i], poly[(i + 1) % len(poly)]
+        k = max(1, int(math.ceil(np.linalg.norm(b - a) / spacing_m)))
+        ring.append(a + (b - a) * (np.arange(k)[:, None] / k))
+    ring_xy = np.concatenate(ring)
+    heights = floor_z_m + np.linspace(0.0, shape.height_m, max(2, int(math.ceil(shape.height_m / spacing_m)) + 1))
+    side = np.concatenate([np.column_stack([ring_xy, np.full(len(ring_xy), z)]) for z in heights])
+    centre = np.array([pose.x_m, pose.y_m])
+    top = np.concatenate([centre + (ring_xy - centre) * f for f in (0.0, 0.5)])
+    top = np.column_stack([top, np.full(len(top), floor_z_m + shape.height_m)])
+    return np.concatenate([side, top])
+
+
+def enters_through_front(centre: np.ndarray, points: np.ndarray, workspace: Workspace) -> np.ndarray:
+    """Segments from `centre` (outside the cell) to `points` (inside) that enter through the open front.
+
+    The boards cover every other face of the cell, so a segment entering through any other
+    face has crossed a board; one entering through the front face crossed nothing of the shelf.
+    """
+    d = points - centre
+    lo, hi = np.asarray(workspace.min_m), np.asarray(workspace.max_m)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_lo = (lo - centre) / d
+        t_hi = (hi - centre) / d
+    enter = np.where(d != 0, np.minimum(t_lo, t_hi), -np.inf)
+    if centre[0] >= lo[0]:
+        # The camera is inside the cell's depth range: nothing blocks the front.
+        return np.ones(len(points), dtype=bool)
+    return (enter[:, 0] >= enter[:, 1]) & (enter[:, 0] >= enter[:, 2])
+
+
+def segment_hits_object(
+    centre: np.ndarray,
+    points: np.ndarray,
+    shape: Shape,
+    pose: Pose2,
+    floor_z_m: float,
+    margin_m: float = 0.0,
+) -> np.ndarray:
+    """Segments from `centre` to each of `points` that cross the object strictly before the point."""
+    d = points - centre
+    n = len(points)
+    # Height: z(s) = cz + s dz within [floor, floor + h].
+    z0, z1 = floor_z_m, floor_z_m + shape.height_m + margin_m
+    dz = d[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_a = (z0 - centre[2]) / dz
+        s_b = (z1 - centre[2]) / dz
+    flat = dz == 0
+    inside_z = (centre[2] >= z0) & (centre[2] <= z1)
+    lo = np.where(flat, -np.inf if inside_z else np.inf, np.minimum(s_a, s_b))
+    hi = np.where(flat, np.inf if inside_z else -np.inf, np.maximum(s_a, s_b))
+
+    dxy = d[:, :2]
+    if isinstance(shape, Cylinder):
+        a_vec = centre[:2] - np.array([pose.x_m, pose.y_m])
+        r = shape.radius_m + margin_m
+        qa = np.einsum("ij,ij->i", dxy, dxy)
+        qb = 2.0 * dxy @ a_vec
+        qc = float(a_vec @ a_vec) - r * r
+        disc = qb * qb - 4.0 * qa * qc
+        ok = (disc >= 0) & (qa > 0)
+        root = np.sqrt(np.where(ok, disc, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s_in = np.where(ok, (-qb - root) / (2 * qa), np.inf)
+            s_out = np.where(ok, (-qb + root) / (2 * qa), -np.inf)
+        vertical = qa == 0
+        if np.any(vertical):
+            inside = qc <= 0
+            s_in = np.where(vertical, -np.inf if inside else np.inf, s_in)
+            s_out = np.where(vertical, np.inf if inside else -np.inf, s_out)
+        lo = np.maximum(lo, s_in)
+        hi = np.minimum(hi, s_out)
+    else:
+        poly = footprint_polygon(shape, pose)
+        m = len(poly)
+        for i in range(m):
+            a, b = poly[i], poly[(i + 1) % m]
+            e = b - a
+            normal = np.array([e[1], -e[0]]) / math.hypot(e[0], e[1])  # outward for a CCW polygon
+            q = float(normal @ (a - centre[:2])) + margin_m
+            nd = dxy @ normal
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s = q / nd
+            lo = np.where(nd < 0, np.maximum(lo, s), lo)
+            hi = np.where(nd > 0, np.minimum(hi, s), hi)
+            if q < 0:
+                hi = np.where(nd == 0, -np.inf, hi)
+    lo = np.maximum(lo, 0.0)
+    hi = np.minimum(hi, 1.0)
+    # Strictly before the point; a graze of zero length is no hit.
+    return (hi - lo > 1e-9) & (lo < 1.0 - 1e-9) if n else np.zeros(0, dtype=bool)

@@ -1,0 +1,568 @@
+"""The planner's world model: workspace voxel grid, robot spec, scenes, and their loaders.
+
+Files are validated by pydantic models (unknown keys rejected, numbers finite, sizes positive)
+and by the cross-field rules of `spec/scene-format.md`; a broken rule raises one `SceneError`
+naming the file, the field and the rule. What comes out are frozen, hashable values.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from tamp.errors import SceneError
+from tamp.geometry import (
+    Box,
+    Cylinder,
+    Pose2,
+    Prism,
+    Shape,
+    canonical_pose,
+    footprint_distance,
+    footprint_polygon,
+    is_convex_ccw,
+)
+
+SCENE_FORMAT = "tamp-scene/1"
+ROBOT_FORMAT = "tamp-robot/1"
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+
+# ---------------------------------------------------------------------------------------------
+# Robot file
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+
+
+class BaseSpec(_Strict):
+    """The differential-drive base."""
+
+    footprint_radius_m: PositiveFloat = Field(description="radius of the base's circular footprint, m")
+    max_linear_speed_m_s: PositiveFloat = Field(description="top forward speed, m/s")
+    max_angular_speed_deg_s: PositiveFloat = Field(description="top turn rate, deg/s")
+    max_linear_accel_m_s2: PositiveFloat = Field(description="forward acceleration limit, m/s^2")
+    max_angular_accel_deg_s2: PositiveFloat = Field(description="turn acceleration limit, deg/s^2")
+
+
+class ArmSpec(_Strict):
+    """The 5-DOF arm: joint names in the URDF, limits, and the reach of horizontal grasps."""
+
+    joints: tuple[str, ...] = Field(description="arm joint names in URDF order")
+    max_joint_speed_deg_s: tuple[PositiveFloat, ...] = Field(description="per joint, deg/s")
+    max_joint_accel_deg_s2: tuple[PositiveFloat, ...] = Field(description="per joint, deg/s^2")
+    shoulder_xyz_m: tuple[float, float, float] = Field(description="shoulder-yaw axis in the base frame, m")
+    reach_min_m: PositiveFloat = Field(description="closest horizontal gripper-centre distance to the shoulder axis, m")
+    reach_max_m: PositiveFloat = Field(description="farthest horizontal gripper-centre distance to the shoulder axis, m")
+    grasp_z_range_m: tuple[float, float] = Field(description="gripper-centre heights reachable with a horizontal gripper, m")
+
+
+class GripperSpec(_Strict):
+    """The parallel gripper and its gripper area (thesis 3.5.1)."""
+
+    spread_min_m: PositiveFloat = Field(description="narrowest width it can hold, m")
+    spread_max_m: PositiveFloat = Field(description="widest opening, m")
+    area_depth_m: PositiveFloat = Field(description="gripper area along the approach, m")
+    area_width_m: PositiveFloat = Field(description="gripper area across the approach, m")
+    finger_length_m: PositiveFloat = Field(description="finger length along the approach, m")
+    finger_thickness_m: PositiveFloat = Field(description="finger thickness, m")
+    palm_width_m: PositiveFloat = Field(description="widest part behind the fingers, m")
+    grasp_height_fraction: float = Field(gt=0, lt=1, description="grasp height as a fraction of object height")
+    max_grasp_height_m: PositiveFloat = Field(description="highest grasp point above the shelf floor, m")
+
+
+class PushSpec(_Strict):
+    """The push-aside arc (thesis 3.4.3, 3.5.2)."""
+
+    min_angle_deg: PositiveFloat = Field(description="smallest push along the arc, deg")
+    max_angle_deg: PositiveFloat = Field(description="largest push along the arc, deg")
+    angle_step_deg: PositiveFloat = Field(description="push angles sampled at this step, deg")
+    plate_width_m: PositiveFloat = Field(description="span of the blocking plates, m")
+
+
+class CameraSpec(_Strict):
+    """A pinhole RGB-D camera; its body frame is x forward, y left, z up."""
+
+    width_px: int = Field(gt=0, description="image width, px")
+    height_px: int = Field(gt=0, description="image height, px")
+    fx_px: PositiveFloat = Field(description="focal length x, px")
+    fy_px: PositiveFloat = Field(description="focal length y, px")
+    cx_px: float = Field(description="principal point x, px")
+    cy_px: float = Field(description="principal point y, px")
+    min_range_m: PositiveFloat = Field(description="nearest depth measured, m")
+    max_range_m: PositiveFloat = Field(description="farthest depth measured, m")
+    parent_link: str = Field("base_link", description="frame the mounting is given in")
+    xyz_m: tuple[float, float, float] = Field(description="mounting position in the parent frame, m")
+    rpy_deg: tuple[float, float, float] = Field(description="mounting roll, pitch (positive looks down), yaw, deg")
+
+
+class ActionTimes(_Strict):
+    """The thesis's fixed action times (5.1)."""
+
+    move: PositiveFloat = Field(description="platform move, s")
+    grasp_place: PositiveFloat = Field(description="grasp an object and place it, s")
+    push_aside: PositiveFloat = Field(description="push an object aside, s")
+    grasp_target: PositiveFloat = Field(description="grasp the target, s")
+
+
+class PlanningSpec(_Strict):
+    """Numbers of the planner that belong to the robot."""
+
+    n_poses: int = Field(ge=1, le=9, description="N_r, robot pose candidates (4.1)")
+    d_wr_m: PositiveFloat = Field(description="robot to the workspace's shallower bound, m")
+    yaw_step_deg: PositiveFloat = Field(description="orientation unit of object poses, deg")
+    action_times_s: ActionTimes
+
+
+class RobotFile(_Strict):
+    format: Literal["tamp-robot/1"]
+    name: str
+    urdf: str = Field(description="URDF path relative to the robot file")
+    base: BaseSpec
+    arm: ArmSpec
+    gripper: GripperSpec
+    push: PushSpec
+    head_camera: CameraSpec
+    wrist_camera: CameraSpec
+    planning: PlanningSpec
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A validated robot: the file's content plus where its URDF is."""
+
+    name: str
+    urdf_path: Path
+    base: BaseSpec
+    arm: ArmSpec
+    gripper: GripperSpec
+    push: PushSpec
+    head_camera: CameraSpec
+    wrist_camera: CameraSpec
+    planning: PlanningSpec
+    source: Path
+
+
+def load_robot(path: str | Path) -> RobotSpec:
+    """Load and validate a robot file (`configs/robots/*.yaml`)."""
+    path = Path(path)
+    data = _read_yaml(path)
+    try:
+        robot = RobotFile.model_validate(data)
+    except ValidationError as exc:
+        raise _scene_error_from_pydantic(path, exc) from None
+    urdf = (path.parent / robot.urdf).resolve()
+    if not urdf.is_file():
+        raise SceneError(path, "urdf", f"file {urdf} does not exist")
+    arm = robot.arm
+    n = len(arm.joints)
+    for name in ("max_joint_speed_deg_s", "max_joint_accel_deg_s2"):
+        if len(getattr(arm, name)) != n:
+            raise SceneError(path, f"arm.{name}", f"needs one value per joint ({n})")
+    if arm.reach_min_m >= arm.reach_max_m:
+        raise SceneError(path, "arm.reach_min_m", "must be below arm.reach_max_m")
+    if robot.gripper.spread_min_m >= robot.gripper.spread_max_m:
+        raise SceneError(path, "gripper.spread_min_m", "must be below gripper.spread_max_m")
+    if robot.push.min_angle_deg > robot.push.max_angle_deg:
+        raise SceneError(path, "push.min_angle_deg", "must not exceed push.max_angle_deg")
+    for cam in ("head_camera", "wrist_camera"):
+        spec: CameraSpec = getattr(robot, cam)
+        if spec.min_range_m >= spec.max_range_m:
+            raise SceneError(path, f"{cam}.min_range_m", "must be below max_range_m")
+    return RobotSpec(
+        name=robot.name,
+        urdf_path=urdf,
+        base=robot.base,
+        arm=robot.arm,
+        gripper=robot.gripper,
+        push=robot.push,
+        head_camera=robot.head_camera,
+        wrist_camera=robot.wrist_camera,
+        planning=robot.planning,
+        source=path.resolve(),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Workspace
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The shelf cell, an axis-aligned cuboid divided into voxels (thesis 3.1)."""
+
+    min_m: tuple[float, float, float]
+    """Lower corner (x shallow bound, y right bound, z floor), global frame."""
+    max_m: tuple[float, float, float]
+    """Upper corner (x deep bound, y left bound, z ceiling)."""
+    voxel_m: float = 0.01
+    """Edge of a cubic voxel."""
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Voxel counts along x, y, z."""
+        return tuple(int(round((hi - lo) / self.voxel_m)) for lo, hi in zip(self.min_m, self.max_m))  # type: ignore[return-value]
+
+    def centres(self, axis: int) -> np.ndarray:
+        """Voxel centre coordinates along one axis."""
+        n = self.shape[axis]
+        return self.min_m[axis] + (np.arange(n) + 0.5) * self.voxel_m
+
+    def cell_xy(self) -> np.ndarray:
+        """Centres of the floor cells, shape (nx, ny, 2)."""
+        x, y = np.meshgrid(self.centres(0), self.centres(1), indexing="ij")
+        return np.stack([x, y], axis=-1)
+
+    def layers_below(self, height_m: float) -> int:
+        """How many voxel layers have their centre below `height_m` above the floor."""
+        return max(0, min(self.shape[2], int(math.ceil(height_m / self.voxel_m - 0.5 - 1e-9))))
+
+    def cell_centre(self, ix: int, iy: int) -> tuple[float, float]:
+        return (
+            round(self.min_m[0] + (ix + 0.5) * self.voxel_m, 6),
+            round(self.min_m[1] + (iy + 0.5) * self.voxel_m, 6),
+        )
+
+
+# ---------------------------------------------------------------------------------------------
+# Scene
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """A visible object: an id, its shape and its pose."""
+
+    id: str
+    shape: Shape
+    pose: Pose2
+
+
+@dataclass(frozen=True)
+class Target:
+    """The hidden target: shape known a priori; the true pose only for simulation and scoring."""
+
+    shape: Shape
+    pose: Pose2 | None = None
+
+
+@dataclass(frozen=True)
+class Placement:
+    """How benchmarks re-place the objects for each trial (thesis 5.2)."""
+
+    gap_m: tuple[float, float] = (0.03, 0.04)
+    target_hidden: bool = True
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A shelf cell with objects and a target, in the global frame of spec/scene-format.md."""
+
+    name: str
+    description: str
+    robot: RobotSpec
+    workspace: Workspace
+    objects: tuple[SceneObject, ...]
+    target: Target
+    placement: Placement | None = None
+    source: Path | None = None
+
+    def object_index(self, object_id: str) -> int:
+        for i, obj in enumerate(self.objects):
+            if obj.id == object_id:
+                return i
+        raise KeyError(object_id)
+
+
+class _CylinderModel(_Strict):
+    type: Literal["cylinder"]
+    radius: PositiveFloat
+    height: PositiveFloat
+
+
+class _BoxModel(_Strict):
+    type: Literal["box"]
+    size: tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+
+
+class _PrismModel(_Strict):
+    type: Literal["prism"]
+    height: PositiveFloat
+    footprint: tuple[tuple[float, float], ...]
+
+
+_ShapeModel = Annotated[Union[_CylinderModel, _BoxModel, _PrismModel], Field(discriminator="type")]
+
+
+class _ObjectModel(_Strict):
+    id: str = Field(min_length=1)
+    shape: _ShapeModel
+    pose: tuple[float, float, float]
+
+
+class _TargetModel(_Strict):
+    shape: _ShapeModel
+    pose: tuple[float, float, float] | None = None
+
+
+class _WorkspaceModel(_Strict):
+    min: tuple[float, float, float]
+    max: tuple[float, float, float]
+    voxel: PositiveFloat = 0.01
+
+
+class _PlacementModel(_Strict):
+    gap: tuple[float, float] = (0.03, 0.04)
+    target_hidden: bool = True
+
+    @field_validator("gap")
+    @classmethod
+    def _gap_range(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not (0 <= v[0] <= v[1]):
+            raise ValueError("must be [low, high] with 0 <= low <= high")
+        return v
+
+
+class _SceneModel(_Strict):
+    format: str
+    name: str = Field(min_length=1)
+    description: str = ""
+    robot: str
+    workspace: _WorkspaceModel
+    objects: tuple[_ObjectModel, ...] = ()
+    target: _TargetModel
+    placement: _PlacementModel | None = None
+
+    @field_validator("format")
+    @classmethod
+    def _known_format(cls, v: str) -> str:
+        if v != SCENE_FORMAT:
+            raise ValueError(f"unknown format {v!r}; this version reads {SCENE_FORMAT!r}")
+        return v
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Load and validate a `tamp-scene/1` file."""
+    path = Path(path)
+    return scene_from_dict(_read_yaml(path), path)
+
+
+def scene_from_dict(data: Any, source: str | Path, base_dir: Path | None = None) -> Scene:
+    """Validate scene data (as parsed from YAML or JSON); `source` names it in errors."""
+    source_path = Path(source)
+    try:
+        model = _SceneModel.model_validate(data)
+    except ValidationError as exc:
+        raise _scene_error_from_pydantic(source_path, exc) from None
+
+    robot_path = _resolve_robot(model.robot, base_dir or source_path.parent)
+    if not robot_path.is_file():
+        raise SceneError(source_path, "robot", f"robot file {robot_path} does not exist")
+    robot = load_robot(robot_path)
+
+    ws = model.workspace
+    for axis, name in enumerate("xyz"):
+        if not ws.min[axis] < ws.max[axis]:
+            raise SceneError(source_path, f"workspace.min[{axis}]", f"must be below workspace.max[{axis}] ({name})")
+        extent = (ws.max[axis] - ws.min[axis]) / ws.voxel
+        if abs(extent - round(extent)) > 1e-6:
+            raise SceneError(source_path, "workspace.voxel", f"must divide the workspace's {name} extent")
+    workspace = Workspace(tuple(ws.min), tuple(ws.max), ws.voxel)  # type: ignore[arg-type]
+
+    objects: list[SceneObject] = []
+    seen_ids: set[str] = set()
+    for i, obj in enumerate(model.objects):
+        field = f"objects[{i}]"
+        if obj.id in seen_ids:
+            raise SceneError(source_path, f"{field}.id", f"id {obj.id!r} is not unique")
+        seen_ids.add(obj.id)
+        shape = _shape_from_model(obj.shape, source_path, f"{field}.shape")
+        pose = canonical_pose(*obj.pose)
+        _check_inside(workspace, shape, pose, source_path, field)
+        objects.append(SceneObject(obj.id, shape, pose))
+    for i, a in enumerate(objects):
+        for j in range(i + 1, len(objects)):
+            b = objects[j]
+            if footprint_distance(a.shape, a.pose, b.shape, b.pose) <= 0.0:
+                raise SceneError(source_path, f"objects[{j}].pose", f"{b.id!r} overlaps {a.id!r}")
+
+    target_shape = _shape_from_model(model.target.shape, source_path, "target.shape")
+    target_pose = None
+    if model.target.pose is not None:
+        target_pose = canonical_pose(*model.target.pose)
+        _check_inside(workspace, target_shape, target_pose, source_path, "target")
+        for obj in objects:
+            if footprint_distance(target_shape, target_pose, obj.shape, obj.pose) <= 0.0:
+                raise SceneError(source_path, "target.pose", f"the target overlaps {obj.id!r}")
+    elif target_shape.height_m > ws.max[2] - ws.min[2]:
+        raise SceneError(source_path, "target.shape", "is taller than the workspace")
+
+    placement = None
+    if model.placement is not None:
+        placement = Placement(tuple(model.placement.gap), model.placement.target_hidden)  # type: ignore[arg-type]
+
+    return Scene(
+        name=model.name,
+        description=model.description,
+        robot=robot,
+        workspace=workspace,
+        objects=tuple(objects),
+        target=Target(target_shape, target_pose),
+        placement=placement,
+        source=source_path,
+    )
+
+
+def scene_to_dict(scene: Scene) -> dict[str, Any]:
+    """The scene as `tamp-scene/1` data (the inverse of `scene_from_dict`)."""
+    robot_ref: str = scene.robot.name
+    if scene.robot.source != (CONFIG_DIR / "robots" / f"{scene.robot.name}.yaml").resolve():
+        robot_ref = str(scene.robot.source)
+    data: dict[str, Any] = {
+        "format": SCENE_FORMAT,
+        "name": scene.name,
+        "description": scene.description,
+        "robot": robot_ref,
+        "workspace": {
+            "min": list(scene.workspace.min_m),
+            "max": list(scene.workspace.max_m),
+            "voxel": scene.workspace.voxel_m,
+        },
+        "objects": [{"id": o.id, "shape": shape_to_dict(o.shape), "pose": o.pose.as_list()} for o in scene.objects],
+        "target": {"shape": shape_to_dict(scene.target.shape)},
+    }
+    if scene.target.pose is not None:
+        data["target"]["pose"] = scene.target.pose.as_list()
+    if scene.placement is not None:
+        data["placement"] = {"gap": list(scene.placement.gap_m), "target_hidden": scene.placement.target_hidden}
+    return data
+
+
+def shape_to_dict(shape: Shape) -> dict[str, Any]:
+    if isinstance(shape, Cylinder):
+        return {"type": "cylinder", "radius": shape.radius_m, "height": shape.height_m}
+    if isinstance(shape, Box):
+        return {"type": "box", "size": list(shape.size_m)}
+    return {"type": "prism", "height": shape.height_m, "footprint": [list(p) for p in shape.footprint_m]}
+
+
+def _shape_from_model(model: Any, source: Path, field: str) -> Shape:
+    if isinstance(model, _CylinderModel):
+        return Cylinder(model.radius, model.height)
+    if isinstance(model, _BoxModel):
+        return Box(tuple(model.size))  # type: ignore[arg-type]
+    poly = np.asarray(model.footprint, dtype=float)
+    if len(poly) < 3:
+        raise SceneError(source, f"{field}.footprint", "needs at least 3 vertices")
+    if not is_convex_ccw(poly):
+        raise SceneError(source, f"{field}.footprint", "must be convex and counter-clockwise")
+    return Prism(model.height, tuple((float(x), float(y)) for x, y in model.footprint))
+
+
+def _check_inside(workspace: Workspace, shape: Shape, pose: Pose2, source: Path, field: str) -> None:
+    poly = footprint_polygon(shape, pose)
+    if isinstance(shape, Cylinder):
+        lo = np.array([pose.x_m - shape.radius_m, pose.y_m - shape.radius_m])
+        hi = np.array([pose.x_m + shape.radius_m, pose.y_m + shape.radius_m])
+    else:
+        lo, hi = poly.min(axis=0), poly.max(axis=0)
+    eps = 1e-9
+    if lo[0] < workspace.min_m[0] - eps or hi[0] > workspace.max_m[0] + eps or lo[1] < workspace.min_m[1] - eps or hi[1] > workspace.max_m[1] + eps:
+        raise SceneError(source, f"{field}.pose", "the footprint does not fit inside the workspace")
+    if shape.height_m > workspace.max_m[2] - workspace.min_m[2] + eps:
+        raise SceneError(source, f"{field}.shape", "is taller than the workspace")
+
+
+def _resolve_robot(ref: str, base_dir: Path) -> Path:
+    if "/" not in ref and not ref.endswith((".yaml", ".yml")):
+        return CONFIG_DIR / "robots" / f"{ref}.yaml"
+    p = Path(ref)
+    return p if p.is_absolute() else (base_dir / p)
+
+
+def _read_yaml(path: Path) -> Any:
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise SceneError(path, "(file)", "does not exist") from None
+    except OSError as exc:
+        raise SceneError(path, "(file)", f"cannot be read: {exc.strerror}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "(file)"
+        raise SceneError(path, where, f"is not valid YAML: {getattr(exc, 'problem', exc)}") from None
+
+
+_SHAPE_TAGS = {"cylinder", "box", "prism"}
+
+
+def _scene_error_from_pydantic(path: Path, exc: ValidationError) -> SceneError:
+    err = exc.errors()[0]
+    parts: list[str] = []
+    for item in err["loc"]:
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+        elif item in _SHAPE_TAGS and parts and parts[-1].endswith("shape"):
+            continue  # pydantic names the union member; the file does not
+        else:
+            parts.append(("." if parts else "") + str(item))
+    field = "".join(parts) or "(top level)"
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        rule = "is not a known key"
+    elif kind == "missing":
+        rule = "is required"
+    elif kind == "finite_number":
+        rule = "must be a finite number"
+    else:
+        rule = err["msg"].removeprefix("Value error, ")
+    return SceneError(path, field, rule)
+
+
+# ---------------------------------------------------------------------------------------------
+# Robot pose candidates (thesis 4.1)
+
+
+@dataclass(frozen=True)
+class RobotPoses:
+    """The robot pose candidates a plan may use, and which one the robot starts at."""
+
+    poses: tuple[Pose2, ...]
+    """Candidates of (4.1)-(4.3), left to right; possibly the start pose appended."""
+    start: int
+    """Index of the start pose in `poses`."""
+
+
+def robot_pose_candidates(workspace: Workspace, objects: tuple[SceneObject, ...], n_poses: int, d_wr_m: float) -> RobotPoses:
+    """Candidates at d_wr in front of the workspace, each facing the mean object position (4.1-4.2).
+
+    The start pose is the global origin facing the objects; where a candidate stands within
+    1 cm of it (the middle one for odd N_r), the robot starts at that candidate.
+    """
+    if objects:
+        mean = np.mean([[o.pose.x_m, o.pose.y_m] for o in objects], axis=0)
+    else:
+        mean = np.array([(workspace.min_m[0] + workspace.max_m[0]) / 2, (workspace.min_m[1] + workspace.max_m[1]) / 2])
+    x_r = workspace.min_m[0] - d_wr_m
+    y_min, y_max = workspace.min_m[1], workspace.max_m[1]
+    poses = []
+    for i in range(1, n_poses + 1):
+        y_r = i / (n_poses + 1) * y_min + (n_poses + 1 - i) / (n_poses + 1) * y_max
+        yaw = math.degrees(math.atan2(mean[1] - y_r, mean[0] - x_r))
+        poses.append(canonical_pose(x_r, y_r, yaw))
+    start = next((i for i, p in enumerate(poses) if math.hypot(p.x_m, p.y_m) < 0.01), None)
+    if start is None:
+        poses.append(canonical_pose(0.0, 0.0, math.degrees(math.atan2(mean[1], mean[0]))))
+        start = len(poses) - 1
+    return RobotPoses(tuple(poses), start)
