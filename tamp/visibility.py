@@ -168,8 +168,7 @@ class VisibilityModel:
             self._shadows.move_to_end(key)
             return hit
         self.shadow_computations += 1
-        sh = segment_hits_object(self.camera_centre(robot_pose), self._points, shape, pose, self.workspace.min_m[2])
-        sh = sh.reshape(self.grid_shape)
+        sh = self._shadow_grid(self.camera_centre(robot_pose), shape, pose)
         sh.setflags(write=False)
         self._remember(self._shadows, key, sh)
         return sh
@@ -213,6 +212,22 @@ class VisibilityModel:
         cache[key] = value
         if len(cache) > self._cache_entries:
             cache.popitem(last=False)
+
+    def _shadow_grid(self, centre: np.ndarray, shape: Shape, pose: Pose2) -> np.ndarray:
+        # Every layer of a floor cell shares the segment's xy projection, so clip it against the
+        # footprint once per cell, then intersect with each layer's height interval.
+        nx, ny, nl = self.grid_shape
+        cells = self._points.reshape(nx * ny, nl, 3)[:, 0, :2]
+        lo_xy, hi_xy = footprint_interval(centre[:2], cells, shape, pose)
+        # Only cells whose segment meets the footprint before the cell can be shadowed.
+        candidates = np.nonzero((np.minimum(hi_xy, 1.0) - np.maximum(lo_xy, 0.0) > 1e-9) & (lo_xy < 1.0 - 1e-9))[0]
+        out = np.zeros((nx * ny, nl), dtype=bool)
+        if len(candidates):
+            pz = self._points.reshape(nx * ny, nl, 3)[candidates, :, 2]
+            floor = self.workspace.min_m[2]
+            z_lo, z_hi = height_interval(centre[2], pz, floor, floor + shape.height_m)
+            out[candidates] = _hit(np.maximum(lo_xy[candidates, None], z_lo), np.minimum(hi_xy[candidates, None], z_hi))
+        return out.reshape(self.grid_shape)
 
     def _static_visible(self, T_world_camera: np.ndarray) -> np.ndarray:
         centre = T_world_camera[:3, 3]
@@ -266,22 +281,41 @@ def segment_hits_object(
     margin_m: float = 0.0,
 ) -> np.ndarray:
     """Segments from `centre` to each of `points` that cross the object strictly before the point."""
-    d = points - centre
-    n = len(points)
-    # Height: z(s) = cz + s dz within [floor, floor + h].
-    z0, z1 = floor_z_m, floor_z_m + shape.height_m + margin_m
-    dz = d[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s_a = (z0 - centre[2]) / dz
-        s_b = (z1 - centre[2]) / dz
-    flat = dz == 0
-    inside_z = (centre[2] >= z0) & (centre[2] <= z1)
-    lo = np.where(flat, -np.inf if inside_z else np.inf, np.minimum(s_a, s_b))
-    hi = np.where(flat, np.inf if inside_z else -np.inf, np.maximum(s_a, s_b))
+    lo, hi = footprint_interval(centre[:2], points[:, :2], shape, pose, margin_m)
+    z_lo, z_hi = height_interval(centre[2], points[:, 2], floor_z_m, floor_z_m + shape.height_m + margin_m)
+    return _hit(np.maximum(lo, z_lo), np.minimum(hi, z_hi))
 
-    dxy = d[:, :2]
+
+def _hit(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    # Strictly before the point; a graze of zero length is no hit.
+    lo = np.maximum(lo, 0.0)
+    hi = np.minimum(hi, 1.0)
+    return (hi - lo > 1e-9) & (lo < 1.0 - 1e-9)
+
+
+def height_interval(cz: float, pz: np.ndarray, z0: float, z1: float) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters s of z(s) = cz + s (pz - cz) within [z0, z1]."""
+    dz = pz - cz
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_a = (z0 - cz) / dz
+        s_b = (z1 - cz) / dz
+    flat = dz == 0
+    inside = z0 <= cz <= z1
+    lo = np.where(flat, -np.inf if inside else np.inf, np.minimum(s_a, s_b))
+    hi = np.where(flat, np.inf if inside else -np.inf, np.maximum(s_a, s_b))
+    return lo, hi
+
+
+def footprint_interval(
+    centre_xy: np.ndarray, points_xy: np.ndarray, shape: Shape, pose: Pose2, margin_m: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters s where the 2D segment centre -> point lies inside the footprint (empty: lo >= hi)."""
+    dxy = points_xy - centre_xy
+    n = len(points_xy)
+    lo = np.full(n, -np.inf)
+    hi = np.full(n, np.inf)
     if isinstance(shape, Cylinder):
-        a_vec = centre[:2] - np.array([pose.x_m, pose.y_m])
+        a_vec = centre_xy - np.array([pose.x_m, pose.y_m])
         r = shape.radius_m + margin_m
         qa = np.einsum("ij,ij->i", dxy, dxy)
         qb = 2.0 * dxy @ a_vec
@@ -290,31 +324,26 @@ def segment_hits_object(
         ok = (disc >= 0) & (qa > 0)
         root = np.sqrt(np.where(ok, disc, 0.0))
         with np.errstate(divide="ignore", invalid="ignore"):
-            s_in = np.where(ok, (-qb - root) / (2 * qa), np.inf)
-            s_out = np.where(ok, (-qb + root) / (2 * qa), -np.inf)
+            lo = np.where(ok, (-qb - root) / (2 * qa), np.inf)
+            hi = np.where(ok, (-qb + root) / (2 * qa), -np.inf)
         vertical = qa == 0
         if np.any(vertical):
             inside = qc <= 0
-            s_in = np.where(vertical, -np.inf if inside else np.inf, s_in)
-            s_out = np.where(vertical, np.inf if inside else -np.inf, s_out)
-        lo = np.maximum(lo, s_in)
-        hi = np.minimum(hi, s_out)
-    else:
-        poly = footprint_polygon(shape, pose)
-        m = len(poly)
-        for i in range(m):
-            a, b = poly[i], poly[(i + 1) % m]
-            e = b - a
-            normal = np.array([e[1], -e[0]]) / math.hypot(e[0], e[1])  # outward for a CCW polygon
-            q = float(normal @ (a - centre[:2])) + margin_m
-            nd = dxy @ normal
-            with np.errstate(divide="ignore", invalid="ignore"):
-                s = q / nd
-            lo = np.where(nd < 0, np.maximum(lo, s), lo)
-            hi = np.where(nd > 0, np.minimum(hi, s), hi)
-            if q < 0:
-                hi = np.where(nd == 0, -np.inf, hi)
-    lo = np.maximum(lo, 0.0)
-    hi = np.minimum(hi, 1.0)
-    # Strictly before the point; a graze of zero length is no hit.
-    return (hi - lo > 1e-9) & (lo < 1.0 - 1e-9) if n else np.zeros(0, dtype=bool)
+            lo = np.where(vertical, -np.inf if inside else np.inf, lo)
+            hi = np.where(vertical, np.inf if inside else -np.inf, hi)
+        return lo, hi
+    poly = footprint_polygon(shape, pose)
+    m = len(poly)
+    for i in range(m):
+        a, b = poly[i], poly[(i + 1) % m]
+        e = b - a
+        normal = np.array([e[1], -e[0]]) / math.hypot(e[0], e[1])  # outward for a CCW polygon
+        q = float(normal @ (a - centre_xy)) + margin_m
+        nd = dxy @ normal
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = q / nd
+        lo = np.where(nd < 0, np.maximum(lo, s), lo)
+        hi = np.where(nd > 0, np.minimum(hi, s), hi)
+        if q < 0:
+            hi = np.where(nd == 0, -np.inf, hi)
+    return lo, hi
