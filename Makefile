@@ -25,6 +25,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP) system-deps
 	$(BIN)/tamp inspect $(SCENE)
+	$(BIN)/tamp plan configs/scenes/a.yaml
 
 test: $(STAMP) system-deps
 	$(BIN)/python -m pytest -q

@@ -77,6 +77,98 @@ def inspect(
         out.print(f"top view written to {png}", highlight=False)
 
 
+@app.command()
+def plan(
+    scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="a tamp-scene/1 file"),
+    planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
+    times: str = typer.Option("fixed", "--times", help="fixed (the thesis's constants); motion comes with the motion layer"),
+    time_limit: float = typer.Option(600.0, "--time-limit", help="planning time limit, s"),
+    max_actions: int = typer.Option(20, "--max-actions", help="most actions in a plan"),
+    seed: int = typer.Option(0, "--seed", help="seed of every random choice"),
+    json_path: str | None = typer.Option(None, "--json", help="write the plan JSON here (- for stdout)"),
+    no_timing: bool = typer.Option(False, "--no-timing", help="leave wall-clock planning time out of the JSON (byte-stable output)"),
+) -> None:
+    """Plan the search for the hidden target (and the grasp after it, where the scene gives its true pose)."""
+    from tamp.planner import PLANNERS, PlanOptions, plan_scene
+    from tamp.world import load_scene
+
+    if planner not in PLANNERS:
+        _fail(SceneError("--planner", "value", f"must be one of {', '.join(PLANNERS)}"))
+    if times != "fixed":
+        _fail(SceneError("--times", "value", "only 'fixed' is available until the motion layer lands"))
+    try:
+        scene = load_scene(scene_path)
+    except TampError as exc:
+        _fail(exc)
+        return
+    progress = _Progress(err) if sys.stderr.isatty() else None
+    result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed), on_expand=progress)
+    if progress is not None:
+        progress.close()
+    text = result.to_json(timing=not no_timing)
+    if json_path == "-":
+        sys.stdout.write(text)
+    else:
+        if json_path is not None:
+            Path(json_path).write_text(text)
+        _print_plan(result)
+    if not result.success:
+        raise typer.Exit(EXIT_NO_PLAN)
+
+
+class _Progress:
+    """A live line on a terminal for searches that run over a second."""
+
+    def __init__(self, console: Console) -> None:
+        import time
+
+        self._console = console
+        self._t0 = time.perf_counter()
+        self._last = 0.0
+        self._shown = False
+
+    def __call__(self, event) -> None:
+        if event.planning_time_s < 1.0 or event.planning_time_s - self._last < 0.2:
+            return
+        self._last = event.planning_time_s
+        self._shown = True
+        self._console.file.write(f"\r  searching: {event.expanded} expanded, {event.generated} generated, best f {event.g + event.h:.1f} s, {event.planning_time_s:.1f} s ")
+        self._console.file.flush()
+
+    def close(self) -> None:
+        if self._shown:
+            self._console.file.write("\n")
+
+
+def _print_plan(result) -> None:
+    s = result.stats
+    if not result.success:
+        out.print(f"[bold red]no plan[/] for scene {result.scene}: {result.reason}", highlight=False)
+    else:
+        out.print(f"[bold]scene {result.scene}[/], planner {result.planner}: expected time to find the target {result.expected_time_s:.1f} s", highlight=False)
+    for i, a in enumerate(result.actions, start=1):
+        what = {
+            "move": f"Move to pose {a.robot_pose}",
+            "grasp_place": f"Grasp {a.object} at pose {a.robot_pose}, observe, place it at {list(a.to_pose or [])}",
+            "push_aside": f"Push {a.object} {a.direction} to {list(a.to_pose or [])}",
+        }[a.type]
+        seen = "target found" if result.found and result.found["after_action"] == i else f"revealed {a.revealed:.0%} of the hidden poses"
+        out.print(f"  {i:2d}. {what}  ({a.time_s:.0f} s, at {a.cumulative_time_s:.0f} s)\n      Observe: {seen}", highlight=False)
+    if result.grasp is not None:
+        g = result.grasp
+        if g["success"]:
+            out.print(f"then grasp in {g['time_s']:.0f} s (done at {g['total_time_s']:.0f} s):", highlight=False)
+            for a in g["actions"]:
+                out.print(f"      {a['type']} {a.get('object', '')} from pose {a['robot_pose']} ({a['time_s']:.0f} s)", highlight=False)
+        else:
+            out.print(f"grasp: no plan ({g['reason']})", highlight=False)
+    out.print(
+        f"[dim]{s['nodes_expanded']} nodes expanded, {s['nodes_generated']} generated, branching {s['branching_factor']:.1f}, "
+        f"N_HT {s['hidden_poses']}, planned in {s['planning_time_s']:.2f} s[/]",
+        highlight=False,
+    )
+
+
 def _describe(shape: object) -> str:
     from tamp.geometry import Box, Cylinder
 

@@ -97,6 +97,21 @@ class HiddenPoses:
     def pose(self, i: int) -> Pose2:
         return Pose2(float(self.xy_m[i, 0]), float(self.xy_m[i, 1]), float(self.yaw_deg[i]))
 
+    def subset(self, mask: np.ndarray) -> "HiddenPoses":
+        """The poses selected by a bool mask, in the same order."""
+        mask = np.asarray(mask, dtype=bool)
+        lengths = np.diff(np.append(self.cell_start, len(self.cells)))
+        keep_cells = np.repeat(mask, lengths)
+        new_lengths = lengths[mask]
+        start = np.concatenate([[0], np.cumsum(new_lengths)[:-1]]).astype(np.int64) if len(new_lengths) else new_lengths.astype(np.int64)
+        return HiddenPoses(self.ix[mask], self.iy[mask], self.yaw_deg[mask], self.xy_m[mask], self.cells[keep_cells], start, self.grid_xy, self.band)
+
+    def min_over_cells(self, cell_values: np.ndarray) -> np.ndarray:
+        """(n,) the least of a per-floor-cell value over each pose's footprint."""
+        if self.n == 0:
+            return np.zeros(0, dtype=cell_values.dtype)
+        return np.minimum.reduceat(cell_values.ravel()[self.cells], self.cell_start)
+
     def revealed(self, visible: np.ndarray) -> np.ndarray:
         """(n,) which poses have a seen voxel in the reveal band."""
         if self.n == 0:

@@ -14,25 +14,14 @@ import math
 import numpy as np
 
 from tamp.errors import TampError
-from tamp.geometry import Cylinder, Pose2, canonical_pose, distinct_yaws_deg, footprint_distance, footprint_polygon
+from tamp.actions import inside_workspace
+from tamp.geometry import Pose2, canonical_pose, distinct_yaws_deg, footprint_distance
 from tamp.problem import build_problem
 from tamp.world import Placement, Scene, SceneObject, Target
 
 
 class PlacementFailed(TampError):
     """No placement satisfying the scene's placement rules was found within the tries."""
-
-
-def _inside(scene: Scene, obj: SceneObject) -> bool:
-    ws = scene.workspace
-    if isinstance(obj.shape, Cylinder):
-        r = obj.shape.radius_m
-        lo = (obj.pose.x_m - r, obj.pose.y_m - r)
-        hi = (obj.pose.x_m + r, obj.pose.y_m + r)
-    else:
-        poly = footprint_polygon(obj.shape, obj.pose)
-        lo, hi = poly.min(axis=0), poly.max(axis=0)
-    return lo[0] >= ws.min_m[0] and lo[1] >= ws.min_m[1] and hi[0] <= ws.max_m[0] and hi[1] <= ws.max_m[1]
 
 
 def random_placement(scene: Scene, rng: np.random.Generator, max_tries: int = 500) -> Scene:
@@ -57,7 +46,7 @@ def random_placement(scene: Scene, rng: np.random.Generator, max_tries: int = 50
                     y = anchor.pose.y_m + dist * math.sin(ang)
                 yaw = float(yaws[int(rng.integers(len(yaws)))])
                 cand = SceneObject(obj.id, obj.shape, canonical_pose(x, y, yaw))
-                if not _inside(scene, cand):
+                if not inside_workspace(scene.workspace, cand.shape, cand.pose):
                     continue
                 dists = [footprint_distance(cand.shape, cand.pose, p.shape, p.pose) for p in placed]
                 if dists and (min(dists) < gap_lo or min(dists) > gap_hi):

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from tamp.hidden import HiddenPoses, possible_target_poses
 from tamp.visibility import PinholeCamera, VisibilityModel, View, transform_from_xyz_rpy
 from tamp.world import RobotPoses, Scene, robot_pose_candidates
@@ -23,6 +25,9 @@ class SearchProblem:
     hidden: HiddenPoses
     """HT from the start observation (4.2.3)."""
     start_view: View
+    unobservable: int
+    """Poses possible at the start that no candidate pose could see even with the shelf empty;
+    left out of `hidden`, since no plan can reveal them."""
 
     def objects(self) -> list[tuple]:
         return [(o.shape, o.pose) for o in self.scene.objects]
@@ -48,4 +53,7 @@ def build_problem(scene: Scene) -> SearchProblem:
     vis = visibility_model(scene, poses)
     view = vis.view(poses.start, [(o.shape, o.pose) for o in scene.objects])
     hidden = possible_target_poses(scene.workspace, scene.target.shape, view.unknown, planning.yaw_step_deg)
-    return SearchProblem(scene, poses, vis, hidden, view)
+    observable = np.zeros(hidden.n, dtype=bool)
+    for r in range(len(poses.poses)):
+        observable |= hidden.revealed(vis.static_visible(r))
+    return SearchProblem(scene, poses, vis, hidden.subset(observable), view, int(hidden.n - observable.sum()))

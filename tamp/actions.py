@@ -1,0 +1,227 @@
+"""Actions (thesis 4.2.1), their timing and the accessibility they need (4.2.4).
+
+Timing and reachability are protocols: tamp defines them, `motion` implements them with
+OMPL and coal; here are the thesis's fixed times and a geometric reach checker (the swept
+approach corridor on the floor grid), enough for the planner and its tests.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Protocol, Sequence, Union
+
+import numpy as np
+
+from tamp.geometry import Cylinder, Pose2, Shape, footprint_contains, footprint_polygon, polygon_contains
+from tamp.manipulation import ArmGeometry, depth_along, width_across
+from tamp.world import Workspace
+
+OUT_OF_REACH, BLOCKED, MANIPULABLE = -1, 0, 1
+
+
+@dataclass(frozen=True, slots=True)
+class Move:
+    """Platform move to a robot pose candidate; observe after it."""
+
+    to_pose: int
+    kind = "move"
+
+
+@dataclass(frozen=True, slots=True)
+class GraspPlace:
+    """Grasp an object, observe while holding it, place it at `place` (same robot pose)."""
+
+    obj: int
+    place: Pose2
+    kind = "grasp_place"
+
+
+@dataclass(frozen=True, slots=True)
+class Place:
+    """Place the object already in the gripper (grasp planning, 4.3.3)."""
+
+    obj: int
+    place: Pose2
+    kind = "place"
+
+
+@dataclass(frozen=True, slots=True)
+class PushAside:
+    """Push a large object along the arm's arc; observe after the push."""
+
+    obj: int
+    direction: int
+    """+1 counter-clockwise, -1 clockwise."""
+    angle_deg: float
+    to: Pose2
+    kind = "push_aside"
+
+
+@dataclass(frozen=True, slots=True)
+class GraspTarget:
+    """Grasp the revealed target from the current robot pose."""
+
+    kind = "grasp_target"
+
+
+Action = Union[Move, GraspPlace, Place, PushAside, GraspTarget]
+
+
+class ActionTimer(Protocol):
+    """How long an action takes from a robot pose: a lower bound first, the real time on demand."""
+
+    def lower_bound_s(self, robot_pose: int, action: Action) -> float:
+        """A time never above `time_s` for the same question."""
+        ...
+
+    def time_s(self, robot_pose: int, action: Action) -> float | None:
+        """The action's time, or None when no motion achieves it (the edge is dropped)."""
+        ...
+
+    def min_manipulation_s(self) -> float:
+        """The least time any object manipulation takes (for heuristics)."""
+        ...
+
+    def min_action_s(self) -> float:
+        """The least time any action takes (for heuristics)."""
+        ...
+
+
+@dataclass(frozen=True)
+class FixedTimes:
+    """The thesis's constant action times (5.1)."""
+
+    move_s: float = 45.0
+    grasp_place_s: float = 80.0
+    push_aside_s: float = 60.0
+    grasp_target_s: float = 80.0
+
+    def _of(self, action: Action) -> float:
+        if isinstance(action, Move):
+            return self.move_s
+        if isinstance(action, (GraspPlace, Place)):
+            # A place alone (grasp planning with the object already held) costs the whole action:
+            # the thesis times actions, not their halves.
+            return self.grasp_place_s
+        if isinstance(action, PushAside):
+            return self.push_aside_s
+        return self.grasp_target_s
+
+    def lower_bound_s(self, robot_pose: int, action: Action) -> float:
+        return self._of(action)
+
+    def time_s(self, robot_pose: int, action: Action) -> float | None:
+        return self._of(action)
+
+    def min_manipulation_s(self) -> float:
+        return min(self.grasp_place_s, self.push_aside_s)
+
+    def min_action_s(self) -> float:
+        return min(self.move_s, self.grasp_place_s, self.push_aside_s, self.grasp_target_s)
+
+
+class ReachChecker(Protocol):
+    """Accessibility of objects for the arm (4.2.4); obstacles are the other objects and hidden cells."""
+
+    def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
+        """OUT_OF_REACH, BLOCKED or MANIPULABLE for grasping or pushing the object at `pose`."""
+        ...
+
+    def path_clear(self, robot_pose: int, shape: Shape, path: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
+        """Whether the object and the arm can move along `path` (a push arc) without collision."""
+        ...
+
+
+class CorridorReach:
+    """Geometric accessibility: the gripper's straight radial approach corridor on the floor grid.
+
+    Out of reach when the grasp point is outside the arm's horizontal reach; blocked when the
+    corridor (the object's width plus the fingers and `clearance_m` on each side, at most the
+    palm width; from the shelf front to the fingertips) leaves the cell through a side or back
+    board, or covers a floor cell of another object (grown by `clearance_m`) or of a
+    still-possible target pose.
+    """
+
+    def __init__(self, workspace: Workspace, arm: ArmGeometry, robot_poses: Sequence[Pose2], clearance_m: float = 0.005, cache_entries: int = 65536) -> None:
+        self.workspace = workspace
+        self.arm = arm
+        self.robot_poses = tuple(robot_poses)
+        self.clearance_m = clearance_m
+        self._cells = workspace.cell_xy()
+        self._object_masks: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._corridors: OrderedDict[tuple, np.ndarray | None] = OrderedDict()
+        self._cache_entries = cache_entries
+
+    def object_mask(self, shape: Shape, pose: Pose2) -> np.ndarray:
+        """Floor cells within `clearance_m` of the footprint."""
+        key = (shape, pose)
+        hit = self._object_masks.get(key)
+        if hit is None:
+            hit = footprint_contains(shape, pose, self._cells, margin_m=self.clearance_m + self.workspace.voxel_m / 2)
+            self._remember(self._object_masks, key, hit)
+        return hit
+
+    def corridor_mask(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True) -> np.ndarray | None:
+        """The approach corridor's floor cells, or None if it crosses a board.
+
+        A grasp reaches in until the fingertips pass the grasp point by half a finger (never past
+        the object's far side); a push only reaches the object's side (`to_far_side=False`).
+        """
+        key = (robot_pose, shape, pose, to_far_side)
+        if key in self._corridors:
+            return self._corridors[key]
+        robot = self.robot_poses[robot_pose]
+        approach = self.arm.approach_yaw_deg(robot, pose.x_m, pose.y_m)
+        rel = pose.yaw_deg - approach
+        # The gripper opens just past the object's width: the fingers' thickness plus the clearance.
+        half = min(self.arm.palm_width_m / 2, width_across(shape, rel) / 2 + self.arm.finger_thickness_m + self.clearance_m)
+        far = min(depth_along(shape, rel)[1], self.arm.finger_length_m / 2) if to_far_side else 0.0
+        poly = self.arm.corridor(robot, pose.x_m, pose.y_m, far, half, self.workspace.min_m[0])
+        ws = self.workspace
+        eps = 1e-9
+        crosses = (poly[:, 1].min() < ws.min_m[1] - eps) or (poly[:, 1].max() > ws.max_m[1] + eps) or (poly[:, 0].max() > ws.max_m[0] + eps)
+        mask = None if crosses else polygon_contains(poly, self._cells)
+        self._remember(self._corridors, key, mask)
+        return mask
+
+    def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
+        if not self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m):
+            return OUT_OF_REACH
+        corridor = self.corridor_mask(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
+        if corridor is None or (corridor & hidden_cells).any():
+            return BLOCKED
+        for s, p in others:
+            if (corridor & self.object_mask(s, p)).any():
+                return BLOCKED
+        return MANIPULABLE
+
+    def path_clear(self, robot_pose: int, shape: Shape, path: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
+        blocked = hidden_cells.copy()
+        for s, p in others:
+            blocked |= self.object_mask(s, p)
+        for pose in path:
+            if not self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m):
+                return False
+            corridor = self.corridor_mask(robot_pose, shape, pose, to_far_side=False)
+            if corridor is None or np.any(corridor & blocked):
+                return False
+            if np.any(footprint_contains(shape, pose, self._cells, margin_m=self.clearance_m) & blocked):
+                return False
+        return True
+
+    def _remember(self, cache: OrderedDict, key: tuple, value) -> None:
+        cache[key] = value
+        if len(cache) > self._cache_entries:
+            cache.popitem(last=False)
+
+
+def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2) -> bool:
+    """The footprint fits between the boards."""
+    if isinstance(shape, Cylinder):
+        r = shape.radius_m
+        lo, hi = (pose.x_m - r, pose.y_m - r), (pose.x_m + r, pose.y_m + r)
+    else:
+        poly = footprint_polygon(shape, pose)
+        lo, hi = poly.min(axis=0), poly.max(axis=0)
+    return workspace.min_m[0] <= lo[0] and workspace.min_m[1] <= lo[1] and hi[0] <= workspace.max_m[0] and hi[1] <= workspace.max_m[1]

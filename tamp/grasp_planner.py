@@ -1,0 +1,173 @@
+"""The grasp problem (thesis 4.3): the fastest actions that clear a way to the target and grasp it.
+
+Nodes are (robot pose, object poses with the target last, held object); the edge cost is
+the action's time (4.15); the heuristic is (4.16): from the best robot pose, one manipulation
+per object blocking the approach to the target, plus the grasp, plus the move there.
+Placements block the fewest approach corridors to the target (4.3.4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator
+
+import numpy as np
+
+from tamp.actions import MANIPULABLE, Action, ActionTimer, GraspPlace, GraspTarget, Move, Place, PushAside, ReachChecker, inside_workspace
+from tamp.geometry import Pose2, Shape, footprint_contains, polygon_contains
+from tamp.manipulation import ArmGeometry
+from tamp.search import Edge
+from tamp.search_planner import ObjectSearch, _replace
+
+
+@dataclass(frozen=True, slots=True)
+class GraspNode:
+    robot_pose: int
+    poses: tuple[Pose2, ...]
+    """The objects' poses, then the target's."""
+    held: int = -1
+    """Index of the object in the gripper, -1 for none."""
+    done: bool = False
+    """The target is in the gripper."""
+
+
+class GraspSearch:
+    """The grasp problem for `tamp.search.astar`; reuses the search problem's action generators."""
+
+    def __init__(self, search: ObjectSearch, target_shape: Shape, timer: ActionTimer, reach: ReachChecker, arm: ArmGeometry, sampling: bool = True) -> None:
+        self.search = search
+        self.timer = timer
+        self.reach = reach
+        self.arm = arm
+        self.sampling = sampling
+        self.shapes = search.shapes + (target_shape,)
+        self.target = len(self.shapes) - 1
+        self.n_poses = search.n_poses
+        ws = search.problem.scene.workspace
+        self._cells = ws.cell_xy()
+        self._none = np.zeros(ws.shape[:2], dtype=bool)
+        self._start: GraspNode | None = None
+
+    def with_start(self, node: GraspNode) -> "GraspSearch":
+        self._start = node
+        return self
+
+    def start(self) -> GraspNode:
+        assert self._start is not None
+        return self._start
+
+    def is_goal(self, node: GraspNode) -> bool:
+        return node.done
+
+    def rank(self, node: GraspNode, g: float, elapsed_s: float) -> float:
+        return g
+
+    def objects(self, poses, skip: int = -1) -> list[tuple[Shape, Pose2]]:
+        return [(s, p) for k, (s, p) in enumerate(zip(self.shapes, poses)) if k != skip]
+
+    def corridor_cells(self, robot_pose: int, target_pose: Pose2) -> np.ndarray:
+        """The approach corridor to the target from a robot pose (the fixed trajectory of 4.3.3)."""
+        robot = self.search.problem.robot_poses.poses[robot_pose]
+        poly = self.arm.corridor(robot, target_pose.x_m, target_pose.y_m, 0.0, self.arm.palm_width_m / 2, self.search.problem.scene.workspace.min_m[0])
+        return polygon_contains(poly, self._cells)
+
+    def blockers(self, robot_pose: int, poses: tuple[Pose2, ...], held: int = -1) -> int:
+        corridor = self.corridor_cells(robot_pose, poses[self.target])
+        return sum(
+            1
+            for k in range(self.target)
+            if k != held and np.any(corridor & footprint_contains(self.shapes[k], poses[k], self._cells))
+        )
+
+    def heuristic(self, node: GraspNode, g: float, elapsed_s: float) -> float:
+        if node.done:
+            return 0.0
+        t_mani = self.timer.min_manipulation_s()
+        extra = t_mani if node.held >= 0 else 0.0
+        best = np.inf
+        for r in range(self.n_poses):
+            move = 0.0 if r == node.robot_pose else self.timer.lower_bound_s(node.robot_pose, Move(r))
+            best = min(best, (self.blockers(r, node.poses, node.held) + 1) * t_mani + move)
+        return float(best + extra)
+
+    def successors(self, node: GraspNode, g: float, elapsed_s: float) -> Iterator[Edge[GraspNode]]:
+        for action, child in self.actions(node):
+            t = self.timer.time_s(node.robot_pose, action)
+            if t is not None:
+                yield Edge(action, child, t, t)
+
+    def actions(self, node: GraspNode) -> list[tuple[Action, GraspNode]]:
+        robot = self.search.problem.robot_poses.poses[node.robot_pose]
+        if node.held >= 0:
+            j = node.held
+            rel = self.arm.grasp(robot, self.shapes[j], node.poses[j])
+            if rel is None:
+                return []
+            children = [(Place(j, p), GraspNode(node.robot_pose, _replace(node.poses, j, p))) for p in self._placements(node, j, rel)]
+            return self._sample(children)
+        out: list[tuple[Action, GraspNode]] = []
+        for r in range(self.n_poses):
+            if r != node.robot_pose:
+                out.append((Move(r), GraspNode(r, node.poses)))
+        if self._access(node, self.target) == MANIPULABLE and self.arm.grasp(robot, self.shapes[self.target], node.poses[self.target]) is not None:
+            out.append((GraspTarget(), GraspNode(node.robot_pose, node.poses, done=True)))
+        for j in range(self.target):
+            if self._access(node, j) != MANIPULABLE:
+                continue
+            rel = self.arm.grasp(robot, self.shapes[j], node.poses[j])
+            if rel is not None:
+                children = [(GraspPlace(j, p), GraspNode(node.robot_pose, _replace(node.poses, j, p))) for p in self._placements(node, j, rel)]
+                out.extend(self._sample(children))
+            if self.arm.is_large(self.shapes[j]):
+                out.extend(self._sample(self._pushes(node, j)))
+        return out
+
+    def _access(self, node: GraspNode, j: int) -> int:
+        return self.reach.access(node.robot_pose, self.shapes[j], node.poses[j], self.objects(node.poses, j), self._none)
+
+    def _placements(self, node: GraspNode, j: int, rel: float) -> list[Pose2]:
+        # The target counts as an object here; no hidden poses are left.
+        return self.search.placements(node.robot_pose, self.shapes, node.poses, j, rel, self._none)
+
+    def _pushes(self, node: GraspNode, j: int) -> list[tuple[Action, GraspNode]]:
+        robot = self.search.problem.robot_poses.poses[node.robot_pose]
+        others = self.objects(node.poses, j)
+        out = []
+        for direction in (1, -1):
+            for angle in self.arm.push_angles_deg:
+                path = self.arm.push_path(robot, self.shapes[j], node.poses[j], direction, angle)
+                inside = all(inside_workspace(self.search.problem.scene.workspace, self.shapes[j], p) for p in path)
+                if inside and self.reach.path_clear(node.robot_pose, self.shapes[j], path, others, self._none):
+                    out.append((PushAside(j, direction, angle, path[-1]), GraspNode(node.robot_pose, _replace(node.poses, j, path[-1]))))
+        return out
+
+    def _sample(self, children: list[tuple[Action, GraspNode]]) -> list[tuple[Action, GraspNode]]:
+        """Per accessibility class, the pose blocking the fewest target corridors, farthest from the free ones."""
+        if not self.sampling or len(children) <= 1:
+            return children
+        corridors = [self.corridor_cells(r, children[0][1].poses[self.target]) for r in range(self.n_poses)]
+
+        def score(ac: tuple[Action, GraspNode]) -> tuple:
+            action, child = ac
+            j = action.obj
+            mask = footprint_contains(self.shapes[j], child.poses[j], self._cells, margin_m=0.01)
+            blocked = tuple(bool(np.any(mask & c)) for c in corridors)
+            xy = np.array([child.poses[j].x_m, child.poses[j].y_m])
+            free = [c for c, b in zip(corridors, blocked) if not b]
+            dist = np.mean([np.min(np.linalg.norm(self._cells[c] - xy, axis=1)) for c in free if c.any()]) if free else 0.0
+            return blocked, float(dist)
+
+        classes: dict[object, list] = {}
+        for ac in children:
+            acs = tuple(self.reach.access(r, self.shapes[k], ac[1].poses[k], self.objects(ac[1].poses, k), self._none) for r in range(self.n_poses) for k in range(len(self.shapes)))
+            classes.setdefault(acs, []).append(ac)
+        kept = []
+        for members in classes.values():
+            scored = [(score(ac), ac) for ac in members]
+            fewest = min(sum(s[0]) for s, _ in scored)
+            by_combo: dict[tuple, tuple] = {}
+            for (blocked, dist), ac in scored:
+                if sum(blocked) == fewest and (blocked not in by_combo or dist > by_combo[blocked][0]):
+                    by_combo[blocked] = (dist, ac)
+            kept.extend(ac for _, ac in by_combo.values())
+        return kept

@@ -1,0 +1,152 @@
+"""Grasp, place and push-aside models and the object poses they predict (thesis 3.4, 3.5).
+
+The arm is a 5-DOF arm with horizontal grasps: its gripper points radially from the
+shoulder-yaw axis, so the approach direction to a point is fixed by the robot pose. In the
+gripper frame (x along the approach, y across, the fingers closing along y) a non-round
+object turns about its grasp point by the contact-quadrant rule of 3.5.1 until two contacts
+meet in neighbouring quadrants: that is a local minimum of its width along y, reached by
+turning the way the contact torque turns it. A push with the flat plate of 3.5.2 turns the
+object the same way about its centre until a face lies against the plate, i.e. to a local
+minimum of its extent along the push direction, which in the arm frame is also y.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, rotation2
+
+
+def width_across(shape: Shape, rel_yaw_deg: float) -> float:
+    """Extent along the gripper's y axis of the object turned by rel_yaw relative to the gripper."""
+    if isinstance(shape, Cylinder):
+        return 2 * shape.radius_m
+    pts = shape.local_polygon() @ rotation2(math.radians(rel_yaw_deg)).T
+    return float(pts[:, 1].max() - pts[:, 1].min())
+
+
+def depth_along(shape: Shape, rel_yaw_deg: float) -> tuple[float, float]:
+    """Extent (min, max) along the gripper's x axis of the turned object, about its centre."""
+    if isinstance(shape, Cylinder):
+        return -shape.radius_m, shape.radius_m
+    pts = shape.local_polygon() @ rotation2(math.radians(rel_yaw_deg)).T
+    return float(pts[:, 0].min()), float(pts[:, 0].max())
+
+
+def squeeze(shape: Shape, rel_yaw_deg: float, step_deg: float = 1.0) -> float:
+    """The relative yaw the object settles at: turn towards a smaller width until it stops falling."""
+    if isinstance(shape, Cylinder):
+        return rel_yaw_deg
+    yaw = rel_yaw_deg
+    w = width_across(shape, yaw)
+    left, right = width_across(shape, yaw + step_deg), width_across(shape, yaw - step_deg)
+    if min(left, right) >= w - 1e-12:
+        return yaw
+    direction = 1.0 if left < right else -1.0
+    for _ in range(int(360 / step_deg)):
+        nxt = width_across(shape, yaw + direction * step_deg)
+        if nxt >= w - 1e-12:
+            break
+        yaw, w = yaw + direction * step_deg, nxt
+    return yaw
+
+
+def snap_yaw(yaw_deg: float, step_deg: float) -> float:
+    return (round(yaw_deg / step_deg) * step_deg) % 360.0
+
+
+@dataclass(frozen=True)
+class ArmGeometry:
+    """The numbers of horizontal manipulation, from the robot file."""
+
+    shoulder_x_m: float
+    """Shoulder-yaw axis in the base frame, forward."""
+    shoulder_y_m: float
+    reach_min_m: float
+    """Horizontal gripper-centre distance from the shoulder axis, nearest."""
+    reach_max_m: float
+    spread_min_m: float
+    """Gripper: narrowest width it holds."""
+    spread_max_m: float
+    """Gripper: widest opening."""
+    palm_width_m: float
+    """Width of the swept approach corridor."""
+    finger_length_m: float
+    finger_thickness_m: float
+    push_angles_deg: tuple[float, ...]
+    """Push-aside angles along the arc, each at least the thesis's 10 degrees."""
+    plate_width_m: float
+    yaw_step_deg: float
+
+    def shoulder_xy(self, robot: Pose2) -> np.ndarray:
+        c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
+        return np.array([robot.x_m + c * self.shoulder_x_m - s * self.shoulder_y_m, robot.y_m + s * self.shoulder_x_m + c * self.shoulder_y_m])
+
+    def _shoulder(self, robot: Pose2) -> tuple[float, float]:
+        c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
+        return robot.x_m + c * self.shoulder_x_m - s * self.shoulder_y_m, robot.y_m + s * self.shoulder_x_m + c * self.shoulder_y_m
+
+    def approach_yaw_deg(self, robot: Pose2, x_m: float, y_m: float) -> float:
+        sx, sy = self._shoulder(robot)
+        return math.degrees(math.atan2(y_m - sy, x_m - sx))
+
+    def reach_m(self, robot: Pose2, x_m: float, y_m: float) -> float:
+        sx, sy = self._shoulder(robot)
+        return math.hypot(x_m - sx, y_m - sy)
+
+    def in_reach(self, robot: Pose2, x_m: float, y_m: float) -> bool:
+        return self.reach_min_m <= self.reach_m(robot, x_m, y_m) <= self.reach_max_m
+
+    def is_large(self, shape: Shape) -> bool:
+        """Large when the gripper cannot surround its minimum bounding circle (3.2)."""
+        return 2 * shape.bounding_radius_m > self.spread_max_m
+
+    def grasp(self, robot: Pose2, shape: Shape, pose: Pose2) -> float | None:
+        """The object's yaw relative to the gripper once grasped, or None if no grasp fits (3.4.1)."""
+        approach = self.approach_yaw_deg(robot, pose.x_m, pose.y_m)
+        rel = squeeze(shape, pose.yaw_deg - approach)
+        w = width_across(shape, rel)
+        if not (self.spread_min_m <= w <= self.spread_max_m):
+            return None
+        return rel
+
+    def place_pose(self, robot: Pose2, rel_yaw_deg: float, x_m: float, y_m: float) -> Pose2:
+        """Where a held object ends up when placed with its centre at (x, y) (3.4.2)."""
+        yaw = snap_yaw(self.approach_yaw_deg(robot, x_m, y_m) + rel_yaw_deg, self.yaw_step_deg)
+        return canonical_pose(x_m, y_m, yaw)
+
+    def push_path(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, angle_deg: float, step_deg: float = 5.0) -> list[Pose2]:
+        """Poses along a push-aside arc about the shoulder (3.4.3, 3.5.2); direction +1 ccw, -1 cw."""
+        s = self.shoulder_xy(robot)
+        rho = math.hypot(pose.x_m - s[0], pose.y_m - s[1])
+        alpha = math.atan2(pose.y_m - s[1], pose.x_m - s[0])
+        rel = squeeze(shape, pose.yaw_deg - math.degrees(alpha))
+        n = max(1, int(math.ceil(angle_deg / step_deg)))
+        path = []
+        for k in range(1, n + 1):
+            phi = math.radians(direction * angle_deg * k / n)
+            x, y = s[0] + rho * math.cos(alpha + phi), s[1] + rho * math.sin(alpha + phi)
+            yaw = math.degrees(alpha + phi) + rel
+            path.append(canonical_pose(x, y, snap_yaw(yaw, self.yaw_step_deg) if k == n else yaw))
+        return path
+
+    def corridor(self, robot: Pose2, x_m: float, y_m: float, far_m: float, half_width_m: float, start_x_m: float) -> np.ndarray:
+        """The floor rectangle the gripper and its load sweep approaching (x, y) radially.
+
+        From where the approach line crosses x = start_x (the shelf front) to `far_m` beyond
+        the point, `half_width_m` to each side; counter-clockwise vertices.
+        """
+        s = self.shoulder_xy(robot)
+        d = np.array([x_m - s[0], y_m - s[1]])
+        dist = float(np.linalg.norm(d))
+        u = d / dist
+        n = np.array([-u[1], u[0]])
+        # Parameter along the approach where it enters the shelf; never behind the shoulder.
+        t0 = (start_x_m - s[0]) / u[0] if u[0] > 1e-9 else 0.0
+        t0 = max(0.0, min(t0, dist))
+        a = s + u * t0
+        b = s + u * (dist + far_m)
+        return np.array([a - n * half_width_m, b - n * half_width_m, b + n * half_width_m, a + n * half_width_m])

@@ -1,0 +1,90 @@
+"""Plans and their JSON form (`tamp-plan/1`, spec/cli.md)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+PLAN_FORMAT = "tamp-plan/1"
+
+
+@dataclass(frozen=True)
+class PlannedAction:
+    """One step of a plan as the spec's JSON shows it."""
+
+    type: str
+    robot_pose: int
+    time_s: float
+    revealed: float = 0.0
+    """Fraction of the initial possible target poses this action reveals."""
+    cumulative_time_s: float = 0.0
+    object: str | None = None
+    from_pose: tuple[float, float, float] | None = None
+    to_pose: tuple[float, float, float] | None = None
+    direction: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"type": self.type, "robot_pose": self.robot_pose}
+        if self.object is not None:
+            d["object"] = self.object
+        if self.from_pose is not None:
+            d["from"] = [_r(v) for v in self.from_pose]
+        if self.to_pose is not None:
+            d["to"] = [_r(v) for v in self.to_pose]
+        if self.direction is not None:
+            d["direction"] = self.direction
+        d["time_s"] = _r(self.time_s)
+        d["revealed"] = _r(self.revealed)
+        d["cumulative_time_s"] = _r(self.cumulative_time_s)
+        return d
+
+
+@dataclass(frozen=True)
+class Plan:
+    scene: str
+    planner: str
+    times: str
+    seed: int
+    success: bool
+    reason: str | None
+    expected_time_s: float | None
+    actions: tuple[PlannedAction, ...]
+    found: dict[str, Any] | None = None
+    grasp: dict[str, Any] | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self, timing: bool = True) -> dict[str, Any]:
+        stats = {k: (_r(v) if isinstance(v, float) else v) for k, v in self.stats.items() if timing or k != "planning_time_s"}
+        d: dict[str, Any] = {
+            "format": PLAN_FORMAT,
+            "scene": self.scene,
+            "planner": self.planner,
+            "times": self.times,
+            "seed": self.seed,
+            "success": self.success,
+            "reason": self.reason,
+            "search": {
+                "expected_time_s": None if self.expected_time_s is None else _r(self.expected_time_s),
+                "actions": [a.to_dict() for a in self.actions],
+            },
+        }
+        if self.found is not None:
+            d["found"] = self.found
+        if self.grasp is not None:
+            d["grasp"] = self.grasp
+        d["stats"] = stats
+        return d
+
+    def to_json(self, timing: bool = True) -> str:
+        """Stable bytes: fixed key order, floats rounded to 6 decimals; `timing=False` drops wall-clock time."""
+        return json.dumps(self.to_dict(timing), indent=2) + "\n"
+
+
+def expected_time_s(actions: tuple[PlannedAction, ...]) -> float:
+    """Sum over actions of revealed fraction x cumulative time (4.8-4.9)."""
+    return sum(a.revealed * a.cumulative_time_s for a in actions)
+
+
+def _r(v: float) -> float:
+    return round(float(v), 6) + 0.0

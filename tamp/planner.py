@@ -1,0 +1,178 @@
+"""Plan a scene end to end: search (4.2), then, where the target's true pose is known, the grasp (4.3).
+
+This is where the robot file is unpacked into the plain values the planner's parts take.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from tamp.actions import ActionTimer, CorridorReach, FixedTimes, GraspPlace, Move, Place, PushAside, ReachChecker
+from tamp.baselines import greedy
+from tamp.grasp_planner import GraspNode, GraspSearch
+from tamp.manipulation import ArmGeometry
+from tamp.plan import Plan, PlannedAction, expected_time_s
+from tamp.problem import SearchProblem, build_problem
+from tamp.search import Edge, ExpandEvent, Limits, astar
+from tamp.search_planner import Node, ObjectSearch, SearchOptions
+from tamp.world import RobotSpec, Scene
+
+PLANNERS = ("proposed", "greedy", "astar")
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """What `tamp plan` takes (spec/cli.md)."""
+
+    planner: str = "proposed"
+    times: str = "fixed"
+    time_limit_s: float = 600.0
+    max_actions: int = 20
+    seed: int = 0
+    placement_step_m: float = 0.02
+
+
+def arm_geometry(robot: RobotSpec) -> ArmGeometry:
+    push = robot.push
+    angles = []
+    a = push.min_angle_deg
+    while a <= push.max_angle_deg + 1e-9:
+        angles.append(round(a, 6))
+        a += push.angle_step_deg
+    return ArmGeometry(
+        shoulder_x_m=robot.arm.shoulder_xyz_m[0],
+        shoulder_y_m=robot.arm.shoulder_xyz_m[1],
+        reach_min_m=robot.arm.reach_min_m,
+        reach_max_m=robot.arm.reach_max_m,
+        spread_min_m=robot.gripper.spread_min_m,
+        spread_max_m=robot.gripper.spread_max_m,
+        palm_width_m=robot.gripper.palm_width_m,
+        finger_length_m=robot.gripper.finger_length_m,
+        finger_thickness_m=robot.gripper.finger_thickness_m,
+        push_angles_deg=tuple(angles),
+        plate_width_m=push.plate_width_m,
+        yaw_step_deg=robot.planning.yaw_step_deg,
+    )
+
+
+def fixed_times(robot: RobotSpec) -> FixedTimes:
+    t = robot.planning.action_times_s
+    return FixedTimes(t.move, t.grasp_place, t.push_aside, t.grasp_target)
+
+
+def plan_scene(
+    scene: Scene,
+    options: PlanOptions = PlanOptions(),
+    on_expand: Callable[[ExpandEvent], None] | None = None,
+    timer: ActionTimer | None = None,
+    reach: ReachChecker | None = None,
+    problem: SearchProblem | None = None,
+) -> Plan:
+    """Plan the search for the target and, if the scene gives its true pose, the grasp after it."""
+    if options.planner not in PLANNERS:
+        raise ValueError(f"planner must be one of {PLANNERS}")
+    problem = problem or build_problem(scene)
+    arm = arm_geometry(scene.robot)
+    timer = timer or fixed_times(scene.robot)
+    reach = reach or CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
+    search = ObjectSearch(problem, timer, reach, arm, SearchOptions(sampling=options.planner != "astar", placement_step_m=options.placement_step_m))
+    limits = Limits(time_limit_s=options.time_limit_s, max_depth=options.max_actions)
+    if options.planner == "greedy":
+        result = greedy(search, np.random.default_rng(options.seed), limits)
+    else:
+        result = astar(search, limits, on_expand)
+    names = [o.id for o in scene.objects]
+    actions = _planned(result.edges, search, names)
+    stats = {
+        "planning_time_s": result.stats.planning_time_s,
+        "nodes_expanded": result.stats.expanded,
+        "nodes_generated": result.stats.generated,
+        "branching_factor": round(result.stats.branching_factor, 3),
+        "hidden_poses": problem.hidden.n,
+        "hidden_poses_unobservable": problem.unobservable,
+        "motion_plans": 0,
+    }
+    found = grasp = None
+    if result.success and scene.target.pose is not None:
+        found, grasp = _found_and_grasp(scene, search, result.edges, actions, timer, reach, arm, limits, options.planner != "astar")
+    return Plan(
+        scene=scene.name,
+        planner=options.planner,
+        times=options.times,
+        seed=options.seed,
+        success=result.success,
+        reason=result.reason,
+        expected_time_s=expected_time_s(actions) if result.success else None,
+        actions=actions,
+        found=found,
+        grasp=grasp,
+        stats=stats,
+    )
+
+
+def _planned(edges: list[Edge], search: ObjectSearch, names: list[str], n_ht: int | None = None) -> tuple[PlannedAction, ...]:
+    out = []
+    node = search.start()
+    total = 0.0
+    n = n_ht or search.n_ht
+    for e in edges:
+        total += e.time_s
+        out.append(_describe(e.action, node.robot_pose, node.poses, names, e.time_s, e.revealed / n if n else 0.0, total))
+        node = e.child
+    return tuple(out)
+
+
+def _describe(action, robot_pose: int, poses, names: list[str], time_s: float, revealed: float, cumulative: float) -> PlannedAction:
+    if isinstance(action, Move):
+        return PlannedAction("move", action.to_pose, time_s, revealed, cumulative)
+    if isinstance(action, (GraspPlace, Place)):
+        return PlannedAction(action.kind, robot_pose, time_s, revealed, cumulative, names[action.obj], tuple(poses[action.obj].as_list()), tuple(action.place.as_list()))
+    if isinstance(action, PushAside):
+        return PlannedAction("push_aside", robot_pose, time_s, revealed, cumulative, names[action.obj], tuple(poses[action.obj].as_list()), tuple(action.to.as_list()), "ccw" if action.direction > 0 else "cw")
+    return PlannedAction("grasp_target", robot_pose, time_s, revealed, cumulative, "target")
+
+
+def target_index(problem: SearchProblem) -> int | None:
+    """The HT index of the target's true pose (symmetry folded), or None when it is not hidden."""
+    t = problem.scene.target
+    ht = problem.hidden
+    period = t.shape.symmetry_deg
+    yaw = 0.0 if period == 0 else t.pose.yaw_deg % period
+    match = np.nonzero((np.abs(ht.xy_m[:, 0] - t.pose.x_m) < 1e-6) & (np.abs(ht.xy_m[:, 1] - t.pose.y_m) < 1e-6) & (np.abs(ht.yaw_deg - yaw) < 1e-6))[0]
+    return int(match[0]) if len(match) else None
+
+
+def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, arm, limits, sampling: bool):
+    idx = target_index(search.problem)
+    node: Node = search.start()
+    after, held, parent = 0, -1, node
+    if idx is not None:
+        for k, e in enumerate(edges, start=1):
+            if e.child.revealed >> idx & 1:
+                after, parent = k, node
+                held = e.action.obj if isinstance(e.action, GraspPlace) else -1
+                node = e.child
+                break
+            node = e.child
+    found_time = actions[after - 1].cumulative_time_s if after else 0.0
+    found = {"after_action": after, "time_s": round(found_time, 6)}
+    poses = (parent.poses if held >= 0 else node.poses) + (scene.target.pose,)
+    # Grasp planning places on a coarser grid: its placements only need to clear corridors.
+    coarse = ObjectSearch(search.problem, timer, reach, arm, SearchOptions(placement_step_m=2 * search.options.placement_step_m))
+    gs = GraspSearch(coarse, scene.target.shape, timer, reach, arm, sampling).with_start(GraspNode(node.robot_pose, poses, held))
+    result = astar(gs, limits)
+    names = [o.id for o in scene.objects] + ["target"]
+    g_actions = []
+    gnode = gs.start()
+    total = 0.0
+    for e in result.edges:
+        total += e.time_s
+        g_actions.append(_describe(e.action, gnode.robot_pose, gnode.poses, names, e.time_s, 0.0, total).to_dict())
+        gnode = e.child
+    for a in g_actions:
+        a.pop("revealed", None)
+    grasp = {"success": result.success, "reason": result.reason, "time_s": round(total, 6), "total_time_s": round(found_time + total, 6), "actions": g_actions}
+    return found, grasp

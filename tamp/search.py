@@ -1,0 +1,161 @@
+"""A generic best-first / A* engine: open list, exact duplicate detection, statistics, limits.
+
+Costs here may depend on the elapsed time along the path (thesis 4.8), so the problem gives
+two numbers per path: `h` (the estimate of the rest) and `rank` (what orders paths that reach
+the same state; DESIGN.md: g + r * T). A state is closed the first time it is popped; a later
+path to it is dropped when its rank is not better than the best seen. The engine reports
+through an `on_expand` callback and never prints.
+"""
+
+from __future__ import annotations
+
+import heapq
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Generic, Hashable, Iterable, Protocol, TypeVar
+
+S = TypeVar("S", bound=Hashable)
+
+
+@dataclass(frozen=True)
+class Edge(Generic[S]):
+    """One successor: the action taken, the state reached, its cost and its duration."""
+
+    action: object
+    child: S
+    cost: float
+    time_s: float
+    revealed: int = 0
+    """Problem-defined payload carried into the plan (here: poses revealed by the action)."""
+
+
+class Problem(Protocol[S]):
+    def start(self) -> S: ...
+    def is_goal(self, state: S) -> bool: ...
+    def successors(self, state: S, g: float, elapsed_s: float) -> Iterable[Edge[S]]: ...
+    def heuristic(self, state: S, g: float, elapsed_s: float) -> float: ...
+    def rank(self, state: S, g: float, elapsed_s: float) -> float: ...
+
+
+@dataclass(frozen=True)
+class Limits:
+    """When the search gives up."""
+
+    time_limit_s: float = 600.0
+    """Wall-clock planning time."""
+    max_depth: int = 20
+    """Most actions in a plan (thesis 5.2)."""
+    max_generated: int = 3_000_000
+    """Memory guard: most nodes generated."""
+
+
+@dataclass(frozen=True)
+class ExpandEvent:
+    """What `on_expand` is told each time a node is expanded."""
+
+    node_id: int
+    parent_id: int
+    action: object
+    g: float
+    h: float
+    elapsed_s: float
+    depth: int
+    expanded: int
+    generated: int
+    planning_time_s: float
+
+
+@dataclass
+class SearchStats:
+    expanded: int = 0
+    generated: int = 0
+    planning_time_s: float = 0.0
+
+    @property
+    def branching_factor(self) -> float:
+        return self.generated / self.expanded if self.expanded else 0.0
+
+
+@dataclass
+class SearchResult(Generic[S]):
+    edges: list[Edge[S]]
+    """The actions from the start to the goal; empty when none was found."""
+    success: bool
+    reason: str | None
+    stats: SearchStats = field(default_factory=SearchStats)
+    final_state: S | None = None
+
+
+@dataclass
+class _Record:
+    state: object
+    g: float
+    elapsed_s: float
+    depth: int
+    parent: int
+    edge: Edge | None
+
+
+def astar(
+    problem: Problem[S],
+    limits: Limits = Limits(),
+    on_expand: Callable[[ExpandEvent], None] | None = None,
+    clock: Callable[[], float] = time.perf_counter,
+) -> SearchResult[S]:
+    """Best-first search on f = g + h with duplicate detection by `rank`."""
+    t0 = clock()
+    stats = SearchStats()
+    start = problem.start()
+    records: list[_Record] = [_Record(start, 0.0, 0.0, 0, -1, None)]
+    best_rank: dict[S, float] = {start: problem.rank(start, 0.0, 0.0)}
+    closed: set[S] = set()
+    h0 = problem.heuristic(start, 0.0, 0.0)
+    # (f, -depth, insertion id): ties go to deeper nodes, then to the first generated.
+    heap: list[tuple[float, int, int]] = [(h0, 0, 0)]
+    stats.generated = 1
+    while heap:
+        f, _, rid = heapq.heappop(heap)
+        rec = records[rid]
+        state = rec.state
+        if state in closed:
+            continue
+        closed.add(state)
+        if problem.is_goal(state):
+            stats.planning_time_s = clock() - t0
+            return SearchResult(_path(records, rid), True, None, stats, state)
+        elapsed = clock() - t0
+        if elapsed > limits.time_limit_s:
+            stats.planning_time_s = elapsed
+            return SearchResult([], False, f"time limit of {limits.time_limit_s:g} s reached", stats)
+        if stats.generated > limits.max_generated:
+            stats.planning_time_s = elapsed
+            return SearchResult([], False, f"memory guard: more than {limits.max_generated} nodes generated", stats)
+        stats.expanded += 1
+        if on_expand is not None:
+            on_expand(ExpandEvent(rid, rec.parent, rec.edge.action if rec.edge else None, rec.g, f - rec.g, rec.elapsed_s, rec.depth, stats.expanded, stats.generated, elapsed))
+        if rec.depth >= limits.max_depth:
+            continue
+        for edge in problem.successors(state, rec.g, rec.elapsed_s):
+            child = edge.child
+            if child in closed:
+                continue
+            g = rec.g + edge.cost
+            t = rec.elapsed_s + edge.time_s
+            rank = problem.rank(child, g, t)
+            old = best_rank.get(child)
+            if old is not None and old <= rank + 1e-12:
+                continue
+            best_rank[child] = rank
+            records.append(_Record(child, g, t, rec.depth + 1, rid, edge))
+            stats.generated += 1
+            heapq.heappush(heap, (g + problem.heuristic(child, g, t), -(rec.depth + 1), len(records) - 1))
+    stats.planning_time_s = clock() - t0
+    return SearchResult([], False, f"no action sequence of at most {limits.max_depth} actions reaches the goal", stats)
+
+
+def _path(records: list[_Record], rid: int) -> list[Edge]:
+    edges = []
+    while records[rid].edge is not None:
+        edges.append(records[rid].edge)
+        rid = records[rid].parent
+    return edges[::-1]

@@ -1,0 +1,310 @@
+"""The object-search problem (thesis 4.2): nodes, edge cost, heuristics and action sampling.
+
+A node is (robot pose, object poses, reveal state). An action revealing Δn of the N_HT
+poses after elapsed time T and taking t costs (Δn / N)(T + t) (4.8); the sum along a plan
+is its expected time to reveal the target. Paths to one state are ranked by g + r T, r the
+unrevealed fraction (DESIGN.md), which keeps duplicate detection exact.
+
+Heuristic. The thesis's f_fs (4.10) and greedy f_fg (4.11) relax the problem to "observe
+from every pose at once, remove objects, all accessible". The greedy order of removals is
+not always the relaxed optimum, so here the relaxation is solved exactly instead: a voxel
+is seen once the objects shadowing or holding it are out of the way, so a hidden pose needs
+at least k_min(p) = min over robot poses and its reveal-band voxels of the number of such
+objects, and at least one action. The bound sum_p (T + max(1, k_min) t_min) / N dominates
+f_fs, is admissible and consistent (moving one object changes any k_min by at most one).
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Iterator, Sequence
+
+import numpy as np
+
+from tamp.actions import (
+    MANIPULABLE,
+    Action,
+    ActionTimer,
+    GraspPlace,
+    Move,
+    PushAside,
+    ReachChecker,
+    inside_workspace,
+)
+from tamp.geometry import Pose2, Shape, footprint_contains
+from tamp.hidden import RevealState
+from tamp.manipulation import ArmGeometry
+from tamp.problem import SearchProblem
+from tamp.search import Edge
+
+
+@dataclass(frozen=True, slots=True)
+class Node:
+    """A search state (4.7)."""
+
+    robot_pose: int
+    """Index into the robot pose candidates."""
+    poses: tuple[Pose2, ...]
+    """Object poses, ordered as the scene's objects."""
+    revealed: int
+    """Reveal state (4.4) as a bitset over HT."""
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """How the search samples actions."""
+
+    sampling: bool = True
+    """Keep one representative per accessibility class (4.2.7); False: exhaustive A*."""
+    placement_step_m: float = 0.02
+    """Grid step of candidate placement positions."""
+    placement_clearance_m: float = 0.02
+    """Least free distance between a placed object and any other object."""
+    widen: bool = True
+    """Also keep, per class, the representative that frees the most blocked objects (beyond the thesis)."""
+
+
+class ObjectSearch:
+    """The object-search problem for `tamp.search.astar`."""
+
+    def __init__(self, problem: SearchProblem, timer: ActionTimer, reach: ReachChecker, arm: ArmGeometry, options: SearchOptions = SearchOptions()) -> None:
+        self.problem = problem
+        self.timer = timer
+        self.reach = reach
+        self.arm = arm
+        self.options = options
+        self.shapes: tuple[Shape, ...] = tuple(o.shape for o in problem.scene.objects)
+        self.n_ht = problem.hidden.n
+        self.all_bits = (1 << self.n_ht) - 1
+        self.n_poses = len(problem.robot_poses.poses)
+        ws = problem.scene.workspace
+        step = options.placement_step_m
+        xs = np.arange(ws.min_m[0] + step / 2, ws.max_m[0], step)
+        ys = np.arange(ws.min_m[1] + step / 2, ws.max_m[1], step)
+        self._place_grid = [(round(float(x), 6), round(float(y), 6)) for x in xs for y in ys]
+        self._reveal_cache: OrderedDict[tuple, int] = OrderedDict()
+        self._hidden_cells_cache: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._bound_cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._footprint_cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._cells = ws.cell_xy()
+        self._t_min = timer.min_action_s()
+        self.start_node = Node(problem.robot_poses.start, tuple(o.pose for o in problem.scene.objects), 0)
+
+    # -- the search.Problem protocol ---------------------------------------------------------
+
+    def start(self) -> Node:
+        return self.start_node
+
+    def is_goal(self, node: Node) -> bool:
+        return node.revealed == self.all_bits
+
+    def rank(self, node: Node, g: float, elapsed_s: float) -> float:
+        return g + self._remaining(node) * elapsed_s
+
+    def heuristic(self, node: Node, g: float, elapsed_s: float) -> float:
+        r = self._remaining(node)
+        if r == 0:
+            return 0.0
+        return r * elapsed_s + self._t_min * self._removal_weight(node)
+
+    def successors(self, node: Node, g: float, elapsed_s: float) -> Iterator[Edge[Node]]:
+        for action, child in self.actions(node):
+            t = self.timer.time_s(node.robot_pose, action)
+            if t is None:
+                continue
+            delta = (child.revealed & ~node.revealed).bit_count()
+            yield Edge(action, child, delta / self.n_ht * (elapsed_s + t), t, delta)
+
+    # -- actions -----------------------------------------------------------------------------
+
+    def objects(self, poses: Sequence[Pose2], skip: int = -1) -> list[tuple[Shape, Pose2]]:
+        return [(s, p) for k, (s, p) in enumerate(zip(self.shapes, poses)) if k != skip]
+
+    def reveal_bits(self, robot_pose: int, poses: tuple[Pose2, ...], skip: int = -1) -> int:
+        """HT poses seen from a robot pose with these objects (object `skip` out of the shelf)."""
+        key = (robot_pose, poses, skip)
+        hit = self._reveal_cache.get(key)
+        if hit is None:
+            view = self.problem.visibility.view(robot_pose, self.objects(poses, skip))
+            hit = self.problem.hidden.revealed_bits(view.visible)
+            _remember(self._reveal_cache, key, hit)
+        return hit
+
+    def hidden_cells(self, revealed: int) -> np.ndarray:
+        """Floor cells of the still-possible target poses: obstacles for the arm (4.2.4)."""
+        hit = self._hidden_cells_cache.get(revealed)
+        if hit is None:
+            hit = self.problem.hidden.cell_mask(~RevealState(revealed, self.n_ht).mask())
+            _remember(self._hidden_cells_cache, revealed, hit)
+        return hit
+
+    def access(self, robot_pose: int, poses: tuple[Pose2, ...], j: int, revealed: int) -> int:
+        return self.reach.access(robot_pose, self.shapes[j], poses[j], self.objects(poses, j), self.hidden_cells(revealed))
+
+    def accessibility_state(self, poses: tuple[Pose2, ...], revealed: int) -> tuple[int, ...]:
+        """ACS (4.6): the access class of every object from every robot pose."""
+        return tuple(self.access(r, poses, j, revealed) for r in range(self.n_poses) for j in range(len(poses)))
+
+    def actions(self, node: Node) -> list[tuple[Action, Node]]:
+        """Every action the search considers at `node`, with the node it leads to."""
+        out: list[tuple[Action, Node]] = []
+        for r in range(self.n_poses):
+            if r != node.robot_pose:
+                out.append((Move(r), Node(r, node.poses, node.revealed | self.reveal_bits(r, node.poses))))
+        for j in range(len(self.shapes)):
+            if self.access(node.robot_pose, node.poses, j, node.revealed) != MANIPULABLE:
+                continue
+            out.extend(self._grasp_place(node, j))
+            if self.arm.is_large(self.shapes[j]):
+                out.extend(self._push_aside(node, j))
+        return out
+
+    def placements(self, robot_pose: int, shapes: Sequence[Shape], poses: Sequence[Pose2], j: int, rel_yaw_deg: float, hidden: np.ndarray) -> list[Pose2]:
+        """Feasible placement poses of held object j from a robot pose, in grid order.
+
+        Free of the other objects by the placement clearance, of the still-possible target
+        poses' cells, inside the shelf, and reachable through a clear approach corridor.
+        """
+        shape = shapes[j]
+        robot = self.problem.robot_poses.poses[robot_pose]
+        others = [(s, p) for k, (s, p) in enumerate(zip(shapes, poses)) if k != j]
+        blocked = hidden.copy()
+        for s, p in others:
+            blocked |= self._footprint_cells(s, p)
+        margin = self.options.placement_clearance_m
+        ws = self.problem.scene.workspace
+        out = []
+        for x, y in self._place_grid:
+            if not self.arm.in_reach(robot, x, y):
+                continue
+            pose = self.arm.place_pose(robot, rel_yaw_deg, x, y)
+            if not inside_workspace(ws, shape, pose):
+                continue
+            if np.any(footprint_contains(shape, pose, self._cells, margin_m=margin) & blocked):
+                continue
+            if self.reach.access(robot_pose, shape, pose, others, hidden) != MANIPULABLE:
+                continue
+            out.append(pose)
+        return out
+
+    def _footprint_cells(self, shape: Shape, pose: Pose2) -> np.ndarray:
+        key = (shape, pose)
+        hit = self._footprint_cache.get(key)
+        if hit is None:
+            hit = footprint_contains(shape, pose, self._cells)
+            _remember(self._footprint_cache, key, hit)
+        return hit
+
+    def _grasp_place(self, node: Node, j: int) -> list[tuple[Action, Node]]:
+        robot = self.problem.robot_poses.poses[node.robot_pose]
+        rel = self.arm.grasp(robot, self.shapes[j], node.poses[j])
+        if rel is None:
+            return []
+        held_bits = node.revealed | self.reveal_bits(node.robot_pose, node.poses, skip=j)
+        children = []
+        for pose in self.placements(node.robot_pose, self.shapes, node.poses, j, rel, self.hidden_cells(held_bits)):
+            poses = _replace(node.poses, j, pose)
+            children.append((GraspPlace(j, pose), Node(node.robot_pose, poses, held_bits)))
+        return self._sample(children, j, lambda child: self.accessibility_state(child.poses, child.revealed))
+
+    def _push_aside(self, node: Node, j: int) -> list[tuple[Action, Node]]:
+        robot = self.problem.robot_poses.poses[node.robot_pose]
+        shape = self.shapes[j]
+        others = self.objects(node.poses, j)
+        hidden = self.hidden_cells(node.revealed)
+        ws = self.problem.scene.workspace
+        children = []
+        for direction in (1, -1):
+            for angle in self.arm.push_angles_deg:
+                path = self.arm.push_path(robot, shape, node.poses[j], direction, angle)
+                if not all(inside_workspace(ws, shape, p) for p in path):
+                    continue
+                if not self.reach.path_clear(node.robot_pose, shape, path, others, hidden):
+                    continue
+                poses = _replace(node.poses, j, path[-1])
+                bits = node.revealed | self.reveal_bits(node.robot_pose, poses)
+                children.append((PushAside(j, direction, angle, path[-1]), Node(node.robot_pose, poses, bits)))
+        return self._sample(children, j, lambda child: (child.revealed, self.accessibility_state(child.poses, child.revealed)))
+
+    def _sample(self, children: list[tuple[Action, Node]], j: int, key) -> list[tuple[Action, Node]]:
+        """One representative per class: the placement hiding the fewest remaining poses (4.2.7)."""
+        if not self.options.sampling or len(children) <= 1:
+            return children
+        classes: dict[object, list[tuple[Action, Node]]] = {}
+        for action, child in children:
+            classes.setdefault(key(child), []).append((action, child))
+        kept = []
+        for members in classes.values():  # insertion order: deterministic
+            best = min(members, key=lambda ac: (self.occlusion(ac[1], j), -ac[1].poses[j].x_m, ac[1].poses[j].y_m, ac[1].poses[j].yaw_deg))
+            kept.append(best)
+        if self.options.widen:
+            kept = self._widen(kept, children, j)
+        return kept
+
+    def _widen(self, kept: list[tuple[Action, Node]], children: list[tuple[Action, Node]], j: int) -> list[tuple[Action, Node]]:
+        # Thesis Figure 5.2: when every class representative leaves some object blocked from
+        # every pose, the search can get stuck for good. Keep also the child that leaves the
+        # fewest objects blocked everywhere, if no representative does as well.
+        def stuck(node: Node) -> int:
+            acs = self.accessibility_state(node.poses, node.revealed)
+            n = len(self.shapes)
+            return sum(1 for k in range(n) if all(acs[r * n + k] != MANIPULABLE for r in range(self.n_poses)))
+
+        best_kept = min(stuck(c) for _, c in kept)
+        best_all = min(children, key=lambda ac: (stuck(ac[1]), self.occlusion(ac[1], j)))
+        if stuck(best_all[1]) < best_kept and best_all not in kept:
+            kept.append(best_all)
+        return kept
+
+    def occlusion(self, child: Node, j: int) -> int:
+        """How many remaining HT poses object j hides at its new pose, summed over robot poses."""
+        remaining = self.all_bits & ~child.revealed
+        if not remaining:
+            return 0
+        total = 0
+        for r in range(self.n_poses):
+            without = self.reveal_bits(r, child.poses, skip=j)
+            with_obj = self.reveal_bits(r, child.poses)
+            total += (without & ~with_obj & remaining).bit_count()
+        return total
+
+    # -- heuristic ---------------------------------------------------------------------------
+
+    def _remaining(self, node: Node) -> float:
+        return (self.n_ht - node.revealed.bit_count()) / self.n_ht if self.n_ht else 0.0
+
+    def removal_counts(self, poses: tuple[Pose2, ...]) -> np.ndarray:
+        """(N_HT,) k_min: the fewest objects to take away before some candidate pose sees the pose."""
+        hit = self._bound_cache.get(poses)
+        if hit is not None:
+            return hit
+        vis, ht = self.problem.visibility, self.problem.hidden
+        band = ht.band
+        best = None
+        objects = self.objects(poses)
+        for r in range(self.n_poses):
+            count = np.zeros(vis.grid_shape[:2] + (band.stop - band.start,), dtype=np.int16)
+            for shape, pose in objects:
+                count += (vis.shadow(r, shape, pose)[:, :, band] | vis.occupancy(shape, pose)[:, :, band]).astype(np.int16)
+            count = np.where(vis.static_visible(r)[:, :, band], count, np.int16(10_000)).min(axis=2)
+            best = count if best is None else np.minimum(best, count)
+        k = ht.min_over_cells(best).astype(np.int64)
+        _remember(self._bound_cache, poses, k)
+        return k
+
+    def _removal_weight(self, node: Node) -> float:
+        k = np.maximum(1, self.removal_counts(node.poses))
+        if node.revealed:
+            k = k[~RevealState(node.revealed, self.n_ht).mask()]
+        return float(k.sum()) / self.n_ht
+
+
+def _replace(poses: tuple[Pose2, ...], j: int, pose: Pose2) -> tuple[Pose2, ...]:
+    return poses[:j] + (pose,) + poses[j + 1 :]
+
+
+def _remember(cache: OrderedDict, key, value, limit: int = 200_000) -> None:
+    cache[key] = value
+    if len(cache) > limit:
+        cache.popitem(last=False)

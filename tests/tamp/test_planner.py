@@ -1,0 +1,152 @@
+"""The search planners on tiny scenes with known optima, and plan-level properties on shipped scenes."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tamp.actions import MANIPULABLE, CorridorReach, GraspPlace, Move, PushAside
+from tamp.geometry import Cylinder, footprint_distance
+from tamp.planner import PlanOptions, arm_geometry, fixed_times, plan_scene
+from tamp.problem import build_problem
+from tamp.search import Limits, astar
+from tamp.search_planner import ObjectSearch, SearchOptions
+from tamp.world import SceneObject, load_scene
+
+from tests.conftest import ROOT
+
+
+def _tiny_scene(scene_paths, keep: tuple[int, ...]):
+    """Scene b with only some of its bottles: small enough to enumerate, and a move alone is not enough."""
+    base = load_scene(scene_paths["b"])
+    return dataclasses.replace(base, name="tiny", objects=tuple(base.objects[i] for i in keep))
+
+
+def _search(scene, sampling: bool, step: float):
+    problem = build_problem(scene)
+    arm = arm_geometry(scene.robot)
+    reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
+    return ObjectSearch(problem, fixed_times(scene.robot), reach, arm, SearchOptions(sampling=sampling, placement_step_m=step))
+
+
+def _brute_force(search: ObjectSearch, depth: int) -> float:
+    """The least expected time over every action sequence of at most `depth` actions."""
+    best = np.inf
+
+    def dfs(node, g, t, d):
+        nonlocal best
+        if search.is_goal(node):
+            best = min(best, g)
+            return
+        if d == depth or g >= best:
+            return
+        for edge in search.successors(node, g, t):
+            dfs(edge.child, g + edge.cost, t + edge.time_s, d + 1)
+
+    dfs(search.start(), 0.0, 0.0, 0)
+    return best
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("keep", [(0, 1), (1, 2)])
+def test_exhaustive_astar_equals_brute_force_and_proposed_is_never_better(scene_paths, keep):
+    scene = _tiny_scene(scene_paths, keep)
+    exhaustive = _search(scene, sampling=False, step=0.07)
+    result = astar(exhaustive, Limits(max_depth=4))
+    assert result.success
+    optimum = _brute_force(_search(scene, sampling=False, step=0.07), depth=4)
+    g = sum(e.cost for e in result.edges)
+    assert g == pytest.approx(optimum, rel=1e-9)
+    assert len(result.edges) >= 2 and any(not isinstance(e.action, Move) for e in result.edges)
+    proposed = astar(_search(scene, sampling=True, step=0.07), Limits(max_depth=4))
+    assert proposed.success
+    assert sum(e.cost for e in proposed.edges) >= optimum - 1e-9
+
+
+def test_heuristic_is_admissible_at_the_start(scene_paths):
+    scene = _tiny_scene(scene_paths, (0, 1))
+    search = _search(scene, sampling=False, step=0.07)
+    result = astar(search, Limits(max_depth=4))
+    assert search.heuristic(search.start(), 0.0, 0.0) <= sum(e.cost for e in result.edges) + 1e-9
+
+
+def _replay(scene, plan_dict):
+    """Check a plan step by step: no overlaps, manipulated objects accessible, every pose revealed."""
+    problem = build_problem(scene)
+    search = _search(scene, sampling=True, step=0.02)
+    node = search.start()
+    names = [o.id for o in scene.objects]
+    revealed = 0
+    for a in plan_dict["search"]["actions"]:
+        match = None
+        for action, child in search.actions(node):
+            if a["type"] == "move" and isinstance(action, Move) and action.to_pose == a["robot_pose"]:
+                match = child
+            elif a["type"] in ("grasp_place", "push_aside") and not isinstance(action, Move) and names[action.obj] == a["object"]:
+                to = action.place if isinstance(action, GraspPlace) else action.to
+                if np.allclose(to.as_list(), a["to"]):
+                    assert search.access(node.robot_pose, node.poses, action.obj, node.revealed) == MANIPULABLE
+                    match = child
+        assert match is not None, f"action {a} is not feasible where it stands"
+        assert match.revealed.bit_count() - node.revealed.bit_count() == round(a["revealed"] * problem.hidden.n)
+        node = match
+        objs = search.objects(node.poses)
+        for i in range(len(objs)):
+            for k in range(i + 1, len(objs)):
+                assert footprint_distance(*objs[i], *objs[k]) > 0
+        revealed = node.revealed
+    assert revealed == search.all_bits
+
+
+@pytest.mark.parametrize("name", ["a", "b", "c"])
+def test_plans_on_shipped_scenes_replay_and_sum_up(scene_paths, name):
+    scene = load_scene(scene_paths[name])
+    plan = plan_scene(scene, PlanOptions(time_limit_s=120))
+    assert plan.success, plan.reason
+    d = plan.to_dict()
+    acts = d["search"]["actions"]
+    assert sum(a["revealed"] for a in acts) == pytest.approx(1.0)
+    assert d["search"]["expected_time_s"] == pytest.approx(sum(a["revealed"] * a["cumulative_time_s"] for a in acts), abs=1e-3)  # fractions are rounded to 6 decimals
+    assert all(b["cumulative_time_s"] == pytest.approx(a["cumulative_time_s"] + b["time_s"]) for a, b in zip(acts, acts[1:]))
+    _replay(scene, d)
+    # The target's true pose is revealed by the action the plan says.
+    assert 1 <= d["found"]["after_action"] <= len(acts)
+
+
+def test_greedy_plan_is_valid_and_not_better_than_proposed(scene_paths):
+    scene = load_scene(scene_paths["a"])
+    proposed = plan_scene(scene, PlanOptions(time_limit_s=120))
+    greedy = plan_scene(scene, PlanOptions(planner="greedy"))
+    if greedy.success:
+        _replay(scene, greedy.to_dict())
+        assert greedy.expected_time_s >= proposed.expected_time_s - 1e-6
+
+
+def test_same_seed_same_json_bytes(tmp_path):
+    outs = []
+    for k in range(2):
+        path = tmp_path / f"plan{k}.json"
+        res = subprocess.run(
+            [sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/b.yaml", "--json", str(path), "--no-timing", "--seed", "3"],
+            cwd=ROOT, capture_output=True, text=True, timeout=300,
+        )
+        assert res.returncode == 0, res.stderr
+        outs.append(path.read_bytes())
+    assert outs[0] == outs[1]
+    d = json.loads(outs[0])
+    assert d["format"] == "tamp-plan/1" and d["seed"] == 3 and "planning_time_s" not in d["stats"]
+
+
+def test_plan_json_to_stdout_and_exit_codes(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--json", "-"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0
+    assert json.loads(res.stdout)["success"] is True
+    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--max-actions", "1"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 1 and "no plan" in res.stdout
+    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--planner", "magic"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and "--planner" in res.stderr
