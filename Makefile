@@ -35,6 +35,7 @@ test-fast: $(STAMP) system-deps
 
 bench: $(STAMP) system-deps
 	$(BIN)/python benchmarks/visibility.py
+	$(BIN)/python benchmarks/planner.py 60
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -132,6 +132,10 @@ class ReachChecker(Protocol):
         """Whether the object and the arm can move along `path` (a push arc) without collision."""
         ...
 
+    def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
+        """Whether `other` at `other_pose` is in the way of manipulating the object at `pose`."""
+        ...
+
 
 class CorridorReach:
     """Geometric accessibility: the gripper's straight radial approach corridor on the floor grid.
@@ -196,17 +200,26 @@ class CorridorReach:
                 return BLOCKED
         return MANIPULABLE
 
+    def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
+        corridor = self.corridor_mask(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
+        return corridor is not None and bool((corridor & self.object_mask(other, other_pose)).any())
+
     def path_clear(self, robot_pose: int, shape: Shape, path: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
-        blocked = hidden_cells.copy()
+        objects = np.zeros_like(hidden_cells)
         for s, p in others:
-            blocked |= self.object_mask(s, p)
+            objects |= self.object_mask(s, p)
+        blocked = objects | hidden_cells
         for pose in path:
             if not self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m):
                 return False
             corridor = self.corridor_mask(robot_pose, shape, pose, to_far_side=False)
             if corridor is None or np.any(corridor & blocked):
                 return False
-            if np.any(footprint_contains(shape, pose, self._cells, margin_m=self.clearance_m) & blocked):
+            # The object keeps its clearance from other objects; a possible target pose is hit
+            # only if the footprint itself covers its cells.
+            if np.any(footprint_contains(shape, pose, self._cells, margin_m=self.clearance_m) & objects):
+                return False
+            if np.any(footprint_contains(shape, pose, self._cells) & hidden_cells):
                 return False
         return True
 

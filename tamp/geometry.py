@@ -7,7 +7,7 @@ Objects stand on the shelf floor and are vertical extrusions of a convex footpri
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Union
 
 import numpy as np
@@ -37,10 +37,10 @@ class Pose2:
 
 def canonical_pose(x_m: float, y_m: float, yaw_deg: float) -> Pose2:
     """A pose rounded to micrometres and microdegrees, so equal poses hash equal."""
-    yaw = round(yaw_deg % 360.0, 6)
+    yaw = round(float(yaw_deg) % 360.0, 6)
     if yaw >= 360.0:
         yaw = 0.0
-    return Pose2(round(x_m, 6) + 0.0, round(y_m, 6) + 0.0, yaw + 0.0)
+    return Pose2(round(float(x_m), 6) + 0.0, round(float(y_m), 6) + 0.0, yaw + 0.0)
 
 
 def rotation2(yaw_rad: float) -> np.ndarray:
@@ -98,6 +98,10 @@ class Prism:
 
     height_m: float
     footprint_m: tuple[tuple[float, float], ...]
+    _radius_m: float = field(init=False, repr=False, compare=False, default=0.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_radius_m", min_enclosing_circle_radius(np.asarray(self.footprint_m, dtype=float)))
 
     @property
     def symmetry_deg(self) -> float:
@@ -108,7 +112,7 @@ class Prism:
 
     @property
     def bounding_radius_m(self) -> float:
-        return min_enclosing_circle_radius(self.local_polygon())
+        return self._radius_m
 
 
 Shape = Union[Cylinder, Box, Prism]

@@ -119,18 +119,22 @@ class ArmGeometry:
         return canonical_pose(x_m, y_m, yaw)
 
     def push_path(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, angle_deg: float, step_deg: float = 5.0) -> list[Pose2]:
-        """Poses along a push-aside arc about the shoulder (3.4.3, 3.5.2); direction +1 ccw, -1 cw."""
-        s = self.shoulder_xy(robot)
-        rho = math.hypot(pose.x_m - s[0], pose.y_m - s[1])
-        alpha = math.atan2(pose.y_m - s[1], pose.x_m - s[0])
-        rel = squeeze(shape, pose.yaw_deg - math.degrees(alpha))
+        """Poses along a push-aside arc about the shoulder (3.4.3, 3.5.2); direction +1 ccw, -1 cw.
+
+        The thesis models the object's motion as a pure translation along the arm's circular
+        trajectory plus a pure rotation about its centre: the turn that settles a face against
+        the plate. So the centre follows the arc while the yaw changes only by that settling turn.
+        """
+        sx, sy = self._shoulder(robot)
+        rho = math.hypot(pose.x_m - sx, pose.y_m - sy)
+        alpha = math.atan2(pose.y_m - sy, pose.x_m - sx)
+        rel = pose.yaw_deg - math.degrees(alpha)
+        yaw = snap_yaw(pose.yaw_deg + squeeze(shape, rel) - rel, self.yaw_step_deg)
         n = max(1, int(math.ceil(angle_deg / step_deg)))
         path = []
         for k in range(1, n + 1):
             phi = math.radians(direction * angle_deg * k / n)
-            x, y = s[0] + rho * math.cos(alpha + phi), s[1] + rho * math.sin(alpha + phi)
-            yaw = math.degrees(alpha + phi) + rel
-            path.append(canonical_pose(x, y, snap_yaw(yaw, self.yaw_step_deg) if k == n else yaw))
+            path.append(canonical_pose(sx + rho * math.cos(alpha + phi), sy + rho * math.sin(alpha + phi), yaw))
         return path
 
     def corridor(self, robot: Pose2, x_m: float, y_m: float, far_m: float, half_width_m: float, start_x_m: float) -> np.ndarray:

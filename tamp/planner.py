@@ -32,7 +32,7 @@ class PlanOptions:
     time_limit_s: float = 600.0
     max_actions: int = 20
     seed: int = 0
-    placement_step_m: float = 0.02
+    placement_step_m: float = 0.03
 
 
 def arm_geometry(robot: RobotSpec) -> ArmGeometry:

@@ -23,6 +23,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from tamp.actions import (
+    BLOCKED,
     MANIPULABLE,
     Action,
     ActionTimer,
@@ -57,8 +58,8 @@ class SearchOptions:
 
     sampling: bool = True
     """Keep one representative per accessibility class (4.2.7); False: exhaustive A*."""
-    placement_step_m: float = 0.02
-    """Grid step of candidate placement positions."""
+    placement_step_m: float = 0.03
+    """Grid step of candidate placement positions (rounded to whole voxels)."""
     placement_clearance_m: float = 0.02
     """Least free distance between a placed object and any other object."""
     widen: bool = True
@@ -79,10 +80,13 @@ class ObjectSearch:
         self.all_bits = (1 << self.n_ht) - 1
         self.n_poses = len(problem.robot_poses.poses)
         ws = problem.scene.workspace
-        step = options.placement_step_m
-        xs = np.arange(ws.min_m[0] + step / 2, ws.max_m[0], step)
-        ys = np.arange(ws.min_m[1] + step / 2, ws.max_m[1], step)
-        self._place_grid = [(round(float(x), 6), round(float(y), 6)) for x in xs for y in ys]
+        # Candidate placement positions: cell centres every `stride` cells, so footprints rasterise
+        # by shifting a precomputed kernel.
+        stride = max(1, int(round(options.placement_step_m / ws.voxel_m)))
+        nx, ny = ws.shape[:2]
+        first = stride // 2
+        self._place_grid = [(ix, iy) + ws.cell_centre(ix, iy) for ix in range(first, nx, stride) for iy in range(first, ny, stride)]
+        self._kernels: dict[tuple, np.ndarray] = {}
         self._reveal_cache: OrderedDict[tuple, int] = OrderedDict()
         self._hidden_cells_cache: OrderedDict[int, np.ndarray] = OrderedDict()
         self._bound_cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
@@ -146,6 +150,31 @@ class ObjectSearch:
         """ACS (4.6): the access class of every object from every robot pose."""
         return tuple(self.access(r, poses, j, revealed) for r in range(self.n_poses) for j in range(len(poses)))
 
+    def _acs_without(self, poses: tuple[Pose2, ...], j: int, revealed: int) -> dict[tuple[int, int], int]:
+        """Access of every object but j, with j out of the shelf: the part of ACS its placement leaves alone."""
+        hidden = self.hidden_cells(revealed)
+        out = {}
+        for r in range(self.n_poses):
+            for k in range(len(poses)):
+                if k != j:
+                    others = [(s, p) for m, (s, p) in enumerate(zip(self.shapes, poses)) if m not in (j, k)]
+                    out[(r, k)] = self.reach.access(r, self.shapes[k], poses[k], others, hidden)
+        return out
+
+    def _acs_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, revealed: int) -> tuple[int, ...]:
+        """ACS (4.6) after object j moved to poses[j], from the ACS without j (same as the full check)."""
+        acs = []
+        for r in range(self.n_poses):
+            for k in range(len(poses)):
+                if k == j:
+                    acs.append(self.access(r, poses, j, revealed))
+                else:
+                    a = base[(r, k)]
+                    if a == MANIPULABLE and self.reach.blocks(r, self.shapes[k], poses[k], self.shapes[j], poses[j]):
+                        a = BLOCKED
+                    acs.append(a)
+        return tuple(acs)
+
     def actions(self, node: Node) -> list[tuple[Action, Node]]:
         """Every action the search considers at `node`, with the node it leads to."""
         out: list[tuple[Action, Node]] = []
@@ -172,21 +201,41 @@ class ObjectSearch:
         blocked = hidden.copy()
         for s, p in others:
             blocked |= self._footprint_cells(s, p)
-        margin = self.options.placement_clearance_m
         ws = self.problem.scene.workspace
+        nx, ny = blocked.shape
+        # Pad so that kernel offsets never index outside; outside the grid is never blocked here
+        # (inside_workspace already keeps footprints between the boards).
+        pad = int(np.ceil((shape.bounding_radius_m + self.options.placement_clearance_m) / ws.voxel_m)) + 1
+        padded = np.zeros((nx + 2 * pad, ny + 2 * pad), dtype=bool)
+        padded[pad : pad + nx, pad : pad + ny] = blocked
         out = []
-        for x, y in self._place_grid:
+        for ix, iy, x, y in self._place_grid:
             if not self.arm.in_reach(robot, x, y):
                 continue
             pose = self.arm.place_pose(robot, rel_yaw_deg, x, y)
             if not inside_workspace(ws, shape, pose):
                 continue
-            if np.any(footprint_contains(shape, pose, self._cells, margin_m=margin) & blocked):
+            k = self._kernel(shape, pose.yaw_deg)
+            if padded[k[:, 0] + (ix + pad), k[:, 1] + (iy + pad)].any():
                 continue
             if self.reach.access(robot_pose, shape, pose, others, hidden) != MANIPULABLE:
                 continue
             out.append(pose)
         return out
+
+    def _kernel(self, shape: Shape, yaw_deg: float) -> np.ndarray:
+        """Cell offsets within the placement clearance of a footprint centred on a cell centre."""
+        key = (shape, yaw_deg)
+        hit = self._kernels.get(key)
+        if hit is None:
+            v = self.problem.scene.workspace.voxel_m
+            reach = int(np.ceil((shape.bounding_radius_m + self.options.placement_clearance_m) / v)) + 1
+            r = np.arange(-reach, reach + 1)
+            dx, dy = np.meshgrid(r, r, indexing="ij")
+            inside = footprint_contains(shape, Pose2(0.0, 0.0, yaw_deg), np.stack([dx, dy], axis=-1) * v, margin_m=self.options.placement_clearance_m)
+            hit = np.stack([dx[inside], dy[inside]], axis=1)
+            self._kernels[key] = hit
+        return hit
 
     def _footprint_cells(self, shape: Shape, pose: Pose2) -> np.ndarray:
         key = (shape, pose)
@@ -206,7 +255,8 @@ class ObjectSearch:
         for pose in self.placements(node.robot_pose, self.shapes, node.poses, j, rel, self.hidden_cells(held_bits)):
             poses = _replace(node.poses, j, pose)
             children.append((GraspPlace(j, pose), Node(node.robot_pose, poses, held_bits)))
-        return self._sample(children, j, lambda child: self.accessibility_state(child.poses, child.revealed))
+        base = self._acs_without(node.poses, j, held_bits)
+        return self._sample(children, j, lambda child: ((), self._acs_moved(base, child.poses, j, held_bits)))
 
     def _push_aside(self, node: Node, j: int) -> list[tuple[Action, Node]]:
         robot = self.problem.robot_poses.poses[node.robot_pose]
@@ -225,37 +275,59 @@ class ObjectSearch:
                 poses = _replace(node.poses, j, path[-1])
                 bits = node.revealed | self.reveal_bits(node.robot_pose, poses)
                 children.append((PushAside(j, direction, angle, path[-1]), Node(node.robot_pose, poses, bits)))
-        return self._sample(children, j, lambda child: (child.revealed, self.accessibility_state(child.poses, child.revealed)))
+        base = self._acs_without(node.poses, j, node.revealed)
+        return self._sample(children, j, lambda child: (child.revealed, self._acs_moved(base, child.poses, j, child.revealed)))
 
     def _sample(self, children: list[tuple[Action, Node]], j: int, key) -> list[tuple[Action, Node]]:
-        """One representative per class: the placement hiding the fewest remaining poses (4.2.7)."""
+        """One representative per class: the placement hiding the fewest remaining poses (4.2.7).
+
+        `key(child)` is the class, a pair (extra, ACS): extra is () for grasp-and-place and the
+        reveal state for pushes (4.2.7).
+        Beyond the thesis (its Figure 5.2 failures), when every representative leaves some object
+        inaccessible from every pose, the child that leaves the fewest such objects is kept too.
+        """
         if not self.options.sampling or len(children) <= 1:
             return children
-        classes: dict[object, list[tuple[Action, Node]]] = {}
-        for action, child in children:
-            classes.setdefault(key(child), []).append((action, child))
-        kept = []
-        for members in classes.values():  # insertion order: deterministic
-            best = min(members, key=lambda ac: (self.occlusion(ac[1], j), -ac[1].poses[j].x_m, ac[1].poses[j].y_m, ac[1].poses[j].yaw_deg))
-            kept.append(best)
+        keys = [key(child) for _, child in children]
+        classes: dict[object, list[int]] = {}
+        for i, k in enumerate(keys):
+            classes.setdefault(k, []).append(i)
+        occlusion: dict[int, int] = {}
+
+        def occ(i: int) -> int:
+            if i not in occlusion:
+                occlusion[i] = self.occlusion(children[i][1], j)
+            return occlusion[i]
+
+        def order(i: int) -> tuple:
+            pose = children[i][1].poses[j]
+            return (occ(i), -pose.x_m, pose.y_m, pose.yaw_deg)
+
+        def representative(members: list[int]) -> int:
+            # min of `order`; occlusion is never negative, so scanning by the tie-break order
+            # may stop at the first member that hides nothing.
+            members = sorted(members, key=lambda i: order(i)[1:])
+            best = None
+            for i in members:
+                if best is None or order(i) < order(best):
+                    best = i
+                if occ(best) == 0:
+                    break
+            return best
+
+        kept = [representative(members) for members in classes.values()]  # insertion order: deterministic
         if self.options.widen:
-            kept = self._widen(kept, children, j)
-        return kept
-
-    def _widen(self, kept: list[tuple[Action, Node]], children: list[tuple[Action, Node]], j: int) -> list[tuple[Action, Node]]:
-        # Thesis Figure 5.2: when every class representative leaves some object blocked from
-        # every pose, the search can get stuck for good. Keep also the child that leaves the
-        # fewest objects blocked everywhere, if no representative does as well.
-        def stuck(node: Node) -> int:
-            acs = self.accessibility_state(node.poses, node.revealed)
             n = len(self.shapes)
-            return sum(1 for k in range(n) if all(acs[r * n + k] != MANIPULABLE for r in range(self.n_poses)))
 
-        best_kept = min(stuck(c) for _, c in kept)
-        best_all = min(children, key=lambda ac: (stuck(ac[1]), self.occlusion(ac[1], j)))
-        if stuck(best_all[1]) < best_kept and best_all not in kept:
-            kept.append(best_all)
-        return kept
+            def stuck(i: int) -> int:
+                acs = keys[i][1]
+                return sum(1 for k in range(n) if all(acs[r * n + k] != MANIPULABLE for r in range(self.n_poses)))
+
+            best_kept = min(stuck(i) for i in kept)
+            freeing = [i for i in range(len(children)) if stuck(i) < best_kept]
+            if freeing:
+                kept.append(min(freeing, key=lambda i: (stuck(i), order(i))))
+        return [children[i] for i in kept]
 
     def occlusion(self, child: Node, j: int) -> int:
         """How many remaining HT poses object j hides at its new pose, summed over robot poses."""

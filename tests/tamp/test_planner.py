@@ -78,7 +78,8 @@ def test_heuristic_is_admissible_at_the_start(scene_paths):
 def _replay(scene, plan_dict):
     """Check a plan step by step: no overlaps, manipulated objects accessible, every pose revealed."""
     problem = build_problem(scene)
-    search = _search(scene, sampling=True, step=0.02)
+    # Without sampling: every feasible action, so whatever the sampled plan took must be there.
+    search = _search(scene, sampling=False, step=PlanOptions().placement_step_m)
     node = search.start()
     names = [o.id for o in scene.objects]
     revealed = 0
