@@ -116,6 +116,62 @@ def plan(
         raise typer.Exit(EXIT_NO_PLAN)
 
 
+@app.command()
+def bench(
+    scenes: list[Path] = typer.Argument(None, metavar="[SCENE.yaml ...]", help="scenes to evaluate (default: configs/scenes/*.yaml)"),
+    trials: int = typer.Option(10, "--trials", help="seeded re-placements per scene"),
+    planners: str = typer.Option("proposed,greedy,astar", "--planners", help="comma-separated: proposed, greedy, astar"),
+    time_limit: float = typer.Option(60.0, "--time-limit", help="planning time limit per trial, s (the thesis used 600)"),
+    max_actions: int = typer.Option(20, "--max-actions", help="a plan with more actions fails (thesis 5.2)"),
+    jobs: int = typer.Option(1, "--jobs", help="trials in parallel processes"),
+    seed: int = typer.Option(0, "--seed", help="seed of the re-placements"),
+    mode: str = typer.Option("search", "--mode", help="search (5.2) or grasp (5.3: the target visible from the start)"),
+    out_dir: Path = typer.Option(Path("bench-out"), "--out", help="directory for results.jsonl, table.md and the plots"),
+) -> None:
+    """Run the thesis's evaluation: Table 5-2 and Figures 5.3-5.5 (or 5.7-5.9 with --mode grasp)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from rich.progress import Progress
+
+    from tamp.benchmark import TrialSpec, plot, run_trial, summarise, write_rows
+    from tamp.world import CONFIG_DIR, load_scene
+
+    names = [p.strip() for p in planners.split(",") if p.strip()]
+    bad = [p for p in names if p not in ("proposed", "greedy", "astar")]
+    if bad or not names:
+        _fail(SceneError("--planners", "value", f"unknown planner {bad[0] if bad else '(none)'}; use proposed, greedy, astar"))
+    if mode not in ("search", "grasp"):
+        _fail(SceneError("--mode", "value", "must be search or grasp"))
+    if mode == "grasp":
+        names = [p for p in names if p != "greedy"] or ["proposed"]
+    paths = scenes or sorted((CONFIG_DIR / "scenes").glob("*.yaml"))
+    try:
+        for p in paths:
+            load_scene(p)
+    except TampError as exc:
+        _fail(exc)
+    specs = [TrialSpec(str(p), t, planner, seed, time_limit, max_actions, mode) for p in paths for t in range(trials) for planner in names]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = []
+    with Progress(console=err, disable=not sys.stderr.isatty()) as progress:
+        task = progress.add_task("trials", total=len(specs))
+        if jobs > 1:
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                for row in pool.map(run_trial, specs):
+                    rows.append(row)
+                    progress.advance(task)
+        else:
+            for spec in specs:
+                rows.append(run_trial(spec))
+                progress.advance(task)
+    write_rows(rows, out_dir / "results.jsonl")
+    table = summarise(rows, names)
+    (out_dir / "table.md").write_text(table)
+    figures = plot(rows, names, out_dir)
+    out.print(table, highlight=False, soft_wrap=True)
+    out.print(f"wrote {out_dir / 'results.jsonl'}, {out_dir / 'table.md'}, " + ", ".join(str(f) for f in figures), highlight=False)
+
+
 class _Progress:
     """A live line on a terminal for searches that run over a second."""
 

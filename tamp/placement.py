@@ -1,7 +1,8 @@
 """Random re-placement of a scene's objects for benchmark trials (thesis 5.2).
 
 Objects keep their shapes; poses are drawn so that every pair is at least `gap[0]` apart,
-every object has a neighbour within `gap[1]`, every object is at least partly visible from
+every object has a neighbour within `gap[1]` (or, with `jitter`, each object stays within
+that distance of its pose in the file), every object is at least partly visible from
 the start pose, and (with `target_hidden`) the target stands at a possible hidden pose at
 least `gap[0]` from every object.
 """
@@ -35,11 +36,14 @@ def random_placement(scene: Scene, rng: np.random.Generator, max_tries: int = 50
         for obj in scene.objects:
             yaws = distinct_yaws_deg(obj.shape, step)
             for _attempt in range(200):
-                if not placed:
+                if rules.jitter_m > 0:
+                    x = obj.pose.x_m + rng.uniform(-rules.jitter_m, rules.jitter_m)
+                    y = obj.pose.y_m + rng.uniform(-rules.jitter_m, rules.jitter_m)
+                elif not placed:
                     x = rng.uniform(ws.min_m[0], ws.max_m[0])
                     y = rng.uniform(ws.min_m[1], ws.max_m[1])
                 else:
-                    anchor = placed[int(rng.integers(len(placed)))]
+                    anchor = placed[int(rng.integers(len(placed)))]  # next to one already placed
                     ang = rng.uniform(0, 2 * math.pi)
                     dist = anchor.shape.bounding_radius_m + obj.shape.bounding_radius_m + rng.uniform(gap_lo, gap_hi)
                     x = anchor.pose.x_m + dist * math.cos(ang)
@@ -49,7 +53,7 @@ def random_placement(scene: Scene, rng: np.random.Generator, max_tries: int = 50
                 if not inside_workspace(scene.workspace, cand.shape, cand.pose):
                     continue
                 dists = [footprint_distance(cand.shape, cand.pose, p.shape, p.pose) for p in placed]
-                if dists and (min(dists) < gap_lo or min(dists) > gap_hi):
+                if dists and (min(dists) < gap_lo or (rules.jitter_m == 0 and min(dists) > gap_hi)):
                     continue
                 placed.append(cand)
                 break

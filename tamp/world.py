@@ -260,7 +260,12 @@ class Placement:
     """How benchmarks re-place the objects for each trial (thesis 5.2)."""
 
     gap_m: tuple[float, float] = (0.03, 0.04)
+    """Range of the free distance between neighbouring footprints."""
     target_hidden: bool = True
+    """The target is hidden from the start pose and every object is at least partly visible."""
+    jitter_m: float = 0.0
+    """When positive: move each object at most this far from its pose in the file (keeping the
+    scene's arrangement) instead of re-drawing the whole arrangement."""
 
 
 @dataclass(frozen=True)
@@ -323,6 +328,7 @@ class _WorkspaceModel(_Strict):
 class _PlacementModel(_Strict):
     gap: tuple[float, float] = (0.03, 0.04)
     target_hidden: bool = True
+    jitter: float = Field(0.0, ge=0)
 
     @field_validator("gap")
     @classmethod
@@ -408,7 +414,7 @@ def scene_from_dict(data: Any, source: str | Path, base_dir: Path | None = None)
 
     placement = None
     if model.placement is not None:
-        placement = Placement(tuple(model.placement.gap), model.placement.target_hidden)  # type: ignore[arg-type]
+        placement = Placement(tuple(model.placement.gap), model.placement.target_hidden, model.placement.jitter)  # type: ignore[arg-type]
 
     return Scene(
         name=model.name,
@@ -444,6 +450,8 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         data["target"]["pose"] = scene.target.pose.as_list()
     if scene.placement is not None:
         data["placement"] = {"gap": list(scene.placement.gap_m), "target_hidden": scene.placement.target_hidden}
+        if scene.placement.jitter_m > 0:
+            data["placement"]["jitter"] = scene.placement.jitter_m
     return data
 
 

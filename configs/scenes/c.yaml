@@ -29,3 +29,4 @@ target:
 placement:
   gap: [0.06, 0.07]
   target_hidden: true
+  jitter: 0.03

@@ -16,16 +16,17 @@ objects:
     - [0.05, -0.02]
     - [0.03, 0.04]
     - [-0.03, 0.03]
-  pose: [0.783164, 0.180236, 90.0]
+  pose: [0.861262, 0.055632, 230.0]
 - id: bottle_1
   shape: {type: cylinder, radius: 0.033, height: 0.22}
-  pose: [0.672628, 0.209109, 0.0]
+  pose: [0.755257, -0.000542, 0.0]
 - id: bottle_2
   shape: {type: cylinder, radius: 0.033, height: 0.22}
-  pose: [0.681113, 0.10648, 0.0]
+  pose: [0.831448, -0.07113, 0.0]
 target:
   shape: {type: cylinder, radius: 0.033, height: 0.12}
-  pose: [0.89, 0.19, 0.0]
+  pose: [0.95, -0.03, 0.0]
 placement:
   gap: [0.03, 0.04]
   target_hidden: true
+  jitter: 0.03

@@ -32,3 +32,4 @@ target:
 placement:
   gap: [0.03, 0.05]
   target_hidden: true
+  jitter: 0.03

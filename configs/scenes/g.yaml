@@ -22,3 +22,4 @@ target:
 placement:
   gap: [0.03, 0.04]
   target_hidden: true
+  jitter: 0.03

@@ -18,7 +18,7 @@ objects:
     - [0.055, 0.0]
     - [0.035, 0.085]
     - [-0.045, 0.07]
-  pose: [0.76677, 0.166046, 205.0]
+  pose: [0.843765, 0.159645, 330.0]
 - id: snack
   shape:
     type: prism
@@ -28,16 +28,17 @@ objects:
     - [0.05, -0.02]
     - [0.03, 0.04]
     - [-0.03, 0.03]
-  pose: [0.932477, 0.087783, 175.0]
+  pose: [0.720357, 0.035464, 295.0]
 - id: bottle_1
   shape: {type: cylinder, radius: 0.033, height: 0.22}
-  pose: [0.947657, -0.028669, 0.0]
+  pose: [0.728932, -0.096178, 0.0]
 - id: small_bottle
   shape: {type: cylinder, radius: 0.025, height: 0.14}
-  pose: [0.855425, -0.004936, 0.0]
+  pose: [0.689083, -0.195975, 0.0]
 target:
   shape: {type: cylinder, radius: 0.033, height: 0.12}
-  pose: [0.95, 0.23, 0.0]
+  pose: [0.93, -0.13, 0.0]
 placement:
   gap: [0.03, 0.05]
   target_hidden: true
+  jitter: 0.03

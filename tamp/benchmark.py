@@ -1,0 +1,203 @@
+"""The thesis's evaluation (chapter 5): seeded re-placements of every scene, run by each planner.
+
+`run_trial` is one pure unit of work (scene file, trial, planner -> one result row), so trials
+can run in parallel processes; `summarise` and `plot` turn the rows into Table 5-2 and the
+figures. Only `tamp.cli` prints.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from tamp.actions import CorridorReach, inside_workspace
+from tamp.errors import TampError
+from tamp.geometry import canonical_pose, footprint_distance
+from tamp.grasp_planner import GraspNode, GraspSearch
+from tamp.planner import PlanOptions, arm_geometry, fixed_times, plan_scene
+from tamp.placement import random_placement
+from tamp.problem import build_problem
+from tamp.search import Limits, astar
+from tamp.search_planner import ObjectSearch, SearchOptions
+from tamp.world import Placement, Scene, Target, load_scene
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One unit of benchmark work."""
+
+    scene_path: str
+    trial: int
+    planner: str
+    seed: int
+    time_limit_s: float
+    max_actions: int
+    mode: str = "search"
+
+
+def trial_scene(scene: Scene, trial: int, seed: int, mode: str) -> Scene:
+    """The re-placed scene of one trial: the same for every planner."""
+    rng = np.random.default_rng([seed, trial])
+    if mode == "search":
+        return random_placement(scene, rng)
+    rules = scene.placement or Placement()
+    placed = random_placement(dataclasses.replace(scene, placement=dataclasses.replace(rules, target_hidden=False)), rng)
+    return dataclasses.replace(placed, target=Target(scene.target.shape, visible_target_pose(placed, rng, rules.gap_m[0])))
+
+
+def visible_target_pose(scene: Scene, rng: np.random.Generator, gap_m: float):
+    """A target pose seen from the start pose, at least `gap_m` from every object (thesis 5.3)."""
+    problem = build_problem(dataclasses.replace(scene, target=Target(scene.target.shape, None)))
+    ws = scene.workspace
+    objs = problem.objects()
+    for _ in range(2000):
+        pose = canonical_pose(rng.uniform(ws.min_m[0], ws.max_m[0]), rng.uniform(ws.min_m[1], ws.max_m[1]), 0.0)
+        if not inside_workspace(ws, scene.target.shape, pose):
+            continue
+        if any(footprint_distance(scene.target.shape, pose, o.shape, o.pose) < gap_m for o in scene.objects):
+            continue
+        if problem.visibility.object_seen(problem.robot_poses.start, objs + [(scene.target.shape, pose)], len(objs)):
+            return pose
+    raise TampError(f"scene {scene.name!r}: no visible target pose found")
+
+
+def run_trial(spec: TrialSpec) -> dict[str, Any]:
+    """Plan one trial; the row records success, times and search statistics."""
+    scene = trial_scene(load_scene(spec.scene_path), spec.trial, spec.seed, spec.mode)
+    row: dict[str, Any] = {"scene": scene.name, "trial": spec.trial, "planner": spec.planner, "mode": spec.mode, "seed": spec.seed}
+    if spec.mode == "search":
+        plan = plan_scene(scene, PlanOptions(spec.planner, "fixed", spec.time_limit_s, spec.max_actions, spec.seed))
+        s = plan.stats
+        row.update(
+            success=plan.success,
+            reason=plan.reason,
+            expected_time_s=plan.expected_time_s,
+            actions=len(plan.actions),
+            planning_time_s=s["planning_time_s"],
+            nodes_expanded=s["nodes_expanded"],
+            nodes_generated=s["nodes_generated"],
+            branching_factor=s["branching_factor"],
+            hidden_poses=s["hidden_poses"],
+        )
+        return row
+    row.update(_grasp_trial(scene, spec))
+    return row
+
+
+def _grasp_trial(scene: Scene, spec: TrialSpec) -> dict[str, Any]:
+    problem = build_problem(dataclasses.replace(scene, target=Target(scene.target.shape, None)))
+    arm = arm_geometry(scene.robot)
+    timer = fixed_times(scene.robot)
+    reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
+    search = ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=2 * PlanOptions().placement_step_m))
+    gs = GraspSearch(search, scene.target.shape, timer, reach, arm, sampling=spec.planner != "astar")
+    start = GraspNode(problem.robot_poses.start, tuple(o.pose for o in scene.objects) + (scene.target.pose,))
+    t0 = time.perf_counter()
+    result = astar(gs.with_start(start), Limits(spec.time_limit_s, spec.max_actions))
+    return {
+        "success": result.success,
+        "reason": result.reason,
+        "grasp_time_s": sum(e.time_s for e in result.edges) if result.success else None,
+        "actions": len(result.edges),
+        "planning_time_s": time.perf_counter() - t0,
+        "nodes_expanded": result.stats.expanded,
+        "nodes_generated": result.stats.generated,
+        "branching_factor": result.stats.branching_factor,
+    }
+
+
+def _median(values: Iterable[float]) -> float | None:
+    v = [x for x in values if x is not None]
+    return statistics.median(v) if v else None
+
+
+def _p95(values: Iterable[float]) -> float | None:
+    v = sorted(x for x in values if x is not None)
+    if not v:
+        return None
+    return v[min(len(v) - 1, math.ceil(0.95 * len(v)) - 1)]
+
+
+def summarise(rows: list[dict[str, Any]], planners: list[str]) -> str:
+    """Table 5-2 (successes per scene and planner), then medians over successful trials, as Markdown."""
+    scenes = sorted({r["scene"] for r in rows})
+    mode = rows[0]["mode"] if rows else "search"
+    time_key, time_label = ("expected_time_s", "expected time s") if mode == "search" else ("grasp_time_s", "time to grasp s")
+    lines = ["| scene | " + " | ".join(planners) + " |", "|---|" + "---|" * len(planners)]
+    for sc in scenes + ["all"]:
+        sel = [r for r in rows if sc == "all" or r["scene"] == sc]
+        lines.append(f"| {sc} | " + " | ".join(f"{sum(r['success'] for r in sel if r['planner'] == p)} / {sum(1 for r in sel if r['planner'] == p)}" for p in planners) + " |")
+    lines += ["", f"| scene | planner | median planning s | p95 planning s | median {time_label} | median branching |", "|---|---|---|---|---|---|"]
+    for sc in scenes + ["all"]:
+        for p in planners:
+            ok = [r for r in rows if (sc == "all" or r["scene"] == sc) and r["planner"] == p and r["success"]]
+            if not ok:
+                lines.append(f"| {sc} | {p} | - | - | - | - |")
+                continue
+            lines.append(
+                f"| {sc} | {p} | {_median(r['planning_time_s'] for r in ok):.2f} | {_p95(r['planning_time_s'] for r in ok):.2f} | "
+                f"{_median(r[time_key] for r in ok):.1f} | {_median(r['branching_factor'] for r in ok):.1f} |"
+            )
+    if "astar" in planners and "proposed" in planners:
+        gaps = []
+        for r in rows:
+            if r["planner"] == "proposed" and r["success"]:
+                a = next((x for x in rows if x["planner"] == "astar" and x["scene"] == r["scene"] and x["trial"] == r["trial"] and x["success"]), None)
+                if a is not None and a[time_key]:
+                    gaps.append(r[time_key] / a[time_key] - 1)
+        if gaps:
+            lines += ["", f"{time_label} of proposed against exhaustive A* where both finish ({len(gaps)} trials): median {100 * _median(gaps):+.2f}%, worst {100 * max(gaps):+.2f}%"]
+    return "\n".join(lines) + "\n"
+
+
+def plot(rows: list[dict[str, Any]], planners: list[str], out_dir: Path) -> list[Path]:
+    """Box plots per scene and planner, like thesis Figures 5.3-5.5 (search) and 5.7-5.9 (grasp)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    mode = rows[0]["mode"] if rows else "search"
+    metrics = [("planning_time_s", "planning time (s)", True)]
+    metrics += [("expected_time_s", "expected time to find the target (s)", False), ("branching_factor", "branching factor", False)] if mode == "search" else [("grasp_time_s", "time to grasp the target (s)", False)]
+    scenes = sorted({r["scene"] for r in rows})
+    paths = []
+    for key, label, log in metrics:
+        fig, ax = plt.subplots(figsize=(9, 4))
+        width = 0.8 / max(1, len(planners))
+        for k, p in enumerate(planners):
+            data = [[r[key] for r in rows if r["scene"] == s and r["planner"] == p and r["success"] and r[key] is not None] for s in scenes]
+            pos = [i + (k - (len(planners) - 1) / 2) * width for i in range(len(scenes))]
+            keep = [(d, x) for d, x in zip(data, pos) if d]
+            if keep:
+                bp = ax.boxplot([d for d, _ in keep], positions=[x for _, x in keep], widths=width * 0.9, patch_artist=True, manage_ticks=False)
+                for patch in bp["boxes"]:
+                    patch.set_facecolor(f"C{k}")
+            ax.plot([], [], color=f"C{k}", lw=6, label=p)
+        ax.set_xticks(range(len(scenes)), scenes)
+        ax.set_xlabel("scene")
+        ax.set_ylabel(label)
+        if log:
+            ax.set_yscale("log")
+        ax.legend()
+        ax.set_title(f"{label} ({mode} planning, successful trials)")
+        fig.tight_layout()
+        path = out_dir / f"{mode}_{key}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
+    with path.open("w") as f:
+        for r in rows:
+            f.write(json.dumps(r, sort_keys=True) + "\n")
