@@ -54,8 +54,12 @@ def trial_scene(scene: Scene, trial: int, seed: int, mode: str) -> Scene:
 
 
 def visible_target_pose(scene: Scene, rng: np.random.Generator, gap_m: float):
-    """A target pose seen from the start pose, at least `gap_m` from every object (thesis 5.3)."""
+    """A target pose seen from the start pose, at least `gap_m` from every object, and graspable
+    from some robot pose once the shelf is cleared (thesis 5.3)."""
     problem = build_problem(dataclasses.replace(scene, target=Target(scene.target.shape, None)))
+    arm = arm_geometry(scene.robot)
+    reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
+    grasp = GraspSearch(ObjectSearch(problem, fixed_times(scene.robot), reach, arm), scene.target.shape, fixed_times(scene.robot), reach, arm)
     ws = scene.workspace
     objs = problem.objects()
     for _ in range(2000):
@@ -64,7 +68,7 @@ def visible_target_pose(scene: Scene, rng: np.random.Generator, gap_m: float):
             continue
         if any(footprint_distance(scene.target.shape, pose, o.shape, o.pose) < gap_m for o in scene.objects):
             continue
-        if problem.visibility.object_seen(problem.robot_poses.start, objs + [(scene.target.shape, pose)], len(objs)):
+        if problem.visibility.object_seen(problem.robot_poses.start, objs + [(scene.target.shape, pose)], len(objs)) and grasp.graspable_somewhere(pose):
             return pose
     raise TampError(f"scene {scene.name!r}: no visible target pose found")
 

@@ -48,6 +48,16 @@ class GraspSearch:
         self._none = np.zeros(ws.shape[:2], dtype=bool)
         self._start: GraspNode | None = None
 
+    def graspable_somewhere(self, target_pose: Pose2) -> bool:
+        """Whether some robot pose could grasp the target with every other object out of the way."""
+        for r in range(self.n_poses):
+            robot = self.search.problem.robot_poses.poses[r]
+            if self.arm.grasp(robot, self.shapes[self.target], target_pose) is None:
+                continue
+            if self.reach.access(r, self.shapes[self.target], target_pose, [], self._none) == MANIPULABLE:
+                return True
+        return False
+
     def with_start(self, node: GraspNode) -> "GraspSearch":
         self._start = node
         return self

@@ -16,7 +16,7 @@ from tamp.grasp_planner import GraspNode, GraspSearch
 from tamp.manipulation import ArmGeometry
 from tamp.plan import Plan, PlannedAction, expected_time_s
 from tamp.problem import SearchProblem, build_problem
-from tamp.search import Edge, ExpandEvent, Limits, astar
+from tamp.search import Edge, ExpandEvent, Limits, SearchResult, astar
 from tamp.search_planner import Node, ObjectSearch, SearchOptions
 from tamp.world import RobotSpec, Scene
 
@@ -163,7 +163,10 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
     # Grasp planning places on a coarser grid: its placements only need to clear corridors.
     coarse = ObjectSearch(search.problem, timer, reach, arm, SearchOptions(placement_step_m=2 * search.options.placement_step_m))
     gs = GraspSearch(coarse, scene.target.shape, timer, reach, arm, sampling).with_start(GraspNode(node.robot_pose, poses, held))
-    result = astar(gs, limits)
+    if gs.graspable_somewhere(scene.target.pose):
+        result = astar(gs, limits)
+    else:
+        result = SearchResult([], False, "the target cannot be grasped from any robot pose, even with the shelf cleared")
     names = [o.id for o in scene.objects] + ["target"]
     g_actions = []
     gnode = gs.start()

@@ -1,0 +1,77 @@
+"""Grasp, place and push-aside models (thesis 3.4, 3.5) on hand-computed cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tamp.geometry import Box, Cylinder, Pose2
+from tamp.manipulation import ArmGeometry, squeeze, width_across
+
+ARM = ArmGeometry(
+    shoulder_x_m=0.15, shoulder_y_m=0.0, reach_min_m=0.3, reach_max_m=0.85, spread_min_m=0.02, spread_max_m=0.11,
+    palm_width_m=0.14, finger_length_m=0.07, finger_thickness_m=0.015, push_angles_deg=(10.0, 15.0), plate_width_m=0.14, yaw_step_deg=5.0,
+)
+ROBOT = Pose2(0.0, 0.0, 0.0)
+
+
+def test_width_of_a_turned_rectangle():
+    box = Box((0.04, 0.10, 0.2))
+    # extent along y of an a x b rectangle turned by t: a |sin t| + b |cos t|
+    for t in (0.0, 20.0, 60.0, 90.0):
+        r = math.radians(t)
+        assert width_across(box, t) == pytest.approx(0.04 * abs(math.sin(r)) + 0.10 * abs(math.cos(r)))
+
+
+@pytest.mark.parametrize("start,settles", [(20.0, 0.0), (-20.0, 0.0), (25.0, 90.0), (60.0, 90.0), (-30.0, 90.0), (130.0, 90.0), (0.0, 0.0)])
+def test_squeeze_turns_a_box_to_the_nearest_face(start, settles):
+    # The contact-quadrant rule turns the box until a face lies against the fingers: a local
+    # minimum of its width 0.04 |sin t| + 0.10 |cos t|. Its maxima, at t = +-atan(0.04 / 0.10)
+    # = +-21.8 deg from the wide face, separate the two basins.
+    assert squeeze(Box((0.04, 0.10, 0.2)), start) % 180 == pytest.approx(settles % 180, abs=1.0)
+
+
+def test_cylinders_never_turn():
+    assert squeeze(Cylinder(0.03, 0.1), 37.0) == 37.0
+
+
+def test_large_box_grasps_from_the_side_only():
+    box = Box((0.08, 0.22, 0.25))
+    assert ARM.is_large(box) and not ARM.is_large(Cylinder(0.033, 0.22))
+    front = Pose2(0.8, 0.0, 0.0)  # approach along x: the 0.22 side is across the fingers
+    assert ARM.grasp(ROBOT, box, front) is None
+    side = Pose2(0.8, 0.0, 90.0)  # turned: 0.08 across
+    assert ARM.grasp(ROBOT, box, side) == pytest.approx(90.0)
+
+
+def test_push_arc_keeps_distance_and_yaw():
+    box = Box((0.08, 0.22, 0.25))
+    start = Pose2(0.8, 0.0, 0.0)
+    path = ARM.push_path(ROBOT, box, start, direction=1, angle_deg=15.0)
+    s = ARM.shoulder_xy(ROBOT)
+    rho = math.hypot(start.x_m - s[0], start.y_m - s[1])
+    for p in path:
+        assert math.hypot(p.x_m - s[0], p.y_m - s[1]) == pytest.approx(rho, abs=1e-5)
+        assert p.yaw_deg == 0.0  # already flush with the plate: no settling turn
+    end = path[-1]
+    assert math.degrees(math.atan2(end.y_m - s[1], end.x_m - s[0])) == pytest.approx(15.0, abs=1e-4)
+    cw = ARM.push_path(ROBOT, box, start, direction=-1, angle_deg=10.0)[-1]
+    assert cw.y_m < 0 < end.y_m
+
+
+def test_place_pose_turns_with_the_approach():
+    # A held object at relative yaw 0, placed straight ahead and then 30 deg to the left of the shoulder.
+    ahead = ARM.place_pose(ROBOT, 0.0, 0.8, 0.0)
+    assert ahead.yaw_deg == 0.0
+    s = ARM.shoulder_xy(ROBOT)
+    x, y = s[0] + 0.6 * math.cos(math.radians(30)), s[1] + 0.6 * math.sin(math.radians(30))
+    assert ARM.place_pose(ROBOT, 0.0, x, y).yaw_deg == pytest.approx(30.0)
+
+
+def test_reach_limits():
+    assert ARM.in_reach(ROBOT, 0.8, 0.0)
+    assert not ARM.in_reach(ROBOT, 1.1, 0.0)
+    assert not ARM.in_reach(ROBOT, 0.3, 0.0)
+    np.testing.assert_allclose(ARM.shoulder_xy(Pose2(1.0, 2.0, 90.0)), [1.0, 2.15], atol=1e-12)

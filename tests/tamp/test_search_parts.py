@@ -1,0 +1,102 @@
+"""Parts of the search problem checked against brute force: ACS updates, the removal bound, access."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+
+from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH, CorridorReach, GraspPlace
+from tamp.geometry import Cylinder, Pose2
+from tamp.grasp_planner import GraspNode, GraspSearch
+from tamp.planner import arm_geometry, fixed_times
+from tamp.problem import build_problem
+from tamp.search import Limits, astar
+from tamp.search_planner import ObjectSearch, SearchOptions
+from tamp.world import SceneObject, Target, load_scene
+
+
+def _search(scene, **kw):
+    problem = build_problem(scene)
+    arm = arm_geometry(scene.robot)
+    reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
+    return ObjectSearch(problem, fixed_times(scene.robot), reach, arm, SearchOptions(**kw))
+
+
+@pytest.mark.parametrize("name", ["b", "g", "h"])
+def test_acs_from_the_parent_equals_the_full_check(scene_paths, name):
+    search = _search(load_scene(scene_paths[name]))
+    node = search.start()
+    checked = 0
+    for j in range(len(search.shapes)):
+        for r in range(search.n_poses):
+            rel = search.arm.grasp(search.problem.robot_poses.poses[r], search.shapes[j], node.poses[j])
+            if rel is None:
+                continue
+            base = search._acs_without(node.poses, j, node.revealed)
+            for pose in search.placements(r, search.shapes, node.poses, j, rel, search.hidden_cells(node.revealed))[:40]:
+                poses = node.poses[:j] + (pose,) + node.poses[j + 1 :]
+                assert search._acs_moved(base, poses, j, node.revealed) == search.accessibility_state(poses, node.revealed)
+                checked += 1
+    assert checked > 20
+
+
+@pytest.mark.parametrize("name", ["b", "e"])
+def test_removal_bound_equals_subset_enumeration(scene_paths, name):
+    search = _search(load_scene(scene_paths[name]))
+    poses = search.start().poses
+    k = search.removal_counts(poses)
+    n = len(poses)
+    brute = np.full(search.n_ht, 10_000)
+    for size in range(n + 1):
+        for removed in itertools.combinations(range(n), size):
+            keep = [(s, p) for i, (s, p) in enumerate(zip(search.shapes, poses)) if i not in removed]
+            for r in range(search.n_poses):
+                seen = search.problem.hidden.revealed(search.problem.visibility.view(r, keep).visible)
+                brute[seen] = np.minimum(brute[seen], size)
+    assert np.array_equal(np.minimum(k, 10_000), brute)
+
+
+def test_corridor_access_classes(scene_paths):
+    scene = load_scene(scene_paths["g"])
+    search = _search(scene)
+    reach, none = search.reach, np.zeros(scene.workspace.shape[:2], dtype=bool)
+    bottle = Cylinder(0.033, 0.22)
+    front, behind, aside = Pose2(0.70, 0.0, 0.0), Pose2(0.85, 0.0, 0.0), Pose2(0.85, 0.17, 0.0)
+    # From the middle pose the approach to (0.85, 0) runs through (0.70, 0).
+    assert reach.access(1, bottle, behind, [(bottle, front)], none) == BLOCKED
+    assert reach.access(1, bottle, aside, [(bottle, front)], none) == MANIPULABLE
+    assert reach.access(1, bottle, front, [(bottle, behind)], none) == MANIPULABLE
+    # Hidden cells in the corridor block it too.
+    hidden = np.zeros_like(none)
+    hidden[5, 27] = True  # x = 0.69, y = 0.0
+    assert reach.access(1, bottle, behind, [], hidden) == BLOCKED
+    far = dataclasses.replace(search.arm, reach_max_m=0.5)
+    assert CorridorReach(scene.workspace, far, search.problem.robot_poses.poses).access(1, bottle, behind, [], none) == OUT_OF_REACH
+
+
+def _grasp_time(scene, objects, target_pose):
+    scene = dataclasses.replace(scene, objects=tuple(objects), target=Target(scene.target.shape, None))
+    search = _search(scene, placement_step_m=0.06)
+    gs = GraspSearch(search, scene.target.shape, search.timer, search.reach, search.arm)
+    start = GraspNode(search.problem.robot_poses.start, tuple(o.pose for o in objects) + (target_pose,))
+    result = astar(gs.with_start(start), Limits(time_limit_s=60))
+    assert result.success
+    return sum(e.time_s for e in result.edges), [type(e.action).__name__ for e in result.edges]
+
+
+def test_grasp_planner_known_optima(scene_paths):
+    scene = load_scene(scene_paths["g"])
+    bottle = Cylinder(0.033, 0.22)
+    target = Pose2(0.90, 0.0, 0.0)
+    # Nothing in the way: grasp it (80 s).
+    assert _grasp_time(scene, [SceneObject("b", bottle, Pose2(0.70, 0.2, 0.0))], target) == (80.0, ["GraspTarget"])
+    # A bottle at (0.76, 0) in front of it: from the side poses (y = +-0.1375) the line from the
+    # shoulder to the target passes x = 0.76 at |y| = 0.1375 (0.14 / 0.75) = 0.026 m, well inside
+    # the 0.14 m palm corridor, so it blocks from every pose and no move helps:
+    # grasp-and-place it (80 s), then grasp the target (80 s).
+    assert _grasp_time(scene, [SceneObject("b", bottle, Pose2(0.76, 0.0, 0.0))], target) == (160.0, ["GraspPlace", "GraspTarget"])
+    # Beside the approach from the start but in the way of the others: no manipulation at all.
+    assert _grasp_time(scene, [SceneObject("b", bottle, Pose2(0.80, 0.12, 0.0))], target) == (80.0, ["GraspTarget"])
