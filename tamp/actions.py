@@ -69,19 +69,30 @@ Action = Union[Move, GraspPlace, Place, PushAside, GraspTarget]
 
 
 class ActionTimer(Protocol):
-    """How long an action takes from a robot pose: a lower bound first, the real time on demand."""
+    """How long an action takes from a robot pose among objects: a lower bound first, the real
+    time on demand. `objects` are (shape, pose) before the action, as the node orders them."""
 
-    def lower_bound_s(self, robot_pose: int, action: Action) -> float:
+    lazy: bool
+    """True when `time_s` is costly and the search should ask for it only on the best path."""
+
+    def lower_bound_s(self, robot_pose: int, action: Action, objects: tuple) -> float:
         """A time never above `time_s` for the same question."""
         ...
 
-    def time_s(self, robot_pose: int, action: Action) -> float | None:
+    def time_s(self, robot_pose: int, action: Action, objects: tuple) -> float | None:
         """The action's time, or None when no motion achieves it (the edge is dropped)."""
         ...
 
     def min_manipulation_s(self) -> float:
         """The least time any object manipulation takes (for heuristics)."""
         ...
+
+    def motions(self, robot_pose: int, action: Action, objects: tuple) -> tuple[tuple[str, float], ...]:
+        """The named motions an action is made of, with their durations (empty for fixed times)."""
+        ...
+
+    motion_plans: int
+    """How many actions were evaluated with real motion plans."""
 
     def min_action_s(self) -> float:
         """The least time any action takes (for heuristics)."""
@@ -108,10 +119,16 @@ class FixedTimes:
             return self.push_aside_s
         return self.grasp_target_s
 
-    def lower_bound_s(self, robot_pose: int, action: Action) -> float:
+    lazy = False
+    motion_plans = 0
+
+    def motions(self, robot_pose: int, action: Action, objects: tuple = ()) -> tuple[tuple[str, float], ...]:
+        return ()
+
+    def lower_bound_s(self, robot_pose: int, action: Action, objects: tuple = ()) -> float:
         return self._of(action)
 
-    def time_s(self, robot_pose: int, action: Action) -> float | None:
+    def time_s(self, robot_pose: int, action: Action, objects: tuple = ()) -> float | None:
         return self._of(action)
 
     def min_manipulation_s(self) -> float:

@@ -30,6 +30,9 @@ def greedy(search: ObjectSearch, rng: np.random.Generator, limits: Limits = Limi
         stats.expanded += 1
         elapsed = sum(e.time_s for e in edges)
         candidates = _deepest_placements(list(search.successors(node, 0.0, elapsed)))
+        # The greedy utility needs real times: refine lower bounds (motion-planned timers).
+        candidates = [e if e.exact else search.refine(node, e, 0.0, elapsed) for e in candidates]
+        candidates = [e for e in candidates if e is not None]
         stats.generated += len(candidates)
         if not candidates:
             return _fail(edges, stats, t0, "no feasible action")

@@ -74,9 +74,18 @@ def visible_target_pose(scene: Scene, rng: np.random.Generator, gap_m: float):
 
 
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
-    """Plan one trial; the row records success, times and search statistics."""
-    scene = trial_scene(load_scene(spec.scene_path), spec.trial, spec.seed, spec.mode)
-    row: dict[str, Any] = {"scene": scene.name, "trial": spec.trial, "planner": spec.planner, "mode": spec.mode, "seed": spec.seed}
+    """Plan one trial; the row records success, times and search statistics.
+
+    A trial whose scene cannot be re-placed is a row with `success` false and the reason,
+    not an exception: one bad trial never stops a benchmark.
+    """
+    base = load_scene(spec.scene_path)
+    row: dict[str, Any] = {"scene": base.name, "trial": spec.trial, "planner": spec.planner, "mode": spec.mode, "seed": spec.seed}
+    try:
+        scene = trial_scene(base, spec.trial, spec.seed, spec.mode)
+    except TampError as exc:
+        row.update(success=False, reason=f"placement: {exc}", planning_time_s=0.0, branching_factor=0.0, expected_time_s=None, grasp_time_s=None)
+        return row
     if spec.mode == "search":
         plan = plan_scene(scene, PlanOptions(spec.planner, "fixed", spec.time_limit_s, spec.max_actions, spec.seed))
         s = plan.stats

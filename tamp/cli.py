@@ -81,7 +81,7 @@ def inspect(
 def plan(
     scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="a tamp-scene/1 file"),
     planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
-    times: str = typer.Option("fixed", "--times", help="fixed (the thesis's constants); motion comes with the motion layer"),
+    times: str = typer.Option("motion", "--times", help="motion (OMPL + coal motion plans) or fixed (the thesis's 45 / 80 / 60 s)"),
     time_limit: float = typer.Option(600.0, "--time-limit", help="planning time limit, s"),
     max_actions: int = typer.Option(20, "--max-actions", help="most actions in a plan"),
     seed: int = typer.Option(0, "--seed", help="seed of every random choice"),
@@ -90,19 +90,26 @@ def plan(
 ) -> None:
     """Plan the search for the hidden target (and the grasp after it, where the scene gives its true pose)."""
     from tamp.planner import PLANNERS, PlanOptions, plan_scene
+    from tamp.problem import build_problem
     from tamp.world import load_scene
 
     if planner not in PLANNERS:
         _fail(SceneError("--planner", "value", f"must be one of {', '.join(PLANNERS)}"))
-    if times != "fixed":
-        _fail(SceneError("--times", "value", "only 'fixed' is available until the motion layer lands"))
+    if times not in ("motion", "fixed"):
+        _fail(SceneError("--times", "value", "must be motion or fixed"))
     try:
         scene = load_scene(scene_path)
+        problem = build_problem(scene)
+        timer = None
+        if times == "motion":
+            from motion.timing import MotionTimes
+
+            timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, seed)
     except TampError as exc:
         _fail(exc)
         return
     progress = _Progress(err) if sys.stderr.isatty() else None
-    result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed), on_expand=progress)
+    result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed), on_expand=progress, timer=timer, problem=problem)
     if progress is not None:
         progress.close()
     text = result.to_json(timing=not no_timing)
@@ -209,18 +216,18 @@ def _print_plan(result) -> None:
             "push_aside": f"Push {a.object} {a.direction} to {list(a.to_pose or [])}",
         }[a.type]
         seen = "target found" if result.found and result.found["after_action"] == i else f"revealed {a.revealed:.0%} of the hidden poses"
-        out.print(f"  {i:2d}. {what}  ({a.time_s:.0f} s, at {a.cumulative_time_s:.0f} s)\n      Observe: {seen}", highlight=False)
+        out.print(f"  {i:2d}. {what}  ({a.time_s:.1f} s, at {a.cumulative_time_s:.1f} s)\n      Observe: {seen}", highlight=False)
     if result.grasp is not None:
         g = result.grasp
         if g["success"]:
-            out.print(f"then grasp in {g['time_s']:.0f} s (done at {g['total_time_s']:.0f} s):", highlight=False)
+            out.print(f"then grasp in {g['time_s']:.1f} s (done at {g['total_time_s']:.1f} s):", highlight=False)
             for a in g["actions"]:
-                out.print(f"      {a['type']} {a.get('object', '')} from pose {a['robot_pose']} ({a['time_s']:.0f} s)", highlight=False)
+                out.print(f"      {a['type']} {a.get('object', '')} from pose {a['robot_pose']} ({a['time_s']:.1f} s)", highlight=False)
         else:
             out.print(f"grasp: no plan ({g['reason']})", highlight=False)
     out.print(
         f"[dim]{s['nodes_expanded']} nodes expanded, {s['nodes_generated']} generated, branching {s['branching_factor']:.1f}, "
-        f"N_HT {s['hidden_poses']}, planned in {s['planning_time_s']:.2f} s[/]",
+        f"N_HT {s['hidden_poses']}, {s['motion_plans']} motion plans, planned in {s['planning_time_s']:.2f} s[/]",
         highlight=False,
     )
 

@@ -22,6 +22,10 @@ class SceneError(TampError):
         self.rule = rule
         super().__init__(f"{self.file}: {field}: {rule}")
 
+    def __reduce__(self):
+        # Rebuilt from its fields, so it crosses process boundaries (benchmark workers).
+        return (type(self), (self.file, self.field, self.rule))
+
 
 class NoPlanFound(TampError):
     """The planner ran but found no plan within its limits."""
@@ -29,6 +33,9 @@ class NoPlanFound(TampError):
     def __init__(self, reason: str) -> None:
         self.reason = reason
         super().__init__(f"no plan found: {reason}")
+
+    def __reduce__(self):
+        return (type(self), (self.reason,))
 
 
 class MotionError(TampError):

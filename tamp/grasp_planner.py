@@ -96,15 +96,21 @@ class GraspSearch:
         extra = t_mani if node.held >= 0 else 0.0
         best = np.inf
         for r in range(self.n_poses):
-            move = 0.0 if r == node.robot_pose else self.timer.lower_bound_s(node.robot_pose, Move(r))
+            move = 0.0 if r == node.robot_pose else self.timer.lower_bound_s(node.robot_pose, Move(r), tuple(self.objects(node.poses)))
             best = min(best, (self.blockers(r, node.poses, node.held) + 1) * t_mani + move)
         return float(best + extra)
 
     def successors(self, node: GraspNode, g: float, elapsed_s: float) -> Iterator[Edge[GraspNode]]:
+        objects = tuple(self.objects(node.poses))
+        lazy = self.timer.lazy
         for action, child in self.actions(node):
-            t = self.timer.time_s(node.robot_pose, action)
+            t = self.timer.lower_bound_s(node.robot_pose, action, objects) if lazy else self.timer.time_s(node.robot_pose, action, objects)
             if t is not None:
-                yield Edge(action, child, t, t)
+                yield Edge(action, child, t, t, exact=not lazy)
+
+    def refine(self, parent: GraspNode, edge: Edge[GraspNode], g: float, elapsed_s: float) -> Edge[GraspNode] | None:
+        t = self.timer.time_s(parent.robot_pose, edge.action, tuple(self.objects(parent.poses)))
+        return None if t is None else Edge(edge.action, edge.child, t, t)
 
     def actions(self, node: GraspNode) -> list[tuple[Action, GraspNode]]:
         robot = self.search.problem.robot_poses.poses[node.robot_pose]

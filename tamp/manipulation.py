@@ -12,6 +12,7 @@ minimum of its extent along the push direction, which in the arm frame is also y
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -85,6 +86,7 @@ class ArmGeometry:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
         return np.array([robot.x_m + c * self.shoulder_x_m - s * self.shoulder_y_m, robot.y_m + s * self.shoulder_x_m + c * self.shoulder_y_m])
 
+    @functools.lru_cache(maxsize=64)  # noqa: B019 - frozen, hashable self; a handful of robot poses
     def _shoulder(self, robot: Pose2) -> tuple[float, float]:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
         return robot.x_m + c * self.shoulder_x_m - s * self.shoulder_y_m, robot.y_m + s * self.shoulder_x_m + c * self.shoulder_y_m

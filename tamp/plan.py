@@ -23,6 +23,8 @@ class PlannedAction:
     from_pose: tuple[float, float, float] | None = None
     to_pose: tuple[float, float, float] | None = None
     direction: str | None = None
+    motions: tuple[tuple[str, float], ...] = ()
+    """Named motions and their durations, s (motion-planned times only)."""
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"type": self.type, "robot_pose": self.robot_pose}
@@ -37,6 +39,8 @@ class PlannedAction:
         d["time_s"] = _r(self.time_s)
         d["revealed"] = _r(self.revealed)
         d["cumulative_time_s"] = _r(self.cumulative_time_s)
+        if self.motions:
+            d["motions"] = [{"name": n, "time_s": _r(t)} for n, t in self.motions]
         return d
 
 

@@ -5,6 +5,7 @@ This is where the robot file is unpacked into the plain values the planner's par
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Callable
 
@@ -85,7 +86,7 @@ def plan_scene(
     else:
         result = astar(search, limits, on_expand)
     names = [o.id for o in scene.objects]
-    actions = _planned(result.edges, search, names)
+    actions = _planned(result.edges, search, names, timer)
     stats = {
         "planning_time_s": result.stats.planning_time_s,
         "nodes_expanded": result.stats.expanded,
@@ -93,7 +94,7 @@ def plan_scene(
         "branching_factor": round(result.stats.branching_factor, 3),
         "hidden_poses": problem.hidden.n,
         "hidden_poses_unobservable": problem.unobservable,
-        "motion_plans": 0,
+        "motion_plans": timer.motion_plans,
     }
     found = grasp = None
     if result.success and scene.target.pose is not None:
@@ -113,14 +114,16 @@ def plan_scene(
     )
 
 
-def _planned(edges: list[Edge], search: ObjectSearch, names: list[str], n_ht: int | None = None) -> tuple[PlannedAction, ...]:
+def _planned(edges: list[Edge], search: ObjectSearch, names: list[str], timer: ActionTimer) -> tuple[PlannedAction, ...]:
     out = []
     node = search.start()
     total = 0.0
-    n = n_ht or search.n_ht
+    n = search.n_ht
     for e in edges:
         total += e.time_s
-        out.append(_describe(e.action, node.robot_pose, node.poses, names, e.time_s, e.revealed / n if n else 0.0, total))
+        a = _describe(e.action, node.robot_pose, node.poses, names, e.time_s, e.revealed / n if n else 0.0, total)
+        motions = timer.motions(node.robot_pose, e.action, tuple(search.objects(node.poses)))
+        out.append(dataclasses.replace(a, motions=motions) if motions else a)
         node = e.child
     return tuple(out)
 
@@ -173,7 +176,9 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
     total = 0.0
     for e in result.edges:
         total += e.time_s
-        g_actions.append(_describe(e.action, gnode.robot_pose, gnode.poses, names, e.time_s, 0.0, total).to_dict())
+        a = _describe(e.action, gnode.robot_pose, gnode.poses, names, e.time_s, 0.0, total)
+        motions = timer.motions(gnode.robot_pose, e.action, tuple(gs.objects(gnode.poses)))
+        g_actions.append(dataclasses.replace(a, motions=motions).to_dict())
         gnode = e.child
     for a in g_actions:
         a.pop("revealed", None)

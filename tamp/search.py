@@ -27,6 +27,8 @@ class Edge(Generic[S]):
     time_s: float
     revealed: int = 0
     """Problem-defined payload carried into the plan (here: poses revealed by the action)."""
+    exact: bool = True
+    """False when cost and time are lower bounds; the search asks `refine` before expanding it."""
 
 
 class Problem(Protocol[S]):
@@ -35,6 +37,7 @@ class Problem(Protocol[S]):
     def successors(self, state: S, g: float, elapsed_s: float) -> Iterable[Edge[S]]: ...
     def heuristic(self, state: S, g: float, elapsed_s: float) -> float: ...
     def rank(self, state: S, g: float, elapsed_s: float) -> float: ...
+    def refine(self, parent: S, edge: Edge[S], g: float, elapsed_s: float) -> Edge[S] | None: ...
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,10 @@ class ExpandEvent:
 class SearchStats:
     expanded: int = 0
     generated: int = 0
+    refined: int = 0
+    """Edges whose lower bound was replaced by the real cost (lazy evaluation)."""
+    dropped: int = 0
+    """Edges found infeasible when refined."""
     planning_time_s: float = 0.0
 
     @property
@@ -107,6 +114,7 @@ def astar(
     stats = SearchStats()
     start = problem.start()
     records: list[_Record] = [_Record(start, 0.0, 0.0, 0, -1, None)]
+    # Ranks of exact paths only: a lower-bound edge must not prune a path it may turn out worse than.
     best_rank: dict[S, float] = {start: problem.rank(start, 0.0, 0.0)}
     closed: set[S] = set()
     h0 = problem.heuristic(start, 0.0, 0.0)
@@ -118,6 +126,23 @@ def astar(
         rec = records[rid]
         state = rec.state
         if state in closed:
+            continue
+        if rec.edge is not None and not rec.edge.exact:
+            # Lazy evaluation: the edge is on the best path now; get its real cost.
+            parent = records[rec.parent]
+            edge = problem.refine(parent.state, rec.edge, parent.g, parent.elapsed_s)
+            stats.refined += 1
+            if edge is None:
+                stats.dropped += 1
+                continue
+            g, t = parent.g + edge.cost, parent.elapsed_s + edge.time_s
+            rank = problem.rank(state, g, t)
+            old = best_rank.get(state)
+            if old is not None and old <= rank + 1e-12:
+                continue
+            best_rank[state] = rank
+            records.append(_Record(state, g, t, rec.depth, rec.parent, edge))
+            heapq.heappush(heap, (g + problem.heuristic(state, g, t), -rec.depth, len(records) - 1))
             continue
         closed.add(state)
         if problem.is_goal(state):
@@ -145,7 +170,8 @@ def astar(
             old = best_rank.get(child)
             if old is not None and old <= rank + 1e-12:
                 continue
-            best_rank[child] = rank
+            if edge.exact:
+                best_rank[child] = rank
             records.append(_Record(child, g, t, rec.depth + 1, rid, edge))
             stats.generated += 1
             heapq.heappush(heap, (g + problem.heuristic(child, g, t), -(rec.depth + 1), len(records) - 1))

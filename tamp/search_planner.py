@@ -87,6 +87,7 @@ class ObjectSearch:
         first = stride // 2
         self._place_grid = [(ix, iy) + ws.cell_centre(ix, iy) for ix in range(first, nx, stride) for iy in range(first, ny, stride)]
         self._kernels: dict[tuple, np.ndarray] = {}
+        self._sites: dict[tuple, list[tuple[Pose2, np.ndarray]]] = {}
         self._reveal_cache: OrderedDict[tuple, int] = OrderedDict()
         self._hidden_cells_cache: OrderedDict[int, np.ndarray] = OrderedDict()
         self._bound_cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
@@ -113,12 +114,20 @@ class ObjectSearch:
         return r * elapsed_s + self._t_min * self._removal_weight(node)
 
     def successors(self, node: Node, g: float, elapsed_s: float) -> Iterator[Edge[Node]]:
+        objects = tuple(self.objects(node.poses))
+        lazy = self.timer.lazy
         for action, child in self.actions(node):
-            t = self.timer.time_s(node.robot_pose, action)
+            t = self.timer.lower_bound_s(node.robot_pose, action, objects) if lazy else self.timer.time_s(node.robot_pose, action, objects)
             if t is None:
                 continue
             delta = (child.revealed & ~node.revealed).bit_count()
-            yield Edge(action, child, delta / self.n_ht * (elapsed_s + t), t, delta)
+            yield Edge(action, child, delta / self.n_ht * (elapsed_s + t), t, delta, exact=not lazy)
+
+    def refine(self, parent: Node, edge: Edge[Node], g: float, elapsed_s: float) -> Edge[Node] | None:
+        t = self.timer.time_s(parent.robot_pose, edge.action, tuple(self.objects(parent.poses)))
+        if t is None:
+            return None
+        return Edge(edge.action, edge.child, edge.revealed / self.n_ht * (elapsed_s + t), t, edge.revealed)
 
     # -- actions -----------------------------------------------------------------------------
 
@@ -196,32 +205,43 @@ class ObjectSearch:
         poses' cells, inside the shelf, and reachable through a clear approach corridor.
         """
         shape = shapes[j]
-        robot = self.problem.robot_poses.poses[robot_pose]
         others = [(s, p) for k, (s, p) in enumerate(zip(shapes, poses)) if k != j]
         blocked = hidden.copy()
         for s, p in others:
             blocked |= self._footprint_cells(s, p)
-        ws = self.problem.scene.workspace
-        nx, ny = blocked.shape
-        # Pad so that kernel offsets never index outside; outside the grid is never blocked here
-        # (inside_workspace already keeps footprints between the boards).
-        pad = int(np.ceil((shape.bounding_radius_m + self.options.placement_clearance_m) / ws.voxel_m)) + 1
-        padded = np.zeros((nx + 2 * pad, ny + 2 * pad), dtype=bool)
-        padded[pad : pad + nx, pad : pad + ny] = blocked
+        blocked = blocked.ravel()
         out = []
+        for pose, cells in self._placement_sites(robot_pose, shape, rel_yaw_deg):
+            if blocked[cells].any():
+                continue
+            if self.reach.access(robot_pose, shape, pose, others, hidden) != MANIPULABLE:
+                continue
+            out.append(pose)
+        return out
+
+    def _placement_sites(self, robot_pose: int, shape: Shape, rel_yaw_deg: float) -> list[tuple[Pose2, np.ndarray]]:
+        """Grid placements in reach and inside the shelf, each with the floor cells (flat indices)
+        within the placement clearance: the part of `placements` that does not depend on the
+        other objects, computed once per (robot pose, shape, held orientation)."""
+        key = (robot_pose, shape, rel_yaw_deg)
+        hit = self._sites.get(key)
+        if hit is not None:
+            return hit
+        robot = self.problem.robot_poses.poses[robot_pose]
+        ws = self.problem.scene.workspace
+        nx, ny = ws.shape[:2]
+        hit = []
         for ix, iy, x, y in self._place_grid:
             if not self.arm.in_reach(robot, x, y):
                 continue
             pose = self.arm.place_pose(robot, rel_yaw_deg, x, y)
             if not inside_workspace(ws, shape, pose):
                 continue
-            k = self._kernel(shape, pose.yaw_deg)
-            if padded[k[:, 0] + (ix + pad), k[:, 1] + (iy + pad)].any():
-                continue
-            if self.reach.access(robot_pose, shape, pose, others, hidden) != MANIPULABLE:
-                continue
-            out.append(pose)
-        return out
+            k = self._kernel(shape, pose.yaw_deg) + np.array([ix, iy])
+            k = k[(k[:, 0] >= 0) & (k[:, 0] < nx) & (k[:, 1] >= 0) & (k[:, 1] < ny)]  # outside is never blocked
+            hit.append((pose, k[:, 0] * ny + k[:, 1]))
+        self._sites[key] = hit
+        return hit
 
     def _kernel(self, shape: Shape, yaw_deg: float) -> np.ndarray:
         """Cell offsets within the placement clearance of a footprint centred on a cell centre."""

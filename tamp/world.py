@@ -65,6 +65,7 @@ class ArmSpec(_Strict):
     reach_min_m: PositiveFloat = Field(description="closest horizontal gripper-centre distance to the shoulder axis, m")
     reach_max_m: PositiveFloat = Field(description="farthest horizontal gripper-centre distance to the shoulder axis, m")
     grasp_z_range_m: tuple[float, float] = Field(description="gripper-centre heights reachable with a horizontal gripper, m")
+    home_deg: tuple[float, ...] = Field(description="tucked arm configuration, deg per joint")
 
 
 class GripperSpec(_Strict):
@@ -106,6 +107,21 @@ class CameraSpec(_Strict):
     rpy_deg: tuple[float, float, float] = Field(description="mounting roll, pitch (positive looks down), yaw, deg")
 
 
+class MotionSpec(_Strict):
+    """Motion planning for `--times motion`: planner choice, resolution and fixed overheads."""
+
+    planner: Literal["RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM"] = Field("RRTConnect", description="OMPL geometric planner")
+    plan_timeout_s: PositiveFloat = Field(1.0, description="time per motion query, s")
+    collision_clearance_m: float = Field(0.005, ge=0, description="security margin of collision checks, m")
+    check_step_deg: PositiveFloat = Field(1.0, description="joint-space resolution of segment checks, deg")
+    approach_offset_m: PositiveFloat = Field(0.05, description="pre-grasp stand-off in front of the shelf, m")
+    lift_m: PositiveFloat = Field(0.02, description="a held object is lifted this far off the floor before it moves, m")
+    observe_s: float = Field(2.0, ge=0, description="capture and perception of one observation, s")
+    relocalize_s: float = Field(1.5, ge=0, description="relocalisation before an arm motion, s")
+    gripper_s: float = Field(1.0, ge=0, description="gripper open or close, s")
+    settle_s: float = Field(0.5, ge=0, description="settling per arm motion, s")
+
+
 class ActionTimes(_Strict):
     """The thesis's fixed action times (5.1)."""
 
@@ -134,6 +150,7 @@ class RobotFile(_Strict):
     push: PushSpec
     head_camera: CameraSpec
     wrist_camera: CameraSpec
+    motion: MotionSpec = MotionSpec()
     planning: PlanningSpec
 
 
@@ -149,6 +166,7 @@ class RobotSpec:
     push: PushSpec
     head_camera: CameraSpec
     wrist_camera: CameraSpec
+    motion: MotionSpec
     planning: PlanningSpec
     source: Path
 
@@ -166,7 +184,7 @@ def load_robot(path: str | Path) -> RobotSpec:
         raise SceneError(path, "urdf", f"file {urdf} does not exist")
     arm = robot.arm
     n = len(arm.joints)
-    for name in ("max_joint_speed_deg_s", "max_joint_accel_deg_s2"):
+    for name in ("max_joint_speed_deg_s", "max_joint_accel_deg_s2", "home_deg"):
         if len(getattr(arm, name)) != n:
             raise SceneError(path, f"arm.{name}", f"needs one value per joint ({n})")
     if arm.reach_min_m >= arm.reach_max_m:
@@ -188,6 +206,7 @@ def load_robot(path: str | Path) -> RobotSpec:
         push=robot.push,
         head_camera=robot.head_camera,
         wrist_camera=robot.wrist_camera,
+        motion=robot.motion,
         planning=robot.planning,
         source=path.resolve(),
     )

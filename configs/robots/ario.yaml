@@ -20,6 +20,7 @@ arm:
   reach_min_m: 0.30                   # horizontal distance shoulder axis -> gripper centre, horizontal grasps
   reach_max_m: 0.85
   grasp_z_range_m: [0.94, 1.20]       # heights of the gripper centre the arm reaches with a horizontal gripper
+  home_deg: [0.0, -70.0, 140.0, -70.0, 0.0]   # tucked, gripper horizontal, in front of the body
 
 gripper:
   spread_min_m: 0.02                  # the narrowest object width it holds
@@ -62,6 +63,18 @@ wrist_camera:                         # DS325-like near-range camera on the wris
   parent_link: wrist_link
   xyz_m: [0.05, 0.0, 0.06]
   rpy_deg: [0.0, 10.0, 0.0]
+
+motion:                               # motion-planned action times (--times motion)
+  planner: RRTConnect                 # OMPL geometric planner
+  plan_timeout_s: 1.0                 # per motion query
+  collision_clearance_m: 0.005        # security margin of every collision check
+  check_step_deg: 1.0                 # joint-space resolution of segment checks
+  approach_offset_m: 0.05             # pre-grasp stand-off in front of the shelf's open face
+  lift_m: 0.02                        # a held object is lifted off the floor before it moves
+  observe_s: 2.0                      # head capture + perception after a move / while holding
+  relocalize_s: 1.5                   # kiss-icp relocalisation before an arm motion (4.4.4)
+  gripper_s: 1.0                      # open or close
+  settle_s: 0.5                       # per arm motion, before and after
 
 planning:
   n_poses: 3                          # N_r, robot pose candidates (thesis 4.1)

@@ -1,0 +1,117 @@
+"""coal collision checking of the arm (and a held object) against the shelf's boards and objects.
+
+The robot is modelled fixed at its base; the world is expressed in the base frame of the
+robot pose being checked. Every collision request has `enable_cached_gjk_guess = False`:
+reusing one GeometryData with coal's cached GJK guess missed real collisions (up to 47 mm
+deep, cylinder pairs; ecosystem-notes.md), and the test that compares with fresh checks
+keeps that fixed.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from motion.robot import RobotModel
+from tamp.geometry import Box, Cylinder, Pose2, Shape
+from tamp.world import Workspace
+
+BOARD_THICKNESS_M = 0.02
+ARM_LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_link", "gripper_link", "finger_left_link", "finger_right_link")
+
+
+def coal_shape(shape: Shape):
+    """The coal geometry of an upright object, centred at its footprint centre and mid-height."""
+    if isinstance(shape, Cylinder):
+        return coal.Cylinder(shape.radius_m, shape.height_m)
+    if isinstance(shape, Box):
+        return coal.Box(*shape.size_m)
+    poly = shape.local_polygon()
+    h = shape.height_m / 2
+    pts = [np.array([x, y, z]) for x, y in poly for z in (-h, h)]
+    return coal.Convex.convexHull(pts, False, "")
+
+
+def object_transform(shape: Shape, pose: Pose2, floor_z_m: float) -> np.ndarray:
+    """T_world_object of the coal geometry (its origin at mid-height)."""
+    T = np.eye(4)
+    c, s = np.cos(pose.yaw_rad), np.sin(pose.yaw_rad)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, 3] = [pose.x_m, pose.y_m, floor_z_m + shape.height_m / 2]
+    return T
+
+
+def board_boxes(workspace: Workspace, thickness_m: float = BOARD_THICKNESS_M) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(size, centre) of the floor, top, left, right and back boards, global frame."""
+    (x0, y0, z0), (x1, y1, z1) = workspace.min_m, workspace.max_m
+    t = thickness_m
+    boxes = [
+        ((x0, y0 - t, z0 - t), (x1 + t, y1 + t, z0)),
+        ((x0, y0 - t, z1), (x1 + t, y1 + t, z1 + t)),
+        ((x0, y1, z0 - t), (x1 + t, y1 + t, z1 + t)),
+        ((x0, y0 - t, z0 - t), (x1 + t, y0, z1 + t)),
+        ((x1, y0 - t, z0 - t), (x1 + t, y1 + t, z1 + t)),
+    ]
+    return [(np.subtract(hi, lo), (np.add(hi, lo)) / 2) for lo, hi in boxes]
+
+
+class CollisionWorld:
+    """The arm at one robot base pose among the boards and objects, optionally holding an object.
+
+    `check(q)` answers "is this arm configuration in collision (within the clearance)?".
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        T_world_base: np.ndarray,
+        workspace: Workspace,
+        objects: Sequence[tuple[Shape, Pose2]],
+        clearance_m: float = 0.005,
+        held: tuple[Shape, np.ndarray] | None = None,
+        cached_gjk_guess: bool = False,
+    ) -> None:
+        self.robot = robot
+        model = robot.model
+        gm = pin.buildGeomFromUrdfString(model, robot.urdf_text, pin.GeometryType.COLLISION)
+        T_base_world = np.linalg.inv(T_world_base)
+        arm_ids = [i for i, g in enumerate(gm.geometryObjects) if g.name.rsplit("_", 1)[0] in ARM_LINKS]
+        obstacle_ids = []
+        for k, (size, centre) in enumerate(board_boxes(workspace)):
+            T = np.eye(4)
+            T[:3, 3] = centre
+            obstacle_ids.append(gm.addGeometryObject(pin.GeometryObject(f"board_{k}", 0, 0, pin.SE3(T_base_world @ T), coal.Box(*size))))
+        floor = workspace.min_m[2]
+        for k, (shape, pose) in enumerate(objects):
+            T = T_base_world @ object_transform(shape, pose, floor)
+            obstacle_ids.append(gm.addGeometryObject(pin.GeometryObject(f"object_{k}", 0, 0, pin.SE3(T), coal_shape(shape))))
+        moving = list(arm_ids)
+        if held is not None:
+            shape, T_gripper_object = held
+            joint = model.njoints - 1  # wrist roll carries the gripper
+            T_joint_gripper = robot.model.frames[robot.gripper_frame].placement.homogeneous
+            moving.append(gm.addGeometryObject(pin.GeometryObject("held", joint, robot.gripper_frame, pin.SE3(T_joint_gripper @ T_gripper_object), coal_shape(shape))))
+        for a in moving:
+            for b in obstacle_ids:
+                gm.addCollisionPair(pin.CollisionPair(a, b))
+        self.geom_model = gm
+        self.geom_data = pin.GeometryData(gm)
+        for req in self.geom_data.collisionRequests:
+            req.enable_cached_gjk_guess = cached_gjk_guess
+            req.security_margin = clearance_m
+        self.data = model.createData()
+        self.checks = 0
+
+    def check(self, q: np.ndarray) -> bool:
+        """True when the configuration collides."""
+        self.checks += 1
+        return bool(pin.computeCollisions(self.robot.model, self.data, self.geom_model, self.geom_data, np.asarray(q, dtype=float), True))
+
+    def segment_free(self, q_a: np.ndarray, q_b: np.ndarray, step_rad: float = 0.01) -> bool:
+        """Whether the straight joint-space segment is free, checked every `step_rad` of the largest joint."""
+        q_a, q_b = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
+        n = max(1, int(np.ceil(np.max(np.abs(q_b - q_a)) / step_rad)))
+        return not any(self.check(q_a + (q_b - q_a) * (k / n)) for k in range(n + 1))

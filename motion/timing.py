@@ -1,0 +1,309 @@
+"""Action times from real motion plans (`MotionTimes`), behind tamp's `ActionTimer` protocol.
+
+Each action is a script of motions (thesis 3.4): for a grasp-and-place, the arm goes from
+home to a pre-grasp pose in front of the shelf (OMPL), approaches horizontally (a checked
+straight joint segment), closes, retreats with the object, is observed, moves to the
+pre-place pose (OMPL, object attached), approaches, opens, retreats and goes home. Its time
+is the sum of the motions' durations plus the configured overheads (relocalisation before
+the arm moves, gripper, observation, settling).
+
+The lower bound replaces every motion by a straight joint move at the speed limits, with
+the same overheads: a real path through waypoints is never faster. Real plans are cached
+by the geometric question (robot pose, action, object poses) and seeded from it, so the
+same question always gets the same answer.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from motion.arm import JointLimits, path_time_s, plan_joint_path, segment_time_s
+from motion.base import BaseLimits, lower_bound_s as base_lower_bound_s, path_duration_s, plan_base_path
+from motion.collision import CollisionWorld
+from motion.robot import RobotModel, horizontal_ik
+from tamp.actions import Action, GraspPlace, GraspTarget, Move, Place, PushAside
+from tamp.geometry import Pose2, Shape
+from tamp.visibility import T_world_base
+from tamp.world import RobotSpec, Workspace
+
+Objects = tuple[tuple[Shape, Pose2], ...]
+
+
+@dataclass(frozen=True)
+class Overheads:
+    observe_s: float
+    relocalize_s: float
+    gripper_s: float
+    settle_s: float
+
+
+@dataclass(frozen=True)
+class MotionTime:
+    """One evaluated action: its total time and the motions it is made of."""
+
+    time_s: float
+    motions_s: tuple[tuple[str, float], ...]
+
+
+class MotionTimes:
+    """Motion-planned action times with admissible lower bounds and a cache."""
+
+    lazy = True
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        robot_poses: Sequence[Pose2],
+        workspace: Workspace,
+        arm_limits: JointLimits,
+        base_limits: BaseLimits,
+        overheads: Overheads,
+        home_rad: Sequence[float],
+        grasp_height_fraction: float,
+        max_grasp_height_m: float,
+        approach_offset_m: float,
+        clearance_m: float,
+        planner: str = "RRTConnect",
+        plan_timeout_s: float = 1.0,
+        check_step_rad: float = math.radians(1.0),
+        seed: int = 0,
+        lift_m: float = 0.02,
+    ) -> None:
+        self.robot = robot
+        self.robot_poses = tuple(robot_poses)
+        self.workspace = workspace
+        self.arm_limits = arm_limits
+        self.base_limits = base_limits
+        self.overheads = overheads
+        self.home = np.asarray(home_rad, dtype=float)
+        self.grasp_height_fraction = grasp_height_fraction
+        self.max_grasp_height_m = max_grasp_height_m
+        self.approach_offset_m = approach_offset_m
+        self.clearance_m = clearance_m
+        self.planner = planner
+        self.plan_timeout_s = plan_timeout_s
+        self.check_step_rad = check_step_rad
+        self.seed = seed
+        self.lift_m = lift_m
+        self._cache: dict[tuple, MotionTime | None] = {}
+        self._worlds: dict[tuple, CollisionWorld] = {}
+        self.motion_plans = 0
+        """Actions evaluated with real motion plans (cache misses)."""
+
+    @classmethod
+    def from_spec(cls, spec: RobotSpec, robot_poses: Sequence[Pose2], workspace: Workspace, seed: int = 0) -> "MotionTimes":
+        """Unpack the robot file into the plain values the constructor takes."""
+        robot = RobotModel(spec.urdf_path, spec.arm.joints)
+        kin = robot.kinematics
+        m = spec.motion
+        return cls(
+            robot,
+            robot_poses,
+            workspace,
+            JointLimits(kin.lower_rad, kin.upper_rad, tuple(math.radians(v) for v in spec.arm.max_joint_speed_deg_s), tuple(math.radians(v) for v in spec.arm.max_joint_accel_deg_s2)),
+            BaseLimits(spec.base.max_linear_speed_m_s, spec.base.max_linear_accel_m_s2, math.radians(spec.base.max_angular_speed_deg_s), math.radians(spec.base.max_angular_accel_deg_s2), spec.base.footprint_radius_m),
+            Overheads(m.observe_s, m.relocalize_s, m.gripper_s, m.settle_s),
+            tuple(math.radians(v) for v in spec.arm.home_deg),
+            spec.gripper.grasp_height_fraction,
+            spec.gripper.max_grasp_height_m,
+            m.approach_offset_m,
+            m.collision_clearance_m,
+            m.planner,
+            m.plan_timeout_s,
+            math.radians(m.check_step_deg),
+            seed,
+            m.lift_m,
+        )
+
+    # -- the ActionTimer protocol --------------------------------------------------------------
+
+    def lower_bound_s(self, robot_pose: int, action: Action, objects: Objects) -> float:
+        if isinstance(action, Move):
+            return base_lower_bound_s(self.robot_poses[robot_pose], self.robot_poses[action.to_pose], self.base_limits) + self.overheads.observe_s
+        script = self._script(robot_pose, action, objects)
+        if script is None:
+            return 0.0
+        return sum(segment_time_s(a, b, self.arm_limits) for _, a, b, _, _ in script) + self._overheads(action, len(script))
+
+    def time_s(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
+        result = self.evaluate(robot_pose, action, objects)
+        return None if result is None else result.time_s
+
+    def min_manipulation_s(self) -> float:
+        # The cheapest arm action's fixed part: a place or a target grasp (relocalise, one gripper motion).
+        o = self.overheads
+        return o.relocalize_s + min(o.gripper_s, o.observe_s)
+
+    def min_action_s(self) -> float:
+        return min(self.overheads.observe_s, self.min_manipulation_s())
+
+    def motions(self, robot_pose: int, action: Action, objects: Objects) -> tuple[tuple[str, float], ...]:
+        """The motions and their durations of an evaluated action."""
+        result = self.evaluate(robot_pose, action, objects)
+        return () if result is None else result.motions_s
+
+    # -- evaluation ----------------------------------------------------------------------------
+
+    def evaluate(self, robot_pose: int, action: Action, objects: Objects) -> MotionTime | None:
+        """The action's motion-planned time, or None when some motion of it is infeasible."""
+        key = (robot_pose, action, tuple(objects))
+        if key in self._cache:
+            return self._cache[key]
+        self.motion_plans += 1
+        seed = self._seed_of(key)
+        if isinstance(action, Move):
+            a, b = self.robot_poses[robot_pose], self.robot_poses[action.to_pose]
+            path = plan_base_path(a, b, self.workspace, self.base_limits, seed, self.plan_timeout_s)
+            result = None if path is None else MotionTime(path_duration_s(path, self.base_limits) + self.overheads.observe_s, (("base", path_duration_s(path, self.base_limits)),))
+        else:
+            result = self._evaluate_arm(robot_pose, action, objects, seed)
+        self._cache[key] = result
+        return result
+
+    def _evaluate_arm(self, robot_pose: int, action: Action, objects: Objects, seed: int) -> MotionTime | None:
+        script = self._script(robot_pose, action, objects)
+        if script is None:
+            return None
+        motions = []
+        for k, (name, q_a, q_b, world_key, free_space) in enumerate(script):
+            world = self._world(robot_pose, *world_key)
+            if free_space:
+                path = plan_joint_path(world.check, q_a, q_b, self.arm_limits, seed + k, self.plan_timeout_s, self.planner, self.check_step_rad * 2)
+                if path is None:
+                    return None
+            else:
+                if not world.segment_free(q_a, q_b, self.check_step_rad):
+                    return None
+                path = [q_a, q_b]
+            motions.append((name, path_time_s(path, self.arm_limits)))
+        total = sum(t for _, t in motions) + self._overheads(action, len(script))
+        return MotionTime(total, tuple(motions))
+
+    def _overheads(self, action: Action, n_motions: int) -> float:
+        o = self.overheads
+        extra = o.relocalize_s + o.settle_s * n_motions
+        if isinstance(action, GraspPlace):
+            return extra + 2 * o.gripper_s + o.observe_s
+        if isinstance(action, Place):
+            return extra + o.gripper_s
+        if isinstance(action, PushAside):
+            return extra + o.observe_s
+        return extra + o.gripper_s
+
+    def _script(self, robot_pose: int, action: Action, objects: Objects):
+        """The motions of an arm action: (name, q_from, q_to, (obstacles, held), free_space)."""
+        objects = tuple(objects)
+        if isinstance(action, GraspTarget):
+            j = len(objects) - 1  # the grasp planner puts the target last
+        else:
+            j = action.obj
+        shape, pose = objects[j]
+        others = objects[:j] + objects[j + 1 :]
+        pre, grasp = self._approach(robot_pose, shape, pose)
+        pre_up, grasp_up = self._approach(robot_pose, shape, pose, self.lift_m)
+        if pre is None or grasp is None or pre_up is None or grasp_up is None:
+            return None
+        held = self._held(shape, pose, robot_pose)
+        if isinstance(action, (GraspPlace, Place)):
+            place_pre, place_q = self._approach(robot_pose, shape, action.place)
+            place_pre_up, place_up = self._approach(robot_pose, shape, action.place, self.lift_m)
+            if place_pre is None or place_q is None or place_pre_up is None or place_up is None:
+                return None
+            placed = others + ((shape, action.place),)
+            held_place = self._held(shape, action.place, robot_pose)
+            # The object is lifted straight up off the floor before it moves and lowered straight
+            # down at the end: those two short segments sweep only its own volume.
+            grasp_part = [
+                ("home to pre-grasp", self.home, pre, (objects, None), True),
+                ("approach", pre, grasp, (others, None), False),
+                ("lift", grasp, grasp_up, (others, None), False),
+                ("retreat with object", grasp_up, pre_up, (others, held), False),
+            ]
+            if isinstance(action, Place):
+                grasp_part = []  # held since the grasp planner began: it waits at home with the object
+            start = pre_up if grasp_part else self.home
+            return grasp_part + [
+                ("to pre-place", start, place_pre_up, (others, held), True),
+                ("approach to place", place_pre_up, place_up, (others, held_place), False),
+                ("lower", place_up, place_q, (others, None), False),
+                ("retreat", place_q, place_pre, (others, None), False),
+                ("home", place_pre, self.home, (placed, None), True),
+            ]
+        if isinstance(action, PushAside):
+            # The gripper enters beside the object, then the shoulder yaw sweeps the arc.
+            start_q = grasp.copy()
+            end_q = grasp.copy()
+            end_q[0] += math.radians(action.direction * action.angle_deg)
+            back = self._retreat(end_q, pre, start_q)
+            pushed = others + ((shape, action.to),)
+            return [
+                ("home to pre-push", self.home, pre, (objects, None), True),
+                ("approach", pre, start_q, (others, None), False),
+                ("push arc", start_q, end_q, (others, None), False),
+                ("retreat", end_q, back, (others, None), False),
+                ("home", back, self.home, (pushed, None), True),
+            ]
+        return [
+            ("home to pre-grasp", self.home, pre, (objects, None), True),
+            ("approach", pre, grasp, (others, None), False),
+            ("lift", grasp, grasp_up, (others, None), False),
+            ("retreat with target", grasp_up, pre_up, (others, held), False),
+            ("home", pre_up, self.home, (others, held), True),
+        ]
+
+    @staticmethod
+    def _retreat(end_q: np.ndarray, pre: np.ndarray, start_q: np.ndarray) -> np.ndarray:
+        # Back out radially along the swept direction: the pre-push pose turned by the sweep.
+        q = pre.copy()
+        q[0] += end_q[0] - start_q[0]
+        return q
+
+    def _grasp_height(self, shape: Shape) -> float:
+        return min(shape.height_m * self.grasp_height_fraction, self.max_grasp_height_m)
+
+    def _approach(self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float = 0.0) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """IK of the pre-grasp (in front of the shelf on the approach line) and the grasp, `lift_m` up."""
+        T_base_world = np.linalg.inv(T_world_base(self.robot_poses[robot_pose]))
+        z = self.workspace.min_m[2] + self._grasp_height(shape) + lift_m
+        p_grasp = (T_base_world @ np.array([pose.x_m, pose.y_m, z, 1.0]))[:3]
+        sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
+        d = np.array([p_grasp[0] - sx, p_grasp[1] - sy])
+        u = d / np.linalg.norm(d)
+        # The pre-grasp stands `approach_offset_m` in front of the open face, on the same line.
+        front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, pose.y_m, z, 1.0]))[:3]
+        t_pre = max(0.05, float((front[:2] - np.array([sx, sy])) @ u))
+        p_pre = np.array([sx + u[0] * t_pre, sy + u[1] * t_pre, p_grasp[2]])
+        return horizontal_ik(self.robot.kinematics, p_pre), horizontal_ik(self.robot.kinematics, p_grasp)
+
+    def _held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
+        """The held object in the gripper frame: centred on the grasp point, turned by its relative yaw."""
+        robot = self.robot_poses[robot_pose]
+        sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
+        c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
+        shoulder = (robot.x_m + c * sx - s * sy, robot.y_m + s * sx + c * sy)
+        approach = math.atan2(pose.y_m - shoulder[1], pose.x_m - shoulder[0])
+        rel = pose.yaw_rad - approach
+        T = np.eye(4)
+        T[:2, :2] = [[math.cos(rel), -math.sin(rel)], [math.sin(rel), math.cos(rel)]]
+        T[2, 3] = shape.height_m / 2 - self._grasp_height(shape)
+        return shape, T
+
+    def _world(self, robot_pose: int, obstacles: Objects, held) -> CollisionWorld:
+        key = (robot_pose, obstacles, None if held is None else (held[0], held[1].tobytes()))
+        world = self._worlds.get(key)
+        if world is None:
+            world = CollisionWorld(self.robot, T_world_base(self.robot_poses[robot_pose]), self.workspace, obstacles, self.clearance_m, held)
+            if len(self._worlds) > 4096:
+                self._worlds.clear()
+            self._worlds[key] = world
+        return world
+
+    def _seed_of(self, key: tuple) -> int:
+        # A stable seed per geometric question (Python's hash() is salted per process).
+        digest = hashlib.sha256(repr((self.seed, key)).encode()).digest()
+        return int.from_bytes(digest[:4], "little")
