@@ -3,8 +3,9 @@
 The robot is modelled fixed at its base; the world is expressed in the base frame of the
 robot pose being checked. Every collision request has `enable_cached_gjk_guess = False`:
 reusing one GeometryData with coal's cached GJK guess missed real collisions (up to 47 mm
-deep, cylinder pairs; ecosystem-notes.md), and the test that compares with fresh checks
-keeps that fixed.
+deep, cylinder pairs; ecosystem-notes.md). So every request starts GJK from the default
+guess (`gjk_initial_guess = DefaultGuess`, which replaces the deprecated
+`enable_cached_gjk_guess = False`), and a test compares a reused world with fresh ones.
 """
 
 from __future__ import annotations
@@ -99,8 +100,9 @@ class CollisionWorld:
                 gm.addCollisionPair(pin.CollisionPair(a, b))
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
+        guess = coal.GJKInitialGuess.CachedGuess if cached_gjk_guess else coal.GJKInitialGuess.DefaultGuess
         for req in self.geom_data.collisionRequests:
-            req.enable_cached_gjk_guess = cached_gjk_guess
+            req.gjk_initial_guess = guess  # the successor of enable_cached_gjk_guess = False
             req.security_margin = clearance_m
         self.data = model.createData()
         self.checks = 0

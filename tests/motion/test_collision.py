@@ -1,0 +1,60 @@
+"""coal collision checks: hand cases, and the cached-GJK pitfall against fresh checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motion.collision import CollisionWorld
+from motion.robot import RobotModel, horizontal_ik
+from tamp.geometry import Cylinder, Pose2
+from tamp.visibility import T_world_base
+from tamp.world import load_scene
+
+from tests.conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def setup():
+    scene = load_scene(ROOT / "configs/scenes/g.yaml")
+    robot = RobotModel(scene.robot.urdf_path, scene.robot.arm.joints)
+    return scene, robot
+
+
+def test_reaching_through_an_object_collides(setup):
+    scene, robot = setup
+    bottle = Cylinder(0.033, 0.22)
+    world = CollisionWorld(robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, [(bottle, Pose2(0.72, 0.0, 0.0))], clearance_m=0.0)
+    behind = horizontal_ik(robot.kinematics, np.array([0.86, 0.0, 1.04]))
+    beside = horizontal_ik(robot.kinematics, np.array([0.86, 0.15, 1.04]))
+    assert world.check(behind)  # the forearm passes through the bottle
+    assert not world.check(beside)
+    assert not world.check(np.radians([0, -70, 140, -70, 0]))  # home
+    # Into the left board: far to the left inside the shelf.
+    assert world.check(horizontal_ik(robot.kinematics, np.array([0.80, 0.29, 1.04])))
+
+
+def test_clearance_margin_counts(setup):
+    scene, robot = setup
+    bottle = Cylinder(0.033, 0.22)
+    # The gripper beside the bottle, about 2 cm clear of it.
+    q = horizontal_ik(robot.kinematics, np.array([0.80, 0.0, 1.04]))
+    near = [(bottle, Pose2(0.80, 0.125, 0.0))]
+    assert not CollisionWorld(robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, near, clearance_m=0.0).check(q)
+    assert CollisionWorld(robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, near, clearance_m=0.05).check(q)
+
+
+def test_reused_world_agrees_with_fresh_checks(setup):
+    """The known coal pitfall: a reused GeometryData with the cached GJK guess missed collisions."""
+    scene, robot = setup
+    rng = np.random.default_rng(1)
+    objects = [(o.shape, o.pose) for o in scene.objects]
+    reused = CollisionWorld(robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, objects)
+    lo, hi = np.array(robot.kinematics.lower_rad), np.array(robot.kinematics.upper_rad)
+    mismatches = hits = 0
+    for _ in range(400):
+        q = rng.uniform(lo, hi)
+        fresh = CollisionWorld(robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, objects).check(q)
+        hits += fresh
+        mismatches += reused.check(q) != fresh
+    assert hits > 20 and mismatches == 0

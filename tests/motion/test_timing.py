@@ -1,0 +1,82 @@
+"""The ActionTimer contract, the same tests over every implementation (FixedTimes, MotionTimes)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motion.timing import MotionTimes
+from tamp.actions import FixedTimes, GraspPlace, GraspTarget, Move, PushAside
+from tamp.planner import PlanOptions, arm_geometry, fixed_times, plan_scene
+from tamp.problem import build_problem
+from tamp.search_planner import ObjectSearch
+from tamp.actions import CorridorReach
+from tamp.world import load_scene
+
+from tests.conftest import ROOT
+
+
+def _timers(scene, problem):
+    return {
+        "fixed": fixed_times(scene.robot),
+        "motion": MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, seed=0),
+    }
+
+
+@pytest.fixture(scope="module")
+def world():
+    scene = load_scene(ROOT / "configs/scenes/g.yaml")
+    problem = build_problem(scene)
+    arm = arm_geometry(scene.robot)
+    search = ObjectSearch(problem, fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses), arm)
+    return scene, problem, search
+
+
+@pytest.mark.parametrize("kind", ["fixed", "motion"])
+def test_lower_bound_never_exceeds_the_real_time(world, kind):
+    scene, problem, search = world
+    timer = _timers(scene, problem)[kind]
+    node = search.start()
+    objects = tuple(search.objects(node.poses))
+    checked = feasible = 0
+    for r in range(search.n_poses):
+        probe = type(node)(r, node.poses, node.revealed)
+        for action, _ in search.actions(probe)[:25]:
+            lb = timer.lower_bound_s(r, action, objects)
+            t = timer.time_s(r, action, objects)
+            checked += 1
+            assert lb >= 0
+            if t is not None:
+                feasible += 1
+                assert lb <= t + 1e-9, (action, lb, t)
+                assert timer.time_s(r, action, objects) == t  # cached, the same answer
+    assert checked > 20 and feasible > 5
+    assert timer.min_action_s() <= min(timer.lower_bound_s(0, Move(1), objects), timer.lower_bound_s(1, Move(0), objects))
+
+
+@pytest.mark.parametrize("kind", ["fixed", "motion"])
+def test_timer_plans_scene_a_and_plan_is_consistent(kind):
+    scene = load_scene(ROOT / "configs/scenes/a.yaml")
+    problem = build_problem(scene)
+    timer = _timers(scene, problem)[kind]
+    plan = plan_scene(scene, PlanOptions(times=kind, time_limit_s=120), timer=timer, problem=problem)
+    assert plan.success
+    d = plan.to_dict()
+    assert d["search"]["expected_time_s"] == pytest.approx(sum(a["revealed"] * a["cumulative_time_s"] for a in d["search"]["actions"]), abs=1e-3)
+    if kind == "motion":
+        assert d["stats"]["motion_plans"] > 0
+        # Lazy evaluation: far fewer real motion plans than generated edges.
+        assert d["stats"]["motion_plans"] < d["stats"]["nodes_generated"]
+        for a in d["search"]["actions"]:
+            if a["type"] != "move":
+                assert sum(m["time_s"] for m in a["motions"]) < a["time_s"]  # plus the overheads
+
+
+def test_motion_times_same_seed_same_plan_json():
+    outs = []
+    for _ in range(2):
+        scene = load_scene(ROOT / "configs/scenes/b.yaml")
+        problem = build_problem(scene)
+        timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, seed=5)
+        outs.append(plan_scene(scene, PlanOptions(times="motion", seed=5), timer=timer, problem=problem).to_json(timing=False))
+    assert outs[0] == outs[1]
