@@ -25,7 +25,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP) system-deps
 	$(BIN)/tamp inspect $(SCENE)
-	$(BIN)/tamp plan configs/scenes/a.yaml
+	$(BIN)/tamp plan configs/scenes/h.yaml
 
 test: $(STAMP) system-deps
 	$(BIN)/python -m pytest -q
@@ -36,6 +36,7 @@ test-fast: $(STAMP) system-deps
 bench: $(STAMP) system-deps
 	$(BIN)/python benchmarks/visibility.py
 	$(BIN)/python benchmarks/planner.py 60
+	$(BIN)/python benchmarks/motion.py 60
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -27,6 +27,22 @@ class JointLimits:
     max_accel_rad_s2: tuple[float, ...]
 
 
+_OMPL_SEEDED = False
+
+
+def seed_ompl_once(seed: int) -> None:
+    """Seed OMPL's random generator, which is process-global and takes a seed only before its
+    first use: later planners draw their seeds from it in creation order, so the same queries in
+    the same order (the same scene, config and seed) give the same paths."""
+    global _OMPL_SEEDED
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)
+    if not _OMPL_SEEDED:
+        ou.RNG.setSeed(int(seed) % (2**31 - 1) or 1)
+        _OMPL_SEEDED = True
+
+
 def trapezoid_time_s(distance: float, v_max: float, a_max: float) -> float:
     """Rest-to-rest time over `distance` with speed and acceleration limits."""
     d = abs(distance)
@@ -75,8 +91,7 @@ def plan_joint_path(
     # Straight segment first: most free-space moves need no sampling at all.
     if _segment_free(in_collision, q_start, q_goal, resolution_rad):
         return [q_start, q_goal]
-    ou.setLogLevel(ou.LOG_WARN)
-    ou.RNG.setSeed(int(seed) % (2**31 - 1) or 1)
+    seed_ompl_once(seed)
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
     for i in range(n):

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from motion.arm import trapezoid_time_s
+from motion.arm import seed_ompl_once, trapezoid_time_s
 from tamp.geometry import Pose2
 from tamp.world import Workspace
 
@@ -75,8 +75,7 @@ def plan_base_path(a: Pose2, b: Pose2, workspace: Workspace, limits: BaseLimits,
         return None
     if _straight_free(a, b, valid_xy):
         return [a, b]
-    ou.setLogLevel(ou.LOG_WARN)
-    ou.RNG.setSeed(int(seed) % (2**31 - 1) or 1)
+    seed_ompl_once(seed)
     space = ob.SE2StateSpace()
     bounds = ob.RealVectorBounds(2)
     lo = np.minimum([a.x_m, a.y_m], [b.x_m, b.y_m]) - 1.5

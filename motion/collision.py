@@ -74,12 +74,23 @@ class CollisionWorld:
         clearance_m: float = 0.005,
         held: tuple[Shape, np.ndarray] | None = None,
         cached_gjk_guess: bool = False,
+        finger_gap_m: float | None = None,
     ) -> None:
         self.robot = robot
         model = robot.model
         gm = pin.buildGeomFromUrdfString(model, robot.urdf_text, pin.GeometryType.COLLISION)
         T_base_world = np.linalg.inv(T_world_base)
         arm_ids = [i for i, g in enumerate(gm.geometryObjects) if g.name.rsplit("_", 1)[0] in ARM_LINKS]
+        if finger_gap_m is not None:
+            # The URDF's fingers stand fully open; a pre-shaped grasp opens them just past the object.
+            for g in gm.geometryObjects:
+                link = g.name.rsplit("_", 1)[0]
+                if link in ("finger_left_link", "finger_right_link"):
+                    half_thickness = g.geometry.halfSide[1]
+                    sign = 1.0 if link == "finger_left_link" else -1.0
+                    placement = g.placement.copy()
+                    placement.translation = np.array([placement.translation[0], sign * (finger_gap_m / 2 + half_thickness), placement.translation[2]])
+                    g.placement = placement
         obstacle_ids = []
         for k, (size, centre) in enumerate(board_boxes(workspace)):
             T = np.eye(4)

@@ -28,6 +28,7 @@ from motion.collision import CollisionWorld
 from motion.robot import RobotModel, horizontal_ik
 from tamp.actions import Action, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.geometry import Pose2, Shape
+from tamp.manipulation import squeeze, width_across
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
 
@@ -170,8 +171,9 @@ class MotionTimes:
         if script is None:
             return None
         motions = []
+        gap = self._finger_gap(robot_pose, action, objects)
         for k, (name, q_a, q_b, world_key, free_space) in enumerate(script):
-            world = self._world(robot_pose, *world_key)
+            world = self._world(robot_pose, *world_key, gap)
             if free_space:
                 path = plan_joint_path(world.check, q_a, q_b, self.arm_limits, seed + k, self.plan_timeout_s, self.planner, self.check_step_rad * 2)
                 if path is None:
@@ -235,17 +237,22 @@ class MotionTimes:
                 ("home", place_pre, self.home, (placed, None), True),
             ]
         if isinstance(action, PushAside):
-            # The gripper enters beside the object, then the shoulder yaw sweeps the arc.
-            start_q = grasp.copy()
-            end_q = grasp.copy()
+            # The gripper enters beside the object on the side it pushes from, then the shoulder
+            # yaw sweeps the arc; the object moves with it, so the sweep checks the others only.
+            side = self._push_side(robot_pose, shape, pose, action.direction)
+            if side is None:
+                return None
+            pre_side, start_q = side
+            end_q = start_q.copy()
             end_q[0] += math.radians(action.direction * action.angle_deg)
-            back = self._retreat(end_q, pre, start_q)
+            back = pre_side.copy()
+            back[0] = end_q[0]
             pushed = others + ((shape, action.to),)
             return [
-                ("home to pre-push", self.home, pre, (objects, None), True),
-                ("approach", pre, start_q, (others, None), False),
+                ("home to pre-push", self.home, pre_side, (objects, None), True),
+                ("approach", pre_side, start_q, (objects, None), False),
                 ("push arc", start_q, end_q, (others, None), False),
-                ("retreat", end_q, back, (others, None), False),
+                ("retreat", end_q, back, (pushed, None), False),
                 ("home", back, self.home, (pushed, None), True),
             ]
         return [
@@ -256,12 +263,20 @@ class MotionTimes:
             ("home", pre_up, self.home, (others, held), True),
         ]
 
-    @staticmethod
-    def _retreat(end_q: np.ndarray, pre: np.ndarray, start_q: np.ndarray) -> np.ndarray:
-        # Back out radially along the swept direction: the pre-push pose turned by the sweep.
-        q = pre.copy()
-        q[0] += end_q[0] - start_q[0]
-        return q
+    def _push_side(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int):
+        """Pre-push and contact configurations: on the object's arc, just behind it in the push direction."""
+        T_base_world = np.linalg.inv(T_world_base(self.robot_poses[robot_pose]))
+        c = (T_base_world @ np.array([pose.x_m, pose.y_m, 0.0, 1.0]))[:2]
+        sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
+        rho = math.hypot(c[0] - sx, c[1] - sy)
+        alpha = math.atan2(c[1] - sy, c[0] - sx) - direction * (shape.bounding_radius_m + 0.03) / rho
+        z = self.workspace.min_m[2] + self._grasp_height(shape)
+        contact = np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha), z])
+        front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, 0.0, 0.0, 1.0]))[0]
+        t_pre = max(0.05, (front - sx) / max(1e-6, math.cos(alpha)))
+        pre = np.array([sx + t_pre * math.cos(alpha), sy + t_pre * math.sin(alpha), z])
+        q_pre, q_contact = horizontal_ik(self.robot.kinematics, pre), horizontal_ik(self.robot.kinematics, contact)
+        return None if q_pre is None or q_contact is None else (q_pre, q_contact)
 
     def _grasp_height(self, shape: Shape) -> float:
         return min(shape.height_m * self.grasp_height_fraction, self.max_grasp_height_m)
@@ -282,22 +297,32 @@ class MotionTimes:
 
     def _held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
         """The held object in the gripper frame: centred on the grasp point, turned by its relative yaw."""
-        robot = self.robot_poses[robot_pose]
-        sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
-        c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
-        shoulder = (robot.x_m + c * sx - s * sy, robot.y_m + s * sx + c * sy)
-        approach = math.atan2(pose.y_m - shoulder[1], pose.x_m - shoulder[0])
-        rel = pose.yaw_rad - approach
+        rel = pose.yaw_rad - self._approach_yaw_rad(robot_pose, pose)
         T = np.eye(4)
         T[:2, :2] = [[math.cos(rel), -math.sin(rel)], [math.sin(rel), math.cos(rel)]]
         T[2, 3] = shape.height_m / 2 - self._grasp_height(shape)
         return shape, T
 
-    def _world(self, robot_pose: int, obstacles: Objects, held) -> CollisionWorld:
-        key = (robot_pose, obstacles, None if held is None else (held[0], held[1].tobytes()))
+    def _finger_gap(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
+        """The fingers open to the grasped object's width across them plus the clearance each side
+        (as the planner's approach corridor assumes); a push keeps them as they are."""
+        if isinstance(action, PushAside):
+            return None
+        shape, pose = objects[len(objects) - 1 if isinstance(action, GraspTarget) else action.obj]
+        rel = squeeze(shape, pose.yaw_deg - math.degrees(self._approach_yaw_rad(robot_pose, pose)))
+        return width_across(shape, rel) + 2 * self.clearance_m
+
+    def _approach_yaw_rad(self, robot_pose: int, pose: Pose2) -> float:
+        robot = self.robot_poses[robot_pose]
+        sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
+        c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
+        return math.atan2(pose.y_m - (robot.y_m + s * sx + c * sy), pose.x_m - (robot.x_m + c * sx - s * sy))
+
+    def _world(self, robot_pose: int, obstacles: Objects, held, finger_gap_m: float | None = None) -> CollisionWorld:
+        key = (robot_pose, obstacles, None if held is None else (held[0], held[1].tobytes()), finger_gap_m)
         world = self._worlds.get(key)
         if world is None:
-            world = CollisionWorld(self.robot, T_world_base(self.robot_poses[robot_pose]), self.workspace, obstacles, self.clearance_m, held)
+            world = CollisionWorld(self.robot, T_world_base(self.robot_poses[robot_pose]), self.workspace, obstacles, self.clearance_m, held, finger_gap_m=finger_gap_m)
             if len(self._worlds) > 4096:
                 self._worlds.clear()
             self._worlds[key] = world

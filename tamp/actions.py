@@ -246,12 +246,13 @@ class CorridorReach:
             cache.popitem(last=False)
 
 
-def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2) -> bool:
-    """The footprint fits between the boards."""
+def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2, margin_m: float = 0.0) -> bool:
+    """The footprint fits between the boards, `margin_m` clear of them."""
     if isinstance(shape, Cylinder):
         r = shape.radius_m
         lo, hi = (pose.x_m - r, pose.y_m - r), (pose.x_m + r, pose.y_m + r)
     else:
         poly = footprint_polygon(shape, pose)
         lo, hi = poly.min(axis=0), poly.max(axis=0)
-    return workspace.min_m[0] <= lo[0] and workspace.min_m[1] <= lo[1] and hi[0] <= workspace.max_m[0] and hi[1] <= workspace.max_m[1]
+    m = margin_m
+    return workspace.min_m[0] + m <= lo[0] and workspace.min_m[1] + m <= lo[1] and hi[0] <= workspace.max_m[0] - m and hi[1] <= workspace.max_m[1] - m

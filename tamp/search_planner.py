@@ -62,6 +62,8 @@ class SearchOptions:
     """Grid step of candidate placement positions (rounded to whole voxels)."""
     placement_clearance_m: float = 0.02
     """Least free distance between a placed object and any other object."""
+    wall_clearance_m: float = 0.01
+    """Least free distance between a placed object and the boards."""
     widen: bool = True
     """Also keep, per class, the representative that frees the most blocked objects (beyond the thesis)."""
 
@@ -235,7 +237,7 @@ class ObjectSearch:
             if not self.arm.in_reach(robot, x, y):
                 continue
             pose = self.arm.place_pose(robot, rel_yaw_deg, x, y)
-            if not inside_workspace(ws, shape, pose):
+            if not inside_workspace(ws, shape, pose, self.options.wall_clearance_m):
                 continue
             k = self._kernel(shape, pose.yaw_deg) + np.array([ix, iy])
             k = k[(k[:, 0] >= 0) & (k[:, 0] < nx) & (k[:, 1] >= 0) & (k[:, 1] < ny)]  # outside is never blocked

@@ -51,16 +51,40 @@ def test_planned_paths_are_collision_free_at_fine_resolution(arm):
     assert planned == 3
 
 
+PLAN_SCRIPT = """
+import math, numpy as np
+from motion.arm import JointLimits, plan_joint_path
+from motion.collision import CollisionWorld
+from motion.robot import RobotModel, horizontal_ik
+from tamp.geometry import Pose2
+from tamp.visibility import T_world_base
+from tamp.world import load_scene
+scene = load_scene("configs/scenes/h.yaml")
+robot = RobotModel(scene.robot.urdf_path, scene.robot.arm.joints)
+k = robot.kinematics
+limits = JointLimits(k.lower_rad, k.upper_rad, (0.8,) * 5, (1.5,) * 5)
+world = CollisionWorld(robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, [(o.shape, o.pose) for o in scene.objects])
+a = horizontal_ik(k, np.array([0.55, 0.25, 1.12]))
+b = horizontal_ik(k, np.array([0.56, -0.25, 1.00]))
+for seed in (7, 8):
+    path = plan_joint_path(world.check, a, b, limits, seed=seed, timeout_s=2.0)
+    print(len(path), " ".join(f"{v:.9f}" for q in path for v in q))
+"""
+
+
 def test_planning_around_an_obstacle_is_seeded(arm):
+    """OMPL's generator is process-global: the same queries in the same order give the same paths."""
+    import subprocess
+    import sys
+
     scene, robot, limits, world = arm
-    # From beside the front row to a pose low behind it: the straight joint move sweeps through bottles.
     a = horizontal_ik(robot.kinematics, np.array([0.55, 0.25, 1.12]))
     b = horizontal_ik(robot.kinematics, np.array([0.56, -0.25, 1.00]))
-    assert a is not None and b is not None
-    p1 = plan_joint_path(world.check, a, b, limits, seed=7, timeout_s=2.0)
-    p2 = plan_joint_path(world.check, a, b, limits, seed=7, timeout_s=2.0)
-    assert p1 is not None and p2 is not None
-    assert len(p1) == len(p2) and all(np.allclose(x, y) for x, y in zip(p1, p2))
+    assert not world.segment_free(a, b, 0.01)  # the straight move sweeps through bottles: OMPL is needed
+    runs = [subprocess.run([sys.executable, "-c", PLAN_SCRIPT], cwd=ROOT, capture_output=True, text=True, timeout=120) for _ in range(2)]
+    assert all(r.returncode == 0 for r in runs), runs[0].stderr
+    assert runs[0].stdout == runs[1].stdout
+    assert len(runs[0].stdout.splitlines()) == 2 and "nanobind" not in runs[0].stderr + runs[1].stderr
 
 
 def test_base_planner_and_durations(arm):
