@@ -37,6 +37,7 @@ bench: $(STAMP) system-deps
 	$(BIN)/python benchmarks/visibility.py
 	$(BIN)/python benchmarks/planner.py 60
 	$(BIN)/python benchmarks/motion.py 60
+	$(BIN)/tamp bench --trials 10 --time-limit 30 --jobs 2 --out bench-out
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info
