@@ -87,6 +87,7 @@ def plan(
     seed: int = typer.Option(0, "--seed", help="seed of every random choice"),
     json_path: str | None = typer.Option(None, "--json", help="write the plan JSON here (- for stdout)"),
     no_timing: bool = typer.Option(False, "--no-timing", help="leave wall-clock planning time out of the JSON (byte-stable output)"),
+    reach: str = typer.Option("corridor", "--reach", help="accessibility: corridor (geometric, fast) or coal (IK + coal collision of the approach)"),
 ) -> None:
     """Plan the search for the hidden target (and the grasp after it, where the scene gives its true pose)."""
     from tamp.planner import PLANNERS, PlanOptions, plan_scene
@@ -97,6 +98,8 @@ def plan(
         _fail(SceneError("--planner", "value", f"must be one of {', '.join(PLANNERS)}"))
     if times not in ("motion", "fixed"):
         _fail(SceneError("--times", "value", "must be motion or fixed"))
+    if reach not in ("corridor", "coal"):
+        _fail(SceneError("--reach", "value", "must be corridor or coal"))
     try:
         scene = load_scene(scene_path)
         problem = build_problem(scene)
@@ -105,11 +108,16 @@ def plan(
             from motion.timing import MotionTimes
 
             timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, seed)
+        checker = None
+        if reach == "coal":
+            from motion.reach import CoalReach
+
+            checker = CoalReach.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace)
     except TampError as exc:
         _fail(exc)
         return
     progress = _Progress(err) if sys.stderr.isatty() else None
-    result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed), on_expand=progress, timer=timer, problem=problem)
+    result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed), on_expand=progress, timer=timer, reach=checker, problem=problem)
     if progress is not None:
         progress.close()
     text = result.to_json(timing=not no_timing)

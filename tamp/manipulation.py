@@ -18,7 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from typing import TYPE_CHECKING
+
 from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, rotation2
+
+if TYPE_CHECKING:
+    from tamp.world import RobotSpec
 
 
 def width_across(shape: Shape, rel_yaw_deg: float) -> float:
@@ -81,6 +86,26 @@ class ArmGeometry:
     """Push-aside angles along the arc, each at least the thesis's 10 degrees."""
     plate_width_m: float
     yaw_step_deg: float
+
+    @classmethod
+    def from_spec(cls, robot: "RobotSpec") -> "ArmGeometry":
+        """Unpack the robot file into the plain values the constructor takes."""
+        push = robot.push
+        n = int(math.floor((push.max_angle_deg - push.min_angle_deg) / push.angle_step_deg + 1e-9)) + 1
+        return cls(
+            shoulder_x_m=robot.arm.shoulder_xyz_m[0],
+            shoulder_y_m=robot.arm.shoulder_xyz_m[1],
+            reach_min_m=robot.arm.reach_min_m,
+            reach_max_m=robot.arm.reach_max_m,
+            spread_min_m=robot.gripper.spread_min_m,
+            spread_max_m=robot.gripper.spread_max_m,
+            palm_width_m=robot.gripper.palm_width_m,
+            finger_length_m=robot.gripper.finger_length_m,
+            finger_thickness_m=robot.gripper.finger_thickness_m,
+            push_angles_deg=tuple(round(push.min_angle_deg + k * push.angle_step_deg, 6) for k in range(n)),
+            plate_width_m=push.plate_width_m,
+            yaw_step_deg=robot.planning.yaw_step_deg,
+        )
 
     def shoulder_xy(self, robot: Pose2) -> np.ndarray:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)

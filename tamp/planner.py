@@ -37,26 +37,8 @@ class PlanOptions:
 
 
 def arm_geometry(robot: RobotSpec) -> ArmGeometry:
-    push = robot.push
-    angles = []
-    a = push.min_angle_deg
-    while a <= push.max_angle_deg + 1e-9:
-        angles.append(round(a, 6))
-        a += push.angle_step_deg
-    return ArmGeometry(
-        shoulder_x_m=robot.arm.shoulder_xyz_m[0],
-        shoulder_y_m=robot.arm.shoulder_xyz_m[1],
-        reach_min_m=robot.arm.reach_min_m,
-        reach_max_m=robot.arm.reach_max_m,
-        spread_min_m=robot.gripper.spread_min_m,
-        spread_max_m=robot.gripper.spread_max_m,
-        palm_width_m=robot.gripper.palm_width_m,
-        finger_length_m=robot.gripper.finger_length_m,
-        finger_thickness_m=robot.gripper.finger_thickness_m,
-        push_angles_deg=tuple(angles),
-        plate_width_m=push.plate_width_m,
-        yaw_step_deg=robot.planning.yaw_step_deg,
-    )
+    """The robot file's numbers of horizontal manipulation (see `ArmGeometry.from_spec`)."""
+    return ArmGeometry.from_spec(robot)
 
 
 def fixed_times(robot: RobotSpec) -> FixedTimes:

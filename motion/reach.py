@@ -1,0 +1,213 @@
+"""A coal-backed `ReachChecker` (thesis 4.2.4): out of reach = no IK solution for the horizontal
+grasp; blocked = the horizontal approach (pre-grasp to grasp, fingers pre-shaped) collides
+with a board or another object, or crosses a still-possible target pose.
+
+The approach of each (robot pose, object, pose) is sampled once: the world poses of the
+arm's collision geometries along it are cached, and each obstacle is then checked against
+them with coal after a bounding-box test. Possible target poses are a voxel set, so they are
+checked on the floor grid with the geometric corridor.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from typing import Sequence
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from motion.collision import ARM_LINKS, board_boxes, coal_shape, object_transform
+from motion.robot import RobotModel, horizontal_ik
+from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH, CorridorReach
+from tamp.geometry import Cylinder, Pose2, Shape
+from tamp.manipulation import ArmGeometry, squeeze, width_across
+from tamp.visibility import T_world_base
+from tamp.world import RobotSpec, Workspace
+
+
+class _Sweep:
+    """Arm link geometries (world frame) along one approach, with bounding spheres."""
+
+    def __init__(self, geoms: list[tuple[object, np.ndarray, float]]) -> None:
+        self.geoms = [(g, coal.Transform3s(T[:3, :3], T[:3, 3])) for g, T, _ in geoms]
+        self.centres = np.array([T[:3, 3] for _, T, _ in geoms])
+        self.radii = np.array([r for _, _, r in geoms])
+
+
+class CoalReach:
+    """IK reachability and coal collision of the horizontal approach, behind tamp's ReachChecker."""
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        robot_poses: Sequence[Pose2],
+        workspace: Workspace,
+        corridor: CorridorReach,
+        grasp_height_fraction: float,
+        max_grasp_height_m: float,
+        approach_offset_m: float,
+        clearance_m: float = 0.005,
+        step_m: float = 0.02,
+    ) -> None:
+        self.robot = robot
+        self.robot_poses = tuple(robot_poses)
+        self.workspace = workspace
+        self.corridor = corridor
+        self.grasp_height_fraction = grasp_height_fraction
+        self.max_grasp_height_m = max_grasp_height_m
+        self.approach_offset_m = approach_offset_m
+        self.clearance_m = clearance_m
+        self.step_m = step_m
+        self._request = coal.CollisionRequest()
+        self._request.security_margin = clearance_m
+        self._request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+        self._sweeps: OrderedDict[tuple, _Sweep | None] = OrderedDict()
+        self._hits: OrderedDict[tuple, bool] = OrderedDict()
+        self._boards = [(coal.Box(*size), _translation(centre)) for size, centre in board_boxes(workspace)]
+        self._shapes: dict[Shape, object] = {}
+        self._data = robot.model.createData()
+
+    @classmethod
+    def from_spec(cls, spec: RobotSpec, robot_poses: Sequence[Pose2], workspace: Workspace) -> "CoalReach":
+        """Unpack the robot file; the geometric corridor it keeps for hidden cells and push sweeps."""
+        robot = RobotModel(spec.urdf_path, spec.arm.joints)
+        corridor = CorridorReach(workspace, ArmGeometry.from_spec(spec), robot_poses)
+        g, m = spec.gripper, spec.motion
+        return cls(robot, robot_poses, workspace, corridor, g.grasp_height_fraction, g.max_grasp_height_m, m.approach_offset_m, m.collision_clearance_m)
+
+    # -- ReachChecker --------------------------------------------------------------------------
+
+    def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
+        sweep = self._sweep(robot_pose, shape, pose)
+        if sweep is None:
+            return OUT_OF_REACH
+        mask = self.corridor.corridor_mask(robot_pose, shape, pose, to_far_side=not self.corridor.arm.is_large(shape))
+        if mask is not None and (mask & hidden_cells).any():
+            return BLOCKED
+        if self._hits_boards(robot_pose, shape, pose, sweep):
+            return BLOCKED
+        for s, p in others:
+            if self._hits_object(robot_pose, shape, pose, sweep, s, p):
+                return BLOCKED
+        return MANIPULABLE
+
+    def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
+        sweep = self._sweep(robot_pose, shape, pose)
+        return sweep is not None and self._hits_object(robot_pose, shape, pose, sweep, other, other_pose)
+
+    def path_clear(self, robot_pose: int, shape: Shape, path: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
+        # The push: the object's footprint and the plate along the arc on the grid (as the
+        # geometric checker), and the arm reaching every pose of the arc checked with coal.
+        if not self.corridor.path_clear(robot_pose, shape, path, others, hidden_cells):
+            return False
+        for p in path:
+            sweep = self._sweep(robot_pose, shape, p)
+            if sweep is None or self._hits_boards(robot_pose, shape, p, sweep):
+                return False
+        return True
+
+    # -- internals -----------------------------------------------------------------------------
+
+    def _sweep(self, robot_pose: int, shape: Shape, pose: Pose2) -> _Sweep | None:
+        key = (robot_pose, shape, pose)
+        if key in self._sweeps:
+            return self._sweeps[key]
+        T_world = T_world_base(self.robot_poses[robot_pose])
+        T_base_world = np.linalg.inv(T_world)
+        z = self.workspace.min_m[2] + min(shape.height_m * self.grasp_height_fraction, self.max_grasp_height_m)
+        p_grasp = (T_base_world @ np.array([pose.x_m, pose.y_m, z, 1.0]))[:3]
+        kin = self.robot.kinematics
+        sx, sy, _ = kin.shoulder_xyz_m
+        d = p_grasp[:2] - np.array([sx, sy])
+        dist = float(np.linalg.norm(d))
+        u = d / dist
+        front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, pose.y_m, z, 1.0]))[:3]
+        t_pre = max(0.05, float((front[:2] - np.array([sx, sy])) @ u))
+        sweep = None
+        if horizontal_ik(kin, p_grasp) is not None:
+            approach = math.degrees(math.atan2(u[1], u[0])) + self.robot_poses[robot_pose].yaw_deg
+            rel = squeeze(shape, pose.yaw_deg - approach)
+            gap = (2 * shape.radius_m if isinstance(shape, Cylinder) else width_across(shape, rel)) + 2 * self.clearance_m
+            geoms = []
+            n = max(1, int(math.ceil((dist - t_pre) / self.step_m)))
+            for k in range(n + 1):
+                t = t_pre + (dist - t_pre) * k / n
+                q = horizontal_ik(kin, np.array([sx + u[0] * t, sy + u[1] * t, p_grasp[2]]))
+                if q is None:
+                    geoms = None
+                    break
+                geoms.extend(self._link_geometries(q, T_world, gap))
+            sweep = None if geoms is None else _Sweep(geoms)
+        self._remember(self._sweeps, key, sweep)
+        return sweep
+
+    def _link_geometries(self, q: np.ndarray, T_world: np.ndarray, finger_gap_m: float) -> list[tuple[object, np.ndarray]]:
+        model, gm = self.robot.model, self.robot.collision_model
+        pin.forwardKinematics(model, self._data, q)
+        out = []
+        for g in gm.geometryObjects:
+            link = g.name.rsplit("_", 1)[0]
+            if link not in ARM_LINKS:
+                continue
+            placement = g.placement.homogeneous.copy()
+            if link in ("finger_left_link", "finger_right_link"):
+                sign = 1.0 if link == "finger_left_link" else -1.0
+                placement[1, 3] = sign * (finger_gap_m / 2 + g.geometry.halfSide[1])
+            T = T_world @ self._data.oMi[g.parentJoint].homogeneous @ placement
+            out.append((g.geometry, T, _bounding_radius(g.geometry)))
+        return out
+
+    def _hits_boards(self, robot_pose: int, shape: Shape, pose: Pose2, sweep: _Sweep) -> bool:
+        key = ("boards", robot_pose, shape, pose)
+        hit = self._hits.get(key)
+        if hit is None:
+            hit = any(self._collide(sweep, box, T, float(np.linalg.norm(box.halfSide))) for box, T in self._boards)
+            self._remember(self._hits, key, hit)
+        return hit
+
+    def _hits_object(self, robot_pose: int, shape: Shape, pose: Pose2, sweep: _Sweep, other: Shape, other_pose: Pose2) -> bool:
+        key = (robot_pose, shape, pose, other, other_pose)
+        hit = self._hits.get(key)
+        if hit is None:
+            geom = self._shapes.get(other)
+            if geom is None:
+                geom = self._shapes[other] = coal_shape(other)
+            radius = math.hypot(other.bounding_radius_m, other.height_m / 2)
+            hit = self._collide(sweep, geom, object_transform(other, other_pose, self.workspace.min_m[2]), radius)
+            self._remember(self._hits, key, hit)
+        return hit
+
+    def _collide(self, sweep: _Sweep, geom, T: np.ndarray, radius_m: float) -> bool:
+        # Bounding spheres first: only link poses that could touch the obstacle go to coal.
+        near = np.nonzero(np.linalg.norm(sweep.centres - T[:3, 3], axis=1) <= sweep.radii + radius_m + self.clearance_m)[0]
+        if len(near) == 0:
+            return False
+        tf = coal.Transform3s(T[:3, :3], T[:3, 3])
+        for i in near:
+            link_geom, tf_link = sweep.geoms[i]
+            result = coal.CollisionResult()
+            if coal.collide(link_geom, tf_link, geom, tf, self._request, result):
+                return True
+        return False
+
+    @staticmethod
+    def _remember(cache: OrderedDict, key, value, limit: int = 200_000) -> None:
+        cache[key] = value
+        if len(cache) > limit:
+            cache.popitem(last=False)
+
+
+def _bounding_radius(geom) -> float:
+    if isinstance(geom, coal.Box):
+        return float(np.linalg.norm(geom.halfSide))
+    if isinstance(geom, coal.Cylinder):
+        return math.hypot(geom.radius, geom.halfLength)
+    raise TypeError(f"unexpected robot collision geometry {type(geom).__name__}")
+
+
+def _translation(centre: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = centre
+    return T
