@@ -18,11 +18,11 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from motion.collision import ARM_LINKS, board_boxes, coal_shape, object_transform
-from motion.robot import RobotModel, horizontal_ik
+from motion.collision import ARM_LINKS, board_boxes, coal_shape, object_transform, pre_shaped_gap_m
+from motion.robot import RobotModel, horizontal_approach, horizontal_ik
 from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH, CorridorReach
-from tamp.geometry import Cylinder, Pose2, Shape
-from tamp.manipulation import ArmGeometry, squeeze, width_across
+from tamp.geometry import Pose2, Shape
+from tamp.manipulation import ArmGeometry
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
 
@@ -115,26 +115,17 @@ class CoalReach:
         if key in self._sweeps:
             return self._sweeps[key]
         T_world = T_world_base(self.robot_poses[robot_pose])
-        T_base_world = np.linalg.inv(T_world)
         z = self.workspace.min_m[2] + min(shape.height_m * self.grasp_height_fraction, self.max_grasp_height_m)
-        p_grasp = (T_base_world @ np.array([pose.x_m, pose.y_m, z, 1.0]))[:3]
         kin = self.robot.kinematics
-        sx, sy, _ = kin.shoulder_xyz_m
-        d = p_grasp[:2] - np.array([sx, sy])
-        dist = float(np.linalg.norm(d))
-        u = d / dist
-        front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, pose.y_m, z, 1.0]))[:3]
-        t_pre = max(0.05, float((front[:2] - np.array([sx, sy])) @ u))
+        approach = horizontal_approach(kin, np.linalg.inv(T_world), np.array([pose.x_m, pose.y_m, z]), self.workspace.min_m[0] - self.approach_offset_m)
         sweep = None
-        if horizontal_ik(kin, p_grasp) is not None:
-            approach = math.degrees(math.atan2(u[1], u[0])) + self.robot_poses[robot_pose].yaw_deg
-            rel = squeeze(shape, pose.yaw_deg - approach)
-            gap = (2 * shape.radius_m if isinstance(shape, Cylinder) else width_across(shape, rel)) + 2 * self.clearance_m
+        if horizontal_ik(kin, approach.grasp_base) is not None:
+            d = approach.grasp_base[:2] - np.array(kin.shoulder_xyz_m[:2])
+            yaw = math.degrees(math.atan2(d[1], d[0])) + self.robot_poses[robot_pose].yaw_deg
+            gap = pre_shaped_gap_m(shape, pose.yaw_deg, yaw, self.clearance_m)
             geoms = []
-            n = max(1, int(math.ceil((dist - t_pre) / self.step_m)))
-            for k in range(n + 1):
-                t = t_pre + (dist - t_pre) * k / n
-                q = horizontal_ik(kin, np.array([sx + u[0] * t, sy + u[1] * t, p_grasp[2]]))
+            for p in approach.points(self.step_m):
+                q = horizontal_ik(kin, p)
                 if q is None:
                     geoms = None
                     break

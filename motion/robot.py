@@ -107,3 +107,28 @@ def horizontal_ik(kin: ArmKinematics, p_base: np.ndarray, roll_rad: float = 0.0)
         if best is None or elbow_z > best[0]:
             best = (elbow_z, q)
     return None if best is None else best[1]
+
+
+@dataclass(frozen=True, eq=False)
+class HorizontalApproach:
+    """A straight horizontal approach in the base frame, from a pre-grasp in front of the shelf
+    to the grasp point, along the line from the shoulder-yaw axis (the only line a 5-DOF arm
+    with a horizontal gripper can move the gripper centre along at a fixed height)."""
+
+    pre_base: np.ndarray
+    grasp_base: np.ndarray
+
+    def points(self, step_m: float) -> list[np.ndarray]:
+        n = max(1, int(math.ceil(float(np.linalg.norm(self.grasp_base - self.pre_base)) / step_m)))
+        return [self.pre_base + (self.grasp_base - self.pre_base) * (k / n) for k in range(n + 1)]
+
+
+def horizontal_approach(kin: ArmKinematics, T_base_world: np.ndarray, grasp_world: np.ndarray, front_x_world: float) -> HorizontalApproach:
+    """The approach to `grasp_world` whose pre-grasp lies where the line meets x = `front_x_world`
+    (at least 5 cm out from the shoulder axis)."""
+    p_grasp = (T_base_world @ np.append(grasp_world, 1.0))[:3]
+    s = np.array(kin.shoulder_xyz_m[:2])
+    u = (p_grasp[:2] - s) / np.linalg.norm(p_grasp[:2] - s)
+    front = (T_base_world @ np.array([front_x_world, grasp_world[1], grasp_world[2], 1.0]))[:3]
+    t_pre = max(0.05, float((front[:2] - s) @ u))
+    return HorizontalApproach(np.array([s[0] + u[0] * t_pre, s[1] + u[1] * t_pre, p_grasp[2]]), p_grasp)

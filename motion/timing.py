@@ -24,11 +24,10 @@ import numpy as np
 
 from motion.arm import JointLimits, path_time_s, plan_joint_path, segment_time_s
 from motion.base import BaseLimits, lower_bound_s as base_lower_bound_s, path_duration_s, plan_base_path
-from motion.collision import CollisionWorld
-from motion.robot import RobotModel, horizontal_ik
+from motion.collision import CollisionWorld, pre_shaped_gap_m
+from motion.robot import RobotModel, horizontal_approach, horizontal_ik
 from tamp.actions import Action, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.geometry import Pose2, Shape
-from tamp.manipulation import squeeze, width_across
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
 
@@ -285,15 +284,8 @@ class MotionTimes:
         """IK of the pre-grasp (in front of the shelf on the approach line) and the grasp, `lift_m` up."""
         T_base_world = np.linalg.inv(T_world_base(self.robot_poses[robot_pose]))
         z = self.workspace.min_m[2] + self._grasp_height(shape) + lift_m
-        p_grasp = (T_base_world @ np.array([pose.x_m, pose.y_m, z, 1.0]))[:3]
-        sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
-        d = np.array([p_grasp[0] - sx, p_grasp[1] - sy])
-        u = d / np.linalg.norm(d)
-        # The pre-grasp stands `approach_offset_m` in front of the open face, on the same line.
-        front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, pose.y_m, z, 1.0]))[:3]
-        t_pre = max(0.05, float((front[:2] - np.array([sx, sy])) @ u))
-        p_pre = np.array([sx + u[0] * t_pre, sy + u[1] * t_pre, p_grasp[2]])
-        return horizontal_ik(self.robot.kinematics, p_pre), horizontal_ik(self.robot.kinematics, p_grasp)
+        a = horizontal_approach(self.robot.kinematics, T_base_world, np.array([pose.x_m, pose.y_m, z]), self.workspace.min_m[0] - self.approach_offset_m)
+        return horizontal_ik(self.robot.kinematics, a.pre_base), horizontal_ik(self.robot.kinematics, a.grasp_base)
 
     def _held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
         """The held object in the gripper frame: centred on the grasp point, turned by its relative yaw."""
@@ -309,8 +301,7 @@ class MotionTimes:
         if isinstance(action, PushAside):
             return None
         shape, pose = objects[len(objects) - 1 if isinstance(action, GraspTarget) else action.obj]
-        rel = squeeze(shape, pose.yaw_deg - math.degrees(self._approach_yaw_rad(robot_pose, pose)))
-        return width_across(shape, rel) + 2 * self.clearance_m
+        return pre_shaped_gap_m(shape, pose.yaw_deg, math.degrees(self._approach_yaw_rad(robot_pose, pose)), self.clearance_m)
 
     def _approach_yaw_rad(self, robot_pose: int, pose: Pose2) -> float:
         robot = self.robot_poses[robot_pose]

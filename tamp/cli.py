@@ -230,7 +230,8 @@ def _print_plan(result) -> None:
         if g["success"]:
             out.print(f"then grasp in {g['time_s']:.1f} s (done at {g['total_time_s']:.1f} s):", highlight=False)
             for a in g["actions"]:
-                out.print(f"      {a['type']} {a.get('object', '')} from pose {a['robot_pose']} ({a['time_s']:.1f} s)", highlight=False)
+                where = f"to pose {a['robot_pose']}" if a["type"] == "move" else f"{a.get('object', '')} from pose {a['robot_pose']}"
+                out.print(f"      {a['type']} {where} ({a['time_s']:.1f} s)", highlight=False)
         else:
             out.print(f"grasp: no plan ({g['reason']})", highlight=False)
     out.print(
