@@ -90,6 +90,7 @@ class MotionTimes:
         self.check_step_rad = check_step_rad
         self.seed = seed
         self.lift_m = lift_m
+        self._min_pre_s: float | None = None
         self._cache: dict[tuple, MotionTime | None] = {}
         self._worlds: dict[tuple, CollisionWorld] = {}
         self.motion_plans = 0
@@ -135,12 +136,34 @@ class MotionTimes:
         return None if result is None else result.time_s
 
     def min_manipulation_s(self) -> float:
-        # The cheapest arm action's fixed part: a place or a target grasp (relocalise, one gripper motion).
+        """Every arm action goes home -> a pre-grasp in front of the shelf -> ... -> home, with at
+        least four motions, a relocalisation and one gripper motion or observation."""
         o = self.overheads
-        return o.relocalize_s + min(o.gripper_s, o.observe_s)
+        return 2 * self._min_pre_grasp_s() + o.relocalize_s + 4 * o.settle_s + min(o.gripper_s, o.observe_s)
 
     def min_action_s(self) -> float:
-        return min(self.overheads.observe_s, self.min_manipulation_s())
+        n = len(self.robot_poses)
+        moves = [self.lower_bound_s(a, Move(b), ()) for a in range(n) for b in range(n) if a != b]
+        return min([self.min_manipulation_s()] + moves)
+
+    def _min_pre_grasp_s(self) -> float:
+        """A lower bound on home -> any pre-grasp: the least straight-move time over a 1 cm grid of
+        the stand-off plane, less the most a 1 cm step can change it."""
+        if self._min_pre_s is None:
+            ws = self.workspace
+            x = ws.min_m[0] - self.approach_offset_m
+            best = math.inf
+            for r in range(len(self.robot_poses)):
+                T_base_world = np.linalg.inv(T_world_base(self.robot_poses[r]))
+                for y in np.arange(ws.min_m[1] - 0.1, ws.max_m[1] + 0.1, 0.01):
+                    for z in np.arange(ws.min_m[2], ws.min_m[2] + self.max_grasp_height_m + self.lift_m + 0.01, 0.01):
+                        q = horizontal_ik(self.robot.kinematics, (T_base_world @ np.array([x, y, z, 1.0]))[:3])
+                        if q is not None:
+                            best = min(best, segment_time_s(self.home, q, self.arm_limits))
+            # 1 cm moves the joints by at most 0.01 / 0.3 rad (the shortest reach), at most this much time.
+            slack = max(0.01 / 0.3 / v for v in self.arm_limits.max_speed_rad_s) + 0.05
+            self._min_pre_s = max(0.0, best - slack) if math.isfinite(best) else 0.0
+        return self._min_pre_s
 
     def motions(self, robot_pose: int, action: Action, objects: Objects) -> tuple[tuple[str, float], ...]:
         """The motions and their durations of an evaluated action."""
