@@ -25,7 +25,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP) system-deps
 	$(BIN)/tamp inspect $(SCENE)
-	$(BIN)/tamp plan configs/scenes/h.yaml
+	$(BIN)/tamp plan configs/scenes/i.yaml
 
 test: $(STAMP) system-deps
 	$(BIN)/python -m pytest -q

@@ -47,6 +47,7 @@ class GraspSearch:
         self._cells = ws.cell_xy()
         self._none = np.zeros(ws.shape[:2], dtype=bool)
         self._start: GraspNode | None = None
+        self._grasp_bounds: dict[tuple, float] = {}
 
     def graspable_somewhere(self, target_pose: Pose2) -> bool:
         """Whether some robot pose could grasp the target with every other object out of the way."""
@@ -90,15 +91,25 @@ class GraspSearch:
         )
 
     def heuristic(self, node: GraspNode, g: float, elapsed_s: float) -> float:
+        """(4.16), with the final grasp's own lower bound from each pose instead of T_mani,min."""
         if node.done:
             return 0.0
         t_mani = self.timer.min_manipulation_s()
         extra = t_mani if node.held >= 0 else 0.0
+        objects = tuple(self.objects(node.poses))
         best = np.inf
         for r in range(self.n_poses):
-            move = 0.0 if r == node.robot_pose else self.timer.lower_bound_s(node.robot_pose, Move(r), tuple(self.objects(node.poses)))
-            best = min(best, (self.blockers(r, node.poses, node.held) + 1) * t_mani + move)
+            move = 0.0 if r == node.robot_pose else self.timer.lower_bound_s(node.robot_pose, Move(r), objects)
+            grasp = max(t_mani, self._grasp_bound(r, node.poses[self.target], objects))
+            best = min(best, self.blockers(r, node.poses, node.held) * t_mani + grasp + move)
         return float(best + extra)
+
+    def _grasp_bound(self, robot_pose: int, target_pose: Pose2, objects: tuple) -> float:
+        key = (robot_pose, target_pose)
+        hit = self._grasp_bounds.get(key)
+        if hit is None:
+            hit = self._grasp_bounds[key] = self.timer.lower_bound_s(robot_pose, GraspTarget(), objects)
+        return hit
 
     def successors(self, node: GraspNode, g: float, elapsed_s: float) -> Iterator[Edge[GraspNode]]:
         objects = tuple(self.objects(node.poses))
