@@ -6,7 +6,6 @@ Run: `.venv/bin/python benchmarks/motion.py [LIMIT_S]`.
 
 from __future__ import annotations
 
-import math
 import statistics
 import sys
 import time

@@ -80,7 +80,6 @@ def plan_joint_path(
     """
     from ompl import base as ob
     from ompl import geometric as og
-    from ompl import util as ou
 
     if planner not in PLANNERS:
         raise MotionError(f"unknown OMPL planner {planner!r}; one of {PLANNERS}")

@@ -66,7 +66,6 @@ def plan_base_path(a: Pose2, b: Pose2, workspace: Workspace, limits: BaseLimits,
     """An SE(2) path from a to b whose footprint stays clear of the shelf (OMPL RRTConnect)."""
     from ompl import base as ob
     from ompl import geometric as og
-    from ompl import util as ou
 
     def valid_xy(x: float, y: float) -> bool:
         return base_free(x, y, workspace, limits.footprint_radius_m)

@@ -12,7 +12,7 @@ from typing import Sequence
 import numpy as np
 import open3d as o3d
 
-from tamp.geometry import Box, Cylinder, Pose2, Shape, footprint_polygon
+from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon
 from tamp.world import Workspace
 
 BOARD_THICKNESS_M = 0.02

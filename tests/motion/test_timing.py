@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from motion.timing import MotionTimes
-from tamp.actions import FixedTimes, GraspPlace, GraspTarget, Move, PushAside
+from tamp.actions import Move
 from tamp.planner import PlanOptions, arm_geometry, fixed_times, plan_scene
 from tamp.problem import build_problem
 from tamp.search_planner import ObjectSearch

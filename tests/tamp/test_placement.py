@@ -59,7 +59,7 @@ def test_trial_rows_and_table(scene_paths):
     table = summarise(rows, ["proposed", "greedy"])
     assert "| a | 2 / 2 | 2 / 2 |" in table and "| all | 2 / 2 | 2 / 2 |" in table
     med = np.median([r["expected_time_s"] for r in rows if r["planner"] == "proposed"])
-    assert f"| a | proposed |" in table and f"{med:.1f}" in table
+    assert "| a | proposed |" in table and f"{med:.1f}" in table
     # A failed row counts in the denominator only.
     failed = dict(rows[0], success=False, expected_time_s=None)
     assert "| a | 1 / 2 |" in summarise([failed, rows[2]], ["proposed"])

@@ -10,13 +10,13 @@ import sys
 import numpy as np
 import pytest
 
-from tamp.actions import MANIPULABLE, CorridorReach, GraspPlace, Move, PushAside
-from tamp.geometry import Cylinder, footprint_distance
+from tamp.actions import MANIPULABLE, CorridorReach, GraspPlace, Move
+from tamp.geometry import footprint_distance
 from tamp.planner import PlanOptions, arm_geometry, fixed_times, plan_scene
 from tamp.problem import build_problem
 from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
-from tamp.world import SceneObject, load_scene
+from tamp.world import load_scene
 
 from tests.conftest import ROOT
 

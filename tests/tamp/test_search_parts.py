@@ -8,7 +8,7 @@ import itertools
 import numpy as np
 import pytest
 
-from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH, CorridorReach, GraspPlace
+from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH, CorridorReach
 from tamp.geometry import Cylinder, Pose2
 from tamp.grasp_planner import GraspNode, GraspSearch
 from tamp.planner import arm_geometry, fixed_times
