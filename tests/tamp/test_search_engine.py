@@ -1,0 +1,66 @@
+"""The generic A* engine on a tiny graph with a known answer, its callback and its limits."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tamp.search import Edge, Limits, astar
+
+# A small weighted graph: the cheapest path s -> a -> c -> g costs 1 + 1 + 1 = 3; s -> b -> g costs 4.
+GRAPH = {"s": [("a", 1.0), ("b", 2.0)], "a": [("c", 1.0)], "b": [("g", 2.0)], "c": [("g", 1.0)], "g": []}
+
+
+@dataclass
+class Graph:
+    lazy_extra: float = 0.0
+    """Added to every edge's cost when refined: the lower bound given first is the graph's cost."""
+
+    def start(self):
+        return "s"
+
+    def is_goal(self, state):
+        return state == "g"
+
+    def successors(self, state, g, elapsed_s):
+        for child, cost in GRAPH[state]:
+            yield Edge(f"{state}->{child}", child, cost, cost, exact=self.lazy_extra == 0.0)
+
+    def heuristic(self, state, g, elapsed_s):
+        return 0.0
+
+    def rank(self, state, g, elapsed_s):
+        return g
+
+    def refine(self, parent, edge, g, elapsed_s):
+        if edge.child == "c":
+            return None  # this edge turns out infeasible
+        cost = edge.cost + self.lazy_extra
+        return Edge(edge.action, edge.child, cost, cost)
+
+
+def test_shortest_path_and_callback():
+    events = []
+    result = astar(Graph(), on_expand=events.append)
+    assert result.success and [e.action for e in result.edges] == ["s->a", "a->c", "c->g"]
+    assert sum(e.cost for e in result.edges) == 3.0
+    assert [e.expanded for e in events] == list(range(1, len(events) + 1))
+    assert events[0].parent_id == -1 and events[0].action is None
+    # The callback observes, it does not steer.
+    assert [e.action for e in astar(Graph()).edges] == [e.action for e in result.edges]
+
+
+def test_lazy_edges_are_refined_and_infeasible_ones_dropped():
+    result = astar(Graph(lazy_extra=0.5))
+    # s->a->c is dropped when refined; s->b->g with refined costs 2.5 + 2.5 remains.
+    assert result.success and [e.action for e in result.edges] == ["s->b", "b->g"]
+    assert sum(e.cost for e in result.edges) == 5.0
+    assert result.stats.refined >= 3 and result.stats.dropped == 1
+
+
+def test_limits_say_which_limit():
+    assert "memory guard" in astar(Graph(), Limits(max_generated=0)).reason
+    depth = astar(Graph(), Limits(max_depth=1))
+    assert not depth.success and "at most 1 actions" in depth.reason
+    ticks = iter(range(100))
+    slow = astar(Graph(), Limits(time_limit_s=0.5), clock=lambda: float(next(ticks)))
+    assert not slow.success and "time limit" in slow.reason
