@@ -73,6 +73,7 @@ class MotionTimes:
         check_step_rad: float = math.radians(1.0),
         seed: int = 0,
         lift_m: float = 0.02,
+        spread_max_m: float = 0.11,
     ) -> None:
         self.robot = robot
         self.robot_poses = tuple(robot_poses)
@@ -90,7 +91,9 @@ class MotionTimes:
         self.check_step_rad = check_step_rad
         self.seed = seed
         self.lift_m = lift_m
+        self.spread_max_m = spread_max_m
         self._min_pre_s: float | None = None
+        self._manip_bounds: dict[tuple, float] = {}
         self._cache: dict[tuple, MotionTime | None] = {}
         self._worlds: dict[tuple, CollisionWorld] = {}
         self.motion_plans = 0
@@ -101,7 +104,7 @@ class MotionTimes:
         """Unpack the robot file into the plain values the constructor takes."""
         robot = RobotModel(spec.urdf_path, spec.arm.joints)
         kin = robot.kinematics
-        m = spec.motion
+        m, spread = spec.motion, spec.gripper
         return cls(
             robot,
             robot_poses,
@@ -119,6 +122,7 @@ class MotionTimes:
             math.radians(m.check_step_deg),
             seed,
             m.lift_m,
+            spread.spread_max_m,
         )
 
     # -- the ActionTimer protocol --------------------------------------------------------------
@@ -145,6 +149,21 @@ class MotionTimes:
         n = len(self.robot_poses)
         moves = [self.lower_bound_s(a, Move(b), ()) for a in range(n) for b in range(n) if a != b]
         return min([self.min_manipulation_s()] + moves)
+
+    def manipulation_lower_bound_s(self, robot_pose: int, shape: Shape, pose: Pose2) -> float:
+        """A grasp-and-place goes home -> this object's pre-grasp -> grasp, then at least the least
+        pre-grasp -> home move back; a push enters elsewhere, so pushable objects get the general bound."""
+        key = (robot_pose, shape, pose)
+        hit = self._manip_bounds.get(key)
+        if hit is None:
+            hit = self.min_manipulation_s()
+            pre, grasp = self._approach(robot_pose, shape, pose)
+            if pre is not None and grasp is not None and 2 * shape.bounding_radius_m <= self.spread_max_m:
+                o = self.overheads
+                own = segment_time_s(self.home, pre, self.arm_limits) + segment_time_s(pre, grasp, self.arm_limits)
+                hit = max(hit, own + self._min_pre_grasp_s() + o.relocalize_s + 4 * o.settle_s + min(o.gripper_s, o.observe_s))
+            self._manip_bounds[key] = hit
+        return hit
 
     def _min_pre_grasp_s(self) -> float:
         """A lower bound on home -> any pre-grasp: the least straight-move time over a 1 cm grid of

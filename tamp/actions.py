@@ -87,6 +87,10 @@ class ActionTimer(Protocol):
         """The least time any object manipulation takes (for heuristics)."""
         ...
 
+    def manipulation_lower_bound_s(self, robot_pose: int, shape: Shape, pose: Pose2) -> float:
+        """A bound never above the time of any grasp-and-place or push of this object from this pose."""
+        ...
+
     def motions(self, robot_pose: int, action: Action, objects: tuple) -> tuple[tuple[str, float], ...]:
         """The named motions an action is made of, with their durations (empty for fixed times)."""
         ...
@@ -132,6 +136,9 @@ class FixedTimes:
         return self._of(action)
 
     def min_manipulation_s(self) -> float:
+        return min(self.grasp_place_s, self.push_aside_s)
+
+    def manipulation_lower_bound_s(self, robot_pose: int, shape: Shape, pose: Pose2) -> float:
         return min(self.grasp_place_s, self.push_aside_s)
 
     def min_action_s(self) -> float:

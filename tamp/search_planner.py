@@ -10,8 +10,9 @@ from every pose at once, remove objects, all accessible". The greedy order of re
 not always the relaxed optimum, so here the relaxation is solved exactly instead: a voxel
 is seen once the objects shadowing or holding it are out of the way, so a hidden pose needs
 at least k_min(p) = min over robot poses and its reveal-band voxels of the number of such
-objects, and at least one action. The bound sum_p (T + max(1, k_min) t_min) / N dominates
-f_fs, is admissible and consistent (moving one object changes any k_min by at most one).
+objects, and at least one action. The bound sum_p (T + w_p) / N, with w_p the cheapest
+action's time when k_min = 0 and k_min times the cheapest manipulation bound otherwise,
+dominates f_fs and is admissible (moving one object changes any k_min by at most one).
 """
 
 from __future__ import annotations
@@ -94,6 +95,7 @@ class ObjectSearch:
         self._hidden_cells_cache: OrderedDict[int, np.ndarray] = OrderedDict()
         self._bound_cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
         self._footprint_cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._manip_cache: OrderedDict[tuple, float] = OrderedDict()
         self._cells = ws.cell_xy()
         self._t_min = timer.min_action_s()
         self.start_node = Node(problem.robot_poses.start, tuple(o.pose for o in problem.scene.objects), 0)
@@ -113,7 +115,7 @@ class ObjectSearch:
         r = self._remaining(node)
         if r == 0:
             return 0.0
-        return r * elapsed_s + self._t_min * self._removal_weight(node)
+        return r * elapsed_s + self._removal_weight(node)
 
     def successors(self, node: Node, g: float, elapsed_s: float) -> Iterator[Edge[Node]]:
         objects = tuple(self.objects(node.poses))
@@ -388,10 +390,26 @@ class ObjectSearch:
         return k
 
     def _removal_weight(self, node: Node) -> float:
-        k = np.maximum(1, self.removal_counts(node.poses))
+        """sum over unrevealed poses of the least time before the pose can be seen, / N_HT: one
+        action for a pose some pose could see now, else k_min manipulations of at least the
+        cheapest manipulation bound among the objects."""
+        k = self.removal_counts(node.poses)
         if node.revealed:
             k = k[~RevealState(node.revealed, self.n_ht).mask()]
-        return float(k.sum()) / self.n_ht
+        t_manip = self._manipulation_bound(node.poses)
+        weights = np.where(k == 0, self._t_min, k * max(t_manip, self._t_min))
+        return float(weights.sum()) / self.n_ht
+
+    def _manipulation_bound(self, poses: tuple[Pose2, ...]) -> float:
+        hit = self._manip_cache.get(poses)
+        if hit is None:
+            hit = min(
+                self.timer.manipulation_lower_bound_s(r, shape, pose)
+                for r in range(self.n_poses)
+                for shape, pose in zip(self.shapes, poses)
+            )
+            _remember(self._manip_cache, poses, hit)
+        return hit
 
 
 def _replace(poses: tuple[Pose2, ...], j: int, pose: Pose2) -> tuple[Pose2, ...]:
