@@ -11,7 +11,6 @@ checked on the floor grid with the geometric corridor.
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from typing import Sequence
 
 import coal
@@ -19,8 +18,10 @@ import numpy as np
 import pinocchio as pin
 
 from motion.collision import ARM_LINKS, board_boxes, coal_shape, object_transform, pre_shaped_gap_m
-from motion.robot import RobotModel, horizontal_approach, horizontal_ik
+from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH, CorridorReach
+from tamp.cache import BoundedCache
+from tamp.search_planner import CACHE_ENTRIES
 from tamp.geometry import Pose2, Shape
 from tamp.manipulation import ArmGeometry
 from tamp.visibility import T_world_base
@@ -63,8 +64,8 @@ class CoalReach:
         self._request = coal.CollisionRequest()
         self._request.security_margin = clearance_m
         self._request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
-        self._sweeps: OrderedDict[tuple, _Sweep | None] = OrderedDict()
-        self._hits: OrderedDict[tuple, bool] = OrderedDict()
+        self._sweeps = BoundedCache(CACHE_ENTRIES)
+        self._hits = BoundedCache(CACHE_ENTRIES)
         self._boards = [(coal.Box(*size), _translation(centre)) for size, centre in board_boxes(workspace)]
         self._shapes: dict[Shape, object] = {}
         self._data = robot.model.createData()
@@ -115,7 +116,7 @@ class CoalReach:
         if key in self._sweeps:
             return self._sweeps[key]
         T_world = T_world_base(self.robot_poses[robot_pose])
-        z = self.workspace.min_m[2] + min(shape.height_m * self.grasp_height_fraction, self.max_grasp_height_m)
+        z = self.workspace.min_m[2] + grasp_height_m(shape.height_m, self.grasp_height_fraction, self.max_grasp_height_m)
         kin = self.robot.kinematics
         approach = horizontal_approach(kin, np.linalg.inv(T_world), np.array([pose.x_m, pose.y_m, z]), self.workspace.min_m[0] - self.approach_offset_m)
         sweep = None
@@ -131,7 +132,7 @@ class CoalReach:
                     break
                 geoms.extend(self._link_geometries(q, T_world, gap))
             sweep = None if geoms is None else _Sweep(geoms)
-        self._remember(self._sweeps, key, sweep)
+        self._sweeps.put(key, sweep)
         return sweep
 
     def _link_geometries(self, q: np.ndarray, T_world: np.ndarray, finger_gap_m: float) -> list[tuple[object, np.ndarray]]:
@@ -155,7 +156,7 @@ class CoalReach:
         hit = self._hits.get(key)
         if hit is None:
             hit = any(self._collide(sweep, box, T, float(np.linalg.norm(box.halfSide))) for box, T in self._boards)
-            self._remember(self._hits, key, hit)
+            self._hits.put(key, hit)
         return hit
 
     def _hits_object(self, robot_pose: int, shape: Shape, pose: Pose2, sweep: _Sweep, other: Shape, other_pose: Pose2) -> bool:
@@ -167,7 +168,7 @@ class CoalReach:
                 geom = self._shapes[other] = coal_shape(other)
             radius = math.hypot(other.bounding_radius_m, other.height_m / 2)
             hit = self._collide(sweep, geom, object_transform(other, other_pose, self.workspace.min_m[2]), radius)
-            self._remember(self._hits, key, hit)
+            self._hits.put(key, hit)
         return hit
 
     def _collide(self, sweep: _Sweep, geom, T: np.ndarray, radius_m: float) -> bool:
@@ -183,11 +184,6 @@ class CoalReach:
                 return True
         return False
 
-    @staticmethod
-    def _remember(cache: OrderedDict, key, value, limit: int = 200_000) -> None:
-        cache[key] = value
-        if len(cache) > limit:
-            cache.popitem(last=False)
 
 
 def _bounding_radius(geom) -> float:

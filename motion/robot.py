@@ -109,6 +109,11 @@ def horizontal_ik(kin: ArmKinematics, p_base: np.ndarray, roll_rad: float = 0.0)
     return None if best is None else best[1]
 
 
+def grasp_height_m(object_height_m: float, fraction: float, max_m: float) -> float:
+    """The grasp point's height above the shelf floor: a fraction of the object's, capped."""
+    return min(object_height_m * fraction, max_m)
+
+
 @dataclass(frozen=True, eq=False)
 class HorizontalApproach:
     """A straight horizontal approach in the base frame, from a pre-grasp in front of the shelf

@@ -25,7 +25,7 @@ import numpy as np
 from motion.arm import JointLimits, path_time_s, plan_joint_path, segment_time_s
 from motion.base import BaseLimits, lower_bound_s as base_lower_bound_s, path_duration_s, plan_base_path
 from motion.collision import CollisionWorld, pre_shaped_gap_m
-from motion.robot import RobotModel, horizontal_approach, horizontal_ik
+from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import Action, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.geometry import Pose2, Shape
 from tamp.visibility import T_world_base
@@ -320,7 +320,7 @@ class MotionTimes:
         return None if q_pre is None or q_contact is None else (q_pre, q_contact)
 
     def _grasp_height(self, shape: Shape) -> float:
-        return min(shape.height_m * self.grasp_height_fraction, self.max_grasp_height_m)
+        return grasp_height_m(shape.height_m, self.grasp_height_fraction, self.max_grasp_height_m)
 
     def _approach(self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float = 0.0) -> tuple[np.ndarray | None, np.ndarray | None]:
         """IK of the pre-grasp (in front of the shelf on the approach line) and the grasp, `lift_m` up."""

@@ -7,7 +7,7 @@ approach corridor on the floor grid), enough for the planner and its tests.
 
 from __future__ import annotations
 
-from collections import OrderedDict
+from tamp.cache import BoundedCache
 from dataclasses import dataclass
 from typing import Protocol, Sequence, Union
 
@@ -177,9 +177,8 @@ class CorridorReach:
         self.robot_poses = tuple(robot_poses)
         self.clearance_m = clearance_m
         self._cells = workspace.cell_xy()
-        self._object_masks: OrderedDict[tuple, np.ndarray] = OrderedDict()
-        self._corridors: OrderedDict[tuple, np.ndarray | None] = OrderedDict()
-        self._cache_entries = cache_entries
+        self._object_masks: BoundedCache = BoundedCache(cache_entries)
+        self._corridors: BoundedCache = BoundedCache(cache_entries)
 
     def object_mask(self, shape: Shape, pose: Pose2) -> np.ndarray:
         """Floor cells within `clearance_m` of the footprint."""
@@ -187,7 +186,7 @@ class CorridorReach:
         hit = self._object_masks.get(key)
         if hit is None:
             hit = footprint_contains(shape, pose, self._cells, margin_m=self.clearance_m + self.workspace.voxel_m / 2)
-            self._remember(self._object_masks, key, hit)
+            self._object_masks.put(key, hit)
         return hit
 
     def corridor_mask(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True) -> np.ndarray | None:
@@ -210,7 +209,7 @@ class CorridorReach:
         eps = 1e-9
         crosses = (poly[:, 1].min() < ws.min_m[1] - eps) or (poly[:, 1].max() > ws.max_m[1] + eps) or (poly[:, 0].max() > ws.max_m[0] + eps)
         mask = None if crosses else polygon_contains(poly, self._cells)
-        self._remember(self._corridors, key, mask)
+        self._corridors.put(key, mask)
         return mask
 
     def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
@@ -246,11 +245,6 @@ class CorridorReach:
             if np.any(footprint_contains(shape, pose, self._cells) & hidden_cells):
                 return False
         return True
-
-    def _remember(self, cache: OrderedDict, key: tuple, value) -> None:
-        cache[key] = value
-        if len(cache) > self._cache_entries:
-            cache.popitem(last=False)
 
 
 def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2, margin_m: float = 0.0) -> bool:

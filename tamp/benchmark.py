@@ -22,7 +22,8 @@ from tamp.actions import CorridorReach, inside_workspace
 from tamp.errors import TampError
 from tamp.geometry import canonical_pose, footprint_distance
 from tamp.grasp_planner import GraspNode, GraspSearch
-from tamp.planner import PlanOptions, arm_geometry, fixed_times, plan_scene
+from tamp.manipulation import ArmGeometry
+from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.placement import random_placement
 from tamp.problem import build_problem
 from tamp.search import Limits, astar
@@ -57,7 +58,7 @@ def visible_target_pose(scene: Scene, rng: np.random.Generator, gap_m: float):
     """A target pose seen from the start pose, at least `gap_m` from every object, and graspable
     from some robot pose once the shelf is cleared (thesis 5.3)."""
     problem = build_problem(dataclasses.replace(scene, target=Target(scene.target.shape, None)))
-    arm = arm_geometry(scene.robot)
+    arm = ArmGeometry.from_spec(scene.robot)
     reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
     grasp = GraspSearch(ObjectSearch(problem, fixed_times(scene.robot), reach, arm), scene.target.shape, fixed_times(scene.robot), reach, arm)
     ws = scene.workspace
@@ -107,7 +108,7 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
 
 def _grasp_trial(scene: Scene, spec: TrialSpec) -> dict[str, Any]:
     problem = build_problem(dataclasses.replace(scene, target=Target(scene.target.shape, None)))
-    arm = arm_geometry(scene.robot)
+    arm = ArmGeometry.from_spec(scene.robot)
     timer = fixed_times(scene.robot)
     reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
     search = ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=2 * PlanOptions().placement_step_m))

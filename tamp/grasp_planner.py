@@ -13,7 +13,7 @@ from typing import Iterator
 
 import numpy as np
 
-from tamp.actions import MANIPULABLE, Action, ActionTimer, GraspPlace, GraspTarget, Move, Place, PushAside, ReachChecker, inside_workspace
+from tamp.actions import MANIPULABLE, Action, ActionTimer, GraspPlace, GraspTarget, Move, Place, ReachChecker
 from tamp.geometry import Pose2, Shape, footprint_contains, polygon_contains
 from tamp.manipulation import ArmGeometry
 from tamp.search import Edge
@@ -157,16 +157,9 @@ class GraspSearch:
         return self.search.placements(node.robot_pose, self.shapes, node.poses, j, rel, self._none)
 
     def _pushes(self, node: GraspNode, j: int) -> list[tuple[Action, GraspNode]]:
-        robot = self.search.problem.robot_poses.poses[node.robot_pose]
-        others = self.objects(node.poses, j)
-        out = []
-        for direction in (1, -1):
-            for angle in self.arm.push_angles_deg:
-                path = self.arm.push_path(robot, self.shapes[j], node.poses[j], direction, angle)
-                inside = all(inside_workspace(self.search.problem.scene.workspace, self.shapes[j], p) for p in path)
-                if inside and self.reach.path_clear(node.robot_pose, self.shapes[j], path, others, self._none):
-                    out.append((PushAside(j, direction, angle, path[-1]), GraspNode(node.robot_pose, _replace(node.poses, j, path[-1]))))
-        return out
+        # The target counts as an object here; no hidden poses are left.
+        pushes = self.search.pushes(node.robot_pose, self.shapes, node.poses, j, self._none)
+        return [(p, GraspNode(node.robot_pose, _replace(node.poses, j, p.to))) for p in pushes]
 
     def _sample(self, children: list[tuple[Action, GraspNode]]) -> list[tuple[Action, GraspNode]]:
         """Per accessibility class, the pose blocking the fewest target corridors, farthest from the free ones."""

@@ -36,11 +36,6 @@ class PlanOptions:
     placement_step_m: float = 0.03
 
 
-def arm_geometry(robot: RobotSpec) -> ArmGeometry:
-    """The robot file's numbers of horizontal manipulation (see `ArmGeometry.from_spec`)."""
-    return ArmGeometry.from_spec(robot)
-
-
 def fixed_times(robot: RobotSpec) -> FixedTimes:
     t = robot.planning.action_times_s
     return FixedTimes(t.move, t.grasp_place, t.push_aside, t.grasp_target)
@@ -58,7 +53,7 @@ def plan_scene(
     if options.planner not in PLANNERS:
         raise ValueError(f"planner must be one of {PLANNERS}")
     problem = problem or build_problem(scene)
-    arm = arm_geometry(scene.robot)
+    arm = ArmGeometry.from_spec(scene.robot)
     timer = timer or fixed_times(scene.robot)
     reach = reach or CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
     search = ObjectSearch(problem, timer, reach, arm, SearchOptions(sampling=options.planner != "astar", placement_step_m=options.placement_step_m))

@@ -17,7 +17,7 @@ dominates f_fs and is admissible (moving one object changes any k_min by at most
 
 from __future__ import annotations
 
-from collections import OrderedDict
+from tamp.cache import BoundedCache
 from dataclasses import dataclass
 from typing import Iterator, Sequence
 
@@ -39,6 +39,10 @@ from tamp.hidden import RevealState
 from tamp.manipulation import ArmGeometry
 from tamp.problem import SearchProblem
 from tamp.search import Edge
+
+
+CACHE_ENTRIES = 200_000
+"""Most entries of each per-question cache of the search (a memory guard)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,11 +95,11 @@ class ObjectSearch:
         self._place_grid = [(ix, iy) + ws.cell_centre(ix, iy) for ix in range(first, nx, stride) for iy in range(first, ny, stride)]
         self._kernels: dict[tuple, np.ndarray] = {}
         self._sites: dict[tuple, list[tuple[Pose2, np.ndarray]]] = {}
-        self._reveal_cache: OrderedDict[tuple, int] = OrderedDict()
-        self._hidden_cells_cache: OrderedDict[int, np.ndarray] = OrderedDict()
-        self._bound_cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
-        self._footprint_cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
-        self._manip_cache: OrderedDict[tuple, float] = OrderedDict()
+        self._reveal_cache = BoundedCache(CACHE_ENTRIES)
+        self._hidden_cells_cache = BoundedCache(CACHE_ENTRIES)
+        self._bound_cache = BoundedCache(CACHE_ENTRIES)
+        self._footprint_cache = BoundedCache(CACHE_ENTRIES)
+        self._manip_cache = BoundedCache(CACHE_ENTRIES)
         self._cells = ws.cell_xy()
         self._t_min = timer.min_action_s()
         self.start_node = Node(problem.robot_poses.start, tuple(o.pose for o in problem.scene.objects), 0)
@@ -145,7 +149,7 @@ class ObjectSearch:
         if hit is None:
             view = self.problem.visibility.view(robot_pose, self.objects(poses, skip))
             hit = self.problem.hidden.revealed_bits(view.visible)
-            _remember(self._reveal_cache, key, hit)
+            self._reveal_cache.put(key, hit)
         return hit
 
     def hidden_cells(self, revealed: int) -> np.ndarray:
@@ -153,7 +157,7 @@ class ObjectSearch:
         hit = self._hidden_cells_cache.get(revealed)
         if hit is None:
             hit = self.problem.hidden.cell_mask(~RevealState(revealed, self.n_ht).mask())
-            _remember(self._hidden_cells_cache, revealed, hit)
+            self._hidden_cells_cache.put(revealed, hit)
         return hit
 
     def access(self, robot_pose: int, poses: tuple[Pose2, ...], j: int, revealed: int) -> int:
@@ -266,7 +270,7 @@ class ObjectSearch:
         hit = self._footprint_cache.get(key)
         if hit is None:
             hit = footprint_contains(shape, pose, self._cells)
-            _remember(self._footprint_cache, key, hit)
+            self._footprint_cache.put(key, hit)
         return hit
 
     def _grasp_place(self, node: Node, j: int) -> list[tuple[Action, Node]]:
@@ -282,23 +286,25 @@ class ObjectSearch:
         base = self._acs_without(node.poses, j, held_bits)
         return self._sample(children, j, lambda child: ((), self._acs_moved(base, child.poses, j, held_bits)))
 
-    def _push_aside(self, node: Node, j: int) -> list[tuple[Action, Node]]:
-        robot = self.problem.robot_poses.poses[node.robot_pose]
-        shape = self.shapes[j]
-        others = self.objects(node.poses, j)
-        hidden = self.hidden_cells(node.revealed)
+    def pushes(self, robot_pose: int, shapes: Sequence[Shape], poses: Sequence[Pose2], j: int, hidden: np.ndarray) -> list[PushAside]:
+        """Feasible push-asides of object j (3.4.3): inside the shelf all along the arc, and clear."""
+        robot = self.problem.robot_poses.poses[robot_pose]
+        shape = shapes[j]
+        others = [(s, p) for k, (s, p) in enumerate(zip(shapes, poses)) if k != j]
         ws = self.problem.scene.workspace
-        children = []
+        out = []
         for direction in (1, -1):
             for angle in self.arm.push_angles_deg:
-                path = self.arm.push_path(robot, shape, node.poses[j], direction, angle)
-                if not all(inside_workspace(ws, shape, p) for p in path):
-                    continue
-                if not self.reach.path_clear(node.robot_pose, shape, path, others, hidden):
-                    continue
-                poses = _replace(node.poses, j, path[-1])
-                bits = node.revealed | self.reveal_bits(node.robot_pose, poses)
-                children.append((PushAside(j, direction, angle, path[-1]), Node(node.robot_pose, poses, bits)))
+                path = self.arm.push_path(robot, shape, poses[j], direction, angle)
+                if all(inside_workspace(ws, shape, p) for p in path) and self.reach.path_clear(robot_pose, shape, path, others, hidden):
+                    out.append(PushAside(j, direction, angle, path[-1]))
+        return out
+
+    def _push_aside(self, node: Node, j: int) -> list[tuple[Action, Node]]:
+        children = []
+        for push in self.pushes(node.robot_pose, self.shapes, node.poses, j, self.hidden_cells(node.revealed)):
+            poses = _replace(node.poses, j, push.to)
+            children.append((push, Node(node.robot_pose, poses, node.revealed | self.reveal_bits(node.robot_pose, poses))))
         base = self._acs_without(node.poses, j, node.revealed)
         return self._sample(children, j, lambda child: (child.revealed, self._acs_moved(base, child.poses, j, child.revealed)))
 
@@ -386,7 +392,7 @@ class ObjectSearch:
             count = np.where(vis.static_visible(r)[:, :, band], count, np.int16(10_000)).min(axis=2)
             best = count if best is None else np.minimum(best, count)
         k = ht.min_over_cells(best).astype(np.int64)
-        _remember(self._bound_cache, poses, k)
+        self._bound_cache.put(poses, k)
         return k
 
     def _removal_weight(self, node: Node) -> float:
@@ -408,15 +414,10 @@ class ObjectSearch:
                 for r in range(self.n_poses)
                 for shape, pose in zip(self.shapes, poses)
             )
-            _remember(self._manip_cache, poses, hit)
+            self._manip_cache.put(poses, hit)
         return hit
 
 
 def _replace(poses: tuple[Pose2, ...], j: int, pose: Pose2) -> tuple[Pose2, ...]:
     return poses[:j] + (pose,) + poses[j + 1 :]
 
-
-def _remember(cache: OrderedDict, key, value, limit: int = 200_000) -> None:
-    cache[key] = value
-    if len(cache) > limit:
-        cache.popitem(last=False)

@@ -12,12 +12,12 @@ cached; a view of a configuration is then a few boolean array operations.
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
+from tamp.cache import BoundedCache
 from tamp.geometry import Cylinder, Pose2, Shape, footprint_contains, footprint_polygon
 from tamp.world import CameraSpec, Workspace
 
@@ -131,9 +131,8 @@ class VisibilityModel:
         self.robot_poses = tuple(robot_poses)
         self.T_world_camera = tuple(T_world_base(p) @ T_base_camera for p in self.robot_poses)
         self._static = tuple(self._static_visible(T) for T in self.T_world_camera)
-        self._cache_entries = cache_entries
-        self._shadows: OrderedDict[tuple[int, Shape, Pose2], np.ndarray] = OrderedDict()
-        self._occupancy: OrderedDict[tuple[Shape, Pose2], np.ndarray] = OrderedDict()
+        self._shadows = BoundedCache(cache_entries)
+        self._occupancy = BoundedCache(cache_entries)
         self.shadow_computations = 0
 
     # -- public ------------------------------------------------------------------------------
@@ -157,7 +156,7 @@ class VisibilityModel:
         occ = np.zeros(self.grid_shape, dtype=bool)
         occ[:, :, : min(nl, self.n_layers)] = cols[:, :, None]
         occ.setflags(write=False)
-        self._remember(self._occupancy, key, occ)
+        self._occupancy.put(key, occ)
         return occ
 
     def shadow(self, robot_pose: int, shape: Shape, pose: Pose2) -> np.ndarray:
@@ -170,7 +169,7 @@ class VisibilityModel:
         self.shadow_computations += 1
         sh = self._shadow_grid(self.camera_centre(robot_pose), shape, pose)
         sh.setflags(write=False)
-        self._remember(self._shadows, key, sh)
+        self._shadows.put(key, sh)
         return sh
 
     def view(self, robot_pose: int, objects: Sequence[tuple[Shape, Pose2]]) -> View:
@@ -207,11 +206,6 @@ class VisibilityModel:
         self._occupancy.clear()
 
     # -- internals ---------------------------------------------------------------------------
-
-    def _remember(self, cache: OrderedDict, key: object, value: np.ndarray) -> None:
-        cache[key] = value
-        if len(cache) > self._cache_entries:
-            cache.popitem(last=False)
 
     def _shadow_grid(self, centre: np.ndarray, shape: Shape, pose: Pose2) -> np.ndarray:
         # Every layer of a floor cell shares the segment's xy projection, so clip it against the

@@ -6,7 +6,8 @@ import pytest
 
 from motion.timing import MotionTimes
 from tamp.actions import Move
-from tamp.planner import PlanOptions, arm_geometry, fixed_times, plan_scene
+from tamp.manipulation import ArmGeometry
+from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.problem import build_problem
 from tamp.search_planner import ObjectSearch
 from tamp.actions import CorridorReach
@@ -26,7 +27,7 @@ def _timers(scene, problem):
 def world():
     scene = load_scene(ROOT / "configs/scenes/g.yaml")
     problem = build_problem(scene)
-    arm = arm_geometry(scene.robot)
+    arm = ArmGeometry.from_spec(scene.robot)
     search = ObjectSearch(problem, fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses), arm)
     return scene, problem, search
 

@@ -12,7 +12,8 @@ import pytest
 
 from tamp.actions import MANIPULABLE, CorridorReach, GraspPlace, Move
 from tamp.geometry import footprint_distance
-from tamp.planner import PlanOptions, arm_geometry, fixed_times, plan_scene
+from tamp.manipulation import ArmGeometry
+from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.problem import build_problem
 from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
@@ -29,7 +30,7 @@ def _tiny_scene(scene_paths, keep: tuple[int, ...]):
 
 def _search(scene, sampling: bool, step: float):
     problem = build_problem(scene)
-    arm = arm_geometry(scene.robot)
+    arm = ArmGeometry.from_spec(scene.robot)
     reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
     return ObjectSearch(problem, fixed_times(scene.robot), reach, arm, SearchOptions(sampling=sampling, placement_step_m=step))
 

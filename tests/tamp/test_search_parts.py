@@ -11,7 +11,8 @@ import pytest
 from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH, CorridorReach
 from tamp.geometry import Cylinder, Pose2
 from tamp.grasp_planner import GraspNode, GraspSearch
-from tamp.planner import arm_geometry, fixed_times
+from tamp.manipulation import ArmGeometry
+from tamp.planner import fixed_times
 from tamp.problem import build_problem
 from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
@@ -20,7 +21,7 @@ from tamp.world import SceneObject, Target, load_scene
 
 def _search(scene, **kw):
     problem = build_problem(scene)
-    arm = arm_geometry(scene.robot)
+    arm = ArmGeometry.from_spec(scene.robot)
     reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
     return ObjectSearch(problem, fixed_times(scene.robot), reach, arm, SearchOptions(**kw))
 
