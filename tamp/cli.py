@@ -79,7 +79,7 @@ def inspect(
 
 @app.command()
 def plan(
-    scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="a tamp-scene/1 file"),
+    scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="a tamp-scene/1 file, - for stdin (e.g. from tamp perceive)"),
     planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
     times: str = typer.Option("motion", "--times", help="motion (OMPL + coal motion plans) or fixed (the thesis's 45 / 80 / 60 s)"),
     time_limit: float = typer.Option(600.0, "--time-limit", help="planning time limit, s"),
@@ -92,7 +92,6 @@ def plan(
     """Plan the search for the hidden target (and the grasp after it, where the scene gives its true pose)."""
     from tamp.planner import PLANNERS, PlanOptions, plan_scene
     from tamp.problem import build_problem
-    from tamp.world import load_scene
 
     if planner not in PLANNERS:
         _fail(SceneError("--planner", "value", f"must be one of {', '.join(PLANNERS)}"))
@@ -101,7 +100,7 @@ def plan(
     if reach not in ("corridor", "coal"):
         _fail(SceneError("--reach", "value", "must be corridor or coal"))
     try:
-        scene = load_scene(scene_path)
+        scene = _load_scene_arg(scene_path)
         problem = build_problem(scene)
         timer = None
         if times == "motion":
@@ -209,6 +208,97 @@ class _Progress:
     def close(self) -> None:
         if self._shown:
             self._console.file.write("\n")
+
+
+def _load_scene_arg(scene_path: Path):
+    """A scene from a file, or from stdin for `-`."""
+    from tamp.world import load_scene, scene_from_dict
+
+    if str(scene_path) == "-":
+        import yaml
+
+        try:
+            data = yaml.safe_load(sys.stdin.read())
+        except yaml.YAMLError as exc:
+            raise SceneError("<stdin>", "(document)", f"is not valid YAML: {exc}") from None
+        return scene_from_dict(data, "<stdin>", base_dir=Path.cwd())
+    return load_scene(scene_path)
+
+
+@app.command()
+def perceive(
+    scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="the true scene: rendered, and scored against"),
+    pose: int | None = typer.Option(None, "--pose", help="robot pose candidate to look from (default the start)"),
+    cloud: Path | None = typer.Option(None, "--cloud", help="perceive this recorded cloud (PLY / PCD, head optical frame at --pose) instead of rendering"),
+    seed: int = typer.Option(0, "--seed", help="seed of the sensor noise and the RANSAC fits"),
+    noise: bool = typer.Option(True, "--noise/--no-noise", help="sensor noise on the rendered cloud"),
+    prior_margin: float = typer.Option(0.08, "--prior-margin", help="the rough workspace prior: the true cell grown by this, m"),
+) -> None:
+    """Perceive the shelf from one head cloud and print the recovered scene (tamp-scene/1 YAML) on stdout;
+    a table of its errors against the truth goes to stderr."""
+    import time
+
+    import numpy as np
+    import yaml
+
+    from perception.render import SensorNoise, TARGET_RGB, T_world_optical, camera_for, render_items
+    from perception.workspace import WorkspacePrior
+    from perception.world_model import observe, scene_from_observation, target_model
+    from tamp.problem import build_problem
+    from tamp.world import load_scene, scene_to_dict
+
+    try:
+        truth = load_scene(scene_path)
+        problem = build_problem(truth)
+        poses = problem.robot_poses
+        k = poses.start if pose is None else pose
+        if not 0 <= k < len(poses.poses):
+            raise SceneError("--pose", "value", f"must be a robot pose candidate 0..{len(poses.poses) - 1}")
+        cam = truth.robot.head_camera
+        T = T_world_optical(cam, poses.poses[k])
+        target = (truth.target.shape, truth.target.pose) if truth.target.pose is not None else None
+        sensor = camera_for(cam, truth.workspace, render_items([(o.id, o.shape, o.pose) for o in truth.objects], target))
+        if cloud is not None:
+            from perception.pointcloud import read_cloud
+
+            if not cloud.is_file():
+                raise SceneError(cloud, "(file)", "does not exist")
+            pts, rgb = read_cloud(str(cloud))
+            if len(pts) == 0:
+                raise SceneError(cloud, "(points)", "holds no points")
+            pts = pts @ T[:3, :3].T + T[:3, 3]
+        else:
+            frame = sensor.render(T, np.random.default_rng(seed), SensorNoise() if noise else None)
+            pts, rgb, _ = frame.world_points(T)
+        start = time.perf_counter()
+        model = target_model(truth.workspace, truth.target.shape, TARGET_RGB, sensor, T_world_optical(cam, poses.poses[poses.start]))
+        obs = observe(pts, rgb.astype(float), T[:3, 3], WorkspacePrior.around(truth.workspace, prior_margin), truth.workspace.voxel_m,
+                      model, truth.target.shape, np.random.default_rng(seed), truth.robot.planning.yaw_step_deg)
+        elapsed = time.perf_counter() - start
+        scene = scene_from_observation(obs, truth, name=f"{truth.name}-perceived")
+    except TampError as exc:
+        _fail(exc)
+        return
+    sys.stdout.write(yaml.safe_dump(scene_to_dict(scene), sort_keys=False, default_flow_style=None))
+    _print_perception_errors(truth, scene, obs, elapsed)
+
+
+def _print_perception_errors(truth, scene, obs, elapsed_s: float) -> None:
+    from perception.evaluation import match_objects
+
+    table = Table(title=f"perceived in {elapsed_s * 1000:.0f} ms; errors against the truth", title_justify="left")
+    for col in ("true", "perceived", "class", "position mm", "yaw deg", "height mm"):
+        table.add_column(col)
+    ws_err = max(max(abs(a - b) for a, b in zip(scene.workspace.min_m, truth.workspace.min_m)),
+                 max(abs(a - b) for a, b in zip(scene.workspace.max_m, truth.workspace.max_m)))
+    for row in match_objects(truth, scene):
+        table.add_row(row.true_id, row.perceived_id or "-", row.classes, _mm(row.position_m), "-" if row.yaw_deg is None else f"{row.yaw_deg:.1f}", _mm(row.height_m))
+    err.print(table)
+    err.print(f"workspace bounds: worst error {ws_err * 1000:.1f} mm", highlight=False)
+
+
+def _mm(v: float | None) -> str:
+    return "-" if v is None else f"{v * 1000:.1f}"
 
 
 def _print_plan(result) -> None:

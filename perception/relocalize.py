@@ -1,0 +1,112 @@
+"""Base relocalisation before an arm motion (thesis 4.4.4): kiss-icp registration of the
+current head cloud against the previous view, wheel odometry as the initial guess.
+
+The base moves on the floor, so the result is projected onto SE(2) (x, y, yaw); the camera's
+height, roll and pitch are the mounting's. Registration runs coarse to fine: a wide
+correspondence distance first so odometry errors of 10 cm / 10 degrees still converge.
+kiss-icp types stay inside this module.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+from kiss_icp.mapping import VoxelHashMap
+from kiss_icp.registration import Registration
+from kiss_icp.voxelization import voxel_down_sample
+
+from tamp.errors import PerceptionError
+from tamp.geometry import Pose2, canonical_pose
+from tamp.visibility import T_world_base
+
+
+COARSE_INLIER_M = 0.025
+"""A coarse alignment's point counts as on the map within this, m (the fine one: 1 cm)."""
+GROUND_CUT_M = 0.05
+"""Points lower than this above the floor are ground."""
+
+
+@dataclass(frozen=True)
+class Relocalization:
+    """The refined base pose and how far it moved from the guess."""
+
+    pose: Pose2
+    correction_m: float
+    """Distance between the guess and the result, m."""
+    correction_deg: float
+    """Yaw difference between the guess and the result, deg."""
+    inliers: float
+    """Share of the scan's points within 1 cm of the map."""
+
+
+class Relocalizer:
+    """Registers scans (base frame) to a map of earlier points (world frame)."""
+
+    def _map(self, points: np.ndarray, voxel_m: float) -> VoxelHashMap:
+        m = VoxelHashMap(voxel_m, 100.0, 20)
+        m.update(voxel_down_sample(points, voxel_m), np.eye(4))
+        return m
+
+    def _align(self, scan: np.ndarray, voxel_map: VoxelHashMap, T: np.ndarray, max_distance_m: float) -> np.ndarray:
+        T = self._registration.align_points_to_map(scan, voxel_map, T, max_distance_m, max_distance_m / 3)
+        return T_world_base(_planar(T))  # stay on the floor
+
+    def __init__(self, voxel_m: float = 0.01, coarse_voxel_m: float = 0.03, stages_m: tuple[float, ...] = (0.12, 0.05, 0.02), iterations: int = 200,
+                 convergence: float = 1e-5, threads: int = 1,
+                 starts: tuple[tuple[float, float, float], ...] = tuple((dx, dy, dyaw) for dx in (-0.05, 0.05) for dy in (-0.05, 0.05) for dyaw in (-5.0, 5.0)) + ((0.0, 0.0, 0.0),),
+                 min_inliers: float = 0.3) -> None:
+        self.starts = starts
+        self.min_inliers = min_inliers
+        self.voxel_m = voxel_m
+        self.coarse_voxel_m = coarse_voxel_m
+        self.stages_m = stages_m
+        self._registration = Registration(iterations, convergence, threads)
+
+    def relocalize(self, map_points_world: np.ndarray, scan_points_base: np.ndarray, guess: Pose2) -> Relocalization:
+        """The base pose that puts the scan onto the map, starting from the odometry `guess`.
+
+        The objects must not have moved between the two views (the runtime relocalises after a
+        move, before the next arm motion): with them left out, a shelf's boards alias along
+        its width and registration slides to a wrong minimum.
+        """
+        if len(map_points_world) < 100 or len(scan_points_base) < 100:
+            raise PerceptionError(f"relocalisation: too few points (map {len(map_points_world)}, scan {len(scan_points_base)})")
+        # The ground constrains none of x, y, yaw and holds most points: leave it out.
+        map_points = np.asarray(map_points_world, dtype=np.float64)
+        scan = np.asarray(scan_points_base, dtype=np.float64)
+        map_points = map_points[map_points[:, 2] > GROUND_CUT_M]
+        scan = scan[scan[:, 2] > GROUND_CUT_M]
+        coarse_map, coarse_scan = self._map(map_points, self.coarse_voxel_m), voxel_down_sample(scan, self.coarse_voxel_m)
+        tree = cKDTree(map_points)
+        best: tuple[float, np.ndarray] | None = None
+        # ICP is local and a shelf aliases along its width: start from the guess and a few poses
+        # around it on a coarse map, keep the one whose scan lies best on the map, refine it.
+        for dx, dy, dyaw in self.starts:
+            c, s = math.cos(guess.yaw_rad), math.sin(guess.yaw_rad)
+            T = T_world_base(Pose2(guess.x_m + c * dx - s * dy, guess.y_m + s * dx + c * dy, guess.yaw_deg + dyaw))
+            for max_distance in self.stages_m[:-1]:
+                T = self._align(coarse_scan, coarse_map, T, max_distance)
+            score = _inliers(tree, coarse_scan, T, COARSE_INLIER_M)
+            if best is None or score > best[0] + 1e-9:
+                best = (score, T)
+        assert best is not None
+        fine_scan = voxel_down_sample(scan, self.voxel_m)
+        T = self._align(fine_scan, self._map(map_points, self.voxel_m), best[1], self.stages_m[-1])
+        pose, score = _planar(T), _inliers(tree, fine_scan, T)
+        if score < self.min_inliers:
+            raise PerceptionError(f"relocalisation: only {score:.0%} of the scan lies on the previous view (need {self.min_inliers:.0%})")
+        dyaw = (pose.yaw_deg - guess.yaw_deg + 180.0) % 360.0 - 180.0
+        return Relocalization(pose, math.hypot(pose.x_m - guess.x_m, pose.y_m - guess.y_m), abs(dyaw), score)
+
+
+def _inliers(tree: cKDTree, scan_base: np.ndarray, T_world_base_: np.ndarray, within_m: float = 0.01) -> float:
+    d, _ = tree.query(scan_base @ T_world_base_[:3, :3].T + T_world_base_[:3, 3], distance_upper_bound=within_m)
+    return float(np.mean(np.isfinite(d)))
+
+
+def _planar(T: np.ndarray) -> Pose2:
+    yaw = math.degrees(math.atan2(T[1, 0], T[0, 0]))
+    return canonical_pose(T[0, 3], T[1, 3], yaw)

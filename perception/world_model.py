@@ -1,0 +1,129 @@
+"""One head cloud to the planner's world model: workspace (3.1), objects (3.2, 3.3), and
+whether the target is among them (4.4.1). The orchestration of the perception modules;
+the result is the same `Scene` the planner takes from a file."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from perception.objects import PerceivedObject, perceive_objects
+from perception.registration import DatabaseObject, ObjectCloud, describe, register
+from perception.render import RenderItem, SyntheticCamera
+from perception.workspace import WorkspacePrior, detect_workspace
+from tamp.errors import PerceptionError, SceneError
+from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose
+from tamp.world import Scene, SceneObject, Target, Workspace, scene_from_dict, scene_to_dict
+
+TARGET_MAX_COST = 0.4
+"""D_F (4.17) below which an observation is the target (same object across views: ~0.1, others >= 0.6)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Observation:
+    """What one view shows: the cell, its objects with their descriptors, and the target if seen."""
+
+    workspace: Workspace
+    objects: tuple[PerceivedObject, ...]
+    clouds: tuple[ObjectCloud, ...]
+    target_index: int | None
+    """Which of `objects` registered to the target model, if any."""
+    target_pose: Pose2 | None
+
+
+def target_model(workspace: Workspace, shape: Shape, rgb: tuple[int, int, int], camera: SyntheticCamera | None,
+                 T_world_optical: np.ndarray) -> DatabaseObject:
+    """The target's database entry (4.18): a reference view of it alone at the cell's centre.
+
+    The target's geometry and look are known a priori (thesis 1.2); `camera` supplies the
+    intrinsics, its scene content is replaced.
+    """
+    assert camera is not None
+    centre = Pose2((workspace.min_m[0] + workspace.max_m[0]) / 2, (workspace.min_m[1] + workspace.max_m[1]) / 2, 0.0)
+    alone = SyntheticCamera(workspace, [RenderItem("target", shape, centre, rgb)], camera.K, camera.width_px, camera.height_px,
+                            camera.min_range_m, camera.max_range_m)
+    cloud = alone.render(T_world_optical)
+    pts, col, lab = cloud.world_points(T_world_optical)
+    mine = lab == alone.names.index("target")
+    if mine.sum() < 50:
+        raise PerceptionError("target model: the target is not in view from the reference pose")
+    return DatabaseObject("target", (describe(pts[mine], col[mine], T_world_optical[:3, 3]),))
+
+
+def observe(points_world: np.ndarray, rgb: np.ndarray, camera_centre: np.ndarray, prior: WorkspacePrior, voxel_m: float,
+            target: DatabaseObject, target_shape: Shape, rng: np.random.Generator, yaw_step_deg: float = 5.0) -> Observation:
+    """Perceive one view; `points_world` are its valid points in the world frame."""
+    ws = snap_workspace(detect_workspace(points_world, camera_centre, prior, voxel_m))
+    objects = perceive_objects(points_world, rgb, ws, camera_centre, rng, yaw_step_deg)
+    clouds = tuple(describe(o.points, o.rgb, camera_centre) for o in objects)
+    # Only the target's look is known, not where it is: no position cue (lambda = 0).
+    mapping = register(list(clouds), [target], max_cost=TARGET_MAX_COST, position_weight=0.0)
+    hits = [i for i, m in enumerate(mapping) if m == 0]
+    index = hits[0] if hits else None
+    pose = None
+    if index is not None:
+        pose = target_pose(objects[index], target_shape, camera_centre)
+    return Observation(ws, tuple(objects), clouds, index, pose)
+
+
+def target_pose(obj: PerceivedObject, shape: Shape, camera_centre: np.ndarray) -> Pose2:
+    """The target's pose from its points and its known shape: a known-radius circle for a
+    cylinder (good from a sliver), the fitted model's pose otherwise."""
+    if not isinstance(shape, Cylinder):
+        return obj.pose
+    side = obj.points[obj.points[:, 2] < obj.points[:, 2].max() - 0.01, :2]
+    xy = side if len(side) >= 5 else obj.points[:, :2]
+    # The camera sees the near side: start the centre behind the points, away from the camera.
+    mean = xy.mean(axis=0)
+    away = mean - np.asarray(camera_centre[:2])
+    c = mean + 0.7 * shape.radius_m * away / max(float(np.linalg.norm(away)), 1e-9)
+    for _ in range(30):  # Gauss-Newton on the centre, radius fixed
+        diff = xy - c
+        d = np.maximum(np.linalg.norm(diff, axis=1), 1e-9)
+        step, *_ = np.linalg.lstsq(-diff / d[:, None], -(d - shape.radius_m), rcond=None)
+        c = c + step
+        if np.abs(step).max() < 1e-7:
+            break
+    return canonical_pose(c[0], c[1], 0.0)
+
+
+def snap_workspace(ws: Workspace) -> Workspace:
+    """Keep the detected minimum, round each extent to whole voxels (the scene rule)."""
+    hi = tuple(round(lo + round((h - lo) / ws.voxel_m) * ws.voxel_m, 4) for lo, h in zip(ws.min_m, ws.max_m))
+    return Workspace(ws.min_m, hi, ws.voxel_m)  # type: ignore[arg-type]
+
+
+def scene_from_observation(observation: Observation, template: Scene, name: str | None = None) -> Scene:
+    """The observed world as a `Scene` with the template's robot and target shape; the target's
+    pose is set only when it was seen. Objects are named `object_1`... in the order perceived."""
+    objects = []
+    k = 0
+    for i, obj in enumerate(observation.objects):
+        if i == observation.target_index:
+            continue
+        k += 1
+        objects.append(SceneObject(f"object_{k}", obj.shape, obj.pose))
+    scene = replace(
+        template,
+        name=name or template.name,
+        description=f"perceived from one view: {len(objects)} objects" + (", target seen" if observation.target_pose else ""),
+        workspace=observation.workspace,
+        objects=tuple(objects),
+        target=Target(template.target.shape, observation.target_pose),
+        placement=None,
+    )
+    try:
+        # Through the loader's rules, so a perceived scene is as valid as a file.
+        return scene_from_dict(scene_to_dict(scene), template.source or "perceived", base_dir=template.source.parent if template.source else None)
+    except SceneError as exc:
+        raise PerceptionError(f"the perceived scene breaks a scene rule: {exc.field}: {exc.rule}") from None
+
+
+def angle_error_deg(a_deg: float, b_deg: float, period_deg: float) -> float:
+    """Smallest difference of two angles modulo a symmetry period."""
+    if period_deg <= 0:
+        return 0.0
+    d = (a_deg - b_deg) % period_deg
+    return min(d, period_deg - d) if not math.isclose(period_deg, 360.0) else min(d, 360.0 - d)

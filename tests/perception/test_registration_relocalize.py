@@ -1,0 +1,109 @@
+"""Registration across views and kiss-icp relocalisation against the synthetic ground truth."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from scipy.spatial import cKDTree
+
+from perception.objects import segment
+from perception.registration import DatabaseObject, describe, register
+from perception.relocalize import Relocalizer
+from perception.render import T_BODY_OPTICAL
+from tamp.geometry import Pose2
+from tamp.visibility import transform_from_xyz_rpy
+from tests.conftest import ROOT
+
+
+def _objects_of(v):
+    """Segmented objects of a view with the id of the object each one truly is."""
+    out = []
+    tree = cKDTree(v.points)
+    for pts, col in segment(v.points, v.rgb, v.scene.workspace):
+        _, idx = tree.query(pts)
+        labels, counts = np.unique(v.labels[idx], return_counts=True)
+        out.append((v.names[labels[np.argmax(counts)]], describe(pts, col, v.T_world_optical[:3, 3])))
+    return out
+
+
+@pytest.mark.parametrize("name", ["a", "b", "f", "g", "i"])
+def test_registration_maps_every_object_right_between_every_pair_of_views(view, name):
+    views = [_objects_of(view(name, k)) for k in range(3)]
+    for a in range(3):
+        for b in range(3):
+            if a == b:
+                continue
+            database = [DatabaseObject(oid, (cloud,)) for oid, cloud in views[a]]
+            mapping = register([c for _, c in views[b]], database)
+            for (oid, _), m in zip(views[b], mapping):
+                expected = oid if oid in [d.id for d in database] else None
+                assert (database[m].id if m is not None else None) == expected, (name, a, b, oid)
+
+
+def test_registration_follows_a_moved_object_by_its_look(view):
+    # Database from pose 0; the observation's objects are described after a 6 cm shift of one
+    # object's points: colour and shape still win over the position cue.
+    views = _objects_of(view("g", 0))
+    database = [DatabaseObject(oid, (c,)) for oid, c in views]
+    moved = [type(c)(c.keypoints + ([0.0, 0.06, 0.0] if oid == "bottle_1" else 0.0), c.descriptors) for oid, c in views]
+    mapping = register(moved, database)
+    assert [database[m].id for m in mapping] == [oid for oid, _ in views]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("trial", range(4))
+def test_relocalisation_recovers_odometry_errors_of_10_cm_and_10_degrees(view, trial):
+    rng = np.random.default_rng(trial)
+    start = view("g")
+    k = [0, 2, 0, 2][trial]
+    current = view("g", k, seed=10 + trial)
+    T_base_optical = transform_from_xyz_rpy(current.scene.robot.head_camera.xyz_m, current.scene.robot.head_camera.rpy_deg) @ T_BODY_OPTICAL
+    T_world_base = current.T_world_optical @ np.linalg.inv(T_base_optical)
+    scan = (current.points - T_world_base[:3, 3]) @ T_world_base[:3, :3]
+    truth = Pose2(float(T_world_base[0, 3]), float(T_world_base[1, 3]), math.degrees(math.atan2(T_world_base[1, 0], T_world_base[0, 0])))
+    a = rng.uniform(0, 2 * math.pi)
+    guess = Pose2(truth.x_m + 0.1 * math.cos(a), truth.y_m + 0.1 * math.sin(a), truth.yaw_deg + (10.0 if trial % 2 else -10.0))
+    result = Relocalizer().relocalize(start.points, scan, guess)
+    assert math.hypot(result.pose.x_m - truth.x_m, result.pose.y_m - truth.y_m) < 0.01
+    assert abs((result.pose.yaw_deg - truth.yaw_deg + 180) % 360 - 180) < 0.5
+
+
+def test_perceive_prints_a_scene_that_plans():
+    perceived = subprocess.run([sys.executable, "-m", "tamp.cli", "perceive", str(ROOT / "configs/scenes/a.yaml")],
+                               capture_output=True, text=True, check=True, cwd=ROOT)
+    data = yaml.safe_load(perceived.stdout)
+    assert data["format"] == "tamp-scene/1" and len(data["objects"]) == 3 and "pose" not in data["target"]
+    assert "position mm" in perceived.stderr
+    planned = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "-", "--times", "fixed", "--json", "-", "--no-timing"],
+                             input=perceived.stdout, capture_output=True, text=True, cwd=ROOT)
+    assert planned.returncode == 0, planned.stderr
+    assert '"success": true' in planned.stdout
+
+
+def test_perceive_names_a_missing_cloud_file(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "tamp.cli", "perceive", str(ROOT / "configs/scenes/a.yaml"), "--cloud", str(tmp_path / "x.ply")],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "x.ply" in r.stderr and "does not exist" in r.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["a", "b", "c", "d", "e", "f", "g", "h", "i"])
+def test_planner_succeeds_on_the_perceived_scene(view, name):
+    from perception.render import TARGET_RGB, camera_for
+    from perception.workspace import WorkspacePrior
+    from perception.world_model import observe, scene_from_observation, target_model
+    from tamp.planner import PlanOptions, plan_scene
+
+    v = view(name)
+    model = target_model(v.scene.workspace, v.scene.target.shape, TARGET_RGB, camera_for(v.scene.robot.head_camera, v.scene.workspace, []), v.T_world_optical)
+    obs = observe(v.points, v.rgb, v.T_world_optical[:3, 3], WorkspacePrior.around(v.scene.workspace, 0.08), 0.01, model,
+                  v.scene.target.shape, np.random.default_rng(0))
+    scene = scene_from_observation(obs, v.scene)
+    assert obs.target_pose is None and len(scene.objects) == len(v.scene.objects)
+    result = plan_scene(scene, PlanOptions("proposed", "fixed", 120.0, 20, 0))
+    assert result.success, result.reason
