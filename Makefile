@@ -24,8 +24,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP) system-deps
-	$(BIN)/tamp inspect $(SCENE)
-	$(BIN)/tamp plan configs/scenes/i.yaml
+	$(BIN)/tamp simulate configs/scenes/a.yaml
 
 test: $(STAMP) system-deps
 	$(BIN)/python -m pytest -q

@@ -12,7 +12,7 @@ from rich.table import Table
 from tamp.errors import SceneError, TampError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Find and grasp a hidden object in a shelf (ario-tamp).")
-out = Console()
+out = Console(soft_wrap=True)
 err = Console(stderr=True)
 
 EXIT_NO_PLAN, EXIT_BAD_INPUT, EXIT_RUNTIME = 1, 2, 3
@@ -208,6 +208,88 @@ class _Progress:
     def close(self) -> None:
         if self._shown:
             self._console.file.write("\n")
+
+
+@app.command("sim-driver")
+def sim_driver(
+    scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="the true world, the target's pose included"),
+    listen: int = typer.Option(7447, "--listen", help="TCP port on 127.0.0.1 to listen on"),
+    speed: float = typer.Option(20.0, "--speed", help="simulated seconds per wall-clock second"),
+    seed: int = typer.Option(0, "--seed", help="seed of the execution and sensor noise"),
+    robot_name: str = typer.Option("ario", "--robot", help="the <robot> of the key space"),
+) -> None:
+    """A simulated ARIO driver as a zenoh node, until interrupted."""
+    import logging
+    import signal
+    import threading
+
+    from bridge.config import loopback
+    from bridge.sim_driver import run_sim_driver
+    from tamp.world import load_scene
+
+    logging.basicConfig(level=logging.WARNING, format="sim-driver: %(levelname)s %(message)s")
+    try:
+        scene = load_scene(scene_path)
+        if scene.target.pose is None:
+            raise SceneError(scene_path, "target.pose", "the simulator needs the target's true pose")
+    except TampError as exc:
+        _fail(exc)
+        return
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    run_sim_driver(scene, loopback(listen_port=listen), robot_name, speed, seed, stop)
+
+
+@app.command()
+def simulate(
+    scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="the true world, the target's pose included"),
+    speed: float = typer.Option(50.0, "--speed", help="simulated seconds per wall-clock second"),
+    seed: int = typer.Option(0, "--seed", help="seed of noise and planning"),
+    planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
+    times: str = typer.Option("fixed", "--times", help="search action times while running: fixed or motion"),
+) -> None:
+    """Closed loop on the simulated robot: the driver and the runtime as two processes on loopback zenoh."""
+    import subprocess
+    import time
+
+    import zenoh
+
+    from bridge.config import free_port, loopback
+    from bridge.runtime import Runtime, RuntimeOptions, sim_clock
+    from bridge.schema import Keys
+    from tamp.world import load_scene
+
+    try:
+        scene = load_scene(scene_path)
+        if scene.target.pose is None:
+            raise SceneError(scene_path, "target.pose", "the simulator needs the target's true pose")
+    except TampError as exc:
+        _fail(exc)
+        return
+    port = free_port()
+    driver = subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--listen", str(port), "--speed", str(speed), "--seed", str(seed)])
+    keys = Keys("ario")
+    start = time.perf_counter()
+    try:
+        with zenoh.open(loopback(connect_port=port)) as session:
+            runtime = Runtime(session, keys, scene, RuntimeOptions(planner=planner, times=times, seed=seed), clock=sim_clock(session, keys),
+                              on_event=lambda line: out.print(line, highlight=False))
+            report = runtime.run()
+    finally:
+        driver.terminate()
+        driver.wait(10)
+    r = report
+    out.print(
+        f"[bold]{'grasped the target' if r.success else 'failed'}[/] on scene {scene.name}: "
+        + (f"found after {r.found_s:.1f} s (the first plan expected {r.expected_found_s or 0:.1f} s), " if r.found_s is not None else "")
+        + (f"held after {r.grasped_s:.1f} s of robot time; " if r.grasped_s is not None else "")
+        + f"{r.replans} re-plans, {r.deviations} deviations from the prediction; {time.perf_counter() - start:.1f} s wall clock",
+        highlight=False,
+    )
+    if not r.success:
+        err.print(f"[bold red]error:[/] {r.reason}", highlight=False)
+        raise typer.Exit(EXIT_NO_PLAN if r.reason and r.reason.startswith("no plan") else EXIT_RUNTIME)
 
 
 def _load_scene_arg(scene_path: Path):

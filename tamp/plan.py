@@ -57,6 +57,10 @@ class Plan:
     found: dict[str, Any] | None = None
     grasp: dict[str, Any] | None = None
     stats: dict[str, Any] = field(default_factory=dict)
+    steps: tuple = field(default=(), compare=False, repr=False)
+    """(robot pose, Action, objects) of each search action, for an executive; not serialised."""
+    grasp_steps: tuple = field(default=(), compare=False, repr=False)
+    """The same for the grasp plan's actions (objects end with the target)."""
 
     def to_dict(self, timing: bool = True) -> dict[str, Any]:
         stats = {k: (_r(v) if isinstance(v, float) else v) for k, v in self.stats.items() if timing or k != "planning_time_s"}

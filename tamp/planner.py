@@ -64,6 +64,7 @@ def plan_scene(
         result = astar(search, limits, on_expand)
     names = [o.id for o in scene.objects]
     actions = _planned(result.edges, search, names, timer)
+    steps = _steps(result.edges, search.start(), search.objects)
     stats = {
         "planning_time_s": result.stats.planning_time_s,
         "nodes_expanded": result.stats.expanded,
@@ -74,8 +75,9 @@ def plan_scene(
         "motion_plans": timer.motion_plans,
     }
     found = grasp = None
+    grasp_steps: tuple = ()
     if result.success and scene.target.pose is not None:
-        found, grasp = _found_and_grasp(scene, search, result.edges, actions, timer, reach, arm, limits, options.planner != "astar")
+        found, grasp, grasp_steps = _found_and_grasp(scene, search, result.edges, actions, timer, reach, arm, limits, options.planner != "astar")
     return Plan(
         scene=scene.name,
         planner=options.planner,
@@ -88,7 +90,17 @@ def plan_scene(
         found=found,
         grasp=grasp,
         stats=stats,
+        steps=steps,
+        grasp_steps=grasp_steps,
     )
+
+
+def _steps(edges: list[Edge], node, objects_of) -> tuple:
+    out = []
+    for e in edges:
+        out.append((node.robot_pose, e.action, tuple(objects_of(node.poses))))
+        node = e.child
+    return tuple(out)
 
 
 def _planned(edges: list[Edge], search: ObjectSearch, names: list[str], timer: ActionTimer) -> tuple[PlannedAction, ...]:
@@ -160,4 +172,4 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
     for a in g_actions:
         a.pop("revealed", None)
     grasp = {"success": result.success, "reason": result.reason, "time_s": round(total, 6), "total_time_s": round(found_time + total, 6), "actions": g_actions}
-    return found, grasp
+    return found, grasp, _steps(result.edges, gs.start(), gs.objects)

@@ -46,13 +46,18 @@ def visibility_model(scene: Scene, robot_poses: RobotPoses, n_layers: int | None
     )
 
 
-def build_problem(scene: Scene) -> SearchProblem:
-    """Robot pose candidates (4.1), the start view and HT for a scene."""
+def build_problem(scene: Scene, robot_poses: RobotPoses | None = None, seen_empty: np.ndarray | None = None) -> SearchProblem:
+    """Robot pose candidates (4.1), the start view and HT for a scene.
+
+    Re-planning mid-run passes the run's candidates (with `start` the current pose) and the
+    voxels seen empty by earlier views (nx, ny, nl): a target pose they reveal is not possible.
+    """
     planning = scene.robot.planning
-    poses = robot_pose_candidates(scene.workspace, scene.objects, planning.n_poses, planning.d_wr_m)
+    poses = robot_poses or robot_pose_candidates(scene.workspace, scene.objects, planning.n_poses, planning.d_wr_m)
     vis = visibility_model(scene, poses)
     view = vis.view(poses.start, [(o.shape, o.pose) for o in scene.objects])
-    hidden = possible_target_poses(scene.workspace, scene.target.shape, view.unknown, planning.yaw_step_deg)
+    unknown = view.unknown if seen_empty is None else view.unknown & ~seen_empty[:, :, : view.unknown.shape[2]]
+    hidden = possible_target_poses(scene.workspace, scene.target.shape, unknown, planning.yaw_step_deg)
     observable = np.zeros(hidden.n, dtype=bool)
     for r in range(len(poses.poses)):
         observable |= hidden.revealed(vis.static_visible(r))

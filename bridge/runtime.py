@@ -1,0 +1,339 @@
+"""The executive (thesis 4.4, DESIGN.md data flow 5): observe -> plan -> act -> check ->
+re-plan, as a zenoh node against whatever ARIO driver answers on the key space.
+
+Reads like a script of I/O steps (kiss-icp's OdometryPipeline): the algorithms live in
+perception, tamp and motion. It re-plans from the observed state after every action (the
+observed world is the truth; the check against the prediction is logged and counted), keeps
+the space seen empty by earlier views so the search never looks twice, relocalises with
+kiss-icp after each base move and corrects the base before the next arm motion, checks every
+arm path against the current world model with coal before sending it, and stops the robot
+on any fault.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import zenoh
+
+from bridge.driver_client import DriverClient
+from bridge.schema import Keys, dumps
+from motion.arm import segment_time_s
+from motion.base import plan_base_path
+from motion.timing import MotionTimes
+from perception.relocalize import Relocalizer
+from perception.render import TARGET_RGB, T_world_optical, camera_for
+from perception.workspace import WorkspacePrior
+from perception.world_model import Observation, observe, scene_from_observation, target_model
+from tamp.actions import GraspPlace, GraspTarget, Move, Place, PushAside
+from tamp.errors import DriverError, NoPlanFound, PerceptionError, TampError
+from tamp.geometry import Pose2
+from tamp.planner import PlanOptions, plan_scene
+from tamp.problem import build_problem, visibility_model
+from tamp.visibility import T_world_base
+from tamp.world import RobotPoses, Scene, robot_pose_candidates
+
+log = logging.getLogger("tamp.runtime")
+
+
+@dataclass(frozen=True)
+class RuntimeOptions:
+    """How the runtime plans and checks."""
+
+    planner: str = "proposed"
+    times: str = "fixed"
+    """Action times for the search while running: fixed (fast) or motion; execution always uses motion plans."""
+    time_limit_s: float = 60.0
+    """Per planning call, s."""
+    max_actions: int = 20
+    max_steps: int = 30
+    """Actions executed before the run gives up."""
+    seed: int = 0
+    prior_margin_m: float = 0.08
+    """The workspace prior: the scene file's cell grown by this, m."""
+    base_tolerance_m: float = 0.01
+    """A relocalised base further than this from its candidate pose is corrected, m."""
+    base_tolerance_deg: float = 0.5
+    check_tolerance_m: float = 0.02
+    """An object observed further than this from its predicted pose counts as a deviation, m."""
+    driver_wait_s: float = 10.0
+    """How long to wait for a lost driver before giving up, s."""
+
+
+@dataclass
+class RunReport:
+    """What happened, in simulated / robot time."""
+
+    success: bool = False
+    reason: str | None = None
+    found_s: float | None = None
+    grasped_s: float | None = None
+    expected_found_s: float | None = None
+    replans: int = 0
+    deviations: int = 0
+    events: list[str] = field(default_factory=list)
+
+
+class Runtime:
+    """Find and grasp the target with one robot."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, template: Scene, options: RuntimeOptions = RuntimeOptions(),
+                 clock: Callable[[], float] | None = None, on_event: Callable[[str], None] | None = None) -> None:
+        self.session, self.keys, self.template, self.options = session, keys, template, options
+        self.client = DriverClient(session, keys)
+        self.robot = template.robot
+        self.clock = clock or (lambda: 0.0)
+        self.on_event = on_event or (lambda _: None)
+        self.report = RunReport()
+        self.rng = np.random.default_rng(options.seed)
+        self.relocalizer = Relocalizer()
+        self.believed = Pose2(0.0, 0.0, 0.0)
+        self._token = None
+
+    # -- the script -------------------------------------------------------------------------------
+
+    def run(self) -> RunReport:
+        self._token = self.session.liveliness().declare_token(self.keys.runtime_token)
+        try:
+            if not self.client.wait_for_driver(self.options.driver_wait_s):
+                raise DriverError(f"no driver on {self.keys.driver_token} within {self.options.driver_wait_s:.0f} s")
+            self._run()
+        except TampError as exc:
+            self.report.reason = str(exc)
+            self._event(f"fault: {exc}")
+            self._status("fault")
+            self._safe_stop(str(exc))
+        finally:
+            self._token.undeclare()
+            self.client.close()
+        return self.report
+
+    def _run(self) -> None:
+        opts = self.options
+        self._status("observe")
+        obs, points_world = self._observe()
+        self.workspace = obs.workspace
+        scene = self._scene(obs)
+        self.poses = robot_pose_candidates(self.workspace, scene.objects, self.robot.planning.n_poses, self.robot.planning.d_wr_m)
+        self.current = self.poses.start
+        self.timer = MotionTimes.from_spec(self.robot, self.poses.poses, self.workspace, opts.seed)
+        seen = self._seen(scene, None)
+        self._event(f"observed {len(scene.objects)} objects from pose {self.current}" + ("; the target is in view" if obs.target_pose else ""))
+        for step in range(opts.max_steps):
+            grasping = obs.target_pose is not None
+            if grasping and self.report.found_s is None:
+                self.report.found_s = self.clock()
+                self._event(f"target found at ({obs.target_pose.x_m:.3f}, {obs.target_pose.y_m:.3f}) after {self.report.found_s:.1f} s")
+            self._status("plan")
+            plan = self._plan(scene, seen)
+            if step > 0:
+                self.report.replans += 1
+            if self.report.expected_found_s is None and plan.expected_time_s is not None:
+                self.report.expected_found_s = plan.expected_time_s
+            steps = plan.grasp_steps if grasping else plan.steps
+            if grasping and (plan.grasp is None or not plan.grasp["success"]):
+                raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
+            if not steps:
+                raise NoPlanFound("the plan has no action left but the target is not in view")
+            robot_pose, action, objects = steps[0]
+            self._status("act", _describe(action))
+            prediction = self._act(robot_pose, action, objects)
+            if isinstance(action, GraspTarget) and prediction == "holding":
+                self.report.grasped_s = self.clock()
+                self.report.success = True
+                self._event(f"target grasped and held after {self.report.grasped_s:.1f} s")
+                self._status("done")
+                return
+            self._status("check")
+            previous = points_world
+            obs, points_world = self._observe()
+            if isinstance(action, Move):
+                obs, points_world = self._relocalise(previous, obs, points_world)
+            scene = self._scene(obs)
+            self._check(prediction, scene)
+            seen = self._seen(scene, seen)
+        raise NoPlanFound(f"the target is not held after {opts.max_steps} actions")
+
+    # -- steps ------------------------------------------------------------------------------------
+
+    def _observe(self) -> tuple[Observation, np.ndarray]:
+        points, rgb = self.client.capture()
+        T = T_world_optical(self.robot.head_camera, self.believed)
+        ok = np.isfinite(points[..., 2])
+        pw = points[ok].astype(np.float64) @ T[:3, :3].T + T[:3, 3]
+        if not hasattr(self, "_target_model"):
+            start_T = T_world_optical(self.robot.head_camera, Pose2(0.0, 0.0, 0.0))
+            cam = camera_for(self.robot.head_camera, self.template.workspace, [])
+            self._target_model = target_model(self.template.workspace, self.template.target.shape, TARGET_RGB, cam, start_T)
+        prior = WorkspacePrior.around(self.template.workspace, self.options.prior_margin_m)
+        obs = observe(pw, rgb[ok].astype(float), T[:3, 3], prior, self.template.workspace.voxel_m, self._target_model,
+                      self.template.target.shape, np.random.default_rng(self.options.seed), self.robot.planning.yaw_step_deg)
+        if hasattr(self, "workspace"):
+            obs = dataclasses.replace(obs, workspace=self.workspace)  # one voxel grid for the whole run
+        return obs, pw
+
+    def _scene(self, obs: Observation) -> Scene:
+        return scene_from_observation(obs, self.template, name=f"{self.template.name}-run")
+
+    def _seen(self, scene: Scene, seen: np.ndarray | None) -> np.ndarray:
+        vis = visibility_model(scene, RobotPoses(self.poses.poses, self.current))
+        visible = vis.view(self.current, [(o.shape, o.pose) for o in scene.objects]).visible
+        return visible if seen is None else seen | visible
+
+    def _plan(self, scene: Scene, seen: np.ndarray):
+        problem = build_problem(scene, RobotPoses(self.poses.poses, self.current), seen)
+        o = self.options
+        timer = None
+        if o.times == "motion":
+            timer = MotionTimes.from_spec(self.robot, self.poses.poses, self.workspace, o.seed)
+        t0 = time.perf_counter()
+        plan = plan_scene(scene, PlanOptions(o.planner, o.times, o.time_limit_s, o.max_actions, o.seed), timer=timer, problem=problem)
+        self.session.put(self.keys.plan, plan.to_json(timing=False).encode())
+        self._event(f"planned in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(a) for _, a, _ in (plan.grasp_steps or plan.steps)) or "nothing to do")
+                    + (f" (expected time to find {plan.expected_time_s:.0f} s)" if plan.expected_time_s and not plan.grasp_steps else ""))
+        if not plan.success and not plan.grasp_steps:
+            raise NoPlanFound(plan.reason or "no plan")
+        return plan
+
+    def _act(self, robot_pose: int, action, objects):
+        """Execute one action; returns the predicted object poses after it (or "holding")."""
+        if isinstance(action, Move):
+            target = self.poses.poses[action.to_pose]
+            self._goto(target)
+            self.current = action.to_pose
+            self._event(f"moved to pose {action.to_pose}")
+            return None
+        paths = self.timer.arm_paths(robot_pose, action, objects)
+        if paths is None:
+            raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion from the perceived world")
+        manipulated = len(objects) - 1 if isinstance(action, GraspTarget) else action.obj
+        others = tuple(o for i, o in enumerate(objects) if i != manipulated)
+        g = self.robot.gripper
+        open_w, closed_w = g.spread_max_m, 0.0
+        if isinstance(action, PushAside):
+            self._gripper(closed_w)
+        elif not isinstance(action, Place):
+            self._gripper(open_w)
+        holding = False
+        for name, path in paths:
+            if not self.timer.path_free(robot_pose, others, path):
+                raise NoPlanFound(f"{_describe(action)}: {name} collides with the current world model; not sent")
+            self._arm(path)
+            if name == "approach" and isinstance(action, (GraspPlace, GraspTarget)):
+                holding = self._gripper(closed_w)
+                if not holding:
+                    self._event(f"{_describe(action)}: the grasp closed on nothing; re-planning")
+                    self._arm(path[::-1])
+                    self._gripper(open_w)
+                    return None
+            if name == "lower":
+                self._gripper(open_w)
+        if isinstance(action, PushAside):
+            self._gripper(open_w)
+        self._event(f"{_describe(action)} done")
+        if isinstance(action, GraspTarget):
+            return "holding" if holding else None
+        predicted = list(objects)
+        if isinstance(action, (GraspPlace, Place)):
+            predicted[action.obj] = (objects[action.obj][0], action.place)
+        elif isinstance(action, PushAside):
+            predicted[action.obj] = (objects[action.obj][0], action.to)
+        return predicted
+
+    def _relocalise(self, previous_world: np.ndarray, obs: Observation, points_world: np.ndarray):
+        # The scan in the base frame: undo the believed (odometry) pose the points were placed with.
+        T_bw = np.linalg.inv(T_world_base(self.believed))
+        scan_base = points_world @ T_bw[:3, :3].T + T_bw[:3, 3]
+        try:
+            r = self.relocalizer.relocalize(previous_world, scan_base, self.believed)
+        except PerceptionError as exc:
+            self._event(f"relocalisation failed ({exc}); keeping odometry")
+            return obs, points_world
+        target = self.poses.poses[self.current]
+        off_m = math.hypot(r.pose.x_m - target.x_m, r.pose.y_m - target.y_m)
+        off_deg = abs((r.pose.yaw_deg - target.yaw_deg + 180) % 360 - 180)
+        self._event(f"relocalised: {off_m * 1000:.1f} mm, {off_deg:.2f} deg from pose {self.current}")
+        if off_m <= self.options.base_tolerance_m and off_deg <= self.options.base_tolerance_deg:
+            return obs, points_world
+        # Drive the difference out, then look again from where the robot really stands.
+        odom = self.believed
+        self.believed = r.pose
+        goal = Pose2(target.x_m + odom.x_m - r.pose.x_m, target.y_m + odom.y_m - r.pose.y_m, target.yaw_deg + odom.yaw_deg - r.pose.yaw_deg)
+        self.client.command(self.keys.base_goto, {"path": [[goal.x_m, goal.y_m, goal.yaw_rad]], "timeout_s": 30.0})
+        self.believed = target
+        self._event("base corrected")
+        return self._observe()
+
+    # -- commands -----------------------------------------------------------------------------------
+
+    def _goto(self, target: Pose2) -> None:
+        path = plan_base_path(self.believed, target, self.workspace, self.timer.base_limits, self.options.seed)
+        if path is None:
+            raise NoPlanFound(f"no base path to {target}")
+        self.client.command(self.keys.base_goto, {"path": [[p.x_m, p.y_m, p.yaw_rad] for p in path[1:] or path], "timeout_s": 60.0})
+        self.believed = target
+
+    def _arm(self, path: list[np.ndarray]) -> None:
+        t, points = 0.0, [{"q": [float(v) for v in path[0]], "t": 0.0}]
+        for a, b in zip(path[:-1], path[1:]):
+            t += segment_time_s(a, b, self.timer.arm_limits)
+            points.append({"q": [float(v) for v in b], "t": t})
+        self.client.command(self.keys.arm_execute, {"joint_names": list(self.robot.arm.joints), "points": points, "timeout_s": t + 30.0})
+
+    def _gripper(self, width_m: float) -> bool:
+        return bool(self.client.command(self.keys.gripper, {"width_m": width_m, "effort": 1.0}).get("holding"))
+
+    def _check(self, prediction, scene: Scene) -> None:
+        if not isinstance(prediction, list):
+            return
+        observed = np.array([[o.pose.x_m, o.pose.y_m] for o in scene.objects]) if scene.objects else np.zeros((0, 2))
+        worst = 0.0
+        for _, pose in prediction:
+            if len(observed):
+                worst = max(worst, float(np.min(np.linalg.norm(observed - [pose.x_m, pose.y_m], axis=1))))
+        if worst > self.options.check_tolerance_m or len(prediction) != len(scene.objects):
+            self.report.deviations += 1
+            self._event(f"check: the world differs from the prediction (worst {worst * 1000:.0f} mm, {len(scene.objects)} objects seen)")
+
+    def _safe_stop(self, reason: str) -> None:
+        try:
+            self.client.command(self.keys.stop, {"reason": reason[:200]}, timeout_s=2.0)
+        except TampError:
+            log.warning("stop command not answered")
+
+    def _status(self, phase: str, action: str | None = None) -> None:
+        self.session.put(self.keys.status, dumps({"phase": phase, "action": action, "elapsed_s": round(self.clock(), 3)}))
+
+    def _event(self, text: str) -> None:
+        line = f"[{self.clock():7.1f} s] {text}"
+        self.report.events.append(line)
+        self.on_event(line)
+
+
+def _describe(action) -> str:
+    if isinstance(action, Move):
+        return f"move to pose {action.to_pose}"
+    if isinstance(action, GraspPlace):
+        return f"grasp object {action.obj + 1} and place it at ({action.place.x_m:.3f}, {action.place.y_m:.3f})"
+    if isinstance(action, Place):
+        return f"place object {action.obj + 1}"
+    if isinstance(action, PushAside):
+        return f"push object {action.obj + 1} {'ccw' if action.direction > 0 else 'cw'} by {action.angle_deg:g} deg"
+    return "grasp the target"
+
+
+def sim_clock(session: zenoh.Session, keys: Keys) -> Callable[[], float]:
+    """Simulated time from the simulated driver's truth queryable (0 when it does not answer)."""
+    def now() -> float:
+        for reply in session.get(keys.sim_truth, timeout=2.0):
+            if reply.ok is not None:
+                return float(json.loads(reply.ok.payload.to_bytes())["sim_time_s"])
+        return 0.0
+    return now

@@ -1,0 +1,169 @@
+"""A simulated ARIO driver as a zenoh node (spec/zenoh.md): serves the command queryables,
+publishes odometry, joint states and head clouds, declares its liveliness token.
+
+It refuses commands while no runtime token is alive, answers a repeated command id with the
+first reply without moving again, stops all motion on `stop` or when the runtime vanishes,
+and rejects (and logs) malformed, oversized or ill-typed requests. Simulated time runs
+`speed` times faster than the wall clock; every reported time is simulated.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import OrderedDict
+
+import numpy as np
+import zenoh
+
+from bridge.schema import (
+    ArmRequest, CaptureRequest, GotoRequest, GripperRequest, Keys, MessageError, StopRequest, dumps, encode_cloud,
+    encode_joint_state, encode_odometry, parse_request, request_id,
+)
+from bridge.sim_world import SimWorld
+
+log = logging.getLogger("tamp.sim_driver")
+REPLY_CACHE = 1024
+
+
+class SimDriver:
+    """The zenoh face of a `SimWorld`."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, world: SimWorld, speed: float = 20.0, state_rate_hz: float = 20.0) -> None:
+        self.session, self.keys, self.world, self.speed = session, keys, world, speed
+        self.sim_time_s = 0.0
+        self._lock = threading.Lock()  # one motion at a time; the world is not thread-safe
+        self._replies: OrderedDict[str, bytes] = OrderedDict()
+        self._stop = threading.Event()
+        self._closed = threading.Event()
+        self._runtime_alive = False
+        self.rejected = 0
+        self.moves = 0
+        self._pub_odom = session.declare_publisher(keys.odom)
+        self._pub_joints = session.declare_publisher(keys.joint_states)
+        self._pub_head = session.declare_publisher(keys.head_points)
+        self._queryables = [
+            session.declare_queryable(keys.base_goto, lambda q: self._serve(q, "base/goto")),
+            session.declare_queryable(keys.arm_execute, lambda q: self._serve(q, "arm/execute")),
+            session.declare_queryable(keys.gripper, lambda q: self._serve(q, "gripper/command")),
+            session.declare_queryable(keys.head_capture, lambda q: self._serve(q, "head/capture")),
+            session.declare_queryable(keys.stop, lambda q: self._serve(q, "stop")),
+            session.declare_queryable(keys.sim_truth, self._truth),
+        ]
+        self._runtime_sub = session.liveliness().declare_subscriber(keys.runtime_token, self._on_runtime, history=True)
+        self._token = session.liveliness().declare_token(keys.driver_token)
+        self._state_thread = threading.Thread(target=self._publish_state, args=(1.0 / state_rate_hz,), daemon=True)
+        self._state_thread.start()
+
+    def close(self) -> None:
+        self._closed.set()
+        self._stop.set()
+        self._token.undeclare()
+        for q in self._queryables:
+            q.undeclare()
+        self._runtime_sub.undeclare()
+
+    # -- presence -------------------------------------------------------------------------------
+
+    def _on_runtime(self, sample: zenoh.Sample) -> None:
+        alive = sample.kind == zenoh.SampleKind.PUT
+        if self._runtime_alive and not alive:
+            log.warning("runtime token vanished: stopping all motion")
+            self._stop.set()
+        self._runtime_alive = alive
+
+    # -- commands -------------------------------------------------------------------------------
+
+    def _serve(self, query: zenoh.Query, kind: str) -> None:
+        payload = bytes(query.payload.to_bytes()) if query.payload is not None else b""
+        try:
+            req = parse_request(kind, payload)
+        except MessageError as exc:
+            self.rejected += 1
+            log.warning("rejected %s", exc)
+            query.reply(query.key_expr, dumps({"id": request_id(payload), "ok": False, "error": str(exc)}))
+            return
+        cached = self._replies.get(req.id)
+        if cached is not None:
+            query.reply(query.key_expr, cached)  # a repeated id: the first reply, no second motion
+            return
+        if isinstance(req, StopRequest):
+            self._stop.set()
+            reply = {"id": req.id, "ok": True}
+        elif not self._runtime_alive:
+            reply = {"id": req.id, "ok": False, "error": "refused: no runtime is alive"}
+        else:
+            reply = self._execute(req)
+        data = dumps(reply)
+        self._replies[req.id] = data
+        if len(self._replies) > REPLY_CACHE:
+            self._replies.popitem(last=False)
+        query.reply(query.key_expr, data)
+
+    def _execute(self, req) -> dict:
+        with self._lock:
+            self._stop.clear()
+            w = self.world
+            if isinstance(req, GotoRequest):
+                duration = w.goto([tuple(p) for p in req.path])
+                ok = self._wait(duration)
+                self.moves += 1
+                return {"id": req.id, "ok": ok, "error": None if ok else "stopped", "odom": [w.odom.x_m, w.odom.y_m, w.odom.yaw_rad]}
+            if isinstance(req, ArmRequest):
+                if list(req.joint_names) != list(w.scene.robot.arm.joints):
+                    return {"id": req.id, "ok": False, "error": f"joint_names must be {list(w.scene.robot.arm.joints)}", "q": w.q.tolist()}
+                duration = w.execute([(p.q, p.t) for p in req.points])
+                ok = self._wait(duration)
+                self.moves += 1
+                return {"id": req.id, "ok": ok, "error": None if ok else "stopped", "q": w.q.tolist()}
+            if isinstance(req, GripperRequest):
+                duration = w.gripper(req.width_m)
+                ok = self._wait(duration)
+                return {"id": req.id, "ok": ok, "error": None, "width_m": w.width_m, "holding": w.held is not None}
+            assert isinstance(req, CaptureRequest)
+            cloud, _ = w.head_cloud()
+            stamp = int(self.sim_time_s * 1e9)
+            self._pub_head.put(encode_cloud(stamp, "head_camera_optical", cloud.points, cloud.rgb))
+            return {"id": req.id, "ok": True, "stamp_ns": stamp}
+
+    def _wait(self, duration_s: float) -> bool:
+        """Let simulated time pass; False when stopped on the way."""
+        end = time.monotonic() + duration_s / self.speed
+        t0 = self.sim_time_s
+        while time.monotonic() < end:
+            if self._stop.wait(min(0.02, max(0.0, end - time.monotonic()))):
+                return False
+            self.sim_time_s = t0 + (duration_s - (end - time.monotonic()) * self.speed)
+        self.sim_time_s = t0 + duration_s
+        return True
+
+    def _truth(self, query: zenoh.Query) -> None:
+        w = self.world
+        query.reply(query.key_expr, dumps({
+            "base": [w.base.x_m, w.base.y_m, w.base.yaw_deg], "held": w.held, "sim_time_s": self.sim_time_s, "moves": self.moves,
+            "objects": {oid: p.as_list() for oid, (_, p) in w.objects.items()}, "rejected": self.rejected,
+        }))
+
+    def _publish_state(self, period_s: float) -> None:
+        while not self._closed.wait(period_s):
+            stamp = int(self.sim_time_s * 1e9)
+            w = self.world
+            try:
+                self._pub_odom.put(encode_odometry(stamp, w.odom.x_m, w.odom.y_m, w.odom.yaw_rad))
+                self._pub_joints.put(encode_joint_state(stamp, list(w.scene.robot.arm.joints) + ["gripper"], w.q.tolist() + [w.width_m]))
+            except zenoh.ZError:  # the session closed under us
+                return
+
+
+def run_sim_driver(scene, config: zenoh.Config, robot_name: str, speed: float, seed: int, stop: threading.Event) -> None:
+    """Serve until `stop` is set (the CLI sets it on a signal)."""
+    from motion.robot import RobotModel
+
+    world = SimWorld(scene, RobotModel(scene.robot.urdf_path, scene.robot.arm.joints), np.random.default_rng(seed))
+    with zenoh.open(config) as session:
+        driver = SimDriver(session, Keys(robot_name), world, speed)
+        try:
+            stop.wait()
+        finally:
+            driver.close()

@@ -1,0 +1,151 @@
+"""The simulated ARIO's true world and physics, without middleware: base, arm, gripper,
+objects (the target included), execution noise and rendered head clouds.
+
+Physics is kinematic and 2.5D like the planner's model: a closed gripper whose centre enters
+an object's footprint carries it along (a push); closing the gripper inside a footprint
+holds that object, which then follows the gripper; opening it sets the object down on the
+floor with placement noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from motion.robot import RobotModel
+from perception.render import Cloud, SensorNoise, T_world_optical, camera_for, render_items
+from tamp.geometry import Pose2, Shape, canonical_pose, footprint_contains
+from tamp.visibility import T_world_base
+from tamp.world import Scene
+
+
+@dataclass(frozen=True)
+class ExecutionNoise:
+    """How the simulated robot misses its commands."""
+
+    base_sigma_m: float = 0.004
+    """Position error at the end of a base motion (odometry does not see it), m."""
+    base_sigma_deg: float = 0.4
+    """Heading error at the end of a base motion, deg."""
+    place_sigma_m: float = 0.003
+    """Where a released object lands against where the gripper was, m."""
+    sensor: SensorNoise | None = SensorNoise()
+
+
+NO_NOISE = ExecutionNoise(0.0, 0.0, 0.0, None)
+
+
+class SimWorld:
+    """State of the simulated robot and shelf; every method returns how long it took (s)."""
+
+    def __init__(self, scene: Scene, robot: RobotModel, rng: np.random.Generator, noise: ExecutionNoise = ExecutionNoise(),
+                 start: Pose2 = Pose2(0.0, 0.0, 0.0)) -> None:
+        if scene.target.pose is None:
+            raise ValueError(f"{scene.source}: the simulator needs the target's true pose")
+        self.scene = scene
+        self.robot = robot
+        self.rng = rng
+        self.noise = noise
+        self.base = start
+        """The true base pose."""
+        self.odom = start
+        """Where wheel odometry believes the base is."""
+        self.q = np.radians(np.asarray(scene.robot.arm.home_deg, dtype=float))
+        self.width_m = scene.robot.gripper.spread_max_m
+        self.held: str | None = None
+        self._grip_offset = (0.0, 0.0, 0.0)
+        self.objects: dict[str, tuple[Shape, Pose2]] = {o.id: (o.shape, o.pose) for o in scene.objects}
+        self.objects["target"] = (scene.target.shape, scene.target.pose)
+        self.base_speed = scene.robot.base.max_linear_speed_m_s
+        self.turn_speed = math.radians(scene.robot.base.max_angular_speed_deg_s)
+
+    # -- commands ---------------------------------------------------------------------------------
+
+    def goto(self, path: list[tuple[float, float, float]]) -> float:
+        """Drive through the waypoints (world frame); the end pose errs by the base noise."""
+        duration = 0.0
+        cur = (self.odom.x_m, self.odom.y_m, self.odom.yaw_rad)
+        for wp in path:
+            d = math.hypot(wp[0] - cur[0], wp[1] - cur[1])
+            turn = abs((wp[2] - cur[2] + math.pi) % (2 * math.pi) - math.pi)
+            duration += d / self.base_speed + turn / self.turn_speed
+            cur = wp
+        x, y, yaw = path[-1]
+        # The true pose keeps what odometry had already missed and adds this motion's error.
+        ex, ey, eyaw = self.base.x_m - self.odom.x_m, self.base.y_m - self.odom.y_m, self.base.yaw_deg - self.odom.yaw_deg
+        n = self.noise
+        self.odom = canonical_pose(x, y, math.degrees(yaw))
+        self.base = canonical_pose(x + ex + self.rng.normal(0, n.base_sigma_m), y + ey + self.rng.normal(0, n.base_sigma_m),
+                                   math.degrees(yaw) + eyaw + self.rng.normal(0, n.base_sigma_deg))
+        return duration
+
+    def execute(self, points: list[tuple[list[float], float]]) -> float:
+        """Follow a joint trajectory (q rad, t s); objects respond along the way."""
+        T_wb = T_world_base(self.base)
+        prev_q, prev_t = self.q, 0.0
+        for q, t in points:
+            q = np.asarray(q, dtype=float)
+            steps = max(1, int(np.ceil(np.abs(q - prev_q).max() / math.radians(0.5))))
+            for k in range(1, steps + 1):
+                qk = prev_q + (q - prev_q) * k / steps
+                self._move_gripper(T_wb, self.q, qk)
+                self.q = qk
+            prev_q, prev_t = q, t
+        return prev_t
+
+    def gripper(self, width_m: float) -> tuple[float, bool]:
+        """Open or close; closing inside an object's footprint holds it."""
+        spread = self.scene.robot.gripper
+        closing = width_m < self.width_m
+        if closing and self.held is None:
+            g = self._gripper_world()
+            for oid, (shape, pose) in self.objects.items():
+                if _inside(shape, pose, g[:2], 0.0) and g[2] < self.scene.workspace.min_m[2] + shape.height_m:
+                    self.held = oid
+                    self._grip_offset = (pose.x_m - g[0], pose.y_m - g[1], pose.yaw_deg)
+                    break
+            self.width_m = max(width_m, spread.spread_min_m) if self.held else width_m
+        elif not closing:
+            if self.held is not None:
+                shape, pose = self.objects[self.held]
+                n = self.noise.place_sigma_m
+                self.objects[self.held] = (shape, canonical_pose(pose.x_m + self.rng.normal(0, n), pose.y_m + self.rng.normal(0, n), pose.yaw_deg))
+                self.held = None
+            self.width_m = width_m
+        return self.scene.robot.motion.gripper_s
+
+    def head_cloud(self) -> tuple[Cloud, np.ndarray]:
+        """A head frame of the true world and the camera's true optical pose."""
+        cam = self.scene.robot.head_camera
+        items = render_items([(oid, s, p) for oid, (s, p) in self.objects.items() if oid != "target" and oid != self.held],
+                             None if self.held == "target" else self.objects["target"])
+        T = T_world_optical(cam, self.base)
+        return camera_for(cam, self.scene.workspace, items).render(T, self.rng, self.noise.sensor), T
+
+    # -- physics ----------------------------------------------------------------------------------
+
+    def _gripper_world(self, q: np.ndarray | None = None) -> np.ndarray:
+        T = T_world_base(self.base) @ self.robot.forward(self.q if q is None else q)
+        return T[:3, 3]
+
+    def _move_gripper(self, T_wb: np.ndarray, q_from: np.ndarray, q_to: np.ndarray) -> None:
+        a = (T_wb @ self.robot.forward(q_from))[:3, 3]
+        b = (T_wb @ self.robot.forward(q_to))[:3, 3]
+        if self.held is not None:
+            shape, pose = self.objects[self.held]
+            ox, oy, yaw = self._grip_offset
+            self.objects[self.held] = (shape, canonical_pose(b[0] + ox, b[1] + oy, yaw))
+            return
+        if self.width_m > self.scene.robot.gripper.spread_min_m + 1e-6:
+            return  # an open gripper's fingers straddle what they approach
+        floor = self.scene.workspace.min_m[2]
+        for oid, (shape, pose) in self.objects.items():
+            if b[2] < floor + shape.height_m and _inside(shape, pose, b[:2], 0.0):
+                # Pushed: the object moves with the plate until the plate stops entering it.
+                self.objects[oid] = (shape, canonical_pose(pose.x_m + b[0] - a[0], pose.y_m + b[1] - a[1], pose.yaw_deg))
+
+
+def _inside(shape: Shape, pose: Pose2, xy: np.ndarray, margin_m: float) -> bool:
+    return bool(footprint_contains(shape, pose, np.asarray(xy, dtype=float).reshape(1, 2), margin_m)[0])
