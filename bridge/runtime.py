@@ -41,6 +41,7 @@ from tamp.visibility import T_world_base
 from tamp.world import RobotPoses, Scene, robot_pose_candidates
 
 log = logging.getLogger("tamp.runtime")
+MAX_BANNED = 50
 
 
 @dataclass(frozen=True)
@@ -81,6 +82,30 @@ class RunReport:
     events: list[str] = field(default_factory=list)
 
 
+class _Excluding:
+    """An ActionTimer that removes the actions execution found infeasible, lazily (a removed
+    edge is an infeasible motion, not an error) and otherwise defers to the planner's timer."""
+
+    lazy = True
+
+    def __init__(self, inner, banned: set) -> None:
+        self.inner, self.banned = inner, banned
+
+    def time_s(self, robot_pose, action, objects=()):
+        if (robot_pose, _key(action)) in self.banned:
+            return None
+        return self.inner.time_s(robot_pose, action, objects)
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+def _key(action):
+    # Banned by what the action does, not by its exact poses, which perception re-estimates.
+    return (type(action).__name__, getattr(action, "obj", None), getattr(action, "to_pose", None),
+            tuple(round(v, 2) for v in (action.place.x_m, action.place.y_m)) if hasattr(action, "place") else None)
+
+
 class Runtime:
     """Find and grasp the target with one robot."""
 
@@ -96,6 +121,7 @@ class Runtime:
         self.relocalizer = Relocalizer()
         self.believed = Pose2(0.0, 0.0, 0.0)
         self._token = None
+        self._banned: set = set()
 
     # -- the script -------------------------------------------------------------------------------
 
@@ -190,9 +216,13 @@ class Runtime:
     def _plan(self, scene: Scene, seen: np.ndarray):
         problem = build_problem(scene, RobotPoses(self.poses.poses, self.current), seen)
         o = self.options
-        timer = None
         if o.times == "motion":
-            timer = MotionTimes.from_spec(self.robot, self.poses.poses, self.workspace, o.seed)
+            inner = MotionTimes.from_spec(self.robot, self.poses.poses, self.workspace, o.seed)
+        else:
+            from tamp.planner import fixed_times
+
+            inner = fixed_times(self.robot)
+        timer = _Excluding(inner, self._banned)
         t0 = time.perf_counter()
         plan = plan_scene(scene, PlanOptions(o.planner, o.times, o.time_limit_s, o.max_actions, o.seed), timer=timer, problem=problem)
         self.session.put(self.keys.plan, plan.to_json(timing=False).encode())
@@ -212,9 +242,11 @@ class Runtime:
             return None
         paths = self.timer.arm_paths(robot_pose, action, objects)
         if paths is None:
-            raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion from the perceived world")
-        manipulated = len(objects) - 1 if isinstance(action, GraspTarget) else action.obj
-        others = tuple(o for i, o in enumerate(objects) if i != manipulated)
+            if len(self._banned) >= MAX_BANNED:
+                raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before")
+            self._banned.add((robot_pose, _key(action)))
+            self._event(f"{_describe(action)}: no collision-free arm motion in the perceived world; re-planning without it")
+            return None
         g = self.robot.gripper
         open_w, closed_w = g.spread_max_m, 0.0
         if isinstance(action, PushAside):
@@ -222,8 +254,9 @@ class Runtime:
         elif not isinstance(action, Place):
             self._gripper(open_w)
         holding = False
-        for name, path in paths:
-            if not self.timer.path_free(robot_pose, others, path):
+        for name, path, world in paths:
+            # Re-checked with coal at twice the planner's resolution before it is sent.
+            if not all(world.segment_free(a, b, self.timer.check_step_rad / 2) for a, b in zip(path[:-1], path[1:])):
                 raise NoPlanFound(f"{_describe(action)}: {name} collides with the current world model; not sent")
             self._arm(path)
             if name == "approach" and isinstance(action, (GraspPlace, GraspTarget)):

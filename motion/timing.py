@@ -211,13 +211,14 @@ class MotionTimes:
         paths = self.arm_paths(robot_pose, action, objects, seed)
         if paths is None:
             return None
-        motions = [(name, path_time_s(path, self.arm_limits)) for name, path in paths]
+        motions = [(name, path_time_s(path, self.arm_limits)) for name, path, _ in paths]
         total = sum(t for _, t in motions) + self._overheads(action, len(paths))
         return MotionTime(total, tuple(motions))
 
-    def arm_paths(self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None) -> list[tuple[str, list[np.ndarray]]] | None:
-        """The collision-free joint paths of an arm action, named as in the plan's motions (the
-        runtime executes them); None when a motion is infeasible."""
+    def arm_paths(self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None) -> list[tuple[str, list[np.ndarray], CollisionWorld]] | None:
+        """The collision-free joint paths of an arm action, named as in the plan's motions, each
+        with the collision world it was planned in (the runtime re-checks and executes them);
+        None when a motion is infeasible."""
         objects = tuple(objects)
         if seed is None:
             seed = self._seed_of((robot_pose, action, objects))
@@ -236,13 +237,8 @@ class MotionTimes:
                 if not world.segment_free(q_a, q_b, self.check_step_rad):
                     return None
                 path = [q_a, q_b]
-            out.append((name, [np.asarray(q, dtype=float) for q in path]))
+            out.append((name, [np.asarray(q, dtype=float) for q in path], world))
         return out
-
-    def path_free(self, robot_pose: int, obstacles: Objects, path: Sequence[np.ndarray]) -> bool:
-        """Re-check a joint path against a world model with coal (the runtime, before sending)."""
-        world = self._world(robot_pose, tuple(obstacles), None)
-        return all(world.segment_free(a, b, self.check_step_rad) for a, b in zip(path[:-1], path[1:]))
 
     def _overheads(self, action: Action, n_motions: int) -> float:
         o = self.overheads

@@ -1,0 +1,108 @@
+"""The simulated driver over real zenoh sessions on loopback, in a separate process."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import zenoh
+
+from bridge.config import free_port, loopback
+from bridge.schema import Keys, MessageError, decode_cloud, decode_odometry, dumps, encode_cloud, encode_odometry, parse_request
+from tests.conftest import ROOT
+
+KEYS = Keys()
+
+
+@pytest.fixture(scope="module")
+def driver():
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(ROOT / "configs/scenes/a.yaml"), "--listen", str(port), "--speed", "100"],
+                            stderr=subprocess.PIPE, text=True)
+    session = zenoh.open(loopback(connect_port=port))
+    deadline = time.time() + 30
+    while time.time() < deadline and not list(session.liveliness().get(KEYS.driver_token, timeout=1.0)):
+        time.sleep(0.2)
+    yield session, proc
+    session.close()
+    proc.terminate()
+    proc.wait(10)
+
+
+def _ask(session, key, payload: bytes) -> dict:
+    for reply in session.get(key, payload=payload, timeout=10.0):
+        return json.loads(reply.ok.payload.to_bytes())
+    raise AssertionError(f"no reply on {key}")
+
+
+def _truth(session) -> dict:
+    return _ask(session, KEYS.sim_truth, b"")
+
+
+def test_commands_are_refused_while_no_runtime_is_alive(driver):
+    session, _ = driver
+    r = _ask(session, KEYS.base_goto, dumps({"id": "no-runtime-1", "path": [[0.0, 0.1, 0.0]]}))
+    assert r["ok"] is False and "no runtime" in r["error"]
+    assert _truth(session)["moves"] == 0
+
+
+def test_a_repeated_id_gets_the_first_reply_and_does_not_move_twice(driver):
+    session, _ = driver
+    token = session.liveliness().declare_token(KEYS.runtime_token)
+    time.sleep(0.5)
+    try:
+        before = _truth(session)["moves"]
+        body = dumps({"id": "goto-once", "path": [[0.0, 0.05, 0.0]], "timeout_s": 10})
+        first = _ask(session, KEYS.base_goto, body)
+        second = _ask(session, KEYS.base_goto, body)
+        assert first["ok"] and first == second
+        assert abs(first["odom"][1] - 0.05) < 1e-9
+        assert _truth(session)["moves"] == before + 1
+    finally:
+        token.undeclare()
+
+
+@pytest.mark.parametrize("payload,expected", [
+    (b"{not json", "not JSON"),
+    (dumps({"id": "bad-path", "path": "here"}), "path"),
+    (dumps({"path": [[0, 0, 0]]}), "id"),
+    (b"x" * (2 << 20), "over the"),
+])
+def test_malformed_requests_are_rejected_and_the_driver_lives_on(driver, payload, expected):
+    session, proc = driver
+    before = _truth(session)["rejected"]
+    r = _ask(session, KEYS.base_goto, payload)
+    assert r["ok"] is False and expected in r["error"]
+    assert _truth(session)["rejected"] == before + 1 and proc.poll() is None
+
+
+def test_odometry_streams_as_cdr(driver):
+    session, _ = driver
+    got = []
+    sub = session.declare_subscriber(KEYS.odom, lambda s: got.append(decode_odometry(bytes(s.payload.to_bytes()))))
+    time.sleep(1.0)
+    sub.undeclare()
+    assert len(got) >= 5  # 20 Hz
+
+
+def test_cdr_round_trip_and_truncation():
+    assert decode_odometry(encode_odometry(42, 1.0, -2.0, 0.5)) == (42, 1.0, -2.0, pytest.approx(0.5))
+    pts = np.random.default_rng(0).random((4, 5, 3)).astype(np.float32)
+    rgb = (np.random.default_rng(1).random((4, 5, 3)) * 255).astype(np.uint8)
+    stamp, frame, p2, c2 = decode_cloud(encode_cloud(7, "head", pts, rgb))
+    assert stamp == 7 and frame == "head" and np.array_equal(p2, pts) and np.array_equal(c2, rgb)
+    with pytest.raises(MessageError, match="malformed"):
+        decode_cloud(encode_cloud(7, "head", pts, rgb)[:60])
+    with pytest.raises(MessageError):
+        parse_request("gripper/command", dumps({"id": "g", "width_m": -1}))
+
+
+@pytest.mark.slow
+def test_simulate_finds_and_grasps_the_target_on_scene_a():
+    r = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", str(ROOT / "configs/scenes/a.yaml")], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "grasped the target" in r.stdout and "target found" in r.stdout
