@@ -225,13 +225,10 @@ def sim_driver(
 
     from bridge.config import loopback
     from bridge.sim_driver import run_sim_driver
-    from tamp.world import load_scene
 
     logging.basicConfig(level=logging.WARNING, format="sim-driver: %(levelname)s %(message)s")
     try:
-        scene = load_scene(scene_path)
-        if scene.target.pose is None:
-            raise SceneError(scene_path, "target.pose", "the simulator needs the target's true pose")
+        scene = _load_sim_scene(scene_path)
     except TampError as exc:
         _fail(exc)
         return
@@ -258,12 +255,9 @@ def simulate(
     from bridge.config import free_port, loopback
     from bridge.runtime import Runtime, RuntimeOptions, sim_clock
     from bridge.schema import Keys
-    from tamp.world import load_scene
 
     try:
-        scene = load_scene(scene_path)
-        if scene.target.pose is None:
-            raise SceneError(scene_path, "target.pose", "the simulator needs the target's true pose")
+        scene = _load_sim_scene(scene_path)
     except TampError as exc:
         _fail(exc)
         return
@@ -290,6 +284,16 @@ def simulate(
     if not r.success:
         err.print(f"[bold red]error:[/] {r.reason}", highlight=False)
         raise typer.Exit(EXIT_NO_PLAN if r.reason and r.reason.startswith("no plan") else EXIT_RUNTIME)
+
+
+def _load_sim_scene(scene_path: Path):
+    """A scene the simulator can hold as its true world: the target's pose is required."""
+    from tamp.world import load_scene
+
+    scene = load_scene(scene_path)
+    if scene.target.pose is None:
+        raise SceneError(scene_path, "target.pose", "the simulator needs the target's true pose")
+    return scene
 
 
 def _load_scene_arg(scene_path: Path):
