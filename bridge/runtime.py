@@ -12,7 +12,6 @@ on any fault.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import math
@@ -59,9 +58,12 @@ class RuntimeOptions:
     seed: int = 0
     prior_margin_m: float = 0.08
     """The workspace prior: the scene file's cell grown by this, m."""
-    base_tolerance_m: float = 0.01
+    base_tolerance_m: float = 0.005
     """A relocalised base further than this from its candidate pose is corrected, m."""
-    base_tolerance_deg: float = 0.5
+    base_tolerance_deg: float = 0.3
+    max_correction_m: float = 0.05
+    """A relocalisation further than this from odometry is taken for a wrong match and ignored, m."""
+    max_correction_deg: float = 5.0
     check_tolerance_m: float = 0.02
     """An object observed further than this from its predicted pose counts as a deviation, m."""
     driver_wait_s: float = 10.0
@@ -102,8 +104,11 @@ class _Excluding:
 
 def _key(action):
     # Banned by what the action does, not by its exact poses, which perception re-estimates.
-    return (type(action).__name__, getattr(action, "obj", None), getattr(action, "to_pose", None),
-            tuple(round(v, 2) for v in (action.place.x_m, action.place.y_m)) if hasattr(action, "place") else None)
+    if isinstance(action, PushAside):
+        return ("push", action.obj, action.direction, round(action.angle_deg))
+    if isinstance(action, (GraspPlace, Place)):
+        return (action.kind, action.obj, round(action.place.x_m, 2), round(action.place.y_m, 2))
+    return (action.kind,)
 
 
 class Runtime:
@@ -200,9 +205,8 @@ class Runtime:
             self._target_model = target_model(self.template.workspace, self.template.target.shape, TARGET_RGB, cam, start_T)
         prior = WorkspacePrior.around(self.template.workspace, self.options.prior_margin_m)
         obs = observe(pw, rgb[ok].astype(float), T[:3, 3], prior, self.template.workspace.voxel_m, self._target_model,
-                      self.template.target.shape, np.random.default_rng(self.options.seed), self.robot.planning.yaw_step_deg)
-        if hasattr(self, "workspace"):
-            obs = dataclasses.replace(obs, workspace=self.workspace)  # one voxel grid for the whole run
+                      self.template.target.shape, np.random.default_rng(self.options.seed), self.robot.planning.yaw_step_deg,
+                      workspace=getattr(self, "workspace", None))  # one cell and voxel grid for the whole run
         return obs, pw
 
     def _scene(self, obs: Observation) -> Scene:
@@ -288,6 +292,9 @@ class Runtime:
             r = self.relocalizer.relocalize(previous_world, scan_base, self.believed)
         except PerceptionError as exc:
             self._event(f"relocalisation failed ({exc}); keeping odometry")
+            return obs, points_world
+        if r.correction_m > self.options.max_correction_m or r.correction_deg > self.options.max_correction_deg:
+            self._event(f"relocalisation {r.correction_m * 1000:.0f} mm / {r.correction_deg:.1f} deg from odometry is implausible; keeping odometry")
             return obs, points_world
         target = self.poses.poses[self.current]
         off_m = math.hypot(r.pose.x_m - target.x_m, r.pose.y_m - target.y_m)

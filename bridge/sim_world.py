@@ -141,9 +141,12 @@ class SimWorld:
         if self.width_m > self.scene.robot.gripper.spread_min_m + 1e-6:
             return  # an open gripper's fingers straddle what they approach
         floor = self.scene.workspace.min_m[2]
+        palm = self.scene.robot.gripper.palm_width_m / 2
         for oid, (shape, pose) in self.objects.items():
-            if b[2] < floor + shape.height_m and _inside(shape, pose, b[:2], 0.0):
-                # Pushed: the object moves with the plate until the plate stops entering it.
+            # The closed hand is a plate as wide as the palm: it carries what it touches along
+            # (moving away from an object does not pull it).
+            towards = (b[0] - a[0]) * (pose.x_m - a[0]) + (b[1] - a[1]) * (pose.y_m - a[1]) > 0
+            if towards and b[2] < floor + shape.height_m and _inside(shape, pose, b[:2], palm):
                 self.objects[oid] = (shape, canonical_pose(pose.x_m + b[0] - a[0], pose.y_m + b[1] - a[1], pose.yaw_deg))
 
 

@@ -7,6 +7,7 @@ reports leaked instances at exit. OMPL's camelCase stays in this module.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -64,6 +65,20 @@ def path_time_s(path: Sequence[np.ndarray], limits: JointLimits) -> float:
     return sum(segment_time_s(a, b, limits) for a, b in zip(path, path[1:]))
 
 
+CHECKS_PER_S = 20000
+"""State checks a planning second buys (the budget that replaces a wall-clock limit)."""
+
+
+def solve_budgeted(setup, checks: list[int], timeout_s: float):
+    """Run an OMPL SimpleSetup until its validity checker (counting into `checks[0]`) has used
+    `timeout_s x CHECKS_PER_S` checks, or ten times `timeout_s` passed (a safety cap)."""
+    from ompl import base as ob
+
+    budget = int(timeout_s * CHECKS_PER_S)
+    deadline = time.monotonic() + 10 * timeout_s
+    return setup.solve(ob.PlannerTerminationCondition(lambda: checks[0] >= budget or time.monotonic() > deadline))
+
+
 def plan_joint_path(
     in_collision: Callable[[np.ndarray], bool],
     q_start: np.ndarray,
@@ -74,9 +89,12 @@ def plan_joint_path(
     planner: str = "RRTConnect",
     resolution_rad: float = 0.02,
 ) -> list[np.ndarray] | None:
-    """A collision-free joint path from start to goal, simplified; None if none is found in time.
+    """A collision-free joint path from start to goal, simplified; None if none is found.
 
-    Seeded: the same question and seed give the same path.
+    Seeded and budgeted by state checks, not wall-clock time, so the same question and seed
+    give the same path (or the same failure) on a loaded machine too. `timeout_s` is a safety
+    cap only: at CHECKS_PER_S it buys `timeout_s x CHECKS_PER_S` checks, and planning stops at
+    ten times `timeout_s` whatever the count.
     """
     from ompl import base as ob
     from ompl import geometric as og
@@ -99,14 +117,20 @@ def plan_joint_path(
     space.setBounds(bounds)
     space.setLongestValidSegmentFraction(resolution_rad / space.getMaximumExtent())
     setup = og.SimpleSetup(space)
-    setup.setStateValidityChecker(lambda s: not in_collision(np.array([s[i] for i in range(n)])))
+    checks = [0]
+
+    def valid(s) -> bool:
+        checks[0] += 1
+        return not in_collision(np.array([s[i] for i in range(n)]))
+
+    setup.setStateValidityChecker(valid)
     start, goal = space.allocState(), space.allocState()
     for i in range(n):
         start[i] = float(q_start[i])
         goal[i] = float(q_goal[i])
     setup.setStartAndGoalStates(start, goal)
     setup.setPlanner(getattr(og, planner)(setup.getSpaceInformation()))
-    solved = setup.solve(timeout_s)
+    solved = solve_budgeted(setup, checks, timeout_s)
     if not bool(solved) or not setup.haveExactSolutionPath():
         return None
     setup.simplifySolution()

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from motion.arm import seed_ompl_once, trapezoid_time_s
+from motion.arm import seed_ompl_once, solve_budgeted, trapezoid_time_s
 from tamp.geometry import Pose2
 from tamp.world import Workspace
 
@@ -84,7 +84,13 @@ def plan_base_path(a: Pose2, b: Pose2, workspace: Workspace, limits: BaseLimits,
         bounds.setHigh(i, float(hi[i]))
     space.setBounds(bounds)
     setup = og.SimpleSetup(space)
-    setup.setStateValidityChecker(lambda s: valid_xy(s.getX(), s.getY()))
+    checks = [0]
+
+    def valid(s) -> bool:
+        checks[0] += 1
+        return valid_xy(s.getX(), s.getY())
+
+    setup.setStateValidityChecker(valid)
     start, goal = space.allocState(), space.allocState()
     start.setXY(a.x_m, a.y_m)
     start.setYaw(a.yaw_rad)
@@ -92,7 +98,7 @@ def plan_base_path(a: Pose2, b: Pose2, workspace: Workspace, limits: BaseLimits,
     goal.setYaw(b.yaw_rad)
     setup.setStartAndGoalStates(start, goal)
     setup.setPlanner(og.RRTConnect(setup.getSpaceInformation()))
-    if not bool(setup.solve(timeout_s)) or not setup.haveExactSolutionPath():
+    if not bool(solve_budgeted(setup, checks, timeout_s)) or not setup.haveExactSolutionPath():
         return None
     setup.simplifySolution()
     path = setup.getSolutionPath()

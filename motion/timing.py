@@ -34,6 +34,10 @@ from tamp.world import RobotSpec, Workspace
 Objects = tuple[tuple[Shape, Pose2], ...]
 
 
+PUSH_GAP_M = 0.01
+"""Clearance of the palm's edge from a pushed object's bounding circle at the push's start, m."""
+
+
 @dataclass(frozen=True)
 class Overheads:
     observe_s: float
@@ -74,6 +78,7 @@ class MotionTimes:
         seed: int = 0,
         lift_m: float = 0.02,
         spread_max_m: float = 0.11,
+        palm_width_m: float = 0.14,
     ) -> None:
         self.robot = robot
         self.robot_poses = tuple(robot_poses)
@@ -92,6 +97,7 @@ class MotionTimes:
         self.seed = seed
         self.lift_m = lift_m
         self.spread_max_m = spread_max_m
+        self.palm_width_m = palm_width_m
         self._min_pre_s: float | None = None
         self._manip_bounds: dict[tuple, float] = {}
         self._cache: dict[tuple, MotionTime | None] = {}
@@ -123,6 +129,7 @@ class MotionTimes:
             seed,
             m.lift_m,
             spread.spread_max_m,
+            spread.palm_width_m,
         )
 
     # -- the ActionTimer protocol --------------------------------------------------------------
@@ -296,9 +303,10 @@ class MotionTimes:
             side = self._push_side(robot_pose, shape, pose, action.direction)
             if side is None:
                 return None
-            pre_side, start_q = side
+            pre_side, start_q, gap_rad = side
             end_q = start_q.copy()
-            end_q[0] += math.radians(action.direction * action.angle_deg)
+            # The palm starts a gap short of the object: sweep the gap, then the push itself.
+            end_q[0] += action.direction * (math.radians(action.angle_deg) + gap_rad)
             back = pre_side.copy()
             back[0] = end_q[0]
             pushed = others + ((shape, action.to),)
@@ -323,14 +331,16 @@ class MotionTimes:
         c = (T_base_world @ np.array([pose.x_m, pose.y_m, 0.0, 1.0]))[:2]
         sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
         rho = math.hypot(c[0] - sx, c[1] - sy)
-        alpha = math.atan2(c[1] - sy, c[0] - sx) - direction * (shape.bounding_radius_m + 0.03) / rho
+        # The palm's edge (not its centre) stays PUSH_GAP_M clear of the object's bounding circle.
+        gap = PUSH_GAP_M / rho
+        alpha = math.atan2(c[1] - sy, c[0] - sx) - direction * ((shape.bounding_radius_m + self.palm_width_m / 2) / rho + gap)
         z = self.workspace.min_m[2] + self._grasp_height(shape)
         contact = np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha), z])
         front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, 0.0, 0.0, 1.0]))[0]
         t_pre = max(0.05, (front - sx) / max(1e-6, math.cos(alpha)))
         pre = np.array([sx + t_pre * math.cos(alpha), sy + t_pre * math.sin(alpha), z])
         q_pre, q_contact = horizontal_ik(self.robot.kinematics, pre), horizontal_ik(self.robot.kinematics, contact)
-        return None if q_pre is None or q_contact is None else (q_pre, q_contact)
+        return None if q_pre is None or q_contact is None else (q_pre, q_contact, gap)
 
     def _grasp_height(self, shape: Shape) -> float:
         return grasp_height_m(shape.height_m, self.grasp_height_fraction, self.max_grasp_height_m)

@@ -57,6 +57,21 @@ def icp(source: np.ndarray, target: np.ndarray, init: np.ndarray, max_distance_m
     return np.asarray(result.transformation).copy(), float(result.fitness), float(result.inlier_rmse)
 
 
+def icp_point_to_plane(source: np.ndarray, target: np.ndarray, init: np.ndarray, max_distance_m: float, normal_radius_m: float,
+                       iterations: int = 30) -> np.ndarray:
+    """Point-to-plane ICP (target normals from local planes): the transform target <- source.
+
+    Less biased than point-to-point when the two clouds sample surfaces differently (two views)."""
+    tgt = _cloud(target)
+    tgt.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=normal_radius_m, max_nn=30))
+    result = o3d.pipelines.registration.registration_icp(
+        _cloud(source), tgt, max_distance_m, np.asarray(init, dtype=np.float64),
+        o3d.pipelines.registration.TransformationEstimationPointToPlane(),
+        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=iterations),
+    )
+    return np.asarray(result.transformation).copy()
+
+
 def read_cloud(path: str) -> tuple[np.ndarray, np.ndarray]:
     """Points and colours (0-255) of a PLY / PCD file; an empty file gives empty arrays."""
     pc = o3d.io.read_point_cloud(path)

@@ -18,6 +18,7 @@ from kiss_icp.mapping import VoxelHashMap
 from kiss_icp.registration import Registration
 from kiss_icp.voxelization import voxel_down_sample
 
+from perception.pointcloud import icp_point_to_plane
 from tamp.errors import PerceptionError
 from tamp.geometry import Pose2, canonical_pose
 from tamp.visibility import T_world_base
@@ -65,12 +66,14 @@ class Relocalizer:
         self.stages_m = stages_m
         self._registration = Registration(iterations, convergence, threads)
 
-    def relocalize(self, map_points_world: np.ndarray, scan_points_base: np.ndarray, guess: Pose2) -> Relocalization:
+    def relocalize(self, map_points_world: np.ndarray, scan_points_base: np.ndarray, guess: Pose2,
+                   movable: tuple[np.ndarray, np.ndarray] | None = None) -> Relocalization:
         """The base pose that puts the scan onto the map, starting from the odometry `guess`.
 
-        The objects must not have moved between the two views (the runtime relocalises after a
-        move, before the next arm motion): with them left out, a shelf's boards alias along
-        its width and registration slides to a wrong minimum.
+        `movable` is a world box (lo, hi) whose contents may have moved since the map was taken
+        (the shelf cell): its points are left out of both clouds, the scan's placed at the guess.
+        Then only the boards and the room are matched; they alias along the shelf's width, which
+        the several starts and the inlier score resolve.
         """
         if len(map_points_world) < 100 or len(scan_points_base) < 100:
             raise PerceptionError(f"relocalisation: too few points (map {len(map_points_world)}, scan {len(scan_points_base)})")
@@ -79,6 +82,12 @@ class Relocalizer:
         scan = np.asarray(scan_points_base, dtype=np.float64)
         map_points = map_points[map_points[:, 2] > GROUND_CUT_M]
         scan = scan[scan[:, 2] > GROUND_CUT_M]
+        if movable is not None:
+            lo, hi = np.asarray(movable[0]), np.asarray(movable[1])
+            map_points = map_points[~np.all((map_points > lo) & (map_points < hi), axis=1)]
+            T0 = T_world_base(guess)
+            scan_world = scan @ T0[:3, :3].T + T0[:3, 3]
+            scan = scan[~np.all((scan_world > lo) & (scan_world < hi), axis=1)]
         coarse_map, coarse_scan = self._map(map_points, self.coarse_voxel_m), voxel_down_sample(scan, self.coarse_voxel_m)
         tree = cKDTree(map_points)
         best: tuple[float, np.ndarray] | None = None
@@ -95,6 +104,9 @@ class Relocalizer:
         assert best is not None
         fine_scan = voxel_down_sample(scan, self.voxel_m)
         T = self._align(fine_scan, self._map(map_points, self.voxel_m), best[1], self.stages_m[-1])
+        # Two views sample the same surfaces differently; point-to-plane removes the bias that
+        # leaves in a point-to-point fit (about 0.2 degree per view here).
+        T = T_world_base(_planar(icp_point_to_plane(fine_scan, voxel_down_sample(map_points, self.voxel_m), T, self.stages_m[-1], 3 * self.voxel_m)))
         pose, score = _planar(T), _inliers(tree, fine_scan, T)
         if score < self.min_inliers:
             raise PerceptionError(f"relocalisation: only {score:.0%} of the scan lies on the previous view (need {self.min_inliers:.0%})")

@@ -14,8 +14,8 @@ from perception.registration import DatabaseObject, ObjectCloud, describe, regis
 from perception.render import RenderItem, SyntheticCamera
 from perception.workspace import WorkspacePrior, detect_workspace
 from tamp.errors import PerceptionError, SceneError
-from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose
-from tamp.world import Scene, SceneObject, Target, Workspace, scene_from_dict, scene_to_dict
+from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_distance
+from tamp.world import Scene, SceneObject, Target, Workspace, fits_inside, scene_from_dict, scene_to_dict
 
 TARGET_MAX_COST = 0.4
 """D_F (4.17) below which an observation is the target (same object across views: ~0.1, others >= 0.6)."""
@@ -53,9 +53,11 @@ def target_model(workspace: Workspace, shape: Shape, rgb: tuple[int, int, int], 
 
 
 def observe(points_world: np.ndarray, rgb: np.ndarray, camera_centre: np.ndarray, prior: WorkspacePrior, voxel_m: float,
-            target: DatabaseObject, target_shape: Shape, rng: np.random.Generator, yaw_step_deg: float = 5.0) -> Observation:
-    """Perceive one view; `points_world` are its valid points in the world frame."""
-    ws = snap_workspace(detect_workspace(points_world, camera_centre, prior, voxel_m))
+            target: DatabaseObject, target_shape: Shape, rng: np.random.Generator, yaw_step_deg: float = 5.0,
+            workspace: Workspace | None = None) -> Observation:
+    """Perceive one view; `points_world` are its valid points in the world frame. With a known
+    `workspace` (a run's first view found it) the cell is not detected again."""
+    ws = workspace or snap_workspace(detect_workspace(points_world, camera_centre, prior, voxel_m))
     objects = perceive_objects(points_world, rgb, ws, camera_centre, rng, yaw_step_deg)
     clouds = tuple(describe(o.points, o.rgb, camera_centre) for o in objects)
     # Only the target's look is known, not where it is: no position cue (lambda = 0).
@@ -98,13 +100,16 @@ def snap_workspace(ws: Workspace) -> Workspace:
 def scene_from_observation(observation: Observation, template: Scene, name: str | None = None) -> Scene:
     """The observed world as a `Scene` with the template's robot and target shape; the target's
     pose is set only when it was seen. Objects are named `object_1`... in the order perceived."""
-    objects = []
-    k = 0
+    objects: list[SceneObject] = []
+    ws = observation.workspace
     for i, obj in enumerate(observation.objects):
         if i == observation.target_index:
             continue
-        k += 1
-        objects.append(SceneObject(f"object_{k}", obj.shape, obj.pose))
+        # A cluster that breaks the scene rules (a board fragment from a misplaced view, an
+        # object overlapping another) is left out rather than failing the whole world model.
+        if fits_inside(ws, obj.shape, obj.pose) is not None or any(footprint_distance(o.shape, o.pose, obj.shape, obj.pose) <= 0.0 for o in objects):
+            continue
+        objects.append(SceneObject(f"object_{len(objects) + 1}", obj.shape, obj.pose))
     scene = replace(
         template,
         name=name or template.name,

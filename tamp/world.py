@@ -495,7 +495,8 @@ def _shape_from_model(model: Any, source: Path, field: str) -> Shape:
     return Prism(model.height, tuple((float(x), float(y)) for x, y in model.footprint))
 
 
-def _check_inside(workspace: Workspace, shape: Shape, pose: Pose2, source: Path, field: str) -> None:
+def fits_inside(workspace: Workspace, shape: Shape, pose: Pose2) -> str | None:
+    """None when the object fits in the workspace, else which rule it breaks."""
     poly = footprint_polygon(shape, pose)
     if isinstance(shape, Cylinder):
         lo = np.array([pose.x_m - shape.radius_m, pose.y_m - shape.radius_m])
@@ -504,8 +505,17 @@ def _check_inside(workspace: Workspace, shape: Shape, pose: Pose2, source: Path,
         lo, hi = poly.min(axis=0), poly.max(axis=0)
     eps = 1e-9
     if lo[0] < workspace.min_m[0] - eps or hi[0] > workspace.max_m[0] + eps or lo[1] < workspace.min_m[1] - eps or hi[1] > workspace.max_m[1] + eps:
-        raise SceneError(source, f"{field}.pose", "the footprint does not fit inside the workspace")
+        return "pose"
     if shape.height_m > workspace.max_m[2] - workspace.min_m[2] + eps:
+        return "shape"
+    return None
+
+
+def _check_inside(workspace: Workspace, shape: Shape, pose: Pose2, source: Path, field: str) -> None:
+    broken = fits_inside(workspace, shape, pose)
+    if broken == "pose":
+        raise SceneError(source, f"{field}.pose", "the footprint does not fit inside the workspace")
+    if broken == "shape":
         raise SceneError(source, f"{field}.shape", "is taller than the workspace")
 
 
