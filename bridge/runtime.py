@@ -34,7 +34,7 @@ from perception.world_model import Observation, observe, scene_from_observation,
 from tamp.actions import GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.errors import DriverError, NoPlanFound, PerceptionError, TampError
 from tamp.geometry import Pose2
-from tamp.planner import PlanOptions, plan_scene
+from tamp.planner import PlanOptions, plan_grasp, plan_scene
 from tamp.problem import build_problem, visibility_model
 from tamp.visibility import T_world_base
 from tamp.world import RobotPoses, Scene, robot_pose_candidates
@@ -79,9 +79,14 @@ class RunReport:
     found_s: float | None = None
     grasped_s: float | None = None
     expected_found_s: float | None = None
-    replans: int = 0
+    plans: int = 0
+    """Planning calls; every one after the first is a re-plan."""
     deviations: int = 0
     events: list[str] = field(default_factory=list)
+
+    @property
+    def replans(self) -> int:
+        return max(0, self.plans - 1)
 
 
 class _Excluding:
@@ -94,7 +99,7 @@ class _Excluding:
         self.inner, self.banned = inner, banned
 
     def time_s(self, robot_pose, action, objects=()):
-        if (robot_pose, _key(action)) in self.banned:
+        if (robot_pose, _key(action), _rounded(objects)) in self.banned:
             return None
         return self.inner.time_s(robot_pose, action, objects)
 
@@ -109,6 +114,12 @@ def _key(action):
     if isinstance(action, (GraspPlace, Place)):
         return (action.kind, action.obj, round(action.place.x_m, 2), round(action.place.y_m, 2))
     return (action.kind,)
+
+
+def _rounded(objects) -> tuple:
+    # The world an action was found infeasible in, to the centimetre: perception re-estimates
+    # poses by millimetres between views, and a different arrangement may make it feasible.
+    return tuple((round(p.x_m, 2), round(p.y_m, 2)) for _, p in objects)
 
 
 class Runtime:
@@ -151,32 +162,38 @@ class Runtime:
         self._status("observe")
         obs, points_world = self._observe()
         self.workspace = obs.workspace
+        # The start view defines the world frame: its boards and room anchor every later
+        # relocalisation, so base errors do not chain from view to view.
+        self._static_map = points_world[~self._in_cell(points_world)]
         scene = self._scene(obs)
         self.poses = robot_pose_candidates(self.workspace, scene.objects, self.robot.planning.n_poses, self.robot.planning.d_wr_m)
         self.current = self.poses.start
         self.timer = MotionTimes.from_spec(self.robot, self.poses.poses, self.workspace, opts.seed)
         seen = self._seen(scene, None)
         self._event(f"observed {len(scene.objects)} objects from pose {self.current}" + ("; the target is in view" if obs.target_pose else ""))
-        for step in range(opts.max_steps):
+        queue: list = []  # the rest of the current plan, while the world follows its prediction
+        grasping_plan = False
+        for _ in range(opts.max_steps):
             grasping = obs.target_pose is not None
             if grasping and self.report.found_s is None:
                 self.report.found_s = self.clock()
                 self._event(f"target found at ({obs.target_pose.x_m:.3f}, {obs.target_pose.y_m:.3f}) after {self.report.found_s:.1f} s")
-            self._status("plan")
-            plan = self._plan(scene, seen)
-            if step > 0:
-                self.report.replans += 1
-            if self.report.expected_found_s is None and plan.expected_time_s is not None:
-                self.report.expected_found_s = plan.expected_time_s
-            steps = plan.grasp_steps if grasping else plan.steps
-            if grasping and (plan.grasp is None or not plan.grasp["success"]):
-                raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
-            if not steps:
-                raise NoPlanFound("the plan has no action left but the target is not in view")
-            robot_pose, action, objects = steps[0]
+            if not queue or grasping != grasping_plan:
+                self._status("plan")
+                plan = self._plan(scene, seen, grasping)
+                self.report.plans += 1
+                if self.report.expected_found_s is None and plan.expected_time_s is not None:
+                    self.report.expected_found_s = plan.expected_time_s
+                if grasping and (plan.grasp is None or not plan.grasp["success"]):
+                    raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
+                queue = list(plan.grasp_steps if grasping else plan.steps)
+                grasping_plan = grasping
+                if not queue:
+                    raise NoPlanFound("the plan has no action left but the target is not in view")
+            robot_pose, action, objects = queue.pop(0)
             self._status("act", _describe(action))
-            prediction = self._act(robot_pose, action, objects)
-            if isinstance(action, GraspTarget) and prediction == "holding":
+            outcome = self._act(robot_pose, action, objects)
+            if isinstance(action, GraspTarget) and outcome == "holding":
                 self.report.grasped_s = self.clock()
                 self.report.success = True
                 self._event(f"target grasped and held after {self.report.grasped_s:.1f} s")
@@ -188,8 +205,16 @@ class Runtime:
             if isinstance(action, Move):
                 obs, points_world = self._relocalise(previous, obs, points_world)
             scene = self._scene(obs)
-            self._check(prediction, scene)
+            log.info("observed %s", [(o.id, type(o.shape).__name__, round(o.pose.x_m, 3), round(o.pose.y_m, 3)) for o in scene.objects])
             seen = self._seen(scene, seen)
+            if outcome is None and not isinstance(action, Move):
+                queue = []  # the action did not happen as planned: re-plan
+            elif queue:
+                matched = self._check(queue[0][2], scene, has_target=grasping_plan)
+                if matched is None:
+                    queue = []
+                else:
+                    queue[0] = (queue[0][0], queue[0][1], matched)
         raise NoPlanFound(f"the target is not held after {opts.max_steps} actions")
 
     # -- steps ------------------------------------------------------------------------------------
@@ -217,7 +242,7 @@ class Runtime:
         visible = vis.view(self.current, [(o.shape, o.pose) for o in scene.objects]).visible
         return visible if seen is None else seen | visible
 
-    def _plan(self, scene: Scene, seen: np.ndarray):
+    def _plan(self, scene: Scene, seen: np.ndarray, grasping: bool):
         problem = build_problem(scene, RobotPoses(self.poses.poses, self.current), seen)
         o = self.options
         if o.times == "motion":
@@ -228,7 +253,8 @@ class Runtime:
             inner = fixed_times(self.robot)
         timer = _Excluding(inner, self._banned)
         t0 = time.perf_counter()
-        plan = plan_scene(scene, PlanOptions(o.planner, o.times, o.time_limit_s, o.max_actions, o.seed), timer=timer, problem=problem)
+        options = PlanOptions(o.planner, o.times, o.time_limit_s, o.max_actions, o.seed)
+        plan = plan_grasp(scene, options, timer=timer, problem=problem) if grasping else plan_scene(scene, options, timer=timer, problem=problem)
         self.session.put(self.keys.plan, plan.to_json(timing=False).encode())
         self._event(f"planned in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(a) for _, a, _ in (plan.grasp_steps or plan.steps)) or "nothing to do")
                     + (f" (expected time to find {plan.expected_time_s:.0f} s)" if plan.expected_time_s and not plan.grasp_steps else ""))
@@ -248,7 +274,7 @@ class Runtime:
         if paths is None:
             if len(self._banned) >= MAX_BANNED:
                 raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before")
-            self._banned.add((robot_pose, _key(action)))
+            self._banned.add((robot_pose, _key(action), _rounded(objects)))
             self._event(f"{_describe(action)}: no collision-free arm motion in the perceived world; re-planning without it")
             return None
         g = self.robot.gripper
@@ -288,8 +314,11 @@ class Runtime:
         # The scan in the base frame: undo the believed (odometry) pose the points were placed with.
         T_bw = np.linalg.inv(T_world_base(self.believed))
         scan_base = points_world @ T_bw[:3, :3].T + T_bw[:3, 3]
+        # Map: the start view's static structure (exact frame) and the previous view's objects
+        # (they have not moved since, and they tell the shelf's aliased positions apart).
+        map_world = np.vstack([self._static_map, previous_world[self._in_cell(previous_world)]])
         try:
-            r = self.relocalizer.relocalize(previous_world, scan_base, self.believed)
+            r = self.relocalizer.relocalize(map_world, scan_base, self.believed)
         except PerceptionError as exc:
             self._event(f"relocalisation failed ({exc}); keeping odometry")
             return obs, points_world
@@ -311,6 +340,11 @@ class Runtime:
         self._event("base corrected")
         return self._observe()
 
+    def _in_cell(self, points_world: np.ndarray) -> np.ndarray:
+        lo = np.asarray(self.workspace.min_m) + [0.0, 0.015, 0.006]
+        hi = np.asarray(self.workspace.max_m) - 0.015
+        return np.all((points_world > lo) & (points_world < hi), axis=1)
+
     # -- commands -----------------------------------------------------------------------------------
 
     def _goto(self, target: Pose2) -> None:
@@ -330,17 +364,30 @@ class Runtime:
     def _gripper(self, width_m: float) -> bool:
         return bool(self.client.command(self.keys.gripper, {"width_m": width_m, "effort": 1.0}).get("holding"))
 
-    def _check(self, prediction, scene: Scene) -> None:
-        if not isinstance(prediction, list):
-            return
-        observed = np.array([[o.pose.x_m, o.pose.y_m] for o in scene.objects]) if scene.objects else np.zeros((0, 2))
-        worst = 0.0
-        for _, pose in prediction:
-            if len(observed):
-                worst = max(worst, float(np.min(np.linalg.norm(observed - [pose.x_m, pose.y_m], axis=1))))
-        if worst > self.options.check_tolerance_m or len(prediction) != len(scene.objects):
+    def _check(self, predicted, scene: Scene, has_target: bool):
+        """The predicted objects (the plan's next step) matched to the observed ones, in the plan's
+        order with the observed poses; None when some object is off by more than the tolerance."""
+        observed = [(o.shape, o.pose) for o in scene.objects]
+        if has_target:
+            observed.append((scene.target.shape, scene.target.pose))
+        if len(observed) != len(predicted):
             self.report.deviations += 1
-            self._event(f"check: the world differs from the prediction (worst {worst * 1000:.0f} mm, {len(scene.objects)} objects seen)")
+            self._event(f"check: {len(observed)} objects seen, the plan expects {len(predicted)}; re-planning")
+            return None
+        xy = np.array([[p.x_m, p.y_m] for _, p in observed])
+        out, used, worst = [], set(), 0.0
+        for _, pose in predicted:
+            d = np.linalg.norm(xy - [pose.x_m, pose.y_m], axis=1)
+            d[list(used)] = np.inf
+            k = int(np.argmin(d))
+            used.add(k)
+            worst = max(worst, float(d[k]))
+            out.append(observed[k])
+        if worst > self.options.check_tolerance_m:
+            self.report.deviations += 1
+            self._event(f"check: an object is {worst * 1000:.0f} mm from its predicted pose; re-planning")
+            return None
+        return tuple(out)
 
     def _safe_stop(self, reason: str) -> None:
         try:

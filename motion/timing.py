@@ -26,16 +26,13 @@ from motion.arm import JointLimits, path_time_s, plan_joint_path, segment_time_s
 from motion.base import BaseLimits, lower_bound_s as base_lower_bound_s, path_duration_s, plan_base_path
 from motion.collision import CollisionWorld, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
-from tamp.actions import Action, GraspPlace, GraspTarget, Move, Place, PushAside
-from tamp.geometry import Pose2, Shape
+from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
+from tamp.geometry import Pose2, Shape, footprint_polygon
+from tamp.manipulation import PUSH_GAP_M
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
 
 Objects = tuple[tuple[Shape, Pose2], ...]
-
-
-PUSH_GAP_M = 0.01
-"""Clearance of the palm's edge from a pushed object's bounding circle at the push's start, m."""
 
 
 @dataclass(frozen=True)
@@ -305,16 +302,20 @@ class MotionTimes:
                 return None
             pre_side, start_q, gap_rad = side
             end_q = start_q.copy()
-            # The palm starts a gap short of the object: sweep the gap, then the push itself.
+            # The palm starts a gap short of the object: sweep the gap, then the push itself;
+            # at the end it backs off by the gap before it retreats past the object's side.
             end_q[0] += action.direction * (math.radians(action.angle_deg) + gap_rad)
+            off_q = end_q.copy()
+            off_q[0] -= action.direction * gap_rad
             back = pre_side.copy()
-            back[0] = end_q[0]
+            back[0] = off_q[0]
             pushed = others + ((shape, action.to),)
             return [
                 ("home to pre-push", self.home, pre_side, (objects, None), True),
                 ("approach", pre_side, start_q, (objects, None), False),
                 ("push arc", start_q, end_q, (others, None), False),
-                ("retreat", end_q, back, (pushed, None), False),
+                ("back off", end_q, off_q, (others, None), False),
+                ("retreat", off_q, back, (pushed, None), False),
                 ("home", back, self.home, (pushed, None), True),
             ]
         return [
@@ -331,9 +332,13 @@ class MotionTimes:
         c = (T_base_world @ np.array([pose.x_m, pose.y_m, 0.0, 1.0]))[:2]
         sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
         rho = math.hypot(c[0] - sx, c[1] - sy)
-        # The palm's edge (not its centre) stays PUSH_GAP_M clear of the object's bounding circle.
+        # The palm's edge (not its centre) starts PUSH_GAP_M short of the object's extent along the arc.
+        radial = math.atan2(c[1] - sy, c[0] - sx)
+        tangent = np.array([-math.sin(radial), math.cos(radial)])
+        local = footprint_polygon(shape, pose) @ T_base_world[:2, :2].T + T_base_world[:2, 3] - c
+        half_extent = float(np.max(np.abs(local @ tangent)))
         gap = PUSH_GAP_M / rho
-        alpha = math.atan2(c[1] - sy, c[0] - sx) - direction * ((shape.bounding_radius_m + self.palm_width_m / 2) / rho + gap)
+        alpha = radial - direction * ((half_extent + self.palm_width_m / 2) / rho + gap)
         z = self.workspace.min_m[2] + self._grasp_height(shape)
         contact = np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha), z])
         front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, 0.0, 0.0, 1.0]))[0]
@@ -388,3 +393,39 @@ class MotionTimes:
         # A stable seed per geometric question (Python's hash() is salted per process).
         digest = hashlib.sha256(repr((self.seed, key)).encode()).digest()
         return int.from_bytes(digest[:4], "little")
+
+
+class FeasibleFixedTimes:
+    """The thesis's fixed times on edges whose motions are feasible.
+
+    The search ranks plans as with fixed times; an edge whose motion plan fails is removed when
+    it is about to be expanded (lazy, like `MotionTimes`). What the runtime plans with: no plan
+    step it cannot execute, at the speed of fixed-time planning.
+    """
+
+    lazy = True
+
+    def __init__(self, fixed: FixedTimes, motion: MotionTimes) -> None:
+        self.fixed, self.motion = fixed, motion
+
+    @property
+    def motion_plans(self) -> int:
+        return self.motion.motion_plans
+
+    def time_s(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
+        return None if self.motion.evaluate(robot_pose, action, objects) is None else self.fixed.time_s(robot_pose, action, objects)
+
+    def lower_bound_s(self, robot_pose: int, action: Action, objects: Objects) -> float:
+        return self.fixed.lower_bound_s(robot_pose, action, objects)
+
+    def motions(self, robot_pose: int, action: Action, objects: Objects) -> tuple[tuple[str, float], ...]:
+        return self.motion.motions(robot_pose, action, objects)
+
+    def min_manipulation_s(self) -> float:
+        return self.fixed.min_manipulation_s()
+
+    def manipulation_lower_bound_s(self, robot_pose: int, shape: Shape, pose: Pose2) -> float:
+        return self.fixed.manipulation_lower_bound_s(robot_pose, shape, pose)
+
+    def min_action_s(self) -> float:
+        return self.fixed.min_action_s()

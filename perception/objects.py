@@ -25,8 +25,10 @@ from tamp.world import Workspace
 DOWNSAMPLE_M = 0.004
 CLUSTER_EPS_M = 0.012
 MIN_CLUSTER_POINTS = 40
-WALL_MARGIN_M = 0.008
-"""Points this close to a board belong to the board."""
+WALL_MARGIN_M = 0.015
+"""Points this close to a board belong to the board (the base's pose error included)."""
+MIN_THICKNESS_M = 0.012
+"""A cluster thinner than this across its footprint is a fragment of a board, not an object."""
 FLOOR_MARGIN_M = 0.006
 NORMAL_RADIUS_M = 0.012
 CIRCLE_INLIER_M = 0.003
@@ -81,11 +83,18 @@ def segment(points_world: np.ndarray, rgb: np.ndarray, workspace: Workspace) -> 
     out = []
     for k in range(labels.max() + 1):
         sel = labels == k
-        if sel.sum() >= MIN_CLUSTER_POINTS:
+        if sel.sum() >= MIN_CLUSTER_POINTS and _thickness(pts[sel, :2]) >= MIN_THICKNESS_M:
             out.append((pts[sel], col[sel]))
     # Order by footprint position, so the same scene gives the same order (labels are arbitrary).
     out.sort(key=lambda pc: (round(float(pc[0][:, 0].mean()), 3), round(float(pc[0][:, 1].mean()), 3)))
     return out
+
+
+def _thickness(xy: np.ndarray) -> float:
+    """Extent of footprint points across their principal axis."""
+    q = xy - xy.mean(axis=0)
+    _, _, vt = np.linalg.svd(q, full_matrices=False)
+    return float(np.ptp(q @ vt[-1]))
 
 
 def perceive_objects(points_world: np.ndarray, rgb: np.ndarray, workspace: Workspace, camera_centre: np.ndarray,

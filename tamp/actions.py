@@ -204,11 +204,16 @@ class CorridorReach:
         # The gripper opens just past the object's width: the fingers' thickness plus the clearance.
         half = min(self.arm.palm_width_m / 2, width_across(shape, rel) / 2 + self.arm.finger_thickness_m + self.clearance_m)
         far = min(depth_along(shape, rel)[1], self.arm.finger_length_m / 2) if to_far_side else 0.0
-        poly = self.arm.corridor(robot, pose.x_m, pose.y_m, far, half, self.workspace.min_m[0])
+        polys = [self.arm.corridor(robot, pose.x_m, pose.y_m, far, half, self.workspace.min_m[0])]
+        # The palm behind the fingers is wider; it sweeps the approach up to half a finger
+        # short of the grasp point.
+        palm = self.arm.corridor(robot, pose.x_m, pose.y_m, -self.arm.finger_length_m / 2, self.arm.palm_width_m / 2 + self.clearance_m, self.workspace.min_m[0])
+        if np.dot(palm[1] - palm[0], polys[0][1] - polys[0][0]) > 1e-12:
+            polys.append(palm)
         ws = self.workspace
         eps = 1e-9
-        crosses = (poly[:, 1].min() < ws.min_m[1] - eps) or (poly[:, 1].max() > ws.max_m[1] + eps) or (poly[:, 0].max() > ws.max_m[0] + eps)
-        mask = None if crosses else polygon_contains(poly, self._cells)
+        crosses = any((p[:, 1].min() < ws.min_m[1] - eps) or (p[:, 1].max() > ws.max_m[1] + eps) or (p[:, 0].max() > ws.max_m[0] + eps) for p in polys)
+        mask = None if crosses else np.logical_or.reduce([polygon_contains(p, self._cells) for p in polys])
         self._corridors.put(key, mask)
         return mask
 
@@ -232,8 +237,9 @@ class CorridorReach:
         for s, p in others:
             objects |= self.object_mask(s, p)
         blocked = objects | hidden_cells
+        robot = self.robot_poses[robot_pose]
         for pose in path:
-            if not self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m):
+            if not self.arm.in_reach(robot, pose.x_m, pose.y_m):
                 return False
             corridor = self.corridor_mask(robot_pose, shape, pose, to_far_side=False)
             if corridor is None or np.any(corridor & blocked):

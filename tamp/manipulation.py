@@ -20,7 +20,7 @@ import numpy as np
 
 from typing import TYPE_CHECKING
 
-from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, rotation2
+from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, rotation2, footprint_polygon
 
 if TYPE_CHECKING:
     from tamp.world import RobotSpec
@@ -64,6 +64,9 @@ def snap_yaw(yaw_deg: float, step_deg: float) -> float:
     return (round(yaw_deg / step_deg) * step_deg) % 360.0
 
 
+PUSH_GAP_M = 0.01
+"""Clearance of the palm's edge from a pushed object at the push's start, m."""
+
 @dataclass(frozen=True)
 class ArmGeometry:
     """The numbers of horizontal manipulation, from the robot file."""
@@ -106,6 +109,17 @@ class ArmGeometry:
             plate_width_m=push.plate_width_m,
             yaw_step_deg=robot.planning.yaw_step_deg,
         )
+
+    def push_contact_xy(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M) -> np.ndarray:
+        """Where the palm's centre starts a push: on the object's arc about the shoulder, behind it
+        in the push direction by its extent along the arc, half the palm and `gap_m`."""
+        sx, sy = self._shoulder(robot)
+        rho = math.hypot(pose.x_m - sx, pose.y_m - sy)
+        radial = math.atan2(pose.y_m - sy, pose.x_m - sx)
+        tangent = np.array([-math.sin(radial), math.cos(radial)])
+        half_extent = float(np.max(np.abs((footprint_polygon(shape, pose) - [pose.x_m, pose.y_m]) @ tangent)))
+        alpha = radial - direction * (half_extent + self.palm_width_m / 2 + gap_m) / rho
+        return np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha)])
 
     def shoulder_xy(self, robot: Pose2) -> np.ndarray:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)

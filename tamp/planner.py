@@ -95,6 +95,31 @@ def plan_scene(
     )
 
 
+def plan_grasp(
+    scene: Scene,
+    options: PlanOptions = PlanOptions(),
+    timer: ActionTimer | None = None,
+    reach: ReachChecker | None = None,
+    problem: SearchProblem | None = None,
+) -> Plan:
+    """Only the grasp plan (4.3) from the scene as it stands: the target is in view at its pose.
+
+    What the runtime plans once it has seen the target; no search for the rest of HT first.
+    """
+    if scene.target.pose is None:
+        raise ValueError("plan_grasp needs the target's pose")
+    problem = problem or build_problem(scene)
+    arm = ArmGeometry.from_spec(scene.robot)
+    timer = timer or fixed_times(scene.robot)
+    reach = reach or CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
+    search = ObjectSearch(problem, timer, reach, arm, SearchOptions(sampling=options.planner != "astar", placement_step_m=options.placement_step_m))
+    limits = Limits(time_limit_s=options.time_limit_s, max_depth=options.max_actions)
+    found, grasp, grasp_steps = _found_and_grasp(scene, search, [], (), timer, reach, arm, limits, options.planner != "astar")
+    return Plan(scene=scene.name, planner=options.planner, times=options.times, seed=options.seed, success=bool(grasp["success"]),
+                reason=grasp["reason"], expected_time_s=None, actions=(), found=found, grasp=grasp,
+                stats={"hidden_poses": problem.hidden.n, "motion_plans": timer.motion_plans}, grasp_steps=grasp_steps)
+
+
 def _steps(edges: list[Edge], node, objects_of) -> tuple:
     out = []
     for e in edges:
