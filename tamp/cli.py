@@ -217,6 +217,7 @@ def sim_driver(
     speed: float = typer.Option(20.0, "--speed", help="simulated seconds per wall-clock second"),
     seed: int = typer.Option(0, "--seed", help="seed of the execution and sensor noise"),
     robot_name: str = typer.Option("ario", "--robot", help="the <robot> of the key space"),
+    zenoh_config: Path | None = typer.Option(None, "--zenoh-config", help="a zenoh json5 config (e.g. configs/zenoh/secure.json5) instead of the loopback peer; --listen is ignored"),
 ) -> None:
     """A simulated ARIO driver as a zenoh node, until interrupted."""
     import logging
@@ -235,7 +236,17 @@ def sim_driver(
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    run_sim_driver(scene, loopback(listen_port=listen), robot_name, speed, seed, stop)
+    if zenoh_config is not None:
+        from bridge.config import from_file
+
+        try:
+            config = from_file(zenoh_config)
+        except TampError as exc:
+            _fail(exc)
+            return
+    else:
+        config = loopback(listen_port=listen)
+    run_sim_driver(scene, config, robot_name, speed, seed, stop)
 
 
 @app.command()
