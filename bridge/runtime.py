@@ -41,6 +41,8 @@ from tamp.world import RobotPoses, Scene, robot_pose_candidates
 
 log = logging.getLogger("tamp.runtime")
 MAX_BANNED = 50
+MAX_RESUMES = 3
+"""Times a run resumes after losing its driver."""
 
 
 @dataclass(frozen=True)
@@ -146,7 +148,19 @@ class Runtime:
         try:
             if not self.client.wait_for_driver(self.options.driver_wait_s):
                 raise DriverError(f"no driver on {self.keys.driver_token} within {self.options.driver_wait_s:.0f} s")
-            self._run()
+            for resumes in range(MAX_RESUMES + 1):
+                try:
+                    self._run()
+                    break
+                except DriverError as exc:
+                    if self.client.driver_alive or resumes == MAX_RESUMES:
+                        raise
+                    # Lost mid-action: send nothing, wait (bounded) for it, then look afresh.
+                    self._event(f"driver lost ({exc}); waiting up to {self.options.driver_wait_s:.0f} s for it")
+                    self._status("fault", "driver lost")
+                    if not self.client.wait_for_driver(self.options.driver_wait_s):
+                        raise DriverError(f"the driver was lost and did not come back within {self.options.driver_wait_s:.0f} s") from None
+                    self._event("driver back: resuming from a fresh observation")
         except TampError as exc:
             self.report.reason = str(exc)
             self._event(f"fault: {exc}")

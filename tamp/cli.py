@@ -284,12 +284,46 @@ def simulate(
     finally:
         driver.terminate()
         driver.wait(10)
+    _finish(report, scene.name, time.perf_counter() - start)
+
+
+@app.command()
+def run(
+    scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="the robot, the shelf cell's rough prior and the target's shape (objects and target pose are ignored)"),
+    connect: int = typer.Option(7447, "--connect", help="TCP port on 127.0.0.1 of the driver's zenoh node"),
+    zenoh_config: Path | None = typer.Option(None, "--zenoh-config", help="a zenoh json5 config instead of the loopback peer"),
+    robot_name: str = typer.Option("ario", "--robot", help="the <robot> of the key space"),
+    seed: int = typer.Option(0, "--seed", help="seed of planning"),
+    planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
+) -> None:
+    """The runtime as a zenoh node: find and grasp the target with whatever driver answers on the key space."""
+    import zenoh
+
+    from bridge.config import from_file, loopback
+    from bridge.runtime import Runtime, RuntimeOptions
+    from bridge.schema import Keys
+    from tamp.world import load_scene
+
+    try:
+        scene = load_scene(scene_path)
+        config = from_file(zenoh_config) if zenoh_config is not None else loopback(connect_port=connect)
+    except TampError as exc:
+        _fail(exc)
+        return
+    with zenoh.open(config) as session:
+        report = Runtime(session, Keys(robot_name), scene, RuntimeOptions(planner=planner, seed=seed), on_event=lambda line: out.print(line, highlight=False)).run()
+    _finish(report, scene.name, None)
+
+
+def _finish(report, scene_name: str, wall_s: float | None) -> None:
+    """The account of a run; exit 1 when no plan was found, 3 on a runtime fault."""
     r = report
     out.print(
-        f"[bold]{'grasped the target' if r.success else 'failed'}[/] on scene {scene.name}: "
+        f"[bold]{'grasped the target' if r.success else 'failed'}[/] on scene {scene_name}: "
         + (f"found after {r.found_s:.1f} s (the first plan expected {r.expected_found_s or 0:.1f} s), " if r.found_s is not None else "")
         + (f"held after {r.grasped_s:.1f} s of robot time; " if r.grasped_s is not None else "")
-        + f"{r.replans} re-plans, {r.deviations} deviations from the prediction; {time.perf_counter() - start:.1f} s wall clock",
+        + f"{r.replans} re-plans, {r.deviations} deviations from the prediction"
+        + (f"; {wall_s:.1f} s wall clock" if wall_s is not None else ""),
         highlight=False,
     )
     if not r.success:

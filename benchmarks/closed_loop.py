@@ -1,0 +1,139 @@
+"""The closed loop on the simulated robot over loopback zenoh: scenes x seeded re-placements,
+noise on; plus command round-trip latency and a 640x480 cloud stream at 10 Hz.
+
+Run: .venv/bin/python benchmarks/closed_loop.py [--trials 10] [--out docs/closed-loop.md]
+Each trial: `tamp sim-driver` in its own process on its own port with the trial's scene (the
+thesis's re-placement, trial_scene), the runtime in this process. Reports success, robot time to
+find and to hold the target against the first plan's expectation, and re-plans.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import zenoh  # noqa: E402
+
+from bridge.config import free_port, loopback  # noqa: E402
+from bridge.runtime import Runtime, RuntimeOptions, sim_clock  # noqa: E402
+from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
+from tamp.benchmark import trial_scene  # noqa: E402
+from tamp.world import load_scene, scene_to_dict  # noqa: E402
+
+KEYS = Keys()
+
+
+def _start_driver(scene_path: Path, port: int, speed: float, seed: int) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--listen", str(port), "--speed", str(speed), "--seed", str(seed)],
+                            stderr=subprocess.DEVNULL)
+
+
+def run_trial(scene, trial: int, tmp: Path, time_limit_s: float) -> dict:
+    placed = trial_scene(scene, trial, 0, "search")
+    path = tmp / f"{scene.name}-{trial}.yaml"
+    data = scene_to_dict(placed)
+    data["robot"] = str(scene.robot.source)
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    port = free_port()
+    proc = _start_driver(path, port, 50.0, trial)
+    start = time.perf_counter()
+    try:
+        with zenoh.open(loopback(connect_port=port)) as session:
+            rt = Runtime(session, KEYS, placed, RuntimeOptions(seed=trial, time_limit_s=time_limit_s), clock=sim_clock(session, KEYS))
+            r = rt.run()
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    return {"scene": scene.name, "trial": trial, "success": r.success, "reason": r.reason, "found_s": r.found_s, "grasped_s": r.grasped_s,
+            "expected_found_s": r.expected_found_s, "replans": r.replans, "wall_s": time.perf_counter() - start}
+
+
+def latency(n: int = 200) -> tuple[float, float]:
+    """Round trip of a stop command (answered at once) on loopback, ms: p50, p99."""
+    port = free_port()
+    proc = _start_driver(ROOT / "configs/scenes/a.yaml", port, 50.0, 0)
+    try:
+        with zenoh.open(loopback(connect_port=port)) as s:
+            deadline = time.time() + 30
+            while time.time() < deadline and not list(s.liveliness().get(KEYS.driver_token, timeout=1.0)):
+                time.sleep(0.2)
+            times = []
+            for k in range(n):
+                t = time.perf_counter()
+                list(s.get(KEYS.stop, payload=dumps({"id": f"lat-{k}"}), timeout=5.0))
+                times.append((time.perf_counter() - t) * 1000)
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    return float(np.percentile(times, 50)), float(np.percentile(times, 99))
+
+
+def cloud_stream(seconds: float = 10.0, rate_hz: float = 10.0) -> tuple[int, int, int]:
+    """Organised 640x480 clouds published at 10 Hz between two sessions: sent, received, in order."""
+    port = free_port()
+    pts = np.random.default_rng(0).random((480, 640, 3)).astype(np.float32)
+    rgb = np.zeros((480, 640, 3), dtype=np.uint8)
+    received: list[int] = []
+    with zenoh.open(loopback(listen_port=port)) as pub_s, zenoh.open(loopback(connect_port=port)) as sub_s:
+        sub = sub_s.declare_subscriber(KEYS.head_points, lambda smp: received.append(decode_cloud(bytes(smp.payload.to_bytes()))[0]))
+        pub = pub_s.declare_publisher(KEYS.head_points)
+        time.sleep(1.0)
+        n = int(seconds * rate_hz)
+        t0 = time.perf_counter()
+        for k in range(n):
+            pub.put(encode_cloud(k, "head", pts, rgb))
+            time.sleep(max(0.0, t0 + (k + 1) / rate_hz - time.perf_counter()))
+        time.sleep(1.0)
+        sub.undeclare()
+    return n, len(received), int(received == sorted(received))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--scenes", default="a,b,c,d,e,f,g,h,i")
+    ap.add_argument("--time-limit", type=float, default=30.0, help="per planning call, s")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for name in args.scenes.split(","):
+            scene = load_scene(ROOT / "configs/scenes" / f"{name}.yaml")
+            for trial in range(args.trials):
+                row = run_trial(scene, trial, Path(d), args.time_limit)
+                rows.append(row)
+                print(json.dumps(row), file=sys.stderr, flush=True)
+    ok = [r for r in rows if r["success"]]
+    p50, p99 = latency()
+    sent, got, ordered = cloud_stream()
+    lines = ["| scene | grasped | found, robot s (median) | first plan expected, s (median) | held, robot s (median) | re-plans (median) |", "|---|---|---|---|---|---|"]
+    for name in args.scenes.split(","):
+        rs = [r for r in rows if r["scene"] == name]
+        good = [r for r in rs if r["success"]]
+        med = lambda k: f"{np.median([r[k] for r in good if r[k] is not None]):.1f}" if good else "-"  # noqa: E731
+        lines.append(f"| {name} | {len(good)}/{len(rs)} | {med('found_s')} | {med('expected_found_s')} | {med('grasped_s')} | {med('replans')} |")
+    lines.append(f"| all | {len(ok)}/{len(rows)} ({100 * len(ok) / max(1, len(rows)):.0f}%) | | | | |")
+    text = "\n".join(lines) + f"\n\nCommand round trip on loopback (stop, 200 queries): p50 {p50:.2f} ms, p99 {p99:.2f} ms.\n"
+    text += f"640x480 XYZRGB clouds (4.9 MB each) at 10 Hz for 10 s: {got}/{sent} received, {'in order' if ordered else 'OUT OF ORDER'}.\n"
+    fails = [f"- {r['scene']} trial {r['trial']}: {r['reason']}" for r in rows if not r["success"]]
+    if fails:
+        text += "\nFailures:\n" + "\n".join(fails) + "\n"
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text)
+
+
+if __name__ == "__main__":
+    main()

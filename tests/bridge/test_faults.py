@@ -1,0 +1,79 @@
+"""Faults over real zenoh sessions and processes: the runtime lost, the driver lost."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+import time
+
+import zenoh
+
+from bridge.config import free_port, loopback
+from bridge.runtime import Runtime, RuntimeOptions
+from bridge.schema import Keys, dumps
+from tamp.world import load_scene
+from tests.conftest import ROOT
+
+KEYS = Keys()
+SCENE = ROOT / "configs/scenes/a.yaml"
+
+
+def _driver(port: int, speed: float) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(SCENE), "--listen", str(port), "--speed", str(speed)])
+
+
+def _wait_driver(session, timeout_s: float = 30.0) -> None:
+    deadline = time.time() + timeout_s
+    while time.time() < deadline and not list(session.liveliness().get(KEYS.driver_token, timeout=1.0)):
+        time.sleep(0.2)
+
+
+def test_the_driver_stops_a_motion_when_the_runtime_vanishes():
+    port = free_port()
+    proc = _driver(port, speed=1.0)  # real time: a 2 m drive takes 8 s
+    try:
+        with zenoh.open(loopback(connect_port=port)) as session:
+            _wait_driver(session)
+            token = session.liveliness().declare_token(KEYS.runtime_token)
+            time.sleep(0.5)
+            replies = []
+            asker = threading.Thread(target=lambda: replies.extend(
+                json.loads(r.ok.payload.to_bytes()) for r in session.get(KEYS.base_goto, payload=dumps({"id": "long", "path": [[-2.0, 0.0, 0.0]]}), timeout=20.0)))
+            start = time.monotonic()
+            asker.start()
+            time.sleep(1.0)
+            token.undeclare()  # the runtime is gone
+            asker.join(20.0)
+            elapsed = time.monotonic() - start
+        assert replies and replies[0]["ok"] is False and replies[0]["error"] == "stopped"
+        assert elapsed < 5.0  # stopped, not driven to the end (8 s)
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def test_a_lost_driver_ends_the_run_with_a_fault_after_the_bound():
+    port = free_port()
+    proc = _driver(port, speed=1.0)
+    try:
+        with zenoh.open(loopback(connect_port=port)) as session:
+            _wait_driver(session)
+            runtime = Runtime(session, KEYS, load_scene(SCENE), RuntimeOptions(driver_wait_s=3.0))
+            result = {}
+            t = threading.Thread(target=lambda: result.setdefault("report", runtime.run()))
+            t.start()
+            time.sleep(4.0)  # mid-run: observing, planning or driving
+            proc.kill()
+            start = time.monotonic()
+            t.join(120.0)
+            waited = time.monotonic() - start
+        report = result["report"]
+        assert not report.success
+        assert "driver" in report.reason and ("lost" in report.reason or "no reply" in report.reason), report.reason
+        assert waited < 60.0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(10)
