@@ -141,6 +141,9 @@ def bench(
     seed: int = typer.Option(0, "--seed", help="seed of the re-placements"),
     mode: str = typer.Option("search", "--mode", help="search (5.2) or grasp (5.3: the target visible from the start)"),
     out_dir: Path = typer.Option(Path("bench-out"), "--out", help="directory for results.jsonl, table.md and the plots"),
+    via: str = typer.Option("local", "--via", help="local (this machine's processes) or zenoh (whatever `tamp plan-worker`s answer)"),
+    connect: int | None = typer.Option(None, "--connect", help="with --via zenoh: TCP port on 127.0.0.1 of a zenoh node that reaches the workers"),
+    listen: int | None = typer.Option(None, "--listen", help="with --via zenoh: listen on this port for workers started with --connect"),
 ) -> None:
     """Run the thesis's evaluation: Table 5-2 and Figures 5.3-5.5 (or 5.7-5.9 with --mode grasp)."""
     from concurrent.futures import ProcessPoolExecutor
@@ -164,12 +167,23 @@ def bench(
             load_scene(p)
     except TampError as exc:
         _fail(exc)
+    if via not in ("local", "zenoh"):
+        _fail(SceneError("--via", "value", "must be local or zenoh"))
+    if via == "zenoh" and mode != "search":
+        _fail(SceneError("--via", "value", "zenoh workers run --mode search only"))
     specs = [TrialSpec(str(p), t, planner, seed, time_limit, max_actions, mode) for p in paths for t in range(trials) for planner in names]
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     with Progress(console=err, disable=not sys.stderr.isatty()) as progress:
         task = progress.add_task("trials", total=len(specs))
-        if jobs > 1:
+        if via == "zenoh":
+            from bridge.bench_client import run_remote
+
+            try:
+                rows = run_remote(specs, listen, connect, lambda: progress.advance(task))
+            except TampError as exc:
+                _fail(exc)
+        elif jobs > 1:
             with ProcessPoolExecutor(max_workers=jobs) as pool:
                 for row in pool.map(run_trial, specs):
                     rows.append(row)
@@ -208,6 +222,32 @@ class _Progress:
     def close(self) -> None:
         if self._shown:
             self._console.file.write("\n")
+
+
+@app.command("plan-worker")
+def plan_worker(
+    connect: int | None = typer.Option(None, "--connect", help="TCP port on 127.0.0.1 to connect to"),
+    listen: int | None = typer.Option(None, "--listen", help="TCP port on 127.0.0.1 to listen on"),
+) -> None:
+    """Serve plan requests on `tamp/plan` (and `tamp/plan/<id>`) until interrupted."""
+    import logging
+    import signal
+    import threading
+
+    import zenoh
+
+    from bridge.config import loopback
+    from bridge.planner_service import PlannerWorker
+
+    logging.basicConfig(level=logging.WARNING, format="plan-worker: %(levelname)s %(message)s")
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with zenoh.open(loopback(listen_port=listen, connect_port=connect)) as session:
+        worker = PlannerWorker(session)
+        err.print(f"plan-worker {worker.id} serving tamp/plan", highlight=False)
+        stop.wait()
+        worker.close()
 
 
 @app.command("sim-driver")
