@@ -35,6 +35,10 @@ from tamp.world import RobotSpec, Workspace
 Objects = tuple[tuple[Shape, Pose2], ...]
 
 
+FINGERTIP_BEYOND_CENTRE_M = 0.04
+"""How far the fingertips reach past the gripper centre (ario.urdf: fingers 0.06-0.13, centre 0.09), m."""
+
+
 @dataclass(frozen=True)
 class Overheads:
     observe_s: float
@@ -354,7 +358,16 @@ class MotionTimes:
         """IK of the pre-grasp (in front of the shelf on the approach line) and the grasp, `lift_m` up."""
         T_base_world = np.linalg.inv(T_world_base(self.robot_poses[robot_pose]))
         z = self.workspace.min_m[2] + self._grasp_height(shape) + lift_m
-        a = horizontal_approach(self.robot.kinematics, T_base_world, np.array([pose.x_m, pose.y_m, z]), self.workspace.min_m[0] - self.approach_offset_m)
+        grasp = np.array([pose.x_m, pose.y_m, z])
+        # Near the back board the gripper stops short of the object's centre, so its fingertips
+        # keep the clearance from the board; the fingers still close around the object.
+        T_world = T_world_base(self.robot_poses[robot_pose])
+        s = (T_world @ np.array([*self.robot.kinematics.shoulder_xyz_m[:2], 0.0, 1.0]))[:2]
+        u = (grasp[:2] - s) / np.linalg.norm(grasp[:2] - s)
+        limit = self.workspace.max_m[0] - self.clearance_m - FINGERTIP_BEYOND_CENTRE_M - 0.005
+        if grasp[0] > limit and u[0] > 1e-6:
+            grasp[:2] -= u * (grasp[0] - limit) / u[0]
+        a = horizontal_approach(self.robot.kinematics, T_base_world, grasp, self.workspace.min_m[0] - self.approach_offset_m)
         return horizontal_ik(self.robot.kinematics, a.pre_base), horizontal_ik(self.robot.kinematics, a.grasp_base)
 
     def _held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
