@@ -39,7 +39,7 @@ def _start_driver(scene_path: Path, port: int, speed: float, seed: int) -> subpr
                             stderr=subprocess.DEVNULL)
 
 
-def run_trial(scene, trial: int, tmp: Path, time_limit_s: float) -> dict:
+def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int = 30) -> dict:
     placed = trial_scene(scene, trial, 0, "search")
     path = tmp / f"{scene.name}-{trial}.yaml"
     data = scene_to_dict(placed)
@@ -50,7 +50,7 @@ def run_trial(scene, trial: int, tmp: Path, time_limit_s: float) -> dict:
     start = time.perf_counter()
     try:
         with zenoh.open(loopback(connect_port=port)) as session:
-            rt = Runtime(session, KEYS, placed, RuntimeOptions(seed=trial, time_limit_s=time_limit_s), clock=sim_clock(session, KEYS))
+            rt = Runtime(session, KEYS, placed, RuntimeOptions(seed=trial, time_limit_s=time_limit_s, max_steps=max_steps), clock=sim_clock(session, KEYS))
             r = rt.run()
     finally:
         proc.terminate()
@@ -104,6 +104,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--scenes", default="a,b,c,d,e,f,g,h,i")
     ap.add_argument("--time-limit", type=float, default=30.0, help="per planning call, s")
+    ap.add_argument("--max-steps", type=int, default=20, help="actions per run before it gives up")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     rows = []
@@ -111,7 +112,7 @@ def main() -> None:
         for name in args.scenes.split(","):
             scene = load_scene(ROOT / "configs/scenes" / f"{name}.yaml")
             for trial in range(args.trials):
-                row = run_trial(scene, trial, Path(d), args.time_limit)
+                row = run_trial(scene, trial, Path(d), args.time_limit, args.max_steps)
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
     ok = [r for r in rows if r["success"]]
