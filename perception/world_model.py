@@ -14,9 +14,11 @@ from perception.registration import DatabaseObject, ObjectCloud, describe, regis
 from perception.render import RenderItem, SyntheticCamera
 from perception.workspace import WorkspacePrior, detect_workspace
 from tamp.errors import PerceptionError, SceneError
-from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_distance
+from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_distance, footprint_polygon
 from tamp.world import Scene, SceneObject, Target, Workspace, fits_inside, scene_from_dict, scene_to_dict
 
+MAX_SHIFT_M = 0.015
+"""A perceived footprint sticking out of the cell by less than this is moved inside, m."""
 TARGET_MAX_COST = 0.4
 """D_F (4.17) below which an observation is the target (same object across views: ~0.1, others >= 0.6)."""
 
@@ -107,16 +109,18 @@ def scene_from_observation(observation: Observation, template: Scene, name: str 
             continue
         # A cluster that breaks the scene rules (a board fragment from a misplaced view, an
         # object overlapping another) is left out rather than failing the whole world model.
-        if fits_inside(ws, obj.shape, obj.pose) is not None or any(footprint_distance(o.shape, o.pose, obj.shape, obj.pose) <= 0.0 for o in objects):
+        pose = _inside(ws, obj.shape, obj.pose)
+        if pose is None or any(footprint_distance(o.shape, o.pose, obj.shape, pose) <= 0.0 for o in objects):
             continue
-        objects.append(SceneObject(f"object_{len(objects) + 1}", obj.shape, obj.pose))
+        objects.append(SceneObject(f"object_{len(objects) + 1}", obj.shape, pose))
+    target_pose = None if observation.target_pose is None else _inside(ws, template.target.shape, observation.target_pose)
     scene = replace(
         template,
         name=name or template.name,
         description=f"perceived from one view: {len(objects)} objects" + (", target seen" if observation.target_pose else ""),
         workspace=observation.workspace,
         objects=tuple(objects),
-        target=Target(template.target.shape, observation.target_pose),
+        target=Target(template.target.shape, target_pose),
         placement=None,
     )
     try:
@@ -124,6 +128,21 @@ def scene_from_observation(observation: Observation, template: Scene, name: str 
         return scene_from_dict(scene_to_dict(scene), template.source or "perceived", base_dir=template.source.parent if template.source else None)
     except SceneError as exc:
         raise PerceptionError(f"the perceived scene breaks a scene rule: {exc.field}: {exc.rule}") from None
+
+
+def _inside(ws: Workspace, shape: Shape, pose: Pose2, max_shift_m: float = MAX_SHIFT_M) -> Pose2 | None:
+    """The pose moved just inside the cell when its footprint sticks out by sensor noise (up to
+    `max_shift_m`); None when it sticks out further (a fragment, not an object)."""
+    if fits_inside(ws, shape, pose) is None:
+        return pose
+    poly = footprint_polygon(shape, pose)
+    margin = 1e-4
+    dx = max(0.0, ws.min_m[0] + margin - poly[:, 0].min()) - max(0.0, poly[:, 0].max() - ws.max_m[0] + margin)
+    dy = max(0.0, ws.min_m[1] + margin - poly[:, 1].min()) - max(0.0, poly[:, 1].max() - ws.max_m[1] + margin)
+    if max(abs(dx), abs(dy)) > max_shift_m:
+        return None
+    moved = canonical_pose(pose.x_m + dx, pose.y_m + dy, pose.yaw_deg)
+    return moved if fits_inside(ws, shape, moved) is None else None
 
 
 def angle_error_deg(a_deg: float, b_deg: float, period_deg: float) -> float:

@@ -161,6 +161,11 @@ class ReachChecker(Protocol):
         ...
 
 
+BOARD_TOLERANCE_M = 0.002
+"""A corridor may touch a board by this much (perceived poses are good to a millimetre or two);
+the motion layer keeps the real clearance when it plans the approach, m."""
+
+
 class CorridorReach:
     """Geometric accessibility: the gripper's straight radial approach corridor on the floor grid.
 
@@ -211,7 +216,7 @@ class CorridorReach:
         if np.dot(palm[1] - palm[0], polys[0][1] - polys[0][0]) > 1e-12:
             polys.append(palm)
         ws = self.workspace
-        eps = 1e-9
+        eps = BOARD_TOLERANCE_M
         crosses = any((p[:, 1].min() < ws.min_m[1] - eps) or (p[:, 1].max() > ws.max_m[1] + eps) or (p[:, 0].max() > ws.max_m[0] + eps) for p in polys)
         mask = None if crosses else np.logical_or.reduce([polygon_contains(p, self._cells) for p in polys])
         self._corridors.put(key, mask)
