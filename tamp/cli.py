@@ -88,6 +88,7 @@ def plan(
     json_path: str | None = typer.Option(None, "--json", help="write the plan JSON here (- for stdout)"),
     no_timing: bool = typer.Option(False, "--no-timing", help="leave wall-clock planning time out of the JSON (byte-stable output)"),
     reach: str = typer.Option("corridor", "--reach", help="accessibility: corridor (geometric, fast) or coal (IK + coal collision of the approach)"),
+    rrd: Path | None = typer.Option(None, "--rrd", help="write a rerun recording of the scene, the plan and the search tree here"),
 ) -> None:
     """Plan the search for the hidden target (and the grasp after it, where the scene gives its true pose)."""
     from tamp.planner import PLANNERS, PlanOptions, plan_scene
@@ -116,7 +117,18 @@ def plan(
         _fail(exc)
         return
     progress = _Progress(err) if sys.stderr.isatty() else None
-    result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed), on_expand=progress, timer=timer, reach=checker, problem=problem)
+    tree = None
+    if rrd is not None:
+        from bridge.viz import TreeRecorder
+
+        tree = TreeRecorder(problem.hidden.n)
+    observers = [o for o in (progress, tree) if o is not None]
+    on_expand = (lambda event: [o(event) for o in observers]) if observers else None
+    result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed), on_expand=on_expand, timer=timer, reach=checker, problem=problem)
+    if tree is not None:
+        from bridge.viz import write_plan_rrd
+
+        write_plan_rrd(rrd, problem, result, tree)
     if progress is not None:
         progress.close()
     text = result.to_json(timing=not no_timing)

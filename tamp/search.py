@@ -66,6 +66,10 @@ class ExpandEvent:
     expanded: int
     generated: int
     planning_time_s: float
+    node: object = None
+    """The expanded search node itself (its state), for observers such as the rerun viewer."""
+    goal: bool = False
+    """The node reached the goal: the search ends here (it is reported, not expanded)."""
 
 
 @dataclass
@@ -147,6 +151,9 @@ def astar(
         closed.add(state)
         if problem.is_goal(state):
             stats.planning_time_s = clock() - t0
+            if on_expand is not None:
+                on_expand(ExpandEvent(rid, rec.parent, rec.edge.action if rec.edge else None, rec.g, 0.0, rec.elapsed_s, rec.depth, stats.expanded,
+                                      stats.generated, stats.planning_time_s, rec.state, goal=True))
             return SearchResult(_path(records, rid), True, None, stats, state)
         elapsed = clock() - t0
         if elapsed > limits.time_limit_s:
@@ -157,7 +164,7 @@ def astar(
             return SearchResult([], False, f"memory guard: more than {limits.max_generated} nodes generated", stats)
         stats.expanded += 1
         if on_expand is not None:
-            on_expand(ExpandEvent(rid, rec.parent, rec.edge.action if rec.edge else None, rec.g, f - rec.g, rec.elapsed_s, rec.depth, stats.expanded, stats.generated, elapsed))
+            on_expand(ExpandEvent(rid, rec.parent, rec.edge.action if rec.edge else None, rec.g, f - rec.g, rec.elapsed_s, rec.depth, stats.expanded, stats.generated, elapsed, rec.state))
         if rec.depth >= limits.max_depth:
             continue
         for edge in problem.successors(state, rec.g, rec.elapsed_s):

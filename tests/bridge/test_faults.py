@@ -8,6 +8,7 @@ import sys
 import threading
 import time
 
+import pytest
 import zenoh
 
 from bridge.config import free_port, loopback
@@ -77,3 +78,16 @@ def test_a_lost_driver_ends_the_run_with_a_fault_after_the_bound():
         if proc.poll() is None:
             proc.kill()
         proc.wait(10)
+
+
+@pytest.mark.slow
+def test_tamp_run_grasps_the_target_with_a_separate_driver_process():
+    port = free_port()
+    proc = _driver(port, speed=50.0)
+    try:
+        r = subprocess.run([sys.executable, "-m", "tamp.cli", "run", str(SCENE), "--connect", str(port)], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "grasped the target" in r.stdout

@@ -43,8 +43,11 @@ def test_shortest_path_and_callback():
     result = astar(Graph(), on_expand=events.append)
     assert result.success and [e.action for e in result.edges] == ["s->a", "a->c", "c->g"]
     assert sum(e.cost for e in result.edges) == 3.0
-    assert [e.expanded for e in events] == list(range(1, len(events) + 1))
+    expanded = [e for e in events if not e.goal]
+    assert [e.expanded for e in expanded] == list(range(1, len(expanded) + 1))
     assert events[0].parent_id == -1 and events[0].action is None
+    # The goal is reported last, once, with the action that reached it.
+    assert [e.goal for e in events].count(True) == 1 and events[-1].goal and events[-1].action == "c->g"
     # The callback observes, it does not steer.
     assert [e.action for e in astar(Graph()).edges] == [e.action for e in result.edges]
 
