@@ -16,7 +16,7 @@ import numpy as np
 
 from motion.robot import RobotModel
 from perception.render import Cloud, SensorNoise, T_world_optical, camera_for, render_items
-from tamp.geometry import Pose2, Shape, canonical_pose, footprint_contains
+from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_contains, footprint_polygon, point_polygon_distance
 from tamp.visibility import T_world_base
 from tamp.world import Scene
 
@@ -131,8 +131,10 @@ class SimWorld:
         return T[:3, 3]
 
     def _move_gripper(self, T_wb: np.ndarray, q_from: np.ndarray, q_to: np.ndarray) -> None:
-        a = (T_wb @ self.robot.forward(q_from))[:3, 3]
-        b = (T_wb @ self.robot.forward(q_to))[:3, 3]
+        Ta, Tb = T_wb @ self.robot.forward(q_from), T_wb @ self.robot.forward(q_to)
+        a, b = Ta[:3, 3], Tb[:3, 3]
+        turn = math.atan2(Tb[1, 0], Tb[0, 0]) - math.atan2(Ta[1, 0], Ta[0, 0])
+        c, s = math.cos(turn), math.sin(turn)
         if self.held is not None:
             shape, pose = self.objects[self.held]
             ox, oy, yaw = self._grip_offset
@@ -146,8 +148,20 @@ class SimWorld:
             # The closed hand is a plate as wide as the palm: it carries what it touches along
             # (moving away from an object does not pull it).
             towards = (b[0] - a[0]) * (pose.x_m - a[0]) + (b[1] - a[1]) * (pose.y_m - a[1]) > 0
-            if towards and b[2] < floor + shape.height_m and _inside(shape, pose, b[:2], palm):
-                self.objects[oid] = (shape, canonical_pose(pose.x_m + b[0] - a[0], pose.y_m + b[1] - a[1], pose.yaw_deg))
+            if towards and b[2] < floor + shape.height_m and _touches(shape, pose, b[:2], palm):
+                # Carried rigidly with the plate's planar motion (so a shoulder sweep moves it
+                # along its arc); its yaw stays, as the thesis's push model has it.
+                rx, ry = pose.x_m - a[0], pose.y_m - a[1]
+                self.objects[oid] = (shape, canonical_pose(b[0] + c * rx - s * ry, b[1] + s * rx + c * ry, pose.yaw_deg))
+
+
+def _touches(shape: Shape, pose: Pose2, xy: np.ndarray, radius_m: float) -> bool:
+    """Whether a disc of `radius_m` at `xy` (the palm) overlaps the footprint."""
+    if _inside(shape, pose, xy, 0.0):
+        return True
+    if isinstance(shape, Cylinder):
+        return math.hypot(xy[0] - pose.x_m, xy[1] - pose.y_m) < shape.radius_m + radius_m
+    return point_polygon_distance(np.asarray(xy, dtype=float), footprint_polygon(shape, pose)) < radius_m
 
 
 def _inside(shape: Shape, pose: Pose2, xy: np.ndarray, margin_m: float) -> bool:
