@@ -166,6 +166,12 @@ class Runtime:
             self._event(f"fault: {exc}")
             self._status("fault")
             self._safe_stop(str(exc))
+        except Exception as exc:  # a bug must still stop the robot and end the run with an account
+            log.exception("runtime error")
+            self.report.reason = f"internal error: {type(exc).__name__}: {exc}"
+            self._event(f"fault: {self.report.reason}")
+            self._status("fault")
+            self._safe_stop(self.report.reason)
         finally:
             self._token.undeclare()
             self.client.close()
@@ -383,6 +389,10 @@ class Runtime:
         order with the observed poses; None when some object is off by more than the tolerance."""
         observed = [(o.shape, o.pose) for o in scene.objects]
         if has_target:
+            if scene.target.pose is None:
+                self.report.deviations += 1
+                self._event("check: the target is out of view again; re-planning")
+                return None
             observed.append((scene.target.shape, scene.target.pose))
         if len(observed) != len(predicted):
             self.report.deviations += 1
