@@ -52,12 +52,7 @@ def plan_scene(
     """Plan the search for the target and, if the scene gives its true pose, the grasp after it."""
     if options.planner not in PLANNERS:
         raise ValueError(f"planner must be one of {PLANNERS}")
-    problem = problem or build_problem(scene)
-    arm = ArmGeometry.from_spec(scene.robot)
-    timer = timer or fixed_times(scene.robot)
-    reach = reach or CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
-    search = ObjectSearch(problem, timer, reach, arm, SearchOptions(sampling=options.planner != "astar", placement_step_m=options.placement_step_m))
-    limits = Limits(time_limit_s=options.time_limit_s, max_depth=options.max_actions)
+    problem, arm, timer, reach, search, limits = _setup(scene, options, timer, reach, problem)
     if options.planner == "greedy":
         result = greedy(search, np.random.default_rng(options.seed), limits)
     else:
@@ -108,16 +103,22 @@ def plan_grasp(
     """
     if scene.target.pose is None:
         raise ValueError("plan_grasp needs the target's pose")
+    problem, arm, timer, reach, search, limits = _setup(scene, options, timer, reach, problem)
+    found, grasp, grasp_steps = _found_and_grasp(scene, search, [], (), timer, reach, arm, limits, options.planner != "astar")
+    return Plan(scene=scene.name, planner=options.planner, times=options.times, seed=options.seed, success=bool(grasp["success"]),
+                reason=grasp["reason"], expected_time_s=None, actions=(), found=found, grasp=grasp,
+                stats={"hidden_poses": problem.hidden.n, "motion_plans": timer.motion_plans}, grasp_steps=grasp_steps)
+
+
+def _setup(scene: Scene, options: PlanOptions, timer: ActionTimer | None, reach: ReachChecker | None, problem: SearchProblem | None):
+    """The pieces both planners start from; the defaults are the thesis's times and the corridor."""
     problem = problem or build_problem(scene)
     arm = ArmGeometry.from_spec(scene.robot)
     timer = timer or fixed_times(scene.robot)
     reach = reach or CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
     search = ObjectSearch(problem, timer, reach, arm, SearchOptions(sampling=options.planner != "astar", placement_step_m=options.placement_step_m))
     limits = Limits(time_limit_s=options.time_limit_s, max_depth=options.max_actions)
-    found, grasp, grasp_steps = _found_and_grasp(scene, search, [], (), timer, reach, arm, limits, options.planner != "astar")
-    return Plan(scene=scene.name, planner=options.planner, times=options.times, seed=options.seed, success=bool(grasp["success"]),
-                reason=grasp["reason"], expected_time_s=None, actions=(), found=found, grasp=grasp,
-                stats={"hidden_poses": problem.hidden.n, "motion_plans": timer.motion_plans}, grasp_steps=grasp_steps)
+    return problem, arm, timer, reach, search, limits
 
 
 def _steps(edges: list[Edge], node, objects_of) -> tuple:
