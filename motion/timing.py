@@ -27,8 +27,8 @@ from motion.base import BaseLimits, lower_bound_s as base_lower_bound_s, path_du
 from motion.collision import CollisionWorld, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
-from tamp.geometry import Pose2, Shape, footprint_polygon
-from tamp.manipulation import PUSH_GAP_M
+from tamp.geometry import Pose2, Shape
+from tamp.manipulation import PUSH_GAP_M, push_contact_xy
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
 
@@ -332,17 +332,16 @@ class MotionTimes:
 
     def _push_side(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int):
         """Pre-push and contact configurations: on the object's arc, just behind it in the push direction."""
-        T_base_world = np.linalg.inv(T_world_base(self.robot_poses[robot_pose]))
-        c = (T_base_world @ np.array([pose.x_m, pose.y_m, 0.0, 1.0]))[:2]
+        T_world = T_world_base(self.robot_poses[robot_pose])
+        T_base_world = np.linalg.inv(T_world)
         sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
+        shoulder_world = (T_world @ np.array([sx, sy, 0.0, 1.0]))[:2]
+        # The same contact rule as the planner's push model; here in the base frame.
+        c_world = push_contact_xy(shoulder_world, shape, pose, direction, self.palm_width_m)
+        c = (T_base_world @ np.array([c_world[0], c_world[1], 0.0, 1.0]))[:2]
         rho = math.hypot(c[0] - sx, c[1] - sy)
-        # The palm's edge (not its centre) starts PUSH_GAP_M short of the object's extent along the arc.
-        radial = math.atan2(c[1] - sy, c[0] - sx)
-        tangent = np.array([-math.sin(radial), math.cos(radial)])
-        local = footprint_polygon(shape, pose) @ T_base_world[:2, :2].T + T_base_world[:2, 3] - c
-        half_extent = float(np.max(np.abs(local @ tangent)))
+        alpha = math.atan2(c[1] - sy, c[0] - sx)
         gap = PUSH_GAP_M / rho
-        alpha = radial - direction * ((half_extent + self.palm_width_m / 2) / rho + gap)
         z = self.workspace.min_m[2] + self._grasp_height(shape)
         contact = np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha), z])
         front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, 0.0, 0.0, 1.0]))[0]

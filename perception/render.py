@@ -88,11 +88,15 @@ class RayCaster:
             tm.triangle.indices = o3d.core.Tensor(m.triangles.astype(np.int32))
             self.ids.append(self._scene.add_triangles(tm))
 
+    def cast(self, rays: np.ndarray) -> dict[str, np.ndarray]:
+        """open3d's answer for rays (..., 6) = origin, direction: t_hit, geometry_ids, primitive_normals."""
+        ans = self._scene.cast_rays(o3d.core.Tensor(np.asarray(rays, dtype=np.float32)))
+        return {k: ans[k].numpy() for k in ("t_hit", "geometry_ids", "primitive_normals")}
+
     def first_hit(self, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ray parameter of the first hit (in units of the direction's length) and the geometry id."""
-        rays = np.hstack([origins, directions]).astype(np.float32)
-        ans = self._scene.cast_rays(o3d.core.Tensor(rays))
-        return ans["t_hit"].numpy().astype(np.float64), ans["geometry_ids"].numpy().astype(np.int64)
+        ans = self.cast(np.hstack([origins, directions]))
+        return ans["t_hit"].astype(np.float64), ans["geometry_ids"].astype(np.int64)
 
 
 def scene_caster(workspace: Workspace, objects: Sequence[tuple[Shape, Pose2]]) -> RayCaster:
@@ -202,12 +206,7 @@ class SyntheticCamera:
         self._label_of_geometry = np.array([0] * len(boards) + [1] * len(room) + list(range(2, 2 + len(self.items))) + [-1])
         rgb = [BOARD_RGB, ROOM_RGB] + [it.rgb for it in self.items]
         self._rgb_of_label = np.array(rgb, dtype=float)
-        self._scene = o3d.t.geometry.RaycastingScene()
-        for m in meshes:
-            tm = o3d.t.geometry.TriangleMesh()
-            tm.vertex.positions = o3d.core.Tensor(m.vertices.astype(np.float32))
-            tm.triangle.indices = o3d.core.Tensor(m.triangles.astype(np.int32))
-            self._scene.add_triangles(tm)
+        self._caster = RayCaster(meshes)
 
     def render(self, T_world_optical: np.ndarray, rng: np.random.Generator | None = None, noise: SensorNoise | None = None) -> Cloud:
         """One frame; `noise=None` gives exact depth (then `rng` is unused)."""
@@ -216,13 +215,13 @@ class SyntheticCamera:
         rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
             o3d.core.Tensor(self.K), o3d.core.Tensor(T_optical_world), w, h
         )
-        ans = self._scene.cast_rays(rays)
-        depth = ans["t_hit"].numpy().astype(np.float64)  # z-depth: ray directions have unit optical z
-        gid = ans["geometry_ids"].numpy().astype(np.int64)
+        ans = self._caster.cast(rays.numpy())
+        depth = ans["t_hit"].astype(np.float64)  # z-depth: ray directions have unit optical z
+        gid = ans["geometry_ids"].astype(np.int64)
         gid = np.where(np.isfinite(depth), gid, len(self._label_of_geometry) - 1)
         labels = self._label_of_geometry[np.minimum(gid, len(self._label_of_geometry) - 1)]
         dirs = rays.numpy()[..., 3:].astype(np.float64)
-        normals = ans["primitive_normals"].numpy().astype(np.float64)
+        normals = ans["primitive_normals"].astype(np.float64)
         ok = np.isfinite(depth) & (depth >= self.min_range_m) & (depth <= self.max_range_m)
         base = self._rgb_of_label[np.maximum(labels, 0)]
         hit_world = T_world_optical[:3, 3] + dirs * np.where(ok, depth, 0.0)[..., None]

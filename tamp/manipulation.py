@@ -67,6 +67,19 @@ def snap_yaw(yaw_deg: float, step_deg: float) -> float:
 PUSH_GAP_M = 0.01
 """Clearance of the palm's edge from a pushed object at the push's start, m."""
 
+
+def push_contact_xy(shoulder_xy: np.ndarray, shape: Shape, pose: Pose2, direction: int, palm_width_m: float, gap_m: float = PUSH_GAP_M) -> np.ndarray:
+    """Where the palm's centre starts a push, world frame: on the object's arc about the shoulder,
+    behind it in the push direction by its extent along the arc, half the palm and `gap_m`."""
+    sx, sy = float(shoulder_xy[0]), float(shoulder_xy[1])
+    rho = math.hypot(pose.x_m - sx, pose.y_m - sy)
+    radial = math.atan2(pose.y_m - sy, pose.x_m - sx)
+    tangent = np.array([-math.sin(radial), math.cos(radial)])
+    half_extent = float(np.max(np.abs((footprint_polygon(shape, pose) - [pose.x_m, pose.y_m]) @ tangent)))
+    alpha = radial - direction * (half_extent + palm_width_m / 2 + gap_m) / rho
+    return np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha)])
+
+
 @dataclass(frozen=True)
 class ArmGeometry:
     """The numbers of horizontal manipulation, from the robot file."""
@@ -111,15 +124,8 @@ class ArmGeometry:
         )
 
     def push_contact_xy(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M) -> np.ndarray:
-        """Where the palm's centre starts a push: on the object's arc about the shoulder, behind it
-        in the push direction by its extent along the arc, half the palm and `gap_m`."""
-        sx, sy = self._shoulder(robot)
-        rho = math.hypot(pose.x_m - sx, pose.y_m - sy)
-        radial = math.atan2(pose.y_m - sy, pose.x_m - sx)
-        tangent = np.array([-math.sin(radial), math.cos(radial)])
-        half_extent = float(np.max(np.abs((footprint_polygon(shape, pose) - [pose.x_m, pose.y_m]) @ tangent)))
-        alpha = radial - direction * (half_extent + self.palm_width_m / 2 + gap_m) / rho
-        return np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha)])
+        """Where the palm's centre starts a push (see `push_contact_xy`), for this arm at `robot`."""
+        return push_contact_xy(np.array(self._shoulder(robot)), shape, pose, direction, self.palm_width_m, gap_m)
 
     def shoulder_xy(self, robot: Pose2) -> np.ndarray:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
