@@ -25,7 +25,7 @@ from tamp.world import load_scene  # noqa: E402
 def main(scene_path: str, out: str) -> None:
     scene = load_scene(scene_path)
     problem = build_problem(scene)
-    tree = TreeRecorder(problem.hidden.n)
+    tree = TreeRecorder()
     plan = plan_scene(scene, PlanOptions("proposed", "fixed", 60.0, 20, 0), on_expand=tree, problem=problem)
     parent = {nid: p for nid, p, *_ in tree.nodes}
     depth: dict[int, int] = {}
@@ -44,7 +44,8 @@ def main(scene_path: str, out: str) -> None:
         if p >= 0 and p in pos:
             on = nid in path and p in path
             ax.plot([pos[p][0], pos[nid][0]], [pos[p][1], pos[nid][1]], color="#d01f2a" if on else "#b0b0b0", lw=2.0 if on else 0.6, zorder=2 if on else 1)
-    for nid, p, label, g, h, frac in tree.nodes:
+    for nid, p, label, g, h, revealed in tree.nodes:
+        frac = revealed / problem.hidden.n
         ax.scatter(*pos[nid], s=40 if nid in path else 10, color=plt.cm.viridis(frac), zorder=3, edgecolors="#d01f2a" if nid in path else "none")
         if nid in path:
             ax.annotate(f"{label}\ng {g:.0f} h {h:.0f} r {frac:.0%}", pos[nid], fontsize=7, xytext=(6, 0), textcoords="offset points")

@@ -1,5 +1,9 @@
-"""Commands to an ARIO driver as zenoh queries with timeouts, the head cloud stream, and the
-driver's presence. zenoh types stay inside this module and the node modules."""
+"""Commands to an ARIO driver as zenoh queries with timeouts, its streams, and its presence.
+zenoh types stay inside this module and the node modules.
+
+Whoever records a run passes `on_stream` (every valid stream message, as received) and
+`on_command` (every command with its reply); the robot's clock is the latest stamp on its
+odometry."""
 
 from __future__ import annotations
 
@@ -7,12 +11,14 @@ import itertools
 import json
 import logging
 import threading
+import time
 import uuid
+from typing import Callable
 
 import numpy as np
 import zenoh
 
-from bridge.schema import Keys, MessageError, decode_cloud, dumps
+from bridge.schema import Keys, MessageError, decode_cloud, decode_joint_state, decode_odometry, dumps
 from tamp.errors import DriverError
 
 log = logging.getLogger("tamp.driver_client")
@@ -21,20 +27,35 @@ log = logging.getLogger("tamp.driver_client")
 class DriverClient:
     """One runtime's view of one driver."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys, timeout_s: float = 30.0) -> None:
+    def __init__(self, session: zenoh.Session, keys: Keys, timeout_s: float = 30.0,
+                 on_stream: Callable[[str, bytes, int], None] | None = None,
+                 on_command: Callable[[str, dict, dict | None, str | None, float], None] | None = None) -> None:
         self.session, self.keys, self.timeout_s = session, keys, timeout_s
+        self.on_stream = on_stream or (lambda key, payload, stamp_ns: None)
+        """(key, CDR bytes, header stamp ns) of every stream message that decoded."""
+        self.on_command = on_command or (lambda key, request, reply, error, round_trip_s: None)
         self._ids = itertools.count(1)
         self._run = uuid.uuid4().hex[:8]
         self._cloud_cv = threading.Condition()
         self._clouds: dict[int, tuple] = {}
         self.rejected_clouds = 0
-        self._sub = session.declare_subscriber(keys.head_points, self._on_cloud)
+        self.rejected_state = 0
+        self.robot_stamp_ns = 0
+        """The latest odometry stamp: the robot's clock (simulated time on the simulator)."""
+        self._subs = [session.declare_subscriber(keys.head_points, self._on_cloud),
+                      session.declare_subscriber(keys.odom, self._on_odom),
+                      session.declare_subscriber(keys.joint_states, self._on_joints)]
         self._driver_alive = threading.Event()
         self._presence = session.liveliness().declare_subscriber(keys.driver_token, self._on_driver, history=True)
 
     def close(self) -> None:
-        self._sub.undeclare()
+        for sub in self._subs:
+            sub.undeclare()
         self._presence.undeclare()
+
+    @property
+    def robot_time_s(self) -> float:
+        return self.robot_stamp_ns / 1e9
 
     def _on_driver(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
@@ -50,13 +71,36 @@ class DriverClient:
     def driver_alive(self) -> bool:
         return self._driver_alive.is_set()
 
-    def _on_cloud(self, sample: zenoh.Sample) -> None:
+    def _on_odom(self, sample: zenoh.Sample) -> None:
+        payload = bytes(sample.payload.to_bytes())
         try:
-            stamp, _, points, rgb = decode_cloud(bytes(sample.payload.to_bytes()))
+            stamp = decode_odometry(payload)[0]
+        except MessageError as exc:
+            self.rejected_state += 1
+            log.warning("rejected odometry: %s", exc)
+            return
+        self.robot_stamp_ns = max(self.robot_stamp_ns, stamp)
+        self.on_stream(self.keys.odom, payload, stamp)
+
+    def _on_joints(self, sample: zenoh.Sample) -> None:
+        payload = bytes(sample.payload.to_bytes())
+        try:
+            stamp = decode_joint_state(payload)[0]
+        except MessageError as exc:
+            self.rejected_state += 1
+            log.warning("rejected joint states: %s", exc)
+            return
+        self.on_stream(self.keys.joint_states, payload, stamp)
+
+    def _on_cloud(self, sample: zenoh.Sample) -> None:
+        payload = bytes(sample.payload.to_bytes())
+        try:
+            stamp, _, points, rgb = decode_cloud(payload)
         except MessageError as exc:
             self.rejected_clouds += 1
             log.warning("rejected a head cloud: %s", exc)
             return
+        self.on_stream(self.keys.head_points, payload, stamp)
         with self._cloud_cv:
             self._clouds = {stamp: (points, rgb)}
             self._cloud_cv.notify_all()
@@ -65,21 +109,27 @@ class DriverClient:
         """Send one command and wait for its reply; DriverError on timeout, no reply or ok=false."""
         body = {"id": f"{self._run}-{next(self._ids)}", **body}
         timeout = timeout_s or self.timeout_s
+        t0 = time.perf_counter()
         replies = self.session.get(key, payload=dumps(body), timeout=timeout)
         for reply in replies:
             if reply.ok is None:
-                raise DriverError(f"{key}: error reply {reply.err.payload.to_string()}")
+                error = f"{key}: error reply {reply.err.payload.to_string()}"
+                self.on_command(key, body, None, error, time.perf_counter() - t0)
+                raise DriverError(error)
             data = json.loads(reply.ok.payload.to_bytes())
+            self.on_command(key, body, data, None, time.perf_counter() - t0)
             if not data.get("ok"):
                 raise DriverError(f"{key}: {data.get('error')}")
             return data
-        raise DriverError(f"{key}: no reply within {timeout:.0f} s (driver {'alive' if self.driver_alive else 'lost'})")
+        error = f"{key}: no reply within {timeout:.0f} s (driver {'alive' if self.driver_alive else 'lost'})"
+        self.on_command(key, body, None, error, time.perf_counter() - t0)
+        raise DriverError(error)
 
-    def capture(self, timeout_s: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
-        """A fresh head cloud: (h, w, 3) optical-frame points and colours."""
+    def capture(self, timeout_s: float = 10.0) -> tuple[int, np.ndarray, np.ndarray]:
+        """A fresh head cloud: its stamp (ns), (h, w, 3) optical-frame points and colours."""
         reply = self.command(self.keys.head_capture, {}, timeout_s)
         stamp = reply["stamp_ns"]
         with self._cloud_cv:
             if not self._cloud_cv.wait_for(lambda: stamp in self._clouds, timeout_s):
                 raise DriverError(f"{self.keys.head_points}: the cloud of capture {reply['id']} did not arrive in {timeout_s:.0f} s")
-            return self._clouds[stamp]
+            return (stamp, *self._clouds[stamp])

@@ -16,28 +16,31 @@ import json
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Callable
 
 import numpy as np
 import zenoh
 
+from bridge import foxglove
 from bridge.driver_client import DriverClient
+from bridge.recording import NoRecording, RunRecording
 from bridge.schema import Keys, dumps
 from motion.arm import segment_time_s
 from motion.base import plan_base_path
 from motion.timing import MotionTimes
 from perception.relocalize import Relocalizer
-from perception.render import TARGET_RGB, T_world_optical, camera_for
-from perception.workspace import WorkspacePrior
-from perception.world_model import Observation, observe, scene_from_observation, target_model
+from perception.render import T_world_optical, board_boxes
+from perception.tracker import WorldTracker
+from perception.world_model import Observation
 from tamp.actions import GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.errors import DriverError, NoPlanFound, PerceptionError, TampError
 from tamp.geometry import Pose2
-from tamp.planner import PlanOptions, plan_grasp, plan_scene
-from tamp.problem import build_problem, visibility_model
+from tamp.plan import Plan
+from tamp.planner import PlanOptions, fixed_times, plan_grasp, plan_scene
+from tamp.problem import SearchProblem, build_problem
 from tamp.visibility import T_world_base
-from tamp.world import RobotPoses, Scene, robot_pose_candidates
+from tamp.world import RobotPoses, Scene, Workspace, scene_to_dict
 
 log = logging.getLogger("tamp.runtime")
 MAX_BANNED = 50
@@ -124,27 +127,73 @@ def _rounded(objects) -> tuple:
     return tuple((round(p.x_m, 2), round(p.y_m, 2)) for _, p in objects)
 
 
+def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool, banned: set, options: RuntimeOptions, workspace: Workspace,
+              on_expand: Callable | None = None) -> tuple[SearchProblem, Plan]:
+    """The runtime's planning call from one view: the search (or, with the target in view, the
+    grasp planner alone) from candidate `poses.start`, without the space seen empty and the
+    actions found infeasible. A pure function of its inputs: `tamp replan` calls it too."""
+    problem = build_problem(scene, poses, seen)
+    if options.times == "motion":
+        inner = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)
+    else:
+        inner = fixed_times(scene.robot)
+    timer = _Excluding(inner, banned)
+    po = PlanOptions(options.planner, options.times, options.time_limit_s, options.max_actions, options.seed)
+    if grasping:
+        return problem, plan_grasp(scene, po, timer=timer, problem=problem)
+    return problem, plan_scene(scene, po, timer=timer, problem=problem, on_expand=on_expand)
+
+
+def banned_to_json(banned: set) -> list:
+    return sorted((json.loads(json.dumps(b)) for b in banned), key=json.dumps)
+
+
+def banned_from_json(items: list) -> set:
+    def tup(x):
+        return tuple(tup(v) for v in x) if isinstance(x, list) else x
+    return {tup(b) for b in items}
+
+
+@dataclass(frozen=True, eq=False)
+class _Look:
+    """One view as the runtime used it."""
+
+    stamp_ns: int
+    base: Pose2
+    """Where the runtime believed the base stood when it placed the cloud."""
+    obs: Observation
+    scene: Scene
+    points_world: np.ndarray
+    rgb: np.ndarray
+
+
 class Runtime:
     """Find and grasp the target with one robot."""
 
     def __init__(self, session: zenoh.Session, keys: Keys, template: Scene, options: RuntimeOptions = RuntimeOptions(),
-                 clock: Callable[[], float] | None = None, on_event: Callable[[str], None] | None = None) -> None:
+                 clock: Callable[[], float] | None = None, on_event: Callable[[str], None] | None = None,
+                 recording: RunRecording | None = None) -> None:
         self.session, self.keys, self.template, self.options = session, keys, template, options
-        self.client = DriverClient(session, keys)
+        self.recording = recording or NoRecording()
+        self._streams = {keys.odom: ("/odom", "nav_msgs/msg/Odometry"), keys.joint_states: ("/joint_states", "sensor_msgs/msg/JointState"),
+                         keys.head_points: ("/head/points", "sensor_msgs/msg/PointCloud2")}
+        self.client = DriverClient(session, keys, on_stream=self._on_stream, on_command=self._on_command)
         self.robot = template.robot
-        self.clock = clock or (lambda: 0.0)
+        self.clock = clock or (lambda: self.client.robot_time_s)
         self.on_event = on_event or (lambda _: None)
         self.report = RunReport()
-        self.rng = np.random.default_rng(options.seed)
+        self.tracker = WorldTracker(template, options.seed, options.prior_margin_m)
         self.relocalizer = Relocalizer()
         self.believed = Pose2(0.0, 0.0, 0.0)
         self._token = None
         self._banned: set = set()
+        self._views = 0
 
     # -- the script -------------------------------------------------------------------------------
 
     def run(self) -> RunReport:
         self._token = self.session.liveliness().declare_token(self.keys.runtime_token)
+        self._record_config()
         try:
             if not self.client.wait_for_driver(self.options.driver_wait_s):
                 raise DriverError(f"no driver on {self.keys.driver_token} within {self.options.driver_wait_s:.0f} s")
@@ -180,16 +229,18 @@ class Runtime:
     def _run(self) -> None:
         opts = self.options
         self._status("observe")
-        obs, points_world = self._observe()
-        self.workspace = obs.workspace
+        look = self._observe()
+        self.workspace, self.poses = self.tracker.workspace, self.tracker.poses
         # The start view defines the world frame: its boards and room anchor every later
         # relocalisation, so base errors do not chain from view to view.
-        self._static_map = points_world[~self._in_cell(points_world)]
-        scene = self._scene(obs)
-        self.poses = robot_pose_candidates(self.workspace, scene.objects, self.robot.planning.n_poses, self.robot.planning.d_wr_m)
-        self.current = self.poses.start
+        self._static_map = look.points_world[~self._in_cell(look.points_world)]
+        # Where the robot really starts: a candidate only if it stands at one (the candidates face
+        # the objects, the robot may not), so the first view's empty space is the one it saw.
+        self.current = self.tracker.pose_index(look.base)
+        self.poses = self.tracker.poses
         self.timer = MotionTimes.from_spec(self.robot, self.poses.poses, self.workspace, opts.seed)
-        seen = self._seen(scene, None)
+        self._look(look)
+        obs, scene = look.obs, look.scene
         self._event(f"observed {len(scene.objects)} objects from pose {self.current}" + ("; the target is in view" if obs.target_pose else ""))
         queue: list = []  # the rest of the current plan, while the world follows its prediction
         grasping_plan = False
@@ -200,7 +251,7 @@ class Runtime:
                 self._event(f"target found at ({obs.target_pose.x_m:.3f}, {obs.target_pose.y_m:.3f}) after {self.report.found_s:.1f} s")
             if not queue or grasping != grasping_plan:
                 self._status("plan")
-                plan = self._plan(scene, seen, grasping)
+                plan = self._plan(scene, grasping)
                 self.report.plans += 1
                 if self.report.expected_found_s is None and plan.expected_time_s is not None:
                     self.report.expected_found_s = plan.expected_time_s
@@ -220,13 +271,13 @@ class Runtime:
                 self._status("done")
                 return
             self._status("check")
-            previous = points_world
-            obs, points_world = self._observe()
+            previous = look.points_world
+            look = self._observe()
             if isinstance(action, Move):
-                obs, points_world = self._relocalise(previous, obs, points_world)
-            scene = self._scene(obs)
+                look = self._relocalise(previous, look)
+            self._look(look)
+            obs, scene = look.obs, look.scene
             log.info("observed %s", [(o.id, type(o.shape).__name__, round(o.pose.x_m, 3), round(o.pose.y_m, 3)) for o in scene.objects])
-            seen = self._seen(scene, seen)
             if outcome is None and not isinstance(action, Move):
                 queue = []  # the action did not happen as planned: re-plan
             elif queue:
@@ -239,43 +290,28 @@ class Runtime:
 
     # -- steps ------------------------------------------------------------------------------------
 
-    def _observe(self) -> tuple[Observation, np.ndarray]:
-        points, rgb = self.client.capture()
-        T = T_world_optical(self.robot.head_camera, self.believed)
-        ok = np.isfinite(points[..., 2])
-        pw = points[ok].astype(np.float64) @ T[:3, :3].T + T[:3, 3]
-        if not hasattr(self, "_target_model"):
-            start_T = T_world_optical(self.robot.head_camera, Pose2(0.0, 0.0, 0.0))
-            cam = camera_for(self.robot.head_camera, self.template.workspace, [])
-            self._target_model = target_model(self.template.workspace, self.template.target.shape, TARGET_RGB, cam, start_T)
-        prior = WorkspacePrior.around(self.template.workspace, self.options.prior_margin_m)
-        obs = observe(pw, rgb[ok].astype(float), T[:3, 3], prior, self.template.workspace.voxel_m, self._target_model,
-                      self.template.target.shape, np.random.default_rng(self.options.seed), self.robot.planning.yaw_step_deg,
-                      workspace=getattr(self, "workspace", None))  # one cell and voxel grid for the whole run
-        return obs, pw
+    def _observe(self) -> _Look:
+        stamp, points, rgb = self.client.capture()
+        base = self.believed
+        obs, scene, points_world, colours = self.tracker.perceive(points, rgb, T_world_optical(self.robot.head_camera, base))
+        return _Look(stamp, base, obs, scene, points_world, colours)
 
-    def _scene(self, obs: Observation) -> Scene:
-        return scene_from_observation(obs, self.template, name=f"{self.template.name}-run")
+    def _look(self, look: _Look) -> None:
+        """A view enters the world model: its empty space is kept, and it is recorded."""
+        self.current = self.tracker.pose_index(look.base)
+        self.tracker.look(look.scene, self.current)
+        self._record_view(look)
 
-    def _seen(self, scene: Scene, seen: np.ndarray | None) -> np.ndarray:
-        vis = visibility_model(scene, RobotPoses(self.poses.poses, self.current))
-        visible = vis.view(self.current, [(o.shape, o.pose) for o in scene.objects]).visible
-        return visible if seen is None else seen | visible
-
-    def _plan(self, scene: Scene, seen: np.ndarray, grasping: bool):
-        problem = build_problem(scene, RobotPoses(self.poses.poses, self.current), seen)
-        o = self.options
-        if o.times == "motion":
-            inner = MotionTimes.from_spec(self.robot, self.poses.poses, self.workspace, o.seed)
-        else:
-            from tamp.planner import fixed_times
-
-            inner = fixed_times(self.robot)
-        timer = _Excluding(inner, self._banned)
+    def _plan(self, scene: Scene, grasping: bool) -> Plan:
         t0 = time.perf_counter()
-        options = PlanOptions(o.planner, o.times, o.time_limit_s, o.max_actions, o.seed)
-        plan = plan_grasp(scene, options, timer=timer, problem=problem) if grasping else plan_scene(scene, options, timer=timer, problem=problem)
-        self.session.put(self.keys.plan, plan.to_json(timing=False).encode())
+        request = {"plan": self.report.plans, "view": self._views - 1, "robot_pose": self.current, "grasping": grasping,
+                   "banned": banned_to_json(self._banned)}
+        _, plan = plan_view(scene, RobotPoses(self.poses.poses, self.current), self.tracker.seen, grasping, self._banned, self.options, self.workspace)
+        text = plan.to_json(timing=False)
+        self.session.put(self.keys.plan, text.encode())
+        now_ns = self._now_ns()
+        self.recording.json("/tamp/plan_request", "tamp.PlanRequest", request, now_ns)
+        self.recording.json("/tamp/plan", "tamp.Plan", text, now_ns)
         self._event(f"planned in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(a) for _, a, _ in (plan.grasp_steps or plan.steps)) or "nothing to do")
                     + (f" (expected time to find {plan.expected_time_s:.0f} s)" if plan.expected_time_s and not plan.grasp_steps else ""))
         if not plan.success and not plan.grasp_steps:
@@ -330,10 +366,10 @@ class Runtime:
             predicted[action.obj] = (objects[action.obj][0], action.to)
         return predicted
 
-    def _relocalise(self, previous_world: np.ndarray, obs: Observation, points_world: np.ndarray):
+    def _relocalise(self, previous_world: np.ndarray, look: _Look) -> _Look:
         # The scan in the base frame: undo the believed (odometry) pose the points were placed with.
-        T_bw = np.linalg.inv(T_world_base(self.believed))
-        scan_base = points_world @ T_bw[:3, :3].T + T_bw[:3, 3]
+        T_bw = np.linalg.inv(T_world_base(look.base))
+        scan_base = look.points_world @ T_bw[:3, :3].T + T_bw[:3, 3]
         # Map: the start view's static structure (exact frame) and the previous view's objects
         # (they have not moved since, and they tell the shelf's aliased positions apart).
         map_world = np.vstack([self._static_map, previous_world[self._in_cell(previous_world)]])
@@ -341,16 +377,16 @@ class Runtime:
             r = self.relocalizer.relocalize(map_world, scan_base, self.believed)
         except PerceptionError as exc:
             self._event(f"relocalisation failed ({exc}); keeping odometry")
-            return obs, points_world
+            return look
         if r.correction_m > self.options.max_correction_m or r.correction_deg > self.options.max_correction_deg:
             self._event(f"relocalisation {r.correction_m * 1000:.0f} mm / {r.correction_deg:.1f} deg from odometry is implausible; keeping odometry")
-            return obs, points_world
+            return look
         target = self.poses.poses[self.current]
         off_m = math.hypot(r.pose.x_m - target.x_m, r.pose.y_m - target.y_m)
         off_deg = abs((r.pose.yaw_deg - target.yaw_deg + 180) % 360 - 180)
         self._event(f"relocalised: {off_m * 1000:.1f} mm, {off_deg:.2f} deg from pose {self.current}")
         if off_m <= self.options.base_tolerance_m and off_deg <= self.options.base_tolerance_deg:
-            return obs, points_world
+            return look
         # Drive the difference out, then look again from where the robot really stands.
         odom = self.believed
         self.believed = r.pose
@@ -420,12 +456,53 @@ class Runtime:
             log.warning("stop command not answered")
 
     def _status(self, phase: str, action: str | None = None) -> None:
-        self.session.put(self.keys.status, dumps({"phase": phase, "action": action, "elapsed_s": round(self.clock(), 3)}))
+        now = self.clock()
+        status = {"phase": phase, "action": action, "elapsed_s": round(now, 3)}
+        self.session.put(self.keys.status, dumps(status))
+        self.recording.json("/tamp/status", "tamp.Status", status, int(now * 1e9))
 
     def _event(self, text: str) -> None:
-        line = f"[{self.clock():7.1f} s] {text}"
+        now = self.clock()
+        line = f"[{now:7.1f} s] {text}"
         self.report.events.append(line)
+        self.recording.json("/tamp/events", "tamp.Event", {"time_s": now, "text": text}, int(now * 1e9))
         self.on_event(line)
+
+    # -- recording -----------------------------------------------------------------------------------
+
+    def _now_ns(self) -> int:
+        return int(self.clock() * 1e9)
+
+    def _on_stream(self, key: str, payload: bytes, stamp_ns: int) -> None:
+        topic, msgtype = self._streams[key]
+        self.recording.ros(topic, msgtype, payload, stamp_ns)
+
+    def _on_command(self, key: str, request: dict, reply: dict | None, error: str | None, round_trip_s: float) -> None:
+        self.recording.json("/tamp/commands", "tamp.Command", {"key": key, "request": request, "reply": reply, "error": error,
+                                                              "round_trip_ms": round(round_trip_s * 1000, 3)}, self._now_ns())
+
+    def _record_config(self) -> None:
+        scene = scene_to_dict(self.template)
+        scene["robot"] = str(self.template.robot.source)
+        self.recording.config({"options": asdict(self.options), "scene": scene, "robot": self.keys.robot})
+        T_base_optical = T_world_optical(self.robot.head_camera, Pose2(0.0, 0.0, 0.0))
+        self.recording.tf(0, [(foxglove.BASE_FRAME, "head_camera_optical", T_base_optical)], static=True)
+
+    def _record_view(self, look: _Look) -> None:
+        self._views += 1
+        if not self.recording.active:
+            return
+        t = self._now_ns()
+        self.recording.json("/tamp/view", "tamp.View", {
+            "view": self._views - 1, "stamp_ns": look.stamp_ns, "base": [look.base.x_m, look.base.y_m, look.base.yaw_deg],
+            "robot_pose": self.current, "target_seen": look.obs.target_pose is not None}, t)
+        self.recording.json("/tamp/world", "tamp.Scene", scene_to_dict(look.scene), t)
+        self.recording.tf(look.stamp_ns, [(foxglove.WORLD_FRAME, foxglove.BASE_FRAME, T_world_base(look.base))])
+        self.recording.json("/foxglove/tf", "foxglove.FrameTransform", foxglove.frame_transform(look.stamp_ns, look.base), look.stamp_ns)
+        boards = [(np.asarray(lo), np.asarray(hi)) for lo, hi in board_boxes(self.workspace)]
+        self.recording.json("/foxglove/scene", "foxglove.SceneUpdate", foxglove.scene_update(look.stamp_ns, look.scene, boards, look.obs.target_pose is not None), look.stamp_ns)
+        step = max(1, len(look.points_world) // 40000)
+        self.recording.json("/foxglove/points", "foxglove.PointCloud", foxglove.point_cloud(look.stamp_ns, look.points_world[::step], look.rgb[::step]), look.stamp_ns)
 
 
 def _describe(action) -> str:

@@ -1,4 +1,5 @@
-"""Rerun recordings of a scene, a plan and its search tree (`tamp plan --rrd PATH`).
+"""Rerun recordings of a scene, a plan and its search tree (`tamp plan --rrd PATH`, `tamp
+replan --rrd PATH`), and of a whole run from its MCAP log (`tamp simulate --rrd PATH`).
 
 The planner feeds `TreeRecorder` through its `on_expand` callback; without `--rrd` nothing
 here runs. The recording holds: the shelf's boards and objects, the possible target poses
@@ -17,7 +18,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from perception.render import BOARD_THICKNESS_M
+from perception.render import board_boxes
 from tamp.geometry import Box, Cylinder, canonical_pose, footprint_polygon
 from tamp.visibility import T_world_base, transform_from_xyz_rpy
 
@@ -29,9 +30,8 @@ MAX_TREE_NODES = 5000
 class TreeRecorder:
     """An `on_expand` callback that keeps what the tree view needs, nothing else."""
 
-    n_hidden: int
-    nodes: list[tuple[int, int, str, float, float, float]] = field(default_factory=list)
-    """(id, parent id, action, g s, h s, revealed fraction) in expansion order."""
+    nodes: list[tuple[int, int, str, float, float, int]] = field(default_factory=list)
+    """(id, parent id, action, g s, h s, possible target poses revealed) in expansion order."""
     goal: int | None = None
     """The id of the goal node, when the search reached it."""
 
@@ -40,9 +40,8 @@ class TreeRecorder:
             self.goal = event.node_id
         if len(self.nodes) >= MAX_TREE_NODES and not event.goal:
             return
-        revealed = getattr(event.node, "revealed", 0)
-        frac = bin(revealed).count("1") / self.n_hidden if self.n_hidden else 1.0
-        self.nodes.append((event.node_id, event.parent_id, _action_label(event.action), event.g, event.h, frac))
+        revealed = bin(getattr(event.node, "revealed", 0)).count("1")
+        self.nodes.append((event.node_id, event.parent_id, _action_label(event.action), event.g, event.h, revealed))
 
 
 def _action_label(action) -> str:
@@ -63,17 +62,14 @@ def write_plan_rrd(path: str | Path, problem, plan, tree: TreeRecorder) -> None:
     rec.save(str(path))
     rec.send_blueprint(rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(origin="scene", name="shelf"), rrb.GraphView(origin="tree", name="search tree"))))
     _log_scene(rec, problem)
-    _log_tree(rec, tree)
+    _log_tree(rec, tree, problem.hidden.n)
     _log_plan(rec, problem, plan)
     rec.flush()
 
 
 def _log_scene(rec: rr.RecordingStream, problem) -> None:
     scene, ws = problem.scene, problem.scene.workspace
-    (x0, y0, z0), (x1, y1, z1) = ws.min_m, ws.max_m
-    t = BOARD_THICKNESS_M
-    boards = [((x0, y0 - t, z0 - t), (x1 + t, y1 + t, z0)), ((x0, y0 - t, z1), (x1 + t, y1 + t, z1 + t)), ((x0, y1, z0), (x1 + t, y1 + t, z1)),
-              ((x0, y0 - t, z0), (x1 + t, y0, z1)), ((x1, y0, z0), (x1 + t, y1, z1))]
+    boards = board_boxes(ws)
     lo, hi = np.array([b[0] for b in boards]), np.array([b[1] for b in boards])
     rec.log("scene/boards", rr.Boxes3D(centers=(lo + hi) / 2, half_sizes=(hi - lo) / 2, colors=[205, 175, 125, 90]), static=True)
     for k, pose in enumerate(problem.robot_poses.poses):
@@ -88,20 +84,20 @@ def _log_scene(rec: rr.RecordingStream, problem) -> None:
     rec.log("scene/head_camera", rr.Pinhole(focal_length=[cam.fx_px, cam.fy_px], width=cam.width_px, height=cam.height_px, image_plane_distance=0.3), static=True)
 
 
-def _log_objects(rec: rr.RecordingStream, floor_z: float, objects, names) -> None:
+def _log_objects(rec: rr.RecordingStream, floor_z: float, objects, names, root: str = "scene/objects", colour=None) -> None:
     for name, (shape, pose) in zip(names, objects):
         h = shape.height_m
         centre = [pose.x_m, pose.y_m, floor_z + h / 2]
         if isinstance(shape, Cylinder):
-            rec.log(f"scene/objects/{name}", rr.Cylinders3D(lengths=[h], radii=[shape.radius_m], centers=[centre], colors=[40, 110, 220]))
+            rec.log(f"{root}/{name}", rr.Cylinders3D(lengths=[h], radii=[shape.radius_m], centers=[centre], colors=colour or [40, 110, 220]))
         elif isinstance(shape, Box):
-            rec.log(f"scene/objects/{name}", rr.Boxes3D(centers=[centre], half_sizes=[[shape.size_m[0] / 2, shape.size_m[1] / 2, h / 2]],
-                                                        rotation_axis_angles=[rr.RotationAxisAngle(axis=[0, 0, 1], degrees=pose.yaw_deg)], colors=[235, 170, 30]))
+            rec.log(f"{root}/{name}", rr.Boxes3D(centers=[centre], half_sizes=[[shape.size_m[0] / 2, shape.size_m[1] / 2, h / 2]],
+                                                 rotation_axis_angles=[rr.RotationAxisAngle(axis=[0, 0, 1], degrees=pose.yaw_deg)], colors=colour or [235, 170, 30]))
         else:
             poly = footprint_polygon(shape, pose)
             ring = np.vstack([poly, poly[:1]])
             strips = [np.column_stack([ring, np.full(len(ring), floor_z)]), np.column_stack([ring, np.full(len(ring), floor_z + h)])]
-            rec.log(f"scene/objects/{name}", rr.LineStrips3D(strips, colors=[40, 170, 80]))
+            rec.log(f"{root}/{name}", rr.LineStrips3D(strips, colors=colour or [40, 170, 80]))
 
 
 def _log_plan(rec: rr.RecordingStream, problem, plan) -> None:
@@ -129,9 +125,10 @@ def _log_plan(rec: rr.RecordingStream, problem, plan) -> None:
         rec.log("scene/hidden_poses", rr.Points3D(centres, radii=0.003, colors=colours))
 
 
-def _log_tree(rec: rr.RecordingStream, tree: TreeRecorder) -> None:
+def _log_tree(rec: rr.RecordingStream, tree: TreeRecorder, n_hidden: int) -> None:
     rec.reset_time()
-    for k, (nid, parent, label, g, h, frac) in enumerate(tree.nodes):
+    for k, (nid, parent, label, g, h, revealed) in enumerate(tree.nodes):
+        frac = revealed / n_hidden if n_hidden else 1.0
         rec.set_time("expansion", sequence=k)
         rec.log(f"tree/nodes/{nid}", rr.GraphNodes([str(nid)], labels=[f"{label}\ng {g:.0f} h {h:.0f} r {frac:.0%}"]))
         if parent >= 0:
@@ -145,3 +142,58 @@ def _log_tree(rec: rr.RecordingStream, tree: TreeRecorder) -> None:
             nid = parents[nid]
         rec.set_time("expansion", sequence=len(tree.nodes))
         rec.log("tree/path", rr.GraphNodes([str(n) for n in reversed(path)], colors=[[220, 30, 40]] * len(path), radii=[6.0] * len(path)))
+
+
+def write_run_rrd(path: str | Path, log, cloud_stride: int = 4) -> None:
+    """A recording of a run from its MCAP log, on the robot's `time` timeline: the head clouds in
+    the world frame, the base, the world model of every view, the events and each plan."""
+    from bridge.recording import cloud_arrays
+    from perception.render import T_world_optical
+    from tamp.geometry import Pose2
+    from tamp.world import scene_from_dict
+
+    configs = log.topic("/tamp/config")
+    if not configs:
+        raise ValueError(f"{log.path}: not a tamp run recording (no /tamp/config)")
+    template = scene_from_dict(log.decode(configs[0])["scene"], f"{log.path}:/tamp/config")
+    rec = rr.RecordingStream("ario-tamp", recording_id=f"run-{template.name}")
+    rec.save(str(path))
+    rec.send_blueprint(rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(origin="run", name="robot and shelf"),
+                                                    rrb.Vertical(rrb.TextLogView(origin="events", name="events"), rrb.TextDocumentView(origin="plan", name="plan")),
+                                                    column_shares=[3, 2])))
+    clouds = {m.log_time_ns: m for m in log.topic("/head/points")}
+    worlds = log.topic("/tamp/world")
+    floor = template.workspace.min_m[2]
+    for k, msg in enumerate(log.topic("/tamp/view")):
+        v = log.decode(msg)
+        rec.set_time("time", duration=msg.log_time_ns / 1e9)
+        base = Pose2(*v["base"])
+        T = T_world_base(base)
+        rec.log("run/robot", rr.Arrows3D(origins=[T[:3, 3]], vectors=[T[:3, 0] * 0.3], labels=[f"pose {v['robot_pose']}"], colors=[60, 60, 200]))
+        if v["stamp_ns"] in clouds:
+            points, rgb = cloud_arrays(log.decode(clouds[v["stamp_ns"]]))
+            points, rgb = points[::cloud_stride, ::cloud_stride].reshape(-1, 3), rgb[::cloud_stride, ::cloud_stride].reshape(-1, 3)
+            ok = np.isfinite(points[:, 2])
+            Tc = T_world_optical(template.robot.head_camera, base)
+            rec.log("run/head_points", rr.Points3D(points[ok] @ Tc[:3, :3].T + Tc[:3, 3], colors=rgb[ok], radii=0.002))
+        if k < len(worlds):
+            world = scene_from_dict(log.decode(worlds[k]), f"{log.path}:/tamp/world")
+            if k == 0:
+                boards = board_boxes(world.workspace)
+                lo, hi = np.array([b[0] for b in boards]), np.array([b[1] for b in boards])
+                rec.log("run/boards", rr.Boxes3D(centers=(lo + hi) / 2, half_sizes=(hi - lo) / 2, colors=[205, 175, 125, 90]), static=True)
+            rec.log("run/objects", rr.Clear(recursive=True))
+            _log_objects(rec, floor, [(o.shape, o.pose) for o in world.objects], [o.id for o in world.objects], "run/objects")
+            if world.target.pose is not None:
+                _log_objects(rec, floor, [(world.target.shape, world.target.pose)], ["target"], "run/objects", colour=[220, 40, 30])
+    for msg in log.topic("/tamp/events"):
+        e = log.decode(msg)
+        rec.set_time("time", duration=msg.log_time_ns / 1e9)
+        rec.log("events", rr.TextLog(e["text"]))
+    for msg in log.topic("/tamp/plan"):
+        p = log.decode(msg)
+        rec.set_time("time", duration=msg.log_time_ns / 1e9)
+        steps = p.get("grasp", {}).get("actions", []) if not p["search"]["actions"] and p.get("grasp") else p["search"]["actions"]
+        lines = [f"{i + 1}. {a['type']} {a.get('object', '')} at pose {a['robot_pose']} ({a['time_s']:.0f} s)" for i, a in enumerate(steps)]
+        rec.log("plan", rr.TextDocument("\n".join(lines) or "nothing to do"))
+    rec.flush()

@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from tamp.errors import SceneError, TampError
+from tamp.errors import LogError, SceneError, TampError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Find and grasp a hidden object in a shelf (ario-tamp).")
 out = Console(soft_wrap=True)
@@ -25,7 +25,7 @@ def _root() -> None:
 
 def _fail(exc: TampError) -> None:
     err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-    raise typer.Exit(EXIT_BAD_INPUT if isinstance(exc, SceneError) else EXIT_RUNTIME)
+    raise typer.Exit(EXIT_BAD_INPUT if isinstance(exc, (SceneError, LogError)) else EXIT_RUNTIME)
 
 
 @app.command()
@@ -121,7 +121,7 @@ def plan(
     if rrd is not None:
         from bridge.viz import TreeRecorder
 
-        tree = TreeRecorder(problem.hidden.n)
+        tree = TreeRecorder()
     observers = [o for o in (progress, tree) if o is not None]
     on_expand = (lambda event: [o(event) for o in observers]) if observers else None
     result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed), on_expand=on_expand, timer=timer, reach=checker, problem=problem)
@@ -308,6 +308,9 @@ def simulate(
     seed: int = typer.Option(0, "--seed", help="seed of noise and planning"),
     planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
     times: str = typer.Option("fixed", "--times", help="search action times while running: fixed or motion"),
+    record: Path | None = typer.Option(None, "--record", help="the run's MCAP file (default runs/<scene>-<UTC time>.mcap)"),
+    no_record: bool = typer.Option(False, "--no-record", help="record nothing"),
+    rrd: Path | None = typer.Option(None, "--rrd", help="also write a rerun recording of the run (clouds, robot, world model, plans over time)"),
 ) -> None:
     """Closed loop on the simulated robot: the driver and the runtime as two processes on loopback zenoh."""
     import subprocess
@@ -328,15 +331,41 @@ def simulate(
     driver = subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--listen", str(port), "--speed", str(speed), "--seed", str(seed)])
     keys = Keys("ario")
     start = time.perf_counter()
+    if no_record and rrd is not None and record is None:
+        import tempfile
+
+        record = Path(tempfile.mkdtemp(prefix="tamp-run-")) / "run.mcap"  # the rerun file is made from it
+    recording = _open_recording(record, no_record and rrd is None, scene.name)
     try:
         with zenoh.open(loopback(connect_port=port)) as session:
             runtime = Runtime(session, keys, scene, RuntimeOptions(planner=planner, times=times, seed=seed), clock=sim_clock(session, keys),
-                              on_event=lambda line: out.print(line, highlight=False))
+                              on_event=lambda line: out.print(line, highlight=False), recording=recording)
             report = runtime.run()
     finally:
         driver.terminate()
         driver.wait(10)
-    _finish(report, scene.name, time.perf_counter() - start)
+        if recording is not None:
+            recording.close()
+    _finish(report, scene.name, time.perf_counter() - start, recording)
+    if rrd is not None and recording is not None:
+        from bridge.recording import read_log
+        from bridge.viz import write_run_rrd
+
+        write_run_rrd(rrd, read_log(recording.path))
+        out.print(f"rerun recording: {rrd}", highlight=False)
+
+
+def _open_recording(path: Path | None, off: bool, scene_name: str):
+    """The run's MCAP recording (None with --no-record)."""
+    if off:
+        return None
+    from datetime import datetime, timezone
+
+    from bridge.recording import RunRecording
+
+    if path is None:
+        path = Path("runs") / f"{scene_name}-{datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')}.mcap"
+    return RunRecording(path)
 
 
 @app.command()
@@ -347,6 +376,8 @@ def run(
     robot_name: str = typer.Option("ario", "--robot", help="the <robot> of the key space"),
     seed: int = typer.Option(0, "--seed", help="seed of planning"),
     planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
+    record: Path | None = typer.Option(None, "--record", help="the run's MCAP file (default runs/<scene>-<UTC time>.mcap)"),
+    no_record: bool = typer.Option(False, "--no-record", help="record nothing"),
 ) -> None:
     """The runtime as a zenoh node: find and grasp the target with whatever driver answers on the key space."""
     import zenoh
@@ -362,14 +393,84 @@ def run(
     except TampError as exc:
         _fail(exc)
         return
-    with zenoh.open(config) as session:
-        report = Runtime(session, Keys(robot_name), scene, RuntimeOptions(planner=planner, seed=seed), on_event=lambda line: out.print(line, highlight=False)).run()
-    _finish(report, scene.name, None)
+    recording = _open_recording(record, no_record, scene.name)
+    try:
+        with zenoh.open(config) as session:
+            report = Runtime(session, Keys(robot_name), scene, RuntimeOptions(planner=planner, seed=seed), on_event=lambda line: out.print(line, highlight=False),
+                             recording=recording).run()
+    finally:
+        if recording is not None:
+            recording.close()
+    _finish(report, scene.name, None, recording)
 
 
-def _finish(report, scene_name: str, wall_s: float | None) -> None:
+@app.command()
+def replan(
+    log_path: Path = typer.Argument(..., metavar="LOG.mcap", help="a recording of tamp run / simulate, or a ROS 2 bag in MCAP"),
+    at: float | None = typer.Option(None, "--at", help="log time, s: plan from the views up to it (default: a recording's first plan, a bag's last cloud)"),
+    scene_path: Path | None = typer.Option(None, "--scene", help="scene template (robot, shelf prior, target shape): required for a bag, replaces a recording's"),
+    planner: str | None = typer.Option(None, "--planner", help="proposed | greedy | astar (default: as recorded)"),
+    times: str | None = typer.Option(None, "--times", help="fixed | motion (default: as recorded)"),
+    time_limit: float | None = typer.Option(None, "--time-limit", help="planning time limit, s (default: as recorded)"),
+    seed: int | None = typer.Option(None, "--seed", help="seed (default: as recorded)"),
+    json_path: str | None = typer.Option(None, "--json", help="write the plan JSON here (- for stdout)"),
+    no_timing: bool = typer.Option(False, "--no-timing", help="leave wall-clock planning time out of the JSON (byte-stable output)"),
+    rrd: Path | None = typer.Option(None, "--rrd", help="write a rerun recording of the rebuilt scene, the plan and the search tree here"),
+    cloud_topic: str = typer.Option("/head/points", "--cloud-topic", help="sensor_msgs/msg/PointCloud2 topic"),
+    odom_topic: str = typer.Option("/odom", "--odom-topic", help="nav_msgs/msg/Odometry topic"),
+    tf_topic: str = typer.Option("/tf", "--tf-topic", help="tf2_msgs/msg/TFMessage topic (its static twin is <topic>_static)"),
+    world_frame: str = typer.Option("world", "--world-frame", help="the fixed frame of /tf (map, odom, ...)"),
+    base_frame: str = typer.Option("base_link", "--base-frame", help="the robot's base frame"),
+) -> None:
+    """Plan offline from a recorded run or a ROS 2 bag: rebuild the world model from the clouds and base poses, then plan."""
+    from bridge.recording import Topics
+    from bridge.replan import replan as replan_log
+    from tamp.planner import PLANNERS
+    from tamp.world import load_scene
+
+    if planner is not None and planner not in PLANNERS:
+        _fail(SceneError("--planner", "value", f"must be one of {', '.join(PLANNERS)}"))
+    if times is not None and times not in ("motion", "fixed"):
+        _fail(SceneError("--times", "value", "must be motion or fixed"))
+    topics = Topics(cloud=cloud_topic, odom=odom_topic, tf=tf_topic, tf_static=f"{tf_topic}_static", world_frame=world_frame, base_frame=base_frame)
+    tree = None
+    if rrd is not None:
+        from bridge.viz import TreeRecorder
+
+        tree = TreeRecorder()
+    try:
+        template = load_scene(scene_path) if scene_path is not None else None
+        result = replan_log(log_path, at, template, {"planner": planner, "times": times, "time_limit_s": time_limit, "seed": seed}, topics,
+                            on_expand=tree)
+    except TampError as exc:
+        _fail(exc)
+        return
+    for note in result.notes:
+        err.print(f"[yellow]note:[/] {note}", highlight=False)
+    plan = result.plan
+    if tree is not None:
+        from bridge.viz import write_plan_rrd
+
+        write_plan_rrd(rrd, result.problem, plan, tree)
+    text = plan.to_json(timing=not no_timing)
+    if json_path == "-":
+        sys.stdout.write(text)
+    else:
+        if json_path is not None:
+            Path(json_path).write_text(text)
+        _print_plan(plan)
+    err.print(f"planned from {result.views} view(s) up to {result.at_s:.3f} s of the log"
+              + ("" if result.matches is None else "; the same plan as the runtime made, byte for byte" if result.matches
+                 else "; it differs from the plan the runtime made then (options changed, or the time limit cut a search short)"), highlight=False)
+    if not plan.success and not (plan.grasp and plan.grasp.get("success")):
+        raise typer.Exit(EXIT_NO_PLAN)
+
+
+def _finish(report, scene_name: str, wall_s: float | None, recording=None) -> None:
     """The account of a run; exit 1 when no plan was found, 3 on a runtime fault."""
     r = report
+    if recording is not None:
+        out.print(f"recorded {recording.messages} messages to {recording.path} (tamp replan {recording.path} plans from it again)", highlight=False)
     out.print(
         f"[bold]{'grasped the target' if r.success else 'failed'}[/] on scene {scene_name}: "
         + (f"found after {r.found_s:.1f} s (the first plan expected {r.expected_found_s or 0:.1f} s), " if r.found_s is not None else "")
@@ -488,6 +589,8 @@ def _print_plan(result) -> None:
     s = result.stats
     if not result.success:
         out.print(f"[bold red]no plan[/] for scene {result.scene}: {result.reason}", highlight=False)
+    elif result.expected_time_s is None:
+        out.print(f"[bold]scene {result.scene}[/], planner {result.planner}: the target is in view; the grasp plan alone", highlight=False)
     else:
         out.print(f"[bold]scene {result.scene}[/], planner {result.planner}: expected time to find the target {result.expected_time_s:.1f} s", highlight=False)
     for i, a in enumerate(result.actions, start=1):
@@ -507,6 +610,8 @@ def _print_plan(result) -> None:
                 out.print(f"      {a['type']} {where} ({a['time_s']:.1f} s)", highlight=False)
         else:
             out.print(f"grasp: no plan ({g['reason']})", highlight=False)
+    if "nodes_expanded" not in s:
+        return
     out.print(
         f"[dim]{s['nodes_expanded']} nodes expanded, {s['nodes_generated']} generated, branching {s['branching_factor']:.1f}, "
         f"N_HT {s['hidden_poses']}, {s['motion_plans']} motion plans, planned in {s['planning_time_s']:.2f} s[/]",

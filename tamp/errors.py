@@ -48,3 +48,14 @@ class PerceptionError(TampError):
 
 class DriverError(TampError):
     """A robot driver did not answer, answered with an error, or was lost."""
+
+
+class LogError(TampError):
+    """A recorded log cannot be read or lacks what was asked of it: names the file and what is missing."""
+
+    def __init__(self, file: str | Path, problem: str) -> None:
+        self.file, self.problem = str(file), problem
+        super().__init__(f"{self.file}: {problem}")
+
+    def __reduce__(self):
+        return (type(self), (self.file, self.problem))

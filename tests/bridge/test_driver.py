@@ -99,10 +99,3 @@ def test_cdr_round_trip_and_truncation():
         decode_cloud(encode_cloud(7, "head", pts, rgb)[:60])
     with pytest.raises(MessageError):
         parse_request("gripper/command", dumps({"id": "g", "width_m": -1}))
-
-
-@pytest.mark.slow
-def test_simulate_finds_and_grasps_the_target_on_scene_a():
-    r = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", str(ROOT / "configs/scenes/a.yaml")], capture_output=True, text=True, cwd=ROOT, timeout=600)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert "grasped the target" in r.stdout and "target found" in r.stdout

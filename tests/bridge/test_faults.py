@@ -81,13 +81,20 @@ def test_a_lost_driver_ends_the_run_with_a_fault_after_the_bound():
 
 
 @pytest.mark.slow
-def test_tamp_run_grasps_the_target_with_a_separate_driver_process():
+def test_tamp_run_grasps_the_target_with_a_separate_driver_process(tmp_path):
     port = free_port()
     proc = _driver(port, speed=50.0)
     try:
-        r = subprocess.run([sys.executable, "-m", "tamp.cli", "run", str(SCENE), "--connect", str(port)], capture_output=True, text=True, cwd=ROOT, timeout=300)
+        r = subprocess.run([sys.executable, "-m", "tamp.cli", "run", str(SCENE), "--connect", str(port), "--record", str(tmp_path / "run.mcap")],
+                           capture_output=True, text=True, cwd=ROOT, timeout=300)
     finally:
         proc.terminate()
         proc.wait(10)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "grasped the target" in r.stdout
+    # The robot's clock is its odometry's: the account's times are the driver's, not zero.
+    from bridge.recording import read_log
+
+    log = read_log(tmp_path / "run.mcap")
+    events = [log.decode(m) for m in log.topic("/tamp/events")]
+    assert events[-1]["time_s"] > 1.0 and "grasped" in events[-1]["text"]

@@ -1,0 +1,171 @@
+"""Offline planning from a log (`tamp replan`): rebuild the world model from the recorded clouds
+and base poses up to a time, and plan from it.
+
+On our own recordings (`/tamp/config` present) the views, poses and planning inputs the runtime
+used are replayed through the same `WorldTracker` and `plan_view`, so the plan comes out byte
+for byte as the runtime made it, and is compared with the recorded one. A ROS 2 bag
+(`sensor_msgs/PointCloud2`, `nav_msgs/Odometry`, `/tf`) needs a scene template for the robot,
+the shelf prior and the target's shape; every cloud up to the time is a view, placed by /tf
+(world -> base -> cloud frame) or by odometry and the robot's head camera mount, in the frame of
+the base at the first cloud.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from bridge.recording import LogMessage, RunLog, TfTree, Topics, cloud_arrays, matrix, planar, read_log, stamp_ns
+from bridge.runtime import RuntimeOptions, banned_from_json, plan_view
+from perception.render import T_world_optical
+from perception.tracker import WorldTracker
+from tamp.errors import LogError
+from tamp.geometry import Pose2
+from tamp.plan import Plan
+from tamp.problem import SearchProblem
+from tamp.visibility import T_world_base
+from tamp.world import RobotPoses, Scene, scene_from_dict
+
+
+@dataclass(frozen=True, eq=False)
+class Replanned:
+    """A plan from a log and what it was made from."""
+
+    problem: SearchProblem
+    plan: Plan
+    at_s: float
+    """Log time of the last view used, s."""
+    views: int
+    recorded: str | None
+    """The plan JSON the runtime made from the same views (own recordings only)."""
+    notes: tuple[str, ...]
+
+    @property
+    def matches(self) -> bool | None:
+        """Whether the plan is byte for byte the recorded one (None: nothing to compare)."""
+        return None if self.recorded is None else self.plan.to_json(timing=False) == self.recorded
+
+
+def replan(path: str | Path, at_s: float | None = None, template: Scene | None = None, overrides: dict | None = None,
+           topics: Topics = Topics(), on_expand: Callable | None = None) -> Replanned:
+    """Plan from the state a log shows at `at_s` (log time, s; default: our recordings' first
+    plan, a bag's last cloud). `overrides` replace recorded RuntimeOptions fields."""
+    log = read_log(path)
+    notes = (f"{log.path}: {log.truncated}",) if log.truncated else ()
+    if log.topic("/tamp/config"):
+        return _replan_run(log, at_s, template, overrides or {}, on_expand, notes)
+    return _replan_bag(log, at_s, template, overrides or {}, topics, on_expand, notes)
+
+
+def _options(base: RuntimeOptions, overrides: dict) -> RuntimeOptions:
+    known = {f.name for f in fields(RuntimeOptions)}
+    return RuntimeOptions(**{**{k: getattr(base, k) for k in known}, **{k: v for k, v in overrides.items() if v is not None}})
+
+
+def _cloud(log: RunLog, msg: LogMessage):
+    decoded = log.decode(msg)
+    try:
+        points, rgb = cloud_arrays(decoded)
+    except ValueError as exc:
+        raise LogError(log.path, f"{msg.topic} at {msg.log_time_ns / 1e9:.3f} s: {exc}") from None
+    return decoded, points, rgb
+
+
+def _replan_run(log: RunLog, at_s, template, overrides, on_expand, notes) -> Replanned:
+    config = log.decode(log.topic("/tamp/config")[0])
+    if template is None:
+        template = scene_from_dict(config["scene"], f"{log.path}:/tamp/config", base_dir=Path.cwd())
+    options = _options(RuntimeOptions(**config["options"]), overrides)
+    requests = [(m.log_time_ns, log.decode(m)) for m in log.topic("/tamp/plan_request")]
+    plans = [m.data.decode() for m in log.topic("/tamp/plan")]
+    if not requests:
+        raise LogError(log.path, "the run made no plan (no /tamp/plan_request messages)")
+    if at_s is None:
+        chosen = 0
+    else:
+        before = [i for i, (t, _) in enumerate(requests) if t <= at_s * 1e9]
+        if not before:
+            raise LogError(log.path, f"no plan at or before {at_s:.3f} s (the first is at {requests[0][0] / 1e9:.3f} s)")
+        chosen = before[-1]
+    request = requests[chosen][1]
+    views = [log.decode(m) for m in log.topic("/tamp/view")][: request["view"] + 1]
+    clouds = {m.log_time_ns: m for m in log.topic("/head/points")}
+    tracker = WorldTracker(template, options.seed, options.prior_margin_m)
+    scene = None
+    for v in views:
+        msg = clouds.get(v["stamp_ns"])
+        if msg is None:
+            raise LogError(log.path, f"view {v['view']}: its cloud (stamp {v['stamp_ns']} ns) is not on /head/points")
+        _, points, rgb = _cloud(log, msg)
+        base = Pose2(*v["base"])
+        _, scene, _, _ = tracker.perceive(points, rgb, T_world_optical(template.robot.head_camera, base))
+        current = tracker.pose_index(base)
+        if current != v["robot_pose"]:
+            raise LogError(log.path, f"view {v['view']}: the base {base} is candidate {current} here, {v['robot_pose']} in the run")
+        tracker.look(scene, current)
+    if scene is None:
+        raise LogError(log.path, "no /tamp/view message before the plan")
+    problem, plan = plan_view(scene, RobotPoses(tracker.poses.poses, request["robot_pose"]), tracker.seen, request["grasping"],
+                              banned_from_json(request["banned"]), options, tracker.workspace, on_expand)
+    recorded = plans[chosen] if chosen < len(plans) else None
+    return Replanned(problem, plan, requests[chosen][0] / 1e9, len(views), recorded, notes)
+
+
+def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expand, notes) -> Replanned:
+    if template is None:
+        raise LogError(log.path, "a ROS 2 bag says nothing of the robot, the shelf or the target: pass --scene SCENE.yaml")
+    clouds = log.topic(topics.cloud)
+    if not clouds:
+        raise LogError(log.path, f"no point clouds on {topics.cloud} (the log has: {log.summary()}); name the topic with --cloud-topic")
+    if at_s is not None:
+        clouds = [m for m in clouds if m.log_time_ns <= at_s * 1e9]
+        if not clouds:
+            raise LogError(log.path, f"no point cloud on {topics.cloud} at or before {at_s:.3f} s")
+    tf = TfTree()
+    for topic, static in ((topics.tf, False), (topics.tf_static, True)):
+        for m in log.topic(topic):
+            tf.add(log.decode(m), static)
+    odom = sorted(((stamp_ns(d), d) for d in (log.decode(m) for m in log.topic(topics.odom))), key=lambda x: x[0])
+    notes = list(notes)
+    head = template.robot.head_camera
+    T_base_head = T_world_optical(head, Pose2(0.0, 0.0, 0.0))
+
+    def base_at(t_ns: int) -> np.ndarray:
+        T = tf.lookup(topics.world_frame, topics.base_frame, t_ns) if tf else None
+        if T is not None:
+            return T
+        if not odom:
+            raise LogError(log.path, f"no base pose at {t_ns / 1e9:.3f} s: /tf has no {topics.world_frame} -> {topics.base_frame} "
+                           f"and there is no odometry on {topics.odom} (the log has: {log.summary()})")
+        before = [d for s, d in odom if s <= t_ns] or [odom[0][1]]
+        p, q = before[-1].pose.pose.position, before[-1].pose.pose.orientation
+        return matrix((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+
+    options = _options(RuntimeOptions(), overrides)
+    tracker = WorldTracker(template, options.seed, options.prior_margin_m)
+    T_start_inv = None
+    scene = obs = None
+    current = 0
+    for m in clouds:
+        msg, points, rgb = _cloud(log, m)
+        t = stamp_ns(msg)
+        frame = msg.header.frame_id.lstrip("/")
+        B = base_at(t)
+        if T_start_inv is None:
+            T_start_inv = np.linalg.inv(B)
+        base = planar(T_start_inv @ B)
+        T_base_cloud = tf.lookup(topics.base_frame, frame, t) if tf else None
+        if T_base_cloud is None:
+            T_base_cloud = T_base_head
+            note = f"the cloud frame {frame!r} is not connected to {topics.base_frame} in /tf: taken as the head camera's optical frame"
+            if note not in notes:
+                notes.append(note)
+        obs, scene, _, _ = tracker.perceive(points, rgb, T_world_base(base) @ T_base_cloud)
+        current = tracker.pose_index(base)
+        tracker.look(scene, current)
+    problem, plan = plan_view(scene, RobotPoses(tracker.poses.poses, current), tracker.seen, obs.target_pose is not None, set(), options,
+                              tracker.workspace, on_expand)
+    return Replanned(problem, plan, clouds[-1].log_time_ns / 1e9, len(clouds), None, tuple(notes))

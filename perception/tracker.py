@@ -1,0 +1,83 @@
+"""The world model over a run's views (thesis 4.4): the first view fixes the shelf cell, the
+voxel grid and the robot pose candidates; every view gives the objects and the target if it is
+in sight, and adds what it saw empty to the space no later plan needs to look at again.
+
+The runtime and `tamp replan` both go through this class, so replaying a run's clouds with
+the poses it placed them at rebuilds its world model bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from perception.render import TARGET_RGB, T_world_optical, camera_for
+from perception.workspace import WorkspacePrior
+from perception.world_model import Observation, observe, scene_from_observation, target_model
+from tamp.geometry import Pose2, canonical_pose
+from tamp.problem import visibility_model
+from tamp.world import RobotPoses, Scene, Workspace, robot_pose_candidates
+
+SAME_POSE_M = 0.01
+"""A view pose within this of a candidate is taken from that candidate, m."""
+SAME_POSE_DEG = 1.0
+
+
+class WorldTracker:
+    """Views in, a `Scene` and the space seen empty out."""
+
+    def __init__(self, template: Scene, seed: int, prior_margin_m: float) -> None:
+        self.template = template
+        self.seed = seed
+        self.prior = WorkspacePrior.around(template.workspace, prior_margin_m)
+        self.workspace: Workspace | None = None
+        """The cell the first view found; every later view keeps its grid."""
+        self.poses: RobotPoses | None = None
+        """Robot pose candidates, from the first view's objects."""
+        self.seen: np.ndarray | None = None
+        """Voxels (nx, ny, nl) some view has seen empty."""
+        self._target = None
+
+    def place(self, points_optical: np.ndarray, T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A cloud's valid points in the world frame, and the mask of them in the (h, w) image."""
+        ok = np.isfinite(points_optical[..., 2])
+        T = T_world_camera
+        return points_optical[ok].astype(np.float64) @ T[:3, :3].T + T[:3, 3], ok
+
+    def perceive(self, points_optical: np.ndarray, rgb: np.ndarray, T_world_camera: np.ndarray) -> tuple[Observation, Scene, np.ndarray, np.ndarray]:
+        """One view (`T_world_camera`: the cloud's optical frame in the world): its observation, the
+        scene it gives, and its valid points in the world frame with their colours."""
+        points_world, ok = self.place(points_optical, T_world_camera)
+        if self._target is None:
+            # The target's look from a reference view of it alone (thesis 1.2: known a priori).
+            start_T = T_world_optical(self.template.robot.head_camera, Pose2(0.0, 0.0, 0.0))
+            cam = camera_for(self.template.robot.head_camera, self.template.workspace, [])
+            self._target = target_model(self.template.workspace, self.template.target.shape, TARGET_RGB, cam, start_T)
+        obs = observe(points_world, rgb[ok].astype(float), T_world_camera[:3, 3], self.prior, self.template.workspace.voxel_m, self._target,
+                      self.template.target.shape, np.random.default_rng(self.seed), self.template.robot.planning.yaw_step_deg,
+                      workspace=self.workspace)
+        if self.workspace is None:
+            self.workspace = obs.workspace
+        scene = scene_from_observation(obs, self.template, name=f"{self.template.name}-run")
+        if self.poses is None:
+            p = self.template.robot.planning
+            self.poses = robot_pose_candidates(self.workspace, scene.objects, p.n_poses, p.d_wr_m)
+        return obs, scene, points_world, rgb[ok]
+
+    def look(self, scene: Scene, robot_pose: int) -> np.ndarray:
+        """Add what the view from candidate `robot_pose` saw empty; returns the space seen so far."""
+        vis = visibility_model(scene, RobotPoses(self.poses.poses, robot_pose))
+        visible = vis.view(robot_pose, [(o.shape, o.pose) for o in scene.objects]).visible
+        self.seen = visible if self.seen is None else self.seen | visible
+        return self.seen
+
+    def pose_index(self, pose: Pose2) -> int:
+        """The candidate the robot stands at, appending `pose` as one when it stands at none
+        (a log from another system need not stop at our candidates)."""
+        for i, p in enumerate(self.poses.poses):
+            if math.hypot(p.x_m - pose.x_m, p.y_m - pose.y_m) <= SAME_POSE_M and abs((p.yaw_deg - pose.yaw_deg + 180) % 360 - 180) <= SAME_POSE_DEG:
+                return i
+        self.poses = RobotPoses(self.poses.poses + (canonical_pose(pose.x_m, pose.y_m, pose.yaw_deg),), self.poses.start)
+        return len(self.poses.poses) - 1
+

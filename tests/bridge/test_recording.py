@@ -1,0 +1,315 @@
+"""MCAP recordings of runs and offline planning from them: a simulated run's file read back on
+every channel (by our reader and by mcap's own), `tamp replan` reproducing each of the runtime's
+plans byte for byte, a ROS 2 bag written here with mcap's ROS 2 writer planned from, and clear
+errors for killed, truncated and incomplete logs."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from bridge.recording import RunRecording, TfTree, cloud_arrays, matrix, planar, read_log
+from bridge.replan import replan
+from bridge.schema import decode_cloud, encode_cloud, encode_odometry
+from tamp.errors import LogError
+from tamp.geometry import Pose2
+from tests.conftest import ROOT
+
+SCENE_A = ROOT / "configs/scenes/a.yaml"
+
+
+# -- a simulated run ---------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def run_a(tmp_path_factory):
+    path = tmp_path_factory.mktemp("run") / "a.mcap"
+    r = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", str(SCENE_A), "--record", str(path)], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    return r, path
+
+
+@pytest.mark.slow
+def test_simulate_grasps_the_target_and_records_every_channel(run_a):
+    r, path = run_a
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "grasped the target" in r.stdout and "target found" in r.stdout and str(path) in r.stdout
+    log = read_log(path)
+    assert log.truncated is None
+    expected = {"/odom", "/joint_states", "/head/points", "/tf", "/tf_static", "/tamp/config", "/tamp/commands", "/tamp/status", "/tamp/events",
+                "/tamp/plan", "/tamp/plan_request", "/tamp/view", "/tamp/world", "/foxglove/tf", "/foxglove/scene", "/foxglove/points"}
+    assert expected <= set(log.messages)
+    decoded = {t: [log.decode(m) for m in ms] for t, ms in log.messages.items()}  # every message of every channel decodes
+    # mcap's own reader, through the file's summary and index, sees the same messages.
+    with open(path, "rb") as f:
+        theirs = [(ch.topic, msg.log_time) for _, ch, msg in make_reader(f).iter_messages()]
+    with open(path, "rb") as f:  # and its ROS 2 decoder reads the ROS channels from their message definitions
+        ros = [m for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/odom", "/tf", "/head/points"])]
+    assert len(ros) == len(log.topic("/odom")) + len(log.topic("/tf")) + len(log.topic("/head/points"))
+    ours = sorted((t, m.log_time_ns) for t, ms in log.messages.items() for m in ms)
+    assert sorted(theirs) == ours
+    # The streams are the driver's bytes as received: the clouds decode with our wire decoder too.
+    for m in log.topic("/head/points"):
+        stamp, frame, points, rgb = decode_cloud(m.data)
+        assert stamp == m.log_time_ns and frame == "head_camera_optical"
+        p2, c2 = cloud_arrays(log.decode(m))
+        assert np.array_equal(points, p2, equal_nan=True) and np.array_equal(rgb, c2)
+    # One view per world model, one /tf per view with the base the runtime placed the cloud at.
+    views = decoded["/tamp/view"]
+    assert len(views) == len(decoded["/tamp/world"]) == len(decoded["/tf"]) == len(decoded["/foxglove/scene"])
+    for v, tf in zip(views, decoded["/tf"]):
+        t = tf.transforms[0]
+        assert (t.header.frame_id, t.child_frame_id) == ("world", "base_link")
+        pose = planar(matrix((t.transform.translation.x, t.transform.translation.y, 0.0),
+                             (t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z, t.transform.rotation.w)))
+        assert math.hypot(pose.x_m - v["base"][0], pose.y_m - v["base"][1]) < 1e-9 and abs((pose.yaw_deg - v["base"][2] + 180) % 360 - 180) < 1e-6
+    assert decoded["/tamp/status"][-1]["phase"] == "done"
+    assert all(c["reply"] is not None and c["reply"]["ok"] for c in decoded["/tamp/commands"])
+    assert len(decoded["/tamp/plan"]) == len(decoded["/tamp/plan_request"]) >= 2
+    assert decoded["/tamp/config"][0]["format"] == "tamp-run/1"
+    stamps = [m.log_time_ns for m in log.topic("/odom")]
+    assert stamps == sorted(stamps) and stamps[-1] > 0  # simulated time advances
+    assert decoded["/foxglove/points"][0]["point_stride"] == 16 and decoded["/foxglove/scene"][0]["entities"]
+
+
+@pytest.mark.slow
+def test_replan_reproduces_every_plan_of_the_run_byte_for_byte(run_a):
+    r, path = run_a
+    log = read_log(path)
+    recorded = [m.data.decode() for m in log.topic("/tamp/plan")]
+    for k, m in enumerate(log.topic("/tamp/plan_request")):
+        result = replan(path, at_s=m.log_time_ns / 1e9)
+        assert result.plan.to_json(timing=False) == recorded[k], f"plan {k}"
+        assert result.matches
+    # The command: the first plan's JSON on stdout, identical to the one the runtime published.
+    cli = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(path), "--json", "-", "--no-timing"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert cli.returncode == 0, cli.stderr
+    assert cli.stdout == recorded[0] and "byte for byte" in cli.stderr
+    # Another planner from the same views is a different plan, and says so.
+    other = replan(path, overrides={"planner": "greedy"})
+    assert json.loads(other.plan.to_json())["planner"] == "greedy" and other.matches is False
+
+
+@pytest.mark.slow
+def test_the_run_converts_to_a_rerun_recording(run_a, tmp_path):
+    from rerun.chunk import RrdReader
+
+    from bridge.viz import write_run_rrd
+
+    _, path = run_a
+    rrd = tmp_path / "run.rrd"
+    write_run_rrd(rrd, read_log(path))
+    entities = {str(c.entity_path) for c in RrdReader(str(rrd)).store().stream().to_chunks()}
+    assert {"/run/head_points", "/run/robot", "/run/boards", "/events", "/plan"} <= entities
+    assert any(e.startswith("/run/objects/") for e in entities)
+
+
+# -- killed and truncated files -------------------------------------------------------------------
+
+_WRITER = """
+import sys, time
+import numpy as np
+from bridge.recording import RunRecording
+from bridge.schema import encode_cloud
+rec = RunRecording(sys.argv[1])
+rec.config({"options": {}, "scene": {}, "robot": "ario"})
+for k in range(int(sys.argv[2])):
+    pts = np.full((480, 640, 3), float(k), dtype=np.float32)
+    rec.ros("/head/points", "sensor_msgs/msg/PointCloud2", encode_cloud(k, "head_camera_optical", pts, np.zeros((480, 640, 3), np.uint8)), k)
+print("written", flush=True)
+time.sleep(60)
+"""
+
+
+def test_a_killed_recorder_leaves_every_complete_chunk_readable(tmp_path):
+    path = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(path), "6"], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        assert proc.stdout.readline().strip() == "written"
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    log = read_log(path)
+    assert log.truncated is not None  # no footer: the writer never finished
+    clouds = log.topic("/head/points")
+    # A cloud (4.9 MB) fills a chunk by itself: every cloud but possibly the last is on disk.
+    assert len(clouds) >= 5
+    for k, m in enumerate(clouds):
+        assert decode_cloud(m.data)[0] == k and float(decode_cloud(m.data)[2][0, 0, 0]) == k
+
+
+def test_a_file_cut_in_a_chunk_reads_the_chunks_before_it(tmp_path):
+    full = tmp_path / "full.mcap"
+    rec = RunRecording(full, chunk_bytes=100_000)
+    rng = np.random.default_rng(0)
+    for k in range(40):
+        rec.ros("/odom", "nav_msgs/msg/Odometry", encode_odometry(k * 10**8, 0.01 * k, 0.0, 0.0), k * 10**8)
+        rec.json("/tamp/status", "tamp.Status", {"phase": "act", "k": k, "pad": rng.bytes(30_000).hex()}, k * 10**8)  # incompressible
+    rec.close()
+    data = full.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    whole, part = read_log(full), read_log(cut)
+    assert whole.truncated is None and part.truncated is not None
+    n = len(part.topic("/tamp/status"))
+    assert 0 < n < 40
+    assert [m.data for m in part.topic("/tamp/status")] == [m.data for m in whole.topic("/tamp/status")[:n]]
+    (tmp_path / "short.mcap").write_bytes(data[:10])
+    with pytest.raises(LogError, match="short.mcap: is not a readable MCAP file"):
+        read_log(tmp_path / "short.mcap")
+
+
+# -- ROS 2 bags ---------------------------------------------------------------------------------------
+
+def _bag(path, views: list, with_tf: bool, cloud_topic: str = "/camera/depth/points", clouds: bool = True):
+    """A bag as `ros2 bag record` writes it, with mcap's ROS 2 writer (not ours): head clouds of
+    scene a rendered with noise from base poses in the scene's frame (a Pose2, or the index of a
+    candidate), odometry, and (optionally) /tf in a `map` frame where the scene's origin is at
+    (1.5, -0.7, 30 deg)."""
+    from mcap_ros2.writer import Writer as Ros2Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from perception.render import T_BODY_OPTICAL, SensorNoise, T_world_optical, camera_for, render_items
+    from tamp.problem import build_problem
+    from tamp.visibility import T_world_base, transform_from_xyz_rpy
+    from tamp.world import load_scene
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    scene = load_scene(SCENE_A)
+    poses = build_problem(scene).robot_poses
+    cam = scene.robot.head_camera
+    camera = camera_for(cam, scene.workspace, render_items([(o.id, o.shape, o.pose) for o in scene.objects], (scene.target.shape, scene.target.pose)))
+    T_map_start = T_world_base(Pose2(1.5, -0.7, 30.0))
+    with open(path, "wb") as f:
+        w = Ros2Writer(f)
+        schema = {t: w.register_msgdef(t, ts.generate_msgdef(t, ros_version=2)[0])
+                  for t in ("sensor_msgs/msg/PointCloud2", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage")}
+
+        def stamp(t_ns):
+            return {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9}
+
+        def tf_item(t_ns, parent, child, T):
+            from bridge.recording import _quaternion
+
+            x, y, z, qw = _quaternion(T[:3, :3])
+            return {"header": {"stamp": stamp(t_ns), "frame_id": parent}, "child_frame_id": child,
+                    "transform": {"translation": {"x": T[0, 3], "y": T[1, 3], "z": T[2, 3]}, "rotation": {"x": x, "y": y, "z": z, "w": qw}}}
+
+        if with_tf:
+            mount = transform_from_xyz_rpy(cam.xyz_m, cam.rpy_deg)
+            w.write_message("/tf_static", schema["tf2_msgs/msg/TFMessage"], {"transforms": [
+                tf_item(0, "base_link", "head_camera_link", mount), tf_item(0, "head_camera_link", "head_optical", T_BODY_OPTICAL)]}, 0, 0)
+        for k, view in enumerate(views):
+            base = poses.poses[view] if isinstance(view, int) else view
+            t_ns = (k + 1) * 5 * 10**9
+            T_map_base = T_map_start @ T_world_base(base)
+            if with_tf:
+                w.write_message("/tf", schema["tf2_msgs/msg/TFMessage"], {"transforms": [tf_item(t_ns, "map", "base_link", T_map_base)]}, t_ns, t_ns)
+            b = planar(T_map_base)
+            q = {"x": 0.0, "y": 0.0, "z": math.sin(math.radians(b.yaw_deg) / 2), "w": math.cos(math.radians(b.yaw_deg) / 2)}
+            w.write_message("/odom", schema["nav_msgs/msg/Odometry"], {
+                "header": {"stamp": stamp(t_ns), "frame_id": "odom"}, "child_frame_id": "base_link",
+                "pose": {"pose": {"position": {"x": b.x_m, "y": b.y_m, "z": 0.0}, "orientation": q}, "covariance": [0.0] * 36},
+                "twist": {"twist": {"linear": {"x": 0.0, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}, "covariance": [0.0] * 36}}, t_ns, t_ns)
+            if not clouds:
+                continue
+            frame = camera.render(T_world_optical(cam, base), np.random.default_rng(k), SensorNoise())
+            cdr = encode_cloud(t_ns, "head_optical" if with_tf else "camera", frame.points, frame.rgb)
+            msg = ts.deserialize_cdr(cdr, "sensor_msgs/msg/PointCloud2")
+            w.write_message(cloud_topic, schema["sensor_msgs/msg/PointCloud2"], {
+                "header": {"stamp": stamp(t_ns), "frame_id": msg.header.frame_id}, "height": msg.height, "width": msg.width,
+                "fields": [{"name": p.name, "offset": p.offset, "datatype": p.datatype, "count": p.count} for p in msg.fields],
+                "is_bigendian": False, "point_step": msg.point_step, "row_step": msg.row_step, "data": bytes(msg.data), "is_dense": False}, t_ns, t_ns)
+        w.finish()
+    return scene, poses
+
+
+@pytest.mark.parametrize("with_tf", [True, False], ids=["tf", "odometry-only"])
+def test_a_ros2_bag_is_planned_from(tmp_path, with_tf):
+    from bridge.recording import Topics
+    from tamp.world import load_scene
+
+    path = tmp_path / "bag.mcap"
+    truth, poses = _bag(path, [Pose2(0.0, 0.0, 0.0), 0], with_tf)  # the scene's origin, then candidate 0
+    result = replan(path, template=load_scene(SCENE_A), topics=Topics(cloud="/camera/depth/points", world_frame="map"))
+    # The world model in the frame of the first cloud's base is the scene's ground truth.
+    scene = result.problem.scene
+    assert len(scene.objects) == len(truth.objects)
+    for o in truth.objects:
+        d = min(math.hypot(p.pose.x_m - o.pose.x_m, p.pose.y_m - o.pose.y_m) for p in scene.objects)
+        assert d < 0.01, (o.id, d)
+    # The last view stands at candidate 0: the planner plans from there.
+    assert result.views == 2 and result.problem.robot_poses.start == 0
+    assert result.plan.success or (result.plan.grasp and result.plan.grasp["success"])
+    assert any("head camera" in n for n in result.notes) != with_tf  # no tf: clouds are taken in the head camera's frame
+
+
+def test_bad_logs_get_one_clear_error(tmp_path):
+    bag = tmp_path / "no-clouds.mcap"
+    _bag(bag, [0], with_tf=False, clouds=False)
+    r = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(bag), "--scene", str(SCENE_A)], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 2
+    assert "no-clouds.mcap: no point clouds on /head/points" in r.stderr and "/odom (1 x nav_msgs/msg/Odometry)" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(bag)], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 2 and "pass --scene" in r.stderr
+    (tmp_path / "junk.mcap").write_bytes(b"not an mcap file at all")
+    r = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(tmp_path / "junk.mcap")], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 2 and "junk.mcap: is not a readable MCAP file" in r.stderr
+    assert r.stderr.count("error:") == 1 and "Traceback" not in r.stderr
+
+
+def test_tf_lookups_compose_and_invert():
+    from tamp.visibility import transform_from_xyz_rpy
+
+    class _T:  # the attributes of a decoded TFMessage
+        def __init__(self, parent, child, t_ns, T):
+            from bridge.recording import _quaternion
+
+            x, y, z, w = _quaternion(T[:3, :3])
+            self.header = type("H", (), {"frame_id": parent, "stamp": type("S", (), {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9})})
+            self.child_frame_id = child
+            self.transform = type("X", (), {"translation": type("V", (), dict(zip("xyz", T[:3, 3])))(),
+                                            "rotation": type("Q", (), {"x": x, "y": y, "z": z, "w": w})()})
+
+    A = transform_from_xyz_rpy((1.0, 2.0, 0.0), (0.0, 0.0, 90.0))
+    B = transform_from_xyz_rpy((0.1, 0.0, 1.2), (0.0, 20.0, 0.0))
+    A2 = transform_from_xyz_rpy((3.0, 2.0, 0.0), (0.0, 0.0, 0.0))
+    tree = TfTree()
+    tree.add(type("M", (), {"transforms": [_T("map", "base", 10**9, A)]}), static=False)
+    tree.add(type("M", (), {"transforms": [_T("map", "base", 3 * 10**9, A2)]}), static=False)
+    tree.add(type("M", (), {"transforms": [_T("base", "cam", 0, B)]}), static=True)
+    assert np.allclose(tree.lookup("map", "cam", 2 * 10**9), A @ B)  # the transform in force at 2 s
+    assert np.allclose(tree.lookup("map", "cam", 4 * 10**9), A2 @ B)
+    assert np.allclose(tree.lookup("cam", "map", 2 * 10**9), np.linalg.inv(A @ B))
+    assert tree.lookup("map", "cam", 0) is None and tree.lookup("map", "nowhere", 2 * 10**9) is None
+
+
+def test_recording_round_trips_every_kind_of_message(tmp_path):
+    path = tmp_path / "r.mcap"
+    rec = RunRecording(path)
+    rec.config({"options": {"seed": 3}, "scene": {"name": "x"}, "robot": "ario"})
+    odom = encode_odometry(5 * 10**9, 0.25, -0.5, 0.3)
+    rec.ros("/odom", "nav_msgs/msg/Odometry", odom, 5 * 10**9)
+    rec.tf(6 * 10**9, [("world", "base_link", matrix((0.25, -0.5, 0.0), (0.0, 0.0, math.sin(0.15), math.cos(0.15))))])
+    rec.json("/tamp/status", "tamp.Status", {"phase": "plan"}, 7 * 10**9)
+    rec.json("/tamp/plan", "tamp.Plan", '{"format":"tamp-plan/1"}', 8 * 10**9)
+    rec.close()
+    log = read_log(path)
+    o = log.decode(log.topic("/odom")[0])
+    assert log.topic("/odom")[0].data == odom and (o.pose.pose.position.x, o.pose.pose.position.y) == (0.25, -0.5)
+    t = log.decode(log.topic("/tf")[0]).transforms[0]
+    assert abs(planar(matrix((t.transform.translation.x, 0, 0), (t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z, t.transform.rotation.w))).yaw_deg
+               - math.degrees(0.3)) < 1e-9
+    assert log.decode(log.topic("/tamp/status")[0]) == {"phase": "plan"}
+    assert log.topic("/tamp/plan")[0].data == b'{"format":"tamp-plan/1"}'
+    assert log.decode(log.topic("/tamp/config")[0])["options"] == {"seed": 3}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        assert json.loads(next(reader.iter_metadata()).metadata["options"]) == {"seed": 3}
+        assert {s.name for s in reader.get_summary().schemas.values()} >= {"nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage", "tamp.Status"}
