@@ -484,7 +484,9 @@ class Runtime:
     def _record_config(self) -> None:
         scene = scene_to_dict(self.template)
         scene["robot"] = str(self.template.robot.source)
-        self.recording.config({"options": asdict(self.options), "scene": scene, "robot": self.keys.robot})
+        robot_file = self.template.robot.source
+        self.recording.config({"options": asdict(self.options), "scene": scene, "robot": self.keys.robot,
+                               "robot_file": {"path": str(robot_file), "text": robot_file.read_text() if robot_file.is_file() else None}})
         T_base_optical = T_world_optical(self.robot.head_camera, Pose2(0.0, 0.0, 0.0))
         self.recording.tf(0, [(foxglove.BASE_FRAME, "head_camera_optical", T_base_optical)], static=True)
 

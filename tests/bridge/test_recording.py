@@ -72,7 +72,9 @@ def test_simulate_grasps_the_target_and_records_every_channel(run_a):
     assert decoded["/tamp/status"][-1]["phase"] == "done"
     assert all(c["reply"] is not None and c["reply"]["ok"] for c in decoded["/tamp/commands"])
     assert len(decoded["/tamp/plan"]) == len(decoded["/tamp/plan_request"]) >= 2
-    assert decoded["/tamp/config"][0]["format"] == "tamp-run/1"
+    config = decoded["/tamp/config"][0]
+    assert config["format"] == "tamp-run/1" and config["options"]["seed"] == 0 and config["scene"]["name"] == "a"
+    assert "head_camera" in config["robot_file"]["text"]  # the resolved robot config travels with the run
     stamps = [m.log_time_ns for m in log.topic("/odom")]
     assert stamps == sorted(stamps) and stamps[-1] > 0  # simulated time advances
     assert decoded["/foxglove/points"][0]["point_stride"] == 16 and decoded["/foxglove/scene"][0]["entities"]
