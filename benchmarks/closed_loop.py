@@ -1,7 +1,7 @@
 """The closed loop on the simulated robot over loopback zenoh: scenes x seeded re-placements,
 noise on; plus command round-trip latency and a 640x480 cloud stream at 10 Hz.
 
-Run: .venv/bin/python benchmarks/closed_loop.py [--trials 10] [--out docs/closed-loop.md]
+Run: .venv/bin/python benchmarks/closed_loop.py [--trials 10] [--out docs/closed-loop.md] [--record DIR]
 Each trial: `tamp sim-driver` in its own process on its own port with the trial's scene (the
 thesis's re-placement, trial_scene), the runtime in this process. Reports success, robot time to
 find and to hold the target against the first plan's expectation, and re-plans.
@@ -26,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 import zenoh  # noqa: E402
 
 from bridge.config import free_port, loopback  # noqa: E402
+from bridge.recording import RunRecording  # noqa: E402
 from bridge.runtime import Runtime, RuntimeOptions, sim_clock  # noqa: E402
 from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
 from tamp.benchmark import trial_scene  # noqa: E402
@@ -39,7 +40,7 @@ def _start_driver(scene_path: Path, port: int, speed: float, seed: int) -> subpr
                             stderr=subprocess.DEVNULL)
 
 
-def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int = 30) -> dict:
+def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int = 30, record_dir: Path | None = None) -> dict:
     placed = trial_scene(scene, trial, 0, "search")
     path = tmp / f"{scene.name}-{trial}.yaml"
     data = scene_to_dict(placed)
@@ -48,13 +49,17 @@ def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int 
     port = free_port()
     proc = _start_driver(path, port, 50.0, trial)
     start = time.perf_counter()
+    recording = RunRecording(record_dir / f"{scene.name}-{trial}.mcap") if record_dir is not None else None
     try:
         with zenoh.open(loopback(connect_port=port)) as session:
-            rt = Runtime(session, KEYS, placed, RuntimeOptions(seed=trial, time_limit_s=time_limit_s, max_steps=max_steps), clock=sim_clock(session, KEYS))
+            rt = Runtime(session, KEYS, placed, RuntimeOptions(seed=trial, time_limit_s=time_limit_s, max_steps=max_steps), clock=sim_clock(session, KEYS),
+                         recording=recording)
             r = rt.run()
     finally:
         proc.terminate()
         proc.wait(10)
+        if recording is not None:
+            recording.close()
     return {"scene": scene.name, "trial": trial, "success": r.success, "reason": r.reason, "found_s": r.found_s, "grasped_s": r.grasped_s,
             "expected_found_s": r.expected_found_s, "replans": r.replans, "wall_s": time.perf_counter() - start}
 
@@ -106,13 +111,14 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=30.0, help="per planning call, s")
     ap.add_argument("--max-steps", type=int, default=20, help="actions per run before it gives up")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--record", type=Path, default=None, help="keep each trial's MCAP recording in this folder (tamp replan reads them)")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as d:
         for name in args.scenes.split(","):
             scene = load_scene(ROOT / "configs/scenes" / f"{name}.yaml")
             for trial in range(args.trials):
-                row = run_trial(scene, trial, Path(d), args.time_limit, args.max_steps)
+                row = run_trial(scene, trial, Path(d), args.time_limit, args.max_steps, args.record)
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
     ok = [r for r in rows if r["success"]]

@@ -105,7 +105,7 @@ def _replan_run(log: RunLog, at_s, template, overrides, on_expand, notes) -> Rep
         current = tracker.pose_index(base)
         if current != v["robot_pose"]:
             raise LogError(log.path, f"view {v['view']}: the base {base} is candidate {current} here, {v['robot_pose']} in the run")
-        tracker.look(scene, current)
+        tracker.look(scene, base)
     if scene is None:
         raise LogError(log.path, "no /tamp/view message before the plan")
     problem, plan = plan_view(scene, RobotPoses(tracker.poses.poses, request["robot_pose"]), tracker.seen, request["grasping"],
@@ -165,7 +165,7 @@ def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expan
                 notes.append(note)
         obs, scene, _, _ = tracker.perceive(points, rgb, T_world_base(base) @ T_base_cloud)
         current = tracker.pose_index(base)
-        tracker.look(scene, current)
+        tracker.look(scene, base)
     problem, plan = plan_view(scene, RobotPoses(tracker.poses.poses, current), tracker.seen, obs.target_pose is not None, set(), options,
                               tracker.workspace, on_expand)
     return Replanned(problem, plan, clouds[-1].log_time_ns / 1e9, len(clouds), None, tuple(notes))

@@ -234,8 +234,6 @@ class Runtime:
         # The start view defines the world frame: its boards and room anchor every later
         # relocalisation, so base errors do not chain from view to view.
         self._static_map = look.points_world[~self._in_cell(look.points_world)]
-        # Where the robot really starts: a candidate only if it stands at one (the candidates face
-        # the objects, the robot may not), so the first view's empty space is the one it saw.
         self.current = self.tracker.pose_index(look.base)
         self.poses = self.tracker.poses
         self.timer = MotionTimes.from_spec(self.robot, self.poses.poses, self.workspace, opts.seed)
@@ -299,7 +297,7 @@ class Runtime:
     def _look(self, look: _Look) -> None:
         """A view enters the world model: its empty space is kept, and it is recorded."""
         self.current = self.tracker.pose_index(look.base)
-        self.tracker.look(look.scene, self.current)
+        self.tracker.look(look.scene, look.base)  # from where the robot stood: it may face away from its candidate
         self._record_view(look)
 
     def _plan(self, scene: Scene, grasping: bool) -> Plan:

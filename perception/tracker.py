@@ -20,8 +20,7 @@ from tamp.problem import visibility_model
 from tamp.world import RobotPoses, Scene, Workspace, robot_pose_candidates
 
 SAME_POSE_M = 0.01
-"""A view pose within this of a candidate is taken from that candidate, m."""
-SAME_POSE_DEG = 1.0
+"""A robot within this of a candidate stands at that candidate, m."""
 
 
 class WorldTracker:
@@ -65,18 +64,20 @@ class WorldTracker:
             self.poses = robot_pose_candidates(self.workspace, scene.objects, p.n_poses, p.d_wr_m)
         return obs, scene, points_world, rgb[ok]
 
-    def look(self, scene: Scene, robot_pose: int) -> np.ndarray:
-        """Add what the view from candidate `robot_pose` saw empty; returns the space seen so far."""
-        vis = visibility_model(scene, RobotPoses(self.poses.poses, robot_pose))
-        visible = vis.view(robot_pose, [(o.shape, o.pose) for o in scene.objects]).visible
+    def look(self, scene: Scene, base: Pose2) -> np.ndarray:
+        """Add what the view from `base` (where the robot really stood) saw empty; returns the
+        space seen so far."""
+        vis = visibility_model(scene, RobotPoses((base,), 0))
+        visible = vis.view(0, [(o.shape, o.pose) for o in scene.objects]).visible
         self.seen = visible if self.seen is None else self.seen | visible
         return self.seen
 
     def pose_index(self, pose: Pose2) -> int:
-        """The candidate the robot stands at, appending `pose` as one when it stands at none
-        (a log from another system need not stop at our candidates)."""
+        """The candidate the robot stands at (within SAME_POSE_M; turning in place is free to
+        the planner's views), appending `pose` as one when it stands at none (a log from
+        another system need not stop at our candidates)."""
         for i, p in enumerate(self.poses.poses):
-            if math.hypot(p.x_m - pose.x_m, p.y_m - pose.y_m) <= SAME_POSE_M and abs((p.yaw_deg - pose.yaw_deg + 180) % 360 - 180) <= SAME_POSE_DEG:
+            if math.hypot(p.x_m - pose.x_m, p.y_m - pose.y_m) <= SAME_POSE_M:
                 return i
         self.poses = RobotPoses(self.poses.poses + (canonical_pose(pose.x_m, pose.y_m, pose.yaw_deg),), self.poses.start)
         return len(self.poses.poses) - 1

@@ -50,13 +50,15 @@ def build_problem(scene: Scene, robot_poses: RobotPoses | None = None, seen_empt
     """Robot pose candidates (4.1), the start view and HT for a scene.
 
     Re-planning mid-run passes the run's candidates (with `start` the current pose) and the
-    voxels seen empty by earlier views (nx, ny, nl): a target pose they reveal is not possible.
+    voxels seen empty by the views the robot really took, the current one included (nx, ny,
+    nl): then what is unknown is what none of them saw, not what the candidate would see (the
+    robot may stand turned from it, as at the start of a run).
     """
     planning = scene.robot.planning
     poses = robot_poses or robot_pose_candidates(scene.workspace, scene.objects, planning.n_poses, planning.d_wr_m)
     vis = visibility_model(scene, poses)
     view = vis.view(poses.start, [(o.shape, o.pose) for o in scene.objects])
-    unknown = view.unknown if seen_empty is None else view.unknown & ~seen_empty[:, :, : view.unknown.shape[2]]
+    unknown = view.unknown if seen_empty is None else ~seen_empty[:, :, : view.unknown.shape[2]] & ~view.occupied
     hidden = possible_target_poses(scene.workspace, scene.target.shape, unknown, planning.yaw_step_deg)
     observable = np.zeros(hidden.n, dtype=bool)
     for r in range(len(poses.poses)):
