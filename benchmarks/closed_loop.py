@@ -3,7 +3,8 @@ noise on; plus command round-trip latency and a 640x480 cloud stream at 10 Hz.
 
 Run: .venv/bin/python benchmarks/closed_loop.py [--trials 10] [--out docs/closed-loop.md] [--record DIR]
 Each trial: `tamp sim-driver` in its own process on its own port with the trial's scene (the
-thesis's re-placement, trial_scene), the runtime in this process. Reports success, robot time to
+thesis's re-placement, drawn again while the target is out of the gripper's reach even with the
+shelf cleared: benchmark.redraw_until), the runtime in this process. Reports success, robot time to
 find and to hold the target against the first plan's expectation, and re-plans.
 """
 
@@ -29,7 +30,8 @@ from bridge.config import free_port, loopback  # noqa: E402
 from bridge.recording import RunRecording  # noqa: E402
 from bridge.runtime import Runtime, RuntimeOptions, sim_clock  # noqa: E402
 from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
-from tamp.benchmark import trial_scene  # noqa: E402
+from motion.timing import graspable_when_cleared  # noqa: E402
+from tamp.benchmark import redraw_until  # noqa: E402
 from tamp.world import load_scene, scene_to_dict  # noqa: E402
 
 KEYS = Keys()
@@ -41,7 +43,7 @@ def _start_driver(scene_path: Path, port: int, speed: float, seed: int) -> subpr
 
 
 def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int = 30, record_dir: Path | None = None) -> dict:
-    placed = trial_scene(scene, trial, 0, "search")
+    placed = redraw_until(scene, trial, 0, graspable_when_cleared)
     path = tmp / f"{scene.name}-{trial}.yaml"
     data = scene_to_dict(placed)
     data["robot"] = str(scene.robot.source)
@@ -55,13 +57,23 @@ def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int 
             rt = Runtime(session, KEYS, placed, RuntimeOptions(seed=trial, time_limit_s=time_limit_s, max_steps=max_steps), clock=sim_clock(session, KEYS),
                          recording=recording)
             r = rt.run()
+            truth = _truth(session)
     finally:
         proc.terminate()
         proc.wait(10)
         if recording is not None:
             recording.close()
     return {"scene": scene.name, "trial": trial, "success": r.success, "reason": r.reason, "found_s": r.found_s, "grasped_s": r.grasped_s,
-            "expected_found_s": r.expected_found_s, "replans": r.replans, "wall_s": time.perf_counter() - start}
+            "expected_found_s": r.expected_found_s, "replans": r.replans, "wall_s": time.perf_counter() - start,
+            "collisions": truth.get("collisions", []) if truth else None}
+
+
+def _truth(session) -> dict | None:
+    """The simulated driver's true world (its collision log included)."""
+    for reply in session.get(KEYS.sim_truth, timeout=5.0):
+        if reply.ok is not None:
+            return json.loads(reply.ok.payload.to_bytes())
+    return None
 
 
 def latency(n: int = 200) -> tuple[float, float]:
@@ -131,8 +143,13 @@ def main() -> None:
         med = lambda k: f"{np.median([r[k] for r in good if r[k] is not None]):.1f}" if good else "-"  # noqa: E731
         lines.append(f"| {name} | {len(good)}/{len(rs)} | {med('found_s')} | {med('expected_found_s')} | {med('grasped_s')} | {med('replans')} |")
     lines.append(f"| all | {len(ok)}/{len(rows)} ({100 * len(ok) / max(1, len(rows)):.0f}%) | | | | |")
+    hits = [(r["scene"], r["trial"], c) for r in rows for c in (r["collisions"] or [])]
+    unknown = sum(r["collisions"] is None for r in rows)
     text = "\n".join(lines) + f"\n\nCommand round trip on loopback (stop, 200 queries): p50 {p50:.2f} ms, p99 {p99:.2f} ms.\n"
     text += f"640x480 XYZRGB clouds (4.9 MB each) at 10 Hz for 10 s: {got}/{sent} received, {'in order' if ordered else 'OUT OF ORDER'}.\n"
+    text += (f"\nArm commands that collided in the simulator's true world (coal, no clearance; the hand on an object is manipulation): "
+             f"{len(hits)} in {len(rows)} runs" + (f" ({unknown} runs not reported)" if unknown else "") + ".\n")
+    text += "".join(f"- {s} trial {t}: {c}\n" for s, t, c in hits)
     fails = [f"- {r['scene']} trial {r['trial']}: {r['reason']}" for r in rows if not r["success"]]
     if fails:
         text += "\nFailures:\n" + "\n".join(fails) + "\n"

@@ -107,7 +107,7 @@ def _solid(shape, pose: Pose2, z0_m: float, color: dict) -> dict:
         return {"cylinders": [{"pose": _pose(pose.x_m, pose.y_m, z0_m + h / 2), "size": {"x": 2 * shape.radius_m, "y": 2 * shape.radius_m, "z": h},
                                "bottom_scale": 1.0, "top_scale": 1.0, "color": color}]}
     if isinstance(shape, Box):
-        return {"cubes": [{"pose": _pose(pose.x_m, pose.y_m, z0_m + h / 2, pose.yaw_deg), "size": {"x": shape.size_x_m, "y": shape.size_y_m, "z": h},
+        return {"cubes": [{"pose": _pose(pose.x_m, pose.y_m, z0_m + h / 2, pose.yaw_deg), "size": {"x": shape.size_m[0], "y": shape.size_m[1], "z": h},
                            "color": color}]}
     poly = np.asarray(footprint_polygon(shape, pose))
     n = len(poly)

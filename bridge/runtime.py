@@ -30,7 +30,7 @@ from motion.arm import segment_time_s
 from motion.base import plan_base_path
 from motion.timing import MotionTimes
 from perception.relocalize import Relocalizer
-from perception.render import T_world_optical, board_boxes
+from perception.render import T_world_optical
 from perception.tracker import WorldTracker
 from perception.world_model import Observation
 from tamp.actions import GraspPlace, GraspTarget, Move, Place, PushAside
@@ -332,7 +332,9 @@ class Runtime:
             self._event(f"{_describe(action)}: no collision-free arm motion in the perceived world; re-planning without it")
             return None
         g = self.robot.gripper
-        open_w, closed_w = g.spread_max_m, 0.0
+        # Open as far as the motion plan assumed (pre-shaped to the object), not wider: wider
+        # fingers would sweep space the plan never checked.
+        open_w, closed_w = min(g.spread_max_m, self.timer.finger_gap_m(robot_pose, action, objects) or g.spread_max_m), 0.0
         if isinstance(action, PushAside):
             self._gripper(closed_w)
         elif not isinstance(action, Place):
@@ -492,6 +494,12 @@ class Runtime:
         self._views += 1
         if not self.recording.active:
             return
+        try:
+            self._write_view(look)
+        except Exception:  # a recording must never stop the robot's task
+            log.exception("recording view %d failed", self._views - 1)
+
+    def _write_view(self, look: _Look) -> None:
         t = self._now_ns()
         self.recording.json("/tamp/view", "tamp.View", {
             "view": self._views - 1, "stamp_ns": look.stamp_ns, "base": [look.base.x_m, look.base.y_m, look.base.yaw_deg],
@@ -499,7 +507,7 @@ class Runtime:
         self.recording.json("/tamp/world", "tamp.Scene", scene_to_dict(look.scene), t)
         self.recording.tf(look.stamp_ns, [(foxglove.WORLD_FRAME, foxglove.BASE_FRAME, T_world_base(look.base))])
         self.recording.json("/foxglove/tf", "foxglove.FrameTransform", foxglove.frame_transform(look.stamp_ns, look.base), look.stamp_ns)
-        boards = [(np.asarray(lo), np.asarray(hi)) for lo, hi in board_boxes(self.workspace)]
+        boards = [(np.asarray(lo), np.asarray(hi)) for lo, hi in self.workspace.boards()]
         self.recording.json("/foxglove/scene", "foxglove.SceneUpdate", foxglove.scene_update(look.stamp_ns, look.scene, boards, look.obs.target_pose is not None), look.stamp_ns)
         step = max(1, len(look.points_world) // 40000)
         self.recording.json("/foxglove/points", "foxglove.PointCloud", foxglove.point_cloud(look.stamp_ns, look.points_world[::step], look.rgb[::step]), look.stamp_ns)

@@ -143,6 +143,7 @@ class SimDriver:
         query.reply(query.key_expr, dumps({
             "base": [w.base.x_m, w.base.y_m, w.base.yaw_deg], "held": w.held, "sim_time_s": self.sim_time_s, "moves": self.moves,
             "objects": {oid: p.as_list() for oid, (_, p) in w.objects.items()}, "rejected": self.rejected,
+            "collisions": w.collisions,
         }))
 
     def _publish_state(self, period_s: float) -> None:

@@ -5,6 +5,11 @@ Physics is kinematic and 2.5D like the planner's model: a closed gripper whose c
 an object's footprint carries it along (a push); closing the gripper inside a footprint
 holds that object, which then follows the gripper; opening it sets the object down on the
 floor with placement noise.
+
+Every arm motion is checked with coal against the true world as it executes: an arm link
+touching a board, a link other than the hand touching an object, or a held object touching
+anything is a collision, counted in `collisions` (the hand touching an object is manipulation:
+a push or a grasp).
 """
 
 from __future__ import annotations
@@ -14,11 +19,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from motion.collision import CollisionWorld, object_transform
 from motion.robot import RobotModel
 from perception.render import Cloud, SensorNoise, T_world_optical, camera_for, render_items
 from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_contains, footprint_polygon, point_polygon_distance
 from tamp.visibility import T_world_base
 from tamp.world import Scene
+
+
+HELD_LIFT_M = 0.003
+"""A held object is checked this far above where it is, m: resting on the floor is no collision."""
 
 
 @dataclass(frozen=True)
@@ -56,8 +66,11 @@ class SimWorld:
         self.width_m = scene.robot.gripper.spread_max_m
         self.held: str | None = None
         self._grip_offset = (0.0, 0.0, 0.0)
+        self._T_gripper_held = np.eye(4)
         self.objects: dict[str, tuple[Shape, Pose2]] = {o.id: (o.shape, o.pose) for o in scene.objects}
         self.objects["target"] = (scene.target.shape, scene.target.pose)
+        self.collisions: list[str] = []
+        """One line per arm command that collided in the true world: what touched what."""
         self.base_speed = scene.robot.base.max_linear_speed_m_s
         self.turn_speed = math.radians(scene.robot.base.max_angular_speed_deg_s)
 
@@ -84,16 +97,32 @@ class SimWorld:
     def execute(self, points: list[tuple[list[float], float]]) -> float:
         """Follow a joint trajectory (q rad, t s); objects respond along the way."""
         T_wb = T_world_base(self.base)
+        world, ids = self._truth_world(T_wb)
+        hit = None
         prev_q, prev_t = self.q, 0.0
         for q, t in points:
             q = np.asarray(q, dtype=float)
             steps = max(1, int(np.ceil(np.abs(q - prev_q).max() / math.radians(0.5))))
             for k in range(1, steps + 1):
                 qk = prev_q + (q - prev_q) * k / steps
+                if hit is None:
+                    hit = next((c for c in world.contacts(qk) if _unintended(*c)), None)
+                    if hit is not None:
+                        what = ids[int(hit[1].split("_")[1])] if hit[1].startswith("object_") else hit[1]
+                        self.collisions.append(f"{hit[0].rsplit('_', 1)[0]} touched {what} at q = {np.round(qk, 3).tolist()}")
                 self._move_gripper(T_wb, self.q, qk)
                 self.q = qk
             prev_q, prev_t = q, t
         return prev_t
+
+    def _truth_world(self, T_wb: np.ndarray) -> tuple[CollisionWorld, list[str]]:
+        """The arm among the true boards and objects, holding what it holds, fingers as open as
+        they are (no clearance)."""
+        ids = [oid for oid in self.objects if oid != self.held]
+        held = None if self.held is None else (self.objects[self.held][0], self._T_gripper_held)
+        world = CollisionWorld(self.robot, T_wb, self.scene.workspace, [self.objects[i] for i in ids], clearance_m=0.0, held=held,
+                               finger_gap_m=self.width_m)  # the fingers as open as they are
+        return world, ids
 
     def gripper(self, width_m: float) -> tuple[float, bool]:
         """Open or close; closing inside an object's footprint holds it."""
@@ -105,6 +134,10 @@ class SimWorld:
                 if _inside(shape, pose, g[:2], 0.0) and g[2] < self.scene.workspace.min_m[2] + shape.height_m:
                     self.held = oid
                     self._grip_offset = (pose.x_m - g[0], pose.y_m - g[1], pose.yaw_deg)
+                    # Where it sits in the hand, from the floor it stood on (lifted by HELD_LIFT_M:
+                    # resting on the floor when set down again is no collision).
+                    T_wg = T_world_base(self.base) @ self.robot.forward(self.q)
+                    self._T_gripper_held = np.linalg.inv(T_wg) @ object_transform(shape, pose, self.scene.workspace.min_m[2] + HELD_LIFT_M)
                     break
             self.width_m = max(width_m, spread.spread_min_m) if self.held else width_m
         elif not closing:
@@ -153,6 +186,12 @@ class SimWorld:
                 # along its arc); its yaw stays, as the thesis's push model has it.
                 rx, ry = pose.x_m - a[0], pose.y_m - a[1]
                 self.objects[oid] = (shape, canonical_pose(b[0] + c * rx - s * ry, b[1] + s * rx + c * ry, pose.yaw_deg))
+
+
+def _unintended(moving: str, obstacle: str) -> bool:
+    """A contact that is not manipulation: the hand (palm, fingers) on an object is."""
+    hand = moving.startswith(("gripper_link", "finger_left_link", "finger_right_link"))
+    return not (hand and obstacle.startswith("object_"))
 
 
 def _touches(shape: Shape, pose: Pose2, xy: np.ndarray, radius_m: float) -> bool:

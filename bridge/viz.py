@@ -18,7 +18,6 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from perception.render import board_boxes
 from tamp.geometry import Box, Cylinder, canonical_pose, footprint_polygon
 from tamp.visibility import T_world_base, transform_from_xyz_rpy
 
@@ -69,7 +68,7 @@ def write_plan_rrd(path: str | Path, problem, plan, tree: TreeRecorder) -> None:
 
 def _log_scene(rec: rr.RecordingStream, problem) -> None:
     scene, ws = problem.scene, problem.scene.workspace
-    boards = board_boxes(ws)
+    boards = ws.boards()
     lo, hi = np.array([b[0] for b in boards]), np.array([b[1] for b in boards])
     rec.log("scene/boards", rr.Boxes3D(centers=(lo + hi) / 2, half_sizes=(hi - lo) / 2, colors=[205, 175, 125, 90]), static=True)
     for k, pose in enumerate(problem.robot_poses.poses):
@@ -179,7 +178,7 @@ def write_run_rrd(path: str | Path, log, cloud_stride: int = 4) -> None:
         if k < len(worlds):
             world = scene_from_dict(log.decode(worlds[k]), f"{log.path}:/tamp/world")
             if k == 0:
-                boards = board_boxes(world.workspace)
+                boards = world.workspace.boards()
                 lo, hi = np.array([b[0] for b in boards]), np.array([b[1] for b in boards])
                 rec.log("run/boards", rr.Boxes3D(centers=(lo + hi) / 2, half_sizes=(hi - lo) / 2, colors=[205, 175, 125, 90]), static=True)
             rec.log("run/objects", rr.Clear(recursive=True))

@@ -21,7 +21,6 @@ from tamp.geometry import Box, Cylinder, Pose2, Shape
 from tamp.manipulation import squeeze, width_across
 from tamp.world import Workspace
 
-BOARD_THICKNESS_M = 0.02
 ARM_LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_link", "gripper_link", "finger_left_link", "finger_right_link")
 
 
@@ -52,18 +51,9 @@ def object_transform(shape: Shape, pose: Pose2, floor_z_m: float) -> np.ndarray:
     return T
 
 
-def board_boxes(workspace: Workspace, thickness_m: float = BOARD_THICKNESS_M) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(size, centre) of the floor, top, left, right and back boards, global frame."""
-    (x0, y0, z0), (x1, y1, z1) = workspace.min_m, workspace.max_m
-    t = thickness_m
-    boxes = [
-        ((x0, y0 - t, z0 - t), (x1 + t, y1 + t, z0)),
-        ((x0, y0 - t, z1), (x1 + t, y1 + t, z1 + t)),
-        ((x0, y1, z0 - t), (x1 + t, y1 + t, z1 + t)),
-        ((x0, y0 - t, z0 - t), (x1 + t, y0, z1 + t)),
-        ((x1, y0 - t, z0 - t), (x1 + t, y1 + t, z1 + t)),
-    ]
-    return [(np.subtract(hi, lo), (np.add(hi, lo)) / 2) for lo, hi in boxes]
+def board_boxes(workspace: Workspace) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(size, centre) of the boards around the cell, global frame (coal boxes are centred)."""
+    return [(np.subtract(hi, lo), np.add(hi, lo) / 2) for lo, hi in workspace.boards()]
 
 
 class CollisionWorld:
@@ -129,6 +119,15 @@ class CollisionWorld:
         """True when the configuration collides."""
         self.checks += 1
         return bool(pin.computeCollisions(self.robot.model, self.data, self.geom_model, self.geom_data, np.asarray(q, dtype=float), True))
+
+    def contacts(self, q: np.ndarray) -> list[tuple[str, str]]:
+        """(moving, obstacle) geometry names of every pair in collision: links are `<link>_<k>`,
+        obstacles `board_<k>` and `object_<k>` (in the order given), a held object `held`."""
+        self.checks += 1
+        pin.computeCollisions(self.robot.model, self.data, self.geom_model, self.geom_data, np.asarray(q, dtype=float), False)
+        names = self.geom_model.geometryObjects
+        return [(names[p.first].name, names[p.second].name) for p, r in zip(self.geom_model.collisionPairs, self.geom_data.collisionResults)
+                if r.isCollision()]
 
     def segment_free(self, q_a: np.ndarray, q_b: np.ndarray, step_rad: float = 0.01) -> bool:
         """Whether the straight joint-space segment is free, checked every `step_rad` of the largest joint."""

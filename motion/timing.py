@@ -29,6 +29,7 @@ from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizo
 from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.geometry import Pose2, Shape
 from tamp.manipulation import PUSH_GAP_M, push_contact_xy
+from tamp.problem import build_problem
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
 
@@ -234,7 +235,7 @@ class MotionTimes:
         if script is None:
             return None
         out = []
-        gap = self._finger_gap(robot_pose, action, objects)
+        gap = self.finger_gap_m(robot_pose, action, objects)
         for k, (name, q_a, q_b, world_key, free_space) in enumerate(script):
             world = self._world(robot_pose, *world_key, gap)
             if free_space:
@@ -377,9 +378,10 @@ class MotionTimes:
         T[2, 3] = shape.height_m / 2 - self._grasp_height(shape)
         return shape, T
 
-    def _finger_gap(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
+    def finger_gap_m(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
         """The fingers open to the grasped object's width across them plus the clearance each side
-        (as the planner's approach corridor assumes); a push keeps them as they are."""
+        (as the planner's approach corridor assumes; the runtime opens them so far, no farther);
+        a push keeps them as they are (None)."""
         if isinstance(action, PushAside):
             return None
         shape, pose = objects[len(objects) - 1 if isinstance(action, GraspTarget) else action.obj]
@@ -441,3 +443,12 @@ class FeasibleFixedTimes:
 
     def min_action_s(self) -> float:
         return self.fixed.min_action_s()
+
+
+def graspable_when_cleared(scene, seed: int = 0) -> bool:
+    """Whether the arm has a collision-free grasp motion to the scene's true target from some
+    robot pose candidate with every other object gone (the shelf's boards stay)."""
+    poses = build_problem(scene).robot_poses.poses
+    timer = MotionTimes.from_spec(scene.robot, poses, scene.workspace, seed)
+    target = ((scene.target.shape, scene.target.pose),)
+    return any(timer.evaluate(r, GraspTarget(), target) is not None for r in range(len(poses)))

@@ -13,9 +13,8 @@ import numpy as np
 import open3d as o3d
 
 from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon
-from tamp.world import CameraSpec, Workspace
+from tamp.world import BOARD_THICKNESS_M, CameraSpec, Workspace
 
-BOARD_THICKNESS_M = 0.02
 CYLINDER_RESOLUTION = 256
 
 
@@ -63,22 +62,9 @@ def object_mesh(shape: Shape, pose: Pose2, floor_z_m: float) -> Mesh:
     return extrusion_mesh(poly, floor_z_m, floor_z_m + shape.height_m)
 
 
-def board_boxes(workspace: Workspace, thickness_m: float = BOARD_THICKNESS_M) -> list[tuple[tuple, tuple]]:
-    """The boards around the cell as (min, max) corners: floor, top, left, right and back; the front is open."""
-    (x0, y0, z0), (x1, y1, z1) = workspace.min_m, workspace.max_m
-    t = thickness_m
-    return [
-        ((x0, y0 - t, z0 - t), (x1 + t, y1 + t, z0)),  # floor
-        ((x0, y0 - t, z1), (x1 + t, y1 + t, z1 + t)),  # top
-        ((x0, y1, z0 - t), (x1 + t, y1 + t, z1 + t)),  # left
-        ((x0, y0 - t, z0 - t), (x1 + t, y0, z1 + t)),  # right
-        ((x1, y0 - t, z0 - t), (x1 + t, y1 + t, z1 + t)),  # back
-    ]
-
-
 def shelf_meshes(workspace: Workspace, thickness_m: float = BOARD_THICKNESS_M) -> list[Mesh]:
     """The boards around the cell as meshes."""
-    return [box_mesh(lo, hi) for lo, hi in board_boxes(workspace, thickness_m)]
+    return [box_mesh(lo, hi) for lo, hi in workspace.boards(thickness_m)]
 
 
 class RayCaster:

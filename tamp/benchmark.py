@@ -14,7 +14,7 @@ import statistics
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
@@ -45,13 +45,28 @@ class TrialSpec:
 
 
 def trial_scene(scene: Scene, trial: int, seed: int, mode: str) -> Scene:
-    """The re-placed scene of one trial: the same for every planner."""
+    """The re-placed scene of one trial: the same for every planner.
+
+    "search": the thesis's re-placement (5.2); "grasp": the target in view (5.3).
+    """
     rng = np.random.default_rng([seed, trial])
     if mode == "search":
         return random_placement(scene, rng)
     rules = scene.placement or Placement()
     placed = random_placement(dataclasses.replace(scene, placement=dataclasses.replace(rules, target_hidden=False)), rng)
     return dataclasses.replace(placed, target=Target(scene.target.shape, visible_target_pose(placed, rng, rules.gap_m[0])))
+
+
+def redraw_until(scene: Scene, trial: int, seed: int, accept: Callable[[Scene], bool], tries: int = 50) -> Scene:
+    """The search re-placement of a trial, drawn again until `accept` holds: the closed loop
+    wants a target the robot could grasp once the shelf is cleared, as 5.3 does (one it cannot
+    get at even then makes the task impossible, not hard). The first draw is trial_scene's."""
+    rng = np.random.default_rng([seed, trial])
+    for _ in range(tries):
+        placed = random_placement(scene, rng)
+        if accept(placed):
+            return placed
+    raise TampError(f"scene {scene.name!r}, trial {trial}: no re-placement accepted in {tries} draws")
 
 
 def visible_target_pose(scene: Scene, rng: np.random.Generator, gap_m: float):

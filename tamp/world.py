@@ -32,6 +32,8 @@ from tamp.geometry import (
 SCENE_FORMAT = "tamp-scene/1"
 ROBOT_FORMAT = "tamp-robot/1"
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+BOARD_THICKNESS_M = 0.02
+"""The shelf's boards around a cell, m (the renderer and the collision checker both use them)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -245,6 +247,18 @@ class Workspace:
     def layers_below(self, height_m: float) -> int:
         """How many voxel layers have their centre below `height_m` above the floor."""
         return max(0, min(self.shape[2], int(math.ceil(height_m / self.voxel_m - 0.5 - 1e-9))))
+
+    def boards(self, thickness_m: float = BOARD_THICKNESS_M) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+        """The boards around the cell as (min, max) corners: floor, top, left, right and back; the front is open."""
+        (x0, y0, z0), (x1, y1, z1) = self.min_m, self.max_m
+        t = thickness_m
+        return [
+            ((x0, y0 - t, z0 - t), (x1 + t, y1 + t, z0)),  # floor
+            ((x0, y0 - t, z1), (x1 + t, y1 + t, z1 + t)),  # top
+            ((x0, y1, z0 - t), (x1 + t, y1 + t, z1 + t)),  # left
+            ((x0, y0 - t, z0 - t), (x1 + t, y0, z1 + t)),  # right
+            ((x1, y0 - t, z0 - t), (x1 + t, y1 + t, z1 + t)),  # back
+        ]
 
     def cell_centre(self, ix: int, iy: int) -> tuple[float, float]:
         return (

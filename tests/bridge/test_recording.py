@@ -315,3 +315,32 @@ def test_recording_round_trips_every_kind_of_message(tmp_path):
         reader = make_reader(f)
         assert json.loads(next(reader.iter_metadata()).metadata["options"]) == {"seed": 3}
         assert {s.name for s in reader.get_summary().schemas.values()} >= {"nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage", "tamp.Status"}
+
+
+@pytest.mark.parametrize("name", ["c", "g"])
+def test_foxglove_scene_update_draws_every_shape(name):
+    """Cylinders and boxes as primitives of their size; prisms as closed triangle meshes whose
+    volume (divergence theorem) is footprint area x height."""
+    from bridge import foxglove
+    from tamp.geometry import Box, Cylinder, footprint_polygon
+    from tamp.world import load_scene
+
+    scene = load_scene(ROOT / "configs/scenes" / f"{name}.yaml")
+    msg = json.loads(json.dumps(foxglove.scene_update(7, scene, [(np.zeros(3), np.ones(3))], target_seen=True)))
+    by_id = {e["id"]: e for e in msg["entities"]}
+    for o in scene.objects:
+        e = by_id[o.id]
+        if isinstance(o.shape, Cylinder):
+            assert e["cylinders"][0]["size"]["x"] == pytest.approx(2 * o.shape.radius_m)
+        elif isinstance(o.shape, Box):
+            size = e["cubes"][0]["size"]
+            assert (size["x"], size["y"], size["z"]) == pytest.approx(o.shape.size_m)
+        else:
+            tri = e["triangles"][0]
+            pts = np.array([[p["x"], p["y"], p["z"]] for p in tri["points"]])
+            idx = np.array(tri["indices"]).reshape(-1, 3)
+            volume = sum(np.dot(pts[a], np.cross(pts[b], pts[c])) for a, b, c in idx) / 6
+            poly = footprint_polygon(o.shape, o.pose)
+            area = 0.5 * abs(np.dot(poly[:, 0], np.roll(poly[:, 1], 1)) - np.dot(poly[:, 1], np.roll(poly[:, 0], 1)))
+            assert volume == pytest.approx(area * o.shape.height_m, rel=1e-6)  # closed and outward-facing
+    assert "target" in by_id and msg["deletions"][0]["type"] == 1

@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from bridge.sim_world import NO_NOISE, ExecutionNoise, SimWorld
 from motion.robot import RobotModel
@@ -36,6 +35,7 @@ def _run(world, timer, robot_pose, action, objects, open_w, closed_w):
     """Execute an arm action's planned paths with the runtime's gripper sequence."""
     paths = timer.arm_paths(robot_pose, action, objects)
     assert paths is not None
+    open_w = min(open_w, timer.finger_gap_m(robot_pose, action, objects) or open_w)  # pre-shaped, as planned
     world.gripper(closed_w if action.kind == "push_aside" else open_w)
     held = False
     for name, path, _ in paths:
@@ -66,6 +66,7 @@ def test_a_grasp_and_place_lands_the_object_where_the_plan_puts_it():
     assert world.held is None
     others = [o.id for o in scene.objects if o.id != oid]
     assert all(world.objects[o][1] == next(s.pose for s in scene.objects if s.id == o) for o in others)  # nothing else moved
+    assert world.collisions == []  # the hand touched only the object it grasped
 
 
 def test_a_push_carries_the_object_along_the_arc():
@@ -85,6 +86,27 @@ def test_a_push_carries_the_object_along_the_arc():
     assert moved > 0.5 * predicted  # carried, in the push's direction
     assert (end.y_m - box.pose.y_m) * (push.to.y_m - box.pose.y_m) > 0
     assert math.hypot(end.x_m - push.to.x_m, end.y_m - push.to.y_m) < 0.03
+    assert world.collisions == []  # pushing is the hand on the box, not a collision
+
+
+def test_an_arm_motion_into_a_board_is_counted_as_a_collision():
+    scene, problem, world, *_ = _setup("a")
+    world.objects = {"target": world.objects["target"]}
+    # A configuration whose gripper frame lies inside the floor board (FK), within the cell's x-y.
+    rng = np.random.default_rng(0)
+    lo, hi = world.robot.model.lowerPositionLimit, world.robot.model.upperPositionLimit
+    ws = scene.workspace
+    floor_lo, floor_hi = ws.boards()[0]
+    inside = None
+    for _ in range(20000):
+        q = lo + (hi - lo) * rng.random(len(lo))
+        p = (world.robot.forward(q))[:3, 3] + [world.base.x_m, world.base.y_m, 0.0]
+        if all(floor_lo[i] + 0.005 < p[i] < floor_hi[i] - 0.005 for i in range(3)) and ws.min_m[0] + 0.05 < p[0]:
+            inside = q
+            break
+    assert inside is not None
+    world.execute([(list(world.q), 0.0), (list(inside), 1.0)])
+    assert len(world.collisions) == 1 and "board_0" in world.collisions[0]  # one line per command, naming the floor board
 
 
 def test_base_drift_is_unseen_by_odometry():
@@ -93,3 +115,43 @@ def test_base_drift_is_unseen_by_odometry():
     world.goto([(goal.x_m, goal.y_m, goal.yaw_rad)])
     assert world.odom == Pose2(goal.x_m, goal.y_m, goal.yaw_deg) or math.hypot(world.odom.x_m - goal.x_m, world.odom.y_m - goal.y_m) < 1e-6
     assert math.hypot(world.base.x_m - goal.x_m, world.base.y_m - goal.y_m) > 1e-4
+
+
+def test_closed_loop_trials_keep_targets_the_gripper_can_reach_once_the_shelf_is_cleared():
+    """The closed loop's rule (benchmark.redraw_until + motion.timing.graspable_when_cleared)
+    against the palm by hand and against the simulator's physics."""
+    from motion.timing import graspable_when_cleared
+    from tamp.actions import GraspTarget
+    from tamp.benchmark import redraw_until, trial_scene
+
+    scene = load_scene(ROOT / "configs/scenes/e.yaml")
+    palm_half = scene.robot.gripper.palm_width_m / 2
+    for trial in range(4):
+        drawn = trial_scene(scene, trial, 0, "search")
+        ws, p = drawn.workspace, drawn.target.pose
+        side_gap = min(p.y_m - ws.min_m[1], ws.max_m[1] - p.y_m)
+        # By hand: the 14 cm palm follows the fingers into the cell; nearer a side board than half
+        # of it, no approach gets there; 1 cm more and one does (e's targets all sit 3-17 cm deep).
+        if side_gap < palm_half:
+            assert not graspable_when_cleared(drawn), trial
+            kept = redraw_until(scene, trial, 0, graspable_when_cleared)
+            assert kept != drawn and graspable_when_cleared(kept)
+        elif side_gap > palm_half + 0.01:
+            assert graspable_when_cleared(drawn), trial
+            assert redraw_until(scene, trial, 0, graspable_when_cleared) == drawn  # the first draw is the thesis's
+    # The simulator holds a kept target after the motion layer's grasp with the shelf cleared.
+    kept = redraw_until(scene, 2, 0, graspable_when_cleared)
+    problem = build_problem(kept)
+    world = SimWorld(kept, RobotModel(kept.robot.urdf_path, kept.robot.arm.joints), np.random.default_rng(0), NO_NOISE)
+    world.objects = {"target": world.objects["target"]}
+    timer = MotionTimes.from_spec(kept.robot, problem.robot_poses.poses, kept.workspace, 0)
+    objects = ((kept.target.shape, kept.target.pose),)
+    r = next(r for r in range(len(problem.robot_poses.poses)) if timer.evaluate(r, GraspTarget(), objects) is not None)
+    world.base = world.odom = problem.robot_poses.poses[r]
+    for name, path, _ in timer.arm_paths(r, GraspTarget(), objects):
+        if name == "approach":
+            world.gripper(timer.finger_gap_m(r, GraspTarget(), objects))
+        world.execute([(list(q), 0.1 * k) for k, q in enumerate(path)])
+        if name == "approach":
+            world.gripper(0.0)
+    assert world.held == "target" and world.collisions == []
