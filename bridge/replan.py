@@ -50,13 +50,14 @@ class Replanned:
 
 
 def replan(path: str | Path, at_s: float | None = None, template: Scene | None = None, overrides: dict | None = None,
-           topics: Topics = Topics(), on_expand: Callable | None = None) -> Replanned:
+           topics: Topics = Topics(), on_expand: Callable | None = None, plan_index: int | None = None) -> Replanned:
     """Plan from the state a log shows at `at_s` (log time, s; default: our recordings' first
-    plan, a bag's last cloud). `overrides` replace recorded RuntimeOptions fields."""
+    plan, a bag's last cloud), or, on our recordings, as the runtime's planning call number
+    `plan_index` (0-based). `overrides` replace recorded RuntimeOptions fields."""
     log = read_log(path)
     notes = (f"{log.path}: {log.truncated}",) if log.truncated else ()
     if log.topic("/tamp/config"):
-        return _replan_run(log, at_s, template, overrides or {}, on_expand, notes)
+        return _replan_run(log, at_s, plan_index, template, overrides or {}, on_expand, notes)
     return _replan_bag(log, at_s, template, overrides or {}, topics, on_expand, notes)
 
 
@@ -74,7 +75,7 @@ def _cloud(log: RunLog, msg: LogMessage):
     return decoded, points, rgb
 
 
-def _replan_run(log: RunLog, at_s, template, overrides, on_expand, notes) -> Replanned:
+def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, notes) -> Replanned:
     config = log.decode(log.topic("/tamp/config")[0])
     if template is None:
         template = scene_from_dict(config["scene"], f"{log.path}:/tamp/config", base_dir=Path.cwd())
@@ -83,7 +84,11 @@ def _replan_run(log: RunLog, at_s, template, overrides, on_expand, notes) -> Rep
     plans = [m.data.decode() for m in log.topic("/tamp/plan")]
     if not requests:
         raise LogError(log.path, "the run made no plan (no /tamp/plan_request messages)")
-    if at_s is None:
+    if plan_index is not None:
+        if not 0 <= plan_index < len(requests):
+            raise LogError(log.path, f"the run made {len(requests)} plans (0 to {len(requests) - 1}); there is no plan {plan_index}")
+        chosen = plan_index
+    elif at_s is None:
         chosen = 0
     else:
         before = [i for i, (t, _) in enumerate(requests) if t <= at_s * 1e9]
@@ -92,13 +97,18 @@ def _replan_run(log: RunLog, at_s, template, overrides, on_expand, notes) -> Rep
         chosen = before[-1]
     request = requests[chosen][1]
     views = [log.decode(m) for m in log.topic("/tamp/view")][: request["view"] + 1]
-    clouds = {m.log_time_ns: m for m in log.topic("/head/points")}
+    clouds = log.topic("/head/points")
     tracker = WorldTracker(template, options.seed, options.prior_margin_m)
     scene = None
+    k = 0
     for v in views:
-        msg = clouds.get(v["stamp_ns"])
-        if msg is None:
+        # Views use clouds in stream order; two captures without motion between them share a stamp.
+        while k < len(clouds) and clouds[k].log_time_ns != v["stamp_ns"]:
+            k += 1
+        if k == len(clouds):
             raise LogError(log.path, f"view {v['view']}: its cloud (stamp {v['stamp_ns']} ns) is not on /head/points")
+        msg = clouds[k]
+        k += 1
         _, points, rgb = _cloud(log, msg)
         base = Pose2(*v["base"])
         _, scene, _, _ = tracker.perceive(points, rgb, T_world_optical(template.robot.head_camera, base))

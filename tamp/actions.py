@@ -184,6 +184,11 @@ class CorridorReach:
         self._cells = workspace.cell_xy()
         self._object_masks: BoundedCache = BoundedCache(cache_entries)
         self._corridors: BoundedCache = BoundedCache(cache_entries)
+        # The same masks as Python ints (bit k = floor cell k): `a & b` on ints is the hot test
+        # of `access`, a few hundred times faster than numpy on arrays this small.
+        self._object_bits: BoundedCache = BoundedCache(cache_entries)
+        self._corridor_bits: BoundedCache = BoundedCache(cache_entries)
+        self._hidden_bits: BoundedCache = BoundedCache(1024)
 
     def object_mask(self, shape: Shape, pose: Pose2) -> np.ndarray:
         """Floor cells within `clearance_m` of the footprint."""
@@ -222,20 +227,41 @@ class CorridorReach:
         self._corridors.put(key, mask)
         return mask
 
+    def object_bits(self, shape: Shape, pose: Pose2) -> int:
+        key = (shape, pose)
+        hit = self._object_bits.get(key)
+        if hit is None:
+            hit = self._object_bits.put(key, mask_bits(self.object_mask(shape, pose)))
+        return hit
+
+    def corridor_bits(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True) -> int | None:
+        key = (robot_pose, shape, pose, to_far_side)
+        if key in self._corridor_bits:
+            return self._corridor_bits[key]
+        mask = self.corridor_mask(robot_pose, shape, pose, to_far_side)
+        return self._corridor_bits.put(key, None if mask is None else mask_bits(mask))
+
+    def hidden_bits(self, hidden_cells: np.ndarray) -> int:
+        key = hidden_cells.tobytes()
+        hit = self._hidden_bits.get(key)
+        if hit is None:
+            hit = self._hidden_bits.put(key, mask_bits(hidden_cells))
+        return hit
+
     def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
         if not self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m):
             return OUT_OF_REACH
-        corridor = self.corridor_mask(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
-        if corridor is None or (corridor & hidden_cells).any():
+        corridor = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
+        if corridor is None or corridor & self.hidden_bits(hidden_cells):
             return BLOCKED
         for s, p in others:
-            if (corridor & self.object_mask(s, p)).any():
+            if corridor & self.object_bits(s, p):
                 return BLOCKED
         return MANIPULABLE
 
     def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
-        corridor = self.corridor_mask(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
-        return corridor is not None and bool((corridor & self.object_mask(other, other_pose)).any())
+        corridor = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
+        return corridor is not None and bool(corridor & self.object_bits(other, other_pose))
 
     def path_clear(self, robot_pose: int, shape: Shape, path: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
         objects = np.zeros_like(hidden_cells)
@@ -256,6 +282,11 @@ class CorridorReach:
             if np.any(footprint_contains(shape, pose, self._cells) & hidden_cells):
                 return False
         return True
+
+
+def mask_bits(mask: np.ndarray) -> int:
+    """A boolean array as an int, bit k set where the flattened array is True."""
+    return int.from_bytes(np.packbits(mask.ravel(), bitorder="little").tobytes(), "little")
 
 
 def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2, margin_m: float = 0.0) -> bool:

@@ -408,6 +408,7 @@ def run(
 def replan(
     log_path: Path = typer.Argument(..., metavar="LOG.mcap", help="a recording of tamp run / simulate, or a ROS 2 bag in MCAP"),
     at: float | None = typer.Option(None, "--at", help="log time, s: plan from the views up to it (default: a recording's first plan, a bag's last cloud)"),
+    plan_index: int | None = typer.Option(None, "--plan", help="on a recording: the runtime's planning call number N (0 = the first) instead of --at"),
     scene_path: Path | None = typer.Option(None, "--scene", help="scene template (robot, shelf prior, target shape): required for a bag, replaces a recording's"),
     planner: str | None = typer.Option(None, "--planner", help="proposed | greedy | astar (default: as recorded)"),
     times: str | None = typer.Option(None, "--times", help="fixed | motion (default: as recorded)"),
@@ -441,7 +442,7 @@ def replan(
     try:
         template = load_scene(scene_path) if scene_path is not None else None
         result = replan_log(log_path, at, template, {"planner": planner, "times": times, "time_limit_s": time_limit, "seed": seed}, topics,
-                            on_expand=tree)
+                            on_expand=tree, plan_index=plan_index)
     except TampError as exc:
         _fail(exc)
         return

@@ -13,7 +13,8 @@ from typing import Iterator
 
 import numpy as np
 
-from tamp.actions import MANIPULABLE, Action, ActionTimer, GraspPlace, GraspTarget, Move, Place, ReachChecker
+from tamp.actions import MANIPULABLE, Action, ActionTimer, GraspPlace, GraspTarget, Move, Place, ReachChecker, mask_bits
+from tamp.cache import BoundedCache
 from tamp.geometry import Pose2, Shape, footprint_contains, polygon_contains
 from tamp.manipulation import ArmGeometry
 from tamp.search import Edge
@@ -48,6 +49,9 @@ class GraspSearch:
         self._none = np.zeros(ws.shape[:2], dtype=bool)
         self._start: GraspNode | None = None
         self._grasp_bounds: dict[tuple, float] = {}
+        # Corridors and footprints are pure functions of poses: kept, as arrays and as int bitsets.
+        self._corridors: BoundedCache = BoundedCache(4096)
+        self._footprints: BoundedCache = BoundedCache(65536)
 
     def graspable_somewhere(self, target_pose: Pose2) -> bool:
         """Whether some robot pose could grasp the target with every other object out of the way."""
@@ -78,17 +82,28 @@ class GraspSearch:
 
     def corridor_cells(self, robot_pose: int, target_pose: Pose2) -> np.ndarray:
         """The approach corridor to the target from a robot pose (the fixed trajectory of 4.3.3)."""
-        robot = self.search.problem.robot_poses.poses[robot_pose]
-        poly = self.arm.corridor(robot, target_pose.x_m, target_pose.y_m, 0.0, self.arm.palm_width_m / 2, self.search.problem.scene.workspace.min_m[0])
-        return polygon_contains(poly, self._cells)
+        return self._corridor(robot_pose, target_pose)[0]
+
+    def _corridor(self, robot_pose: int, target_pose: Pose2) -> tuple[np.ndarray, int]:
+        key = (robot_pose, target_pose)
+        hit = self._corridors.get(key)
+        if hit is None:
+            robot = self.search.problem.robot_poses.poses[robot_pose]
+            poly = self.arm.corridor(robot, target_pose.x_m, target_pose.y_m, 0.0, self.arm.palm_width_m / 2, self.search.problem.scene.workspace.min_m[0])
+            mask = polygon_contains(poly, self._cells)
+            hit = self._corridors.put(key, (mask, mask_bits(mask)))
+        return hit
+
+    def _footprint_bits(self, shape: Shape, pose: Pose2, margin_m: float = 0.0) -> int:
+        key = (shape, pose, margin_m)
+        hit = self._footprints.get(key)
+        if hit is None:
+            hit = self._footprints.put(key, mask_bits(footprint_contains(shape, pose, self._cells, margin_m=margin_m)))
+        return hit
 
     def blockers(self, robot_pose: int, poses: tuple[Pose2, ...], held: int = -1) -> int:
-        corridor = self.corridor_cells(robot_pose, poses[self.target])
-        return sum(
-            1
-            for k in range(self.target)
-            if k != held and np.any(corridor & footprint_contains(self.shapes[k], poses[k], self._cells))
-        )
+        corridor = self._corridor(robot_pose, poses[self.target])[1]
+        return sum(1 for k in range(self.target) if k != held and corridor & self._footprint_bits(self.shapes[k], poses[k]))
 
     def heuristic(self, node: GraspNode, g: float, elapsed_s: float) -> float:
         """(4.16), with the final grasp's own lower bound from each pose instead of T_mani,min."""
@@ -165,13 +180,15 @@ class GraspSearch:
         """Per accessibility class, the pose blocking the fewest target corridors, farthest from the free ones."""
         if not self.sampling or len(children) <= 1:
             return children
-        corridors = [self.corridor_cells(r, children[0][1].poses[self.target]) for r in range(self.n_poses)]
+        target = children[0][1].poses[self.target]
+        corridors = [self._corridor(r, target)[0] for r in range(self.n_poses)]
+        corridor_bits = [self._corridor(r, target)[1] for r in range(self.n_poses)]
 
         def score(ac: tuple[Action, GraspNode]) -> tuple:
             action, child = ac
             j = action.obj
-            mask = footprint_contains(self.shapes[j], child.poses[j], self._cells, margin_m=0.01)
-            blocked = tuple(bool(np.any(mask & c)) for c in corridors)
+            mask = self._footprint_bits(self.shapes[j], child.poses[j], 0.01)
+            blocked = tuple(bool(mask & c) for c in corridor_bits)
             xy = np.array([child.poses[j].x_m, child.poses[j].y_m])
             free = [c for c, b in zip(corridors, blocked) if not b]
             dist = np.mean([np.min(np.linalg.norm(self._cells[c] - xy, axis=1)) for c in free if c.any()]) if free else 0.0
