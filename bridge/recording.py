@@ -266,6 +266,24 @@ def read_log(path: str | Path) -> RunLog:
     return out
 
 
+def view_clouds(log: RunLog, views: list[dict]) -> list[LogMessage | None]:
+    """The cloud each recorded view used: views take clouds in stream order (two captures
+    without motion between them share a stamp); None where a view's cloud is missing."""
+    clouds = log.topic("/head/points")
+    out: list[LogMessage | None] = []
+    k = 0
+    for v in views:
+        j = k
+        while j < len(clouds) and clouds[j].log_time_ns != v["stamp_ns"]:
+            j += 1
+        if j == len(clouds):
+            out.append(None)
+        else:
+            out.append(clouds[j])
+            k = j + 1
+    return out
+
+
 # -- decoded messages -------------------------------------------------------------------------------
 
 def stamp_ns(msg) -> int:

@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-from bridge.recording import LogMessage, RunLog, TfTree, Topics, cloud_arrays, matrix, planar, read_log, stamp_ns
+from bridge.recording import LogMessage, RunLog, TfTree, Topics, cloud_arrays, matrix, planar, read_log, stamp_ns, view_clouds
 from bridge.runtime import RuntimeOptions, banned_from_json, plan_view
 from perception.render import T_world_optical
 from perception.tracker import WorldTracker
@@ -97,18 +97,11 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
         chosen = before[-1]
     request = requests[chosen][1]
     views = [log.decode(m) for m in log.topic("/tamp/view")][: request["view"] + 1]
-    clouds = log.topic("/head/points")
     tracker = WorldTracker(template, options.seed, options.prior_margin_m)
     scene = None
-    k = 0
-    for v in views:
-        # Views use clouds in stream order; two captures without motion between them share a stamp.
-        while k < len(clouds) and clouds[k].log_time_ns != v["stamp_ns"]:
-            k += 1
-        if k == len(clouds):
+    for v, msg in zip(views, view_clouds(log, views)):
+        if msg is None:
             raise LogError(log.path, f"view {v['view']}: its cloud (stamp {v['stamp_ns']} ns) is not on /head/points")
-        msg = clouds[k]
-        k += 1
         _, points, rgb = _cloud(log, msg)
         base = Pose2(*v["base"])
         _, scene, _, _ = tracker.perceive(points, rgb, T_world_optical(template.robot.head_camera, base))

@@ -312,6 +312,12 @@ class Runtime:
         self.recording.json("/tamp/plan", "tamp.Plan", text, now_ns)
         self._event(f"planned in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(a) for _, a, _ in (plan.grasp_steps or plan.steps)) or "nothing to do")
                     + (f" (expected time to find {plan.expected_time_s:.0f} s)" if plan.expected_time_s and not plan.grasp_steps else ""))
+        if not plan.success and not grasping and plan.partial:
+            # No plan reveals all of HT within the limits; the most revealing part of the search
+            # still beats stopping: act, look, re-plan from what is then seen.
+            self._event(f"no complete plan ({plan.reason}); following the search's most revealing path "
+                        f"({len(plan.partial)} actions, {plan.partial_revealed:.0%} of the possible target poses)")
+            return plan
         if not plan.success and not plan.grasp_steps:
             raise NoPlanFound(plan.reason or "no plan")
         return plan

@@ -146,7 +146,7 @@ def _log_tree(rec: rr.RecordingStream, tree: TreeRecorder, n_hidden: int) -> Non
 def write_run_rrd(path: str | Path, log, cloud_stride: int = 4) -> None:
     """A recording of a run from its MCAP log, on the robot's `time` timeline: the head clouds in
     the world frame, the base, the world model of every view, the events and each plan."""
-    from bridge.recording import cloud_arrays
+    from bridge.recording import cloud_arrays, view_clouds
     from perception.render import T_world_optical
     from tamp.geometry import Pose2
     from tamp.world import scene_from_dict
@@ -160,17 +160,17 @@ def write_run_rrd(path: str | Path, log, cloud_stride: int = 4) -> None:
     rec.send_blueprint(rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(origin="run", name="robot and shelf"),
                                                     rrb.Vertical(rrb.TextLogView(origin="events", name="events"), rrb.TextDocumentView(origin="plan", name="plan")),
                                                     column_shares=[3, 2])))
-    clouds = {m.log_time_ns: m for m in log.topic("/head/points")}
+    view_msgs = log.topic("/tamp/view")
+    views = [log.decode(m) for m in view_msgs]
     worlds = log.topic("/tamp/world")
     floor = template.workspace.min_m[2]
-    for k, msg in enumerate(log.topic("/tamp/view")):
-        v = log.decode(msg)
+    for k, (msg, v, cloud) in enumerate(zip(view_msgs, views, view_clouds(log, views))):
         rec.set_time("time", duration=msg.log_time_ns / 1e9)
         base = Pose2(*v["base"])
         T = T_world_base(base)
         rec.log("run/robot", rr.Arrows3D(origins=[T[:3, 3]], vectors=[T[:3, 0] * 0.3], labels=[f"pose {v['robot_pose']}"], colors=[60, 60, 200]))
-        if v["stamp_ns"] in clouds:
-            points, rgb = cloud_arrays(log.decode(clouds[v["stamp_ns"]]))
+        if cloud is not None:
+            points, rgb = cloud_arrays(log.decode(cloud))
             points, rgb = points[::cloud_stride, ::cloud_stride].reshape(-1, 3), rgb[::cloud_stride, ::cloud_stride].reshape(-1, 3)
             ok = np.isfinite(points[:, 2])
             Tc = T_world_optical(template.robot.head_camera, base)

@@ -594,7 +594,9 @@ def _print_plan(result) -> None:
         out.print(f"[bold]scene {result.scene}[/], planner {result.planner}: the target is in view; the grasp plan alone", highlight=False)
     else:
         out.print(f"[bold]scene {result.scene}[/], planner {result.planner}: expected time to find the target {result.expected_time_s:.1f} s", highlight=False)
-    for i, a in enumerate(result.actions, start=1):
+    if result.partial:
+        out.print(f"the search's most revealing path ({result.partial_revealed:.0%} of the hidden poses):", highlight=False)
+    for i, a in enumerate(result.actions or result.partial, start=1):
         what = {
             "move": f"Move to pose {a.robot_pose}",
             "grasp_place": f"Grasp {a.object} at pose {a.robot_pose}, observe, place it at {list(a.to_pose or [])}",

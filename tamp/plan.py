@@ -61,6 +61,13 @@ class Plan:
     """(robot pose, Action, objects) of each search action, for an executive; not serialised."""
     grasp_steps: tuple = field(default=(), compare=False, repr=False)
     """The same for the grasp plan's actions (objects end with the target)."""
+    partial: tuple[PlannedAction, ...] = ()
+    """When no plan reveals all of HT: the search's most revealing path (`steps` holds its
+    steps), so an executive can act, look and re-plan rather than stop."""
+
+    @property
+    def partial_revealed(self) -> float:
+        return sum(a.revealed for a in self.partial)
 
     def to_dict(self, timing: bool = True) -> dict[str, Any]:
         stats = {k: (_r(v) if isinstance(v, float) else v) for k, v in self.stats.items() if timing or k != "planning_time_s"}
@@ -77,6 +84,8 @@ class Plan:
                 "actions": [a.to_dict() for a in self.actions],
             },
         }
+        if self.partial:
+            d["search"]["best_partial"] = {"revealed": _r(self.partial_revealed), "actions": [a.to_dict() for a in self.partial]}
         if self.found is not None:
             d["found"] = self.found
         if self.grasp is not None:

@@ -59,7 +59,8 @@ def plan_scene(
         result = astar(search, limits, on_expand)
     names = [o.id for o in scene.objects]
     actions = _planned(result.edges, search, names, timer)
-    steps = _steps(result.edges, search.start(), search.objects)
+    partial = () if result.success else _planned(result.partial, search, names, timer)
+    steps = _steps(result.edges if result.success else result.partial, search.start(), search.objects)
     stats = {
         "planning_time_s": result.stats.planning_time_s,
         "nodes_expanded": result.stats.expanded,
@@ -87,6 +88,7 @@ def plan_scene(
         stats=stats,
         steps=steps,
         grasp_steps=grasp_steps,
+        partial=partial,
     )
 
 

@@ -95,6 +95,9 @@ class SearchResult(Generic[S]):
     reason: str | None
     stats: SearchStats = field(default_factory=SearchStats)
     final_state: S | None = None
+    partial: list[Edge[S]] = field(default_factory=list)
+    """On failure, for a problem with `progress(state)`: the path to the expanded node of most
+    progress (least g among equals), an executive's best next steps; empty without progress."""
 
 
 @dataclass
@@ -114,6 +117,13 @@ def astar(
     clock: Callable[[], float] = time.perf_counter,
 ) -> SearchResult[S]:
     """Best-first search on f = g + h with duplicate detection by `rank`."""
+    progress = getattr(problem, "progress", None)
+    best: tuple[float, float, int] = (0.0, 0.0, 0)  # (progress, -g, record id)
+
+    def failed(reason: str) -> SearchResult[S]:
+        partial = _path(records, best[2]) if best[0] > 0 else []
+        return SearchResult([], False, reason, stats, partial=partial)
+
     t0 = clock()
     stats = SearchStats()
     start = problem.start()
@@ -149,6 +159,10 @@ def astar(
             heapq.heappush(heap, (g + problem.heuristic(state, g, t), -rec.depth, len(records) - 1))
             continue
         closed.add(state)
+        if progress is not None:
+            p = progress(state)
+            if (p, -rec.g) > best[:2]:
+                best = (p, -rec.g, rid)
         if problem.is_goal(state):
             stats.planning_time_s = clock() - t0
             if on_expand is not None:
@@ -158,10 +172,10 @@ def astar(
         elapsed = clock() - t0
         if elapsed > limits.time_limit_s:
             stats.planning_time_s = elapsed
-            return SearchResult([], False, f"time limit of {limits.time_limit_s:g} s reached", stats)
+            return failed(f"time limit of {limits.time_limit_s:g} s reached")
         if stats.generated > limits.max_generated:
             stats.planning_time_s = elapsed
-            return SearchResult([], False, f"memory guard: more than {limits.max_generated} nodes generated", stats)
+            return failed(f"memory guard: more than {limits.max_generated} nodes generated")
         stats.expanded += 1
         if on_expand is not None:
             on_expand(ExpandEvent(rid, rec.parent, rec.edge.action if rec.edge else None, rec.g, f - rec.g, rec.elapsed_s, rec.depth, stats.expanded, stats.generated, elapsed, rec.state))
@@ -183,7 +197,7 @@ def astar(
             stats.generated += 1
             heapq.heappush(heap, (g + problem.heuristic(child, g, t), -(rec.depth + 1), len(records) - 1))
     stats.planning_time_s = clock() - t0
-    return SearchResult([], False, f"no action sequence of at most {limits.max_depth} actions reaches the goal", stats)
+    return failed(f"no action sequence of at most {limits.max_depth} actions reaches the goal")
 
 
 def _path(records: list[_Record], rid: int) -> list[Edge]:

@@ -115,6 +115,10 @@ class ObjectSearch:
     def rank(self, node: Node, g: float, elapsed_s: float) -> float:
         return g + self._remaining(node) * elapsed_s
 
+    def progress(self, node: Node) -> float:
+        """How much of HT a node has revealed: what a partial plan is judged by."""
+        return node.revealed.bit_count()
+
     def heuristic(self, node: Node, g: float, elapsed_s: float) -> float:
         r = self._remaining(node)
         if r == 0:

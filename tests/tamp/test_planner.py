@@ -152,3 +152,23 @@ def test_plan_json_to_stdout_and_exit_codes(tmp_path):
     assert res.returncode == 1 and "no plan" in res.stdout
     res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--planner", "magic"], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "--planner" in res.stderr
+
+
+def test_a_plan_beyond_the_limits_reports_its_most_revealing_part(scene_paths):
+    from tamp.planner import PlanOptions, fixed_times, plan_scene
+    from tamp.problem import build_problem
+    from tamp.search_planner import ObjectSearch
+    from tamp.world import load_scene
+
+    scene = load_scene(scene_paths["a"])
+    plan = plan_scene(scene, PlanOptions("proposed", "fixed", 60.0, 1, 0))  # one action cannot reveal all of HT
+    assert not plan.success and "at most 1 actions" in plan.reason and plan.actions == ()
+    assert len(plan.partial) == 1 and len(plan.steps) == 1
+    # By brute force: the best single action from the start is the one revealing the most.
+    problem = build_problem(scene)
+    arm = ArmGeometry.from_spec(scene.robot)
+    search = ObjectSearch(problem, fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses), arm)
+    best = max(e.child.revealed.bit_count() for e in search.successors(search.start(), 0.0, 0.0))
+    assert plan.partial_revealed * problem.hidden.n == pytest.approx(best)
+    data = json.loads(plan.to_json())
+    assert data["search"]["actions"] == [] and data["search"]["best_partial"]["revealed"] == pytest.approx(best / problem.hidden.n, abs=1e-6)

@@ -67,3 +67,24 @@ def test_limits_say_which_limit():
     ticks = iter(range(100))
     slow = astar(Graph(), Limits(time_limit_s=0.5), clock=lambda: float(next(ticks)))
     assert not slow.success and "time limit" in slow.reason
+
+
+@dataclass
+class Progressing(Graph):
+    """The graph with a progress measure: c is worth 2, a and b 1; the goal is out of reach."""
+
+    def is_goal(self, state):
+        return False
+
+    def progress(self, state):
+        return {"c": 2.0, "a": 1.0, "b": 1.0}.get(state, 0.0)
+
+
+def test_a_failed_search_returns_its_most_progressing_path():
+    result = astar(Progressing(), Limits(max_depth=5))
+    assert not result.success and "at most 5 actions" in result.reason
+    assert [e.action for e in result.partial] == ["s->a", "a->c"]  # c made most progress
+    # Among equal progress the cheaper path: with depth 1 only a (g 1) and b (g 2) are reached.
+    assert [e.action for e in astar(Progressing(), Limits(max_depth=1)).partial] == ["s->a"]
+    # Without a progress measure there is no partial path.
+    assert astar(Graph(), Limits(max_depth=1)).partial == []
