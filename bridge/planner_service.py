@@ -5,16 +5,23 @@ A request is {"scene": <tamp-scene/1 as JSON>, "options": {"planner", "times", "
 "max_actions", "seed"}}; the reply a tamp-plan/1 (a failed one, with the reason, for a bad
 request). Besides `tamp/plan`, each worker serves `tamp/plan/<id>` and declares the liveliness
 token `tamp/worker/<id>`, so a client can address workers one by one (the spec's extension).
+
+A runtime planning mid-run adds "view": {"robot_poses": [[x, y, yaw_deg], ...], "start",
+"seen_empty": {"shape", "bits" (base64 of the packed bools)}, "grasping", "banned"} and gets
+the same plan as `runtime.plan_view` would make locally, plus "steps": the executive's
+(robot pose, action, objects) of each step, exact (an extension of tamp-plan/1).
 """
 
 from __future__ import annotations
 
+import base64
 import json
 import logging
 import threading
 import uuid
 from typing import Any
 
+import numpy as np
 import zenoh
 
 from tamp.errors import TampError
@@ -32,6 +39,8 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
 
     try:
         data = json.loads(payload)
+        if "view" in data:
+            return _view_request(data, worker_id)
         scene = scene_from_dict(data["scene"], "<tamp/plan request>")
         o = data.get("options", {})
         options = PlanOptions(o.get("planner", "proposed"), o.get("times", "fixed"), float(o.get("time_limit_s", 60.0)), int(o.get("max_actions", 20)), int(o.get("seed", 0)))
@@ -48,6 +57,72 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
     except (TampError, KeyError, TypeError, ValueError) as exc:
         log.warning("bad plan request: %s", exc)
         return json.dumps({"format": PLAN_FORMAT, "success": False, "reason": f"bad request: {type(exc).__name__}: {exc}", "stats": {"worker": worker_id}})
+
+
+def _view_request(data: dict, worker_id: str) -> str:
+    from bridge.runtime import RuntimeOptions, banned_from_json, plan_view
+    from tamp.geometry import Pose2
+    from tamp.world import RobotPoses, Workspace, scene_from_dict
+
+    scene = scene_from_dict(data["scene"], "<tamp/plan request>")
+    v = data["view"]
+    poses = RobotPoses(tuple(Pose2(*p) for p in v["robot_poses"]), int(v["start"]))
+    seen = unpack_bools(v["seen_empty"])
+    ws = data["workspace"]
+    workspace = Workspace(tuple(ws["min"]), tuple(ws["max"]), ws["voxel"])
+    _, plan = plan_view(scene, poses, seen, bool(v["grasping"]), banned_from_json(v["banned"]), RuntimeOptions(**data["options"]), workspace)
+    d = plan.to_dict(timing=False)
+    d["stats"]["worker"] = worker_id
+    d["steps"] = [step_to_dict(s) for s in (plan.grasp_steps if v["grasping"] else plan.steps)]
+    return json.dumps(d)
+
+
+def view_request(scene, poses, seen: np.ndarray, grasping: bool, banned: set, options, workspace) -> dict[str, Any]:
+    """What `runtime.plan_view` takes, as a request."""
+    from dataclasses import asdict
+
+    from bridge.runtime import banned_to_json
+    from tamp.world import scene_to_dict
+
+    return {"scene": scene_to_dict(scene), "options": asdict(options),
+            "workspace": {"min": list(workspace.min_m), "max": list(workspace.max_m), "voxel": workspace.voxel_m},
+            "view": {"robot_poses": [[p.x_m, p.y_m, p.yaw_deg] for p in poses.poses], "start": poses.start, "seen_empty": pack_bools(seen),
+                     "grasping": grasping, "banned": banned_to_json(banned)}}
+
+
+def plan_from_reply(reply: dict[str, Any], scene, grasping: bool):
+    """A worker's reply to a view request as the Plan the runtime executes."""
+    from tamp.plan import Plan
+
+    if "search" not in reply:
+        raise TampError(f"planner worker {reply.get('stats', {}).get('worker', '?')}: {reply.get('reason')}")
+    shapes = [o.shape for o in scene.objects] + [scene.target.shape]
+    steps = tuple(step_from_dict(s, shapes) for s in reply.get("steps", []))
+    reply = {**reply, "stats": {k: v for k, v in reply["stats"].items() if k != "worker"}}  # the plan as a local one would be
+    return Plan.from_dict(reply, steps=() if grasping else steps, grasp_steps=steps if grasping else ())
+
+
+def step_to_dict(step) -> dict[str, Any]:
+    from tamp.actions import action_to_dict
+
+    robot_pose, action, objects = step
+    return {"robot_pose": robot_pose, "action": action_to_dict(action), "objects": [[p.x_m, p.y_m, p.yaw_deg] for _, p in objects]}
+
+
+def step_from_dict(d: dict[str, Any], shapes: list) -> tuple:
+    from tamp.actions import action_from_dict
+    from tamp.geometry import Pose2
+
+    return (d["robot_pose"], action_from_dict(d["action"]), tuple((shapes[k], Pose2(*p)) for k, p in enumerate(d["objects"])))
+
+
+def pack_bools(a: np.ndarray) -> dict[str, Any]:
+    return {"shape": list(a.shape), "bits": base64.b64encode(np.packbits(a.ravel()).tobytes()).decode()}
+
+
+def unpack_bools(d: dict[str, Any]) -> np.ndarray:
+    n = int(np.prod(d["shape"]))
+    return np.unpackbits(np.frombuffer(base64.b64decode(d["bits"]), dtype=np.uint8))[:n].astype(bool).reshape(d["shape"])
 
 
 class PlannerWorker:
@@ -79,10 +154,12 @@ def workers(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:
     return sorted(set(ids))
 
 
-def remote_plan(session: zenoh.Session, scene_data: dict[str, Any], options: dict[str, Any], worker: str | None = None, timeout_s: float = 600.0) -> dict[str, Any]:
+def remote_plan(session: zenoh.Session, scene_data: dict[str, Any], options: dict[str, Any], worker: str | None = None, timeout_s: float = 600.0,
+                extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """Ask a worker (any, or the named one) for a plan; TampError when none answers."""
     key = PLAN_KEY if worker is None else f"{PLAN_KEY}/{worker}"
-    for reply in session.get(key, payload=json.dumps({"scene": scene_data, "options": options}).encode(), timeout=timeout_s):
+    request = {"scene": scene_data, "options": options, **(extra or {})}
+    for reply in session.get(key, payload=json.dumps(request).encode(), timeout=timeout_s):
         if reply.ok is not None:
             return json.loads(reply.ok.payload.to_bytes())
     raise TampError(f"{key}: no planner worker answered within {timeout_s:.0f} s")

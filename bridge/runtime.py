@@ -24,6 +24,7 @@ import zenoh
 
 from bridge import foxglove
 from bridge.driver_client import DriverClient
+from bridge.planner_service import plan_from_reply, remote_plan, view_request
 from bridge.recording import NoRecording, RunRecording
 from bridge.schema import Keys, dumps
 from motion.arm import segment_time_s
@@ -73,6 +74,8 @@ class RuntimeOptions:
     """An object observed further than this from its predicted pose counts as a deviation, m."""
     driver_wait_s: float = 10.0
     """How long to wait for a lost driver before giving up, s."""
+    planner_via: str = "local"
+    """Where plans are made: "local" (in this process) or "zenoh" (any `tamp plan-worker` on tamp/plan)."""
 
 
 @dataclass
@@ -304,13 +307,20 @@ class Runtime:
         t0 = time.perf_counter()
         request = {"plan": self.report.plans, "view": self._views - 1, "robot_pose": self.current, "grasping": grasping,
                    "banned": banned_to_json(self._banned)}
-        _, plan = plan_view(scene, RobotPoses(self.poses.poses, self.current), self.tracker.seen, grasping, self._banned, self.options, self.workspace)
+        self.recording.json("/tamp/plan_request", "tamp.PlanRequest", request, self._now_ns())  # first: a call that fails can be replayed
+        poses = RobotPoses(self.poses.poses, self.current)
+        where = ""
+        if self.options.planner_via == "zenoh":
+            req = view_request(scene, poses, self.tracker.seen, grasping, self._banned, self.options, self.workspace)
+            reply = remote_plan(self.session, req.pop("scene"), req.pop("options"), timeout_s=2 * self.options.time_limit_s + 30.0, extra=req)
+            where = f" by worker {reply.get('stats', {}).get('worker', '?')}"
+            plan = plan_from_reply(reply, scene, grasping)
+        else:
+            _, plan = plan_view(scene, poses, self.tracker.seen, grasping, self._banned, self.options, self.workspace)
         text = plan.to_json(timing=False)
         self.session.put(self.keys.plan, text.encode())
-        now_ns = self._now_ns()
-        self.recording.json("/tamp/plan_request", "tamp.PlanRequest", request, now_ns)
-        self.recording.json("/tamp/plan", "tamp.Plan", text, now_ns)
-        self._event(f"planned in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(a) for _, a, _ in (plan.grasp_steps or plan.steps)) or "nothing to do")
+        self.recording.json("/tamp/plan", "tamp.Plan", text, self._now_ns())
+        self._event(f"planned{where} in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(a) for _, a, _ in (plan.grasp_steps or plan.steps)) or "nothing to do")
                     + (f" (expected time to find {plan.expected_time_s:.0f} s)" if plan.expected_time_s and not plan.grasp_steps else ""))
         if not plan.success and not grasping and plan.partial:
             # No plan reveals all of HT within the limits; the most revealing part of the search

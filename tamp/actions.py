@@ -66,6 +66,21 @@ class GraspTarget:
 
 
 Action = Union[Move, GraspPlace, Place, PushAside, GraspTarget]
+_ACTIONS = {c.kind: c for c in (Move, GraspPlace, Place, PushAside, GraspTarget)}
+
+
+def action_to_dict(action: Action) -> dict:
+    """An action as JSON data with exact floats (`action_from_dict` gives it back equal)."""
+    d: dict = {"kind": action.kind}
+    for name in getattr(action, "__slots__", ()):
+        v = getattr(action, name)
+        d[name] = [v.x_m, v.y_m, v.yaw_deg] if isinstance(v, Pose2) else v
+    return d
+
+
+def action_from_dict(d: dict) -> Action:
+    cls = _ACTIONS[d["kind"]]
+    return cls(**{k: Pose2(*v) if isinstance(v, list) else v for k, v in d.items() if k != "kind"})
 
 
 class ActionTimer(Protocol):

@@ -311,6 +311,7 @@ def simulate(
     record: Path | None = typer.Option(None, "--record", help="the run's MCAP file (default runs/<scene>-<UTC time>.mcap)"),
     no_record: bool = typer.Option(False, "--no-record", help="record nothing"),
     rrd: Path | None = typer.Option(None, "--rrd", help="also write a rerun recording of the run (clouds, robot, world model, plans over time)"),
+    remote_planner: bool = typer.Option(False, "--remote-planner", help="plan in a `tamp plan-worker` process over zenoh instead of in the runtime"),
 ) -> None:
     """Closed loop on the simulated robot: the driver and the runtime as two processes on loopback zenoh."""
     import subprocess
@@ -329,6 +330,9 @@ def simulate(
         return
     port = free_port()
     driver = subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--listen", str(port), "--speed", str(speed), "--seed", str(seed)])
+    # zenoh peers do not route for each other: the worker connects to the runtime's own port.
+    runtime_port = free_port() if remote_planner else None
+    worker = subprocess.Popen([sys.executable, "-m", "tamp.cli", "plan-worker", "--connect", str(runtime_port)]) if remote_planner else None
     keys = Keys("ario")
     start = time.perf_counter()
     if no_record and rrd is not None and record is None:
@@ -337,13 +341,18 @@ def simulate(
         record = Path(tempfile.mkdtemp(prefix="tamp-run-")) / "run.mcap"  # the rerun file is made from it
     recording = _open_recording(record, no_record and rrd is None, scene.name)
     try:
-        with zenoh.open(loopback(connect_port=port)) as session:
-            runtime = Runtime(session, keys, scene, RuntimeOptions(planner=planner, times=times, seed=seed), clock=sim_clock(session, keys),
-                              on_event=lambda line: out.print(line, highlight=False), recording=recording)
+        with zenoh.open(loopback(connect_port=port, listen_port=runtime_port)) as session:
+            if worker is not None:
+                _wait_for_worker(session)
+            options = RuntimeOptions(planner=planner, times=times, seed=seed, planner_via="zenoh" if remote_planner else "local")
+            runtime = Runtime(session, keys, scene, options, clock=sim_clock(session, keys), on_event=lambda line: out.print(line, highlight=False),
+                              recording=recording)
             report = runtime.run()
     finally:
-        driver.terminate()
-        driver.wait(10)
+        for proc in (driver, worker):
+            if proc is not None:
+                proc.terminate()
+                proc.wait(10)
         if recording is not None:
             recording.close()
     _finish(report, scene.name, time.perf_counter() - start, recording)
@@ -353,6 +362,16 @@ def simulate(
 
         write_run_rrd(rrd, read_log(recording.path))
         out.print(f"rerun recording: {rrd}", highlight=False)
+
+
+def _wait_for_worker(session, timeout_s: float = 30.0) -> None:
+    import time
+
+    from bridge.planner_service import workers
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and not workers(session, 1.0):
+        time.sleep(0.2)
 
 
 def _open_recording(path: Path | None, off: bool, scene_name: str):
@@ -378,6 +397,7 @@ def run(
     planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
     record: Path | None = typer.Option(None, "--record", help="the run's MCAP file (default runs/<scene>-<UTC time>.mcap)"),
     no_record: bool = typer.Option(False, "--no-record", help="record nothing"),
+    planner_via: str = typer.Option("local", "--planner-via", help="local (in this process) or zenoh (any tamp plan-worker on tamp/plan)"),
 ) -> None:
     """The runtime as a zenoh node: find and grasp the target with whatever driver answers on the key space."""
     import zenoh
@@ -387,6 +407,8 @@ def run(
     from bridge.schema import Keys
     from tamp.world import load_scene
 
+    if planner_via not in ("local", "zenoh"):
+        _fail(SceneError("--planner-via", "value", "must be local or zenoh"))
     try:
         scene = load_scene(scene_path)
         config = from_file(zenoh_config) if zenoh_config is not None else loopback(connect_port=connect)
@@ -396,8 +418,8 @@ def run(
     recording = _open_recording(record, no_record, scene.name)
     try:
         with zenoh.open(config) as session:
-            report = Runtime(session, Keys(robot_name), scene, RuntimeOptions(planner=planner, seed=seed), on_event=lambda line: out.print(line, highlight=False),
-                             recording=recording).run()
+            report = Runtime(session, Keys(robot_name), scene, RuntimeOptions(planner=planner, seed=seed, planner_via=planner_via),
+                             on_event=lambda line: out.print(line, highlight=False), recording=recording).run()
     finally:
         if recording is not None:
             recording.close()

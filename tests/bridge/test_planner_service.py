@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 import zenoh
 
 from bridge.config import free_port, loopback
@@ -64,3 +65,61 @@ def test_bench_via_zenoh_spreads_trials_over_two_worker_processes(tmp_path):
     rows = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
     assert len(rows) == 4 and all(r["success"] for r in rows)
     assert len({r["worker"] for r in rows}) == 2
+
+
+def _view_inputs(name: str, grasping: bool):
+    """A perceived view of a scene, as the runtime plans from it: scene, poses, seen space."""
+    import dataclasses
+
+    import numpy as np
+
+    from perception.render import SensorNoise, T_world_optical, camera_for, render_items
+    from perception.tracker import WorldTracker
+    from tamp.benchmark import trial_scene
+    from tamp.geometry import Pose2
+    from tamp.world import RobotPoses
+
+    truth = load_scene(ROOT / "configs/scenes" / f"{name}.yaml")
+    if grasping:
+        truth = trial_scene(truth, 0, 0, "grasp")  # the target in view from the start
+    base = Pose2(0.0, 0.0, 0.0)
+    cam = camera_for(truth.robot.head_camera, truth.workspace, render_items([(o.id, o.shape, o.pose) for o in truth.objects], (truth.target.shape, truth.target.pose)))
+    T = T_world_optical(truth.robot.head_camera, base)
+    frame = cam.render(T, np.random.default_rng(0), SensorNoise())
+    template = dataclasses.replace(truth, target=dataclasses.replace(truth.target, pose=None))
+    tracker = WorldTracker(template, 0, 0.08)
+    obs, scene, _, _ = tracker.perceive(frame.points, frame.rgb, T)
+    assert (obs.target_pose is not None) == grasping
+    current = tracker.pose_index(base)
+    tracker.look(scene, base)
+    return scene, RobotPoses(tracker.poses.poses, current), tracker.seen, tracker.workspace
+
+
+@pytest.mark.parametrize("name,grasping", [("c", False), ("a", True)], ids=["search", "grasp"])
+def test_a_view_request_gives_the_plan_the_runtime_would_make_locally(name, grasping):
+    from bridge.planner_service import plan_from_reply, view_request
+    from bridge.runtime import RuntimeOptions, plan_view
+
+    scene, poses, seen, workspace = _view_inputs(name, grasping)
+    banned = {(0, ("push", 0, 1, 20), ((0.7, 0.1),))}  # an action found infeasible before: it travels too
+    options = RuntimeOptions(time_limit_s=60.0)
+    _, local = plan_view(scene, poses, seen, grasping, banned, options, workspace)
+    req = view_request(scene, poses, seen, grasping, banned, options, workspace)
+    reply = json.loads(plan_request(json.dumps(req).encode(), "w1"))  # through JSON, as over the wire
+    assert reply["stats"]["worker"] == "w1"
+    remote = plan_from_reply(reply, scene, grasping)
+    assert remote.to_json(timing=False) == local.to_json(timing=False)  # byte for byte
+    assert (remote.grasp_steps if grasping else remote.steps) == (local.grasp_steps if grasping else local.steps)
+    assert len(remote.grasp_steps if grasping else remote.steps) > 0
+
+
+@pytest.mark.slow
+def test_simulate_with_a_remote_planner_grasps_and_its_plans_replay_locally(tmp_path):
+    from bridge.replan import replan
+
+    log = tmp_path / "a.mcap"
+    r = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", str(ROOT / "configs/scenes/a.yaml"), "--remote-planner", "--record", str(log)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "grasped the target" in r.stdout and "planned by worker" in r.stdout
+    assert replan(log, plan_index=0).matches and replan(log, plan_index=1).matches  # a worker's plan is the local plan
