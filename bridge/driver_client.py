@@ -22,6 +22,9 @@ from bridge.schema import Keys, MessageError, decode_cloud, decode_joint_state, 
 from tamp.errors import DriverError
 
 log = logging.getLogger("tamp.driver_client")
+REFUSED = "refused: no runtime is alive"
+"""The driver's answer (spec/zenoh.md) before it sees the runtime's token; nothing moved."""
+REFUSAL_RETRY_S = 3.0
 
 
 class DriverClient:
@@ -42,6 +45,10 @@ class DriverClient:
         self.rejected_state = 0
         self.robot_stamp_ns = 0
         """The latest odometry stamp: the robot's clock (simulated time on the simulator)."""
+        self.joints: dict[str, float] | None = None
+        """The latest joint state: name -> position."""
+        self.joint_states = 0
+        """Joint states received so far."""
         self._subs = [session.declare_subscriber(keys.head_points, self._on_cloud),
                       session.declare_subscriber(keys.odom, self._on_odom),
                       session.declare_subscriber(keys.joint_states, self._on_joints)]
@@ -71,6 +78,23 @@ class DriverClient:
     def driver_alive(self) -> bool:
         return self._driver_alive.is_set()
 
+    def wait_lost(self, timeout_s: float) -> bool:
+        """Whether the driver's token vanishes within `timeout_s` (a failed command may be
+        answered before the token's end arrives)."""
+        deadline = time.monotonic() + timeout_s
+        while self._driver_alive.is_set() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return not self._driver_alive.is_set()
+
+    def fresh_joints(self, after: int, timeout_s: float) -> dict[str, float] | None:
+        """A joint state received after the `after`-th one, or None within the timeout."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.joint_states > after:
+                return self.joints
+            time.sleep(0.05)
+        return None
+
     def _on_odom(self, sample: zenoh.Sample) -> None:
         payload = bytes(sample.payload.to_bytes())
         try:
@@ -85,11 +109,13 @@ class DriverClient:
     def _on_joints(self, sample: zenoh.Sample) -> None:
         payload = bytes(sample.payload.to_bytes())
         try:
-            stamp = decode_joint_state(payload)[0]
+            stamp, names, q = decode_joint_state(payload)
         except MessageError as exc:
             self.rejected_state += 1
             log.warning("rejected joint states: %s", exc)
             return
+        self.joints = dict(zip(names, q))
+        self.joint_states += 1
         self.on_stream(self.keys.joint_states, payload, stamp)
 
     def _on_cloud(self, sample: zenoh.Sample) -> None:
@@ -106,7 +132,20 @@ class DriverClient:
             self._cloud_cv.notify_all()
 
     def command(self, key: str, body: dict, timeout_s: float | None = None) -> dict:
-        """Send one command and wait for its reply; DriverError on timeout, no reply or ok=false."""
+        """Send one command and wait for its reply; DriverError on timeout, no reply or ok=false.
+
+        A driver that has not yet seen this runtime's token refuses without moving; such a
+        refusal is retried, under a new id, for up to REFUSAL_RETRY_S."""
+        deadline = time.monotonic() + REFUSAL_RETRY_S
+        while True:
+            try:
+                return self._command(key, body, timeout_s)
+            except DriverError as exc:
+                if REFUSED not in str(exc) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.1)
+
+    def _command(self, key: str, body: dict, timeout_s: float | None) -> dict:
         body = {"id": f"{self._run}-{next(self._ids)}", **body}
         timeout = timeout_s or self.timeout_s
         t0 = time.perf_counter()

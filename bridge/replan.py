@@ -104,11 +104,12 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
             raise LogError(log.path, f"view {v['view']}: its cloud (stamp {v['stamp_ns']} ns) is not on /head/points")
         _, points, rgb = _cloud(log, msg)
         base = Pose2(*v["base"])
-        _, scene, _, _ = tracker.perceive(points, rgb, T_world_optical(template.robot.head_camera, base))
+        T = T_world_optical(template.robot.head_camera, base)
+        _, scene, _, _ = tracker.perceive(points, rgb, T)
         current = tracker.pose_index(base)
         if current != v["robot_pose"]:
             raise LogError(log.path, f"view {v['view']}: the base {base} is candidate {current} here, {v['robot_pose']} in the run")
-        tracker.look(scene, base)
+        tracker.look(scene, base, points, T)
     if scene is None:
         raise LogError(log.path, "no /tamp/view message before the plan")
     problem, plan = plan_view(scene, RobotPoses(tracker.poses.poses, request["robot_pose"]), tracker.seen, request["grasping"],
@@ -166,9 +167,10 @@ def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expan
             note = f"the cloud frame {frame!r} is not connected to {topics.base_frame} in /tf: taken as the head camera's optical frame"
             if note not in notes:
                 notes.append(note)
-        obs, scene, _, _ = tracker.perceive(points, rgb, T_world_base(base) @ T_base_cloud)
+        T = T_world_base(base) @ T_base_cloud
+        obs, scene, _, _ = tracker.perceive(points, rgb, T)
         current = tracker.pose_index(base)
-        tracker.look(scene, base)
+        tracker.look(scene, base, points, T)
     problem, plan = plan_view(scene, RobotPoses(tracker.poses.poses, current), tracker.seen, obs.target_pose is not None, set(), options,
                               tracker.workspace, on_expand)
     return Replanned(problem, plan, clouds[-1].log_time_ns / 1e9, len(clouds), None, tuple(notes))

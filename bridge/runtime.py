@@ -29,7 +29,7 @@ from bridge.recording import NoRecording, RunRecording
 from bridge.schema import Keys, dumps
 from motion.arm import segment_time_s
 from motion.base import plan_base_path
-from motion.timing import MotionTimes
+from motion.timing import FeasibleFixedTimes, MotionTimes
 from perception.relocalize import Relocalizer
 from perception.render import T_world_optical
 from perception.tracker import WorldTracker
@@ -74,6 +74,9 @@ class RuntimeOptions:
     """An object observed further than this from its predicted pose counts as a deviation, m."""
     driver_wait_s: float = 10.0
     """How long to wait for a lost driver before giving up, s."""
+    grasp_feasible: bool = True
+    """With fixed times, the grasp plan's edges are motion-checked as they are expanded (lazily), so
+    it holds no action the arm cannot make; the search's are not (it re-plans after every view)."""
     planner_via: str = "local"
     """Where plans are made: "local" (in this process) or "zenoh" (any `tamp plan-worker` on tamp/plan)."""
 
@@ -107,8 +110,11 @@ class _Excluding:
         self.inner, self.banned = inner, banned
 
     def time_s(self, robot_pose, action, objects=()):
-        if (robot_pose, _key(action), _rounded(objects)) in self.banned:
+        world = _rounded(objects)
+        if (robot_pose, _key(action), world) in self.banned:
             return None
+        if isinstance(action, GraspPlace) and (robot_pose, ("grasp", action.obj), world) in self.banned:
+            return None  # the object cannot be grasped from here, wherever it would go
         return self.inner.time_s(robot_pose, action, objects)
 
     def __getattr__(self, name):
@@ -138,6 +144,8 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
     problem = build_problem(scene, poses, seen)
     if options.times == "motion":
         inner = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)
+    elif grasping and options.grasp_feasible:
+        inner = FeasibleFixedTimes(fixed_times(scene.robot), MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed))
     else:
         inner = fixed_times(scene.robot)
     timer = _Excluding(inner, banned)
@@ -168,6 +176,9 @@ class _Look:
     scene: Scene
     points_world: np.ndarray
     rgb: np.ndarray
+    points_optical: np.ndarray
+    """The organised cloud as it came, (h, w, 3): its depth confirms what the view saw empty."""
+    T_world_camera: np.ndarray
 
 
 class Runtime:
@@ -205,13 +216,15 @@ class Runtime:
                     self._run()
                     break
                 except DriverError as exc:
-                    if self.client.driver_alive or resumes == MAX_RESUMES:
+                    if resumes == MAX_RESUMES or not self.client.wait_lost(2.0):
                         raise
                     # Lost mid-action: send nothing, wait (bounded) for it, then look afresh.
                     self._event(f"driver lost ({exc}); waiting up to {self.options.driver_wait_s:.0f} s for it")
                     self._status("fault", "driver lost")
+                    lost_at = self.client.joint_states
                     if not self.client.wait_for_driver(self.options.driver_wait_s):
                         raise DriverError(f"the driver was lost and did not come back within {self.options.driver_wait_s:.0f} s") from None
+                    self._check_arm_home(lost_at)
                     self._event("driver back: resuming from a fresh observation")
         except TampError as exc:
             self.report.reason = str(exc)
@@ -229,10 +242,27 @@ class Runtime:
             self.client.close()
         return self.report
 
+    def _check_arm_home(self, after: int) -> None:
+        """A resumed run starts with the arm at home; anything else needs an operator."""
+        q = self.client.fresh_joints(after, 5.0)
+        if q is None:
+            raise DriverError("the driver is back but publishes no joint states")
+        home = dict(zip(self.robot.arm.joints, np.radians(self.robot.arm.home_deg)))
+        off = max(abs(q.get(j, np.inf) - v) for j, v in home.items())
+        if off > math.radians(2.0):
+            raise DriverError(f"the driver is back with the arm {math.degrees(off):.0f} deg from home: bring it home, then start again")
+
     def _run(self) -> None:
         opts = self.options
         self._status("observe")
+        resumed = self.tracker.poses is not None
         look = self._observe()
+        if resumed:
+            # Resumed after losing the driver: keep the world model, place the robot again.
+            look = self._relocalise(self._previous_points, look)
+            self._look(look)
+            self._loop(look)
+            return
         self.workspace, self.poses = self.tracker.workspace, self.tracker.poses
         # The start view defines the world frame: its boards and room anchor every later
         # relocalisation, so base errors do not chain from view to view.
@@ -241,8 +271,12 @@ class Runtime:
         self.poses = self.tracker.poses
         self.timer = MotionTimes.from_spec(self.robot, self.poses.poses, self.workspace, opts.seed)
         self._look(look)
+        self._event(f"observed {len(look.scene.objects)} objects from pose {self.current}" + ("; the target is in view" if look.obs.target_pose else ""))
+        self._loop(look)
+
+    def _loop(self, look: _Look) -> None:
+        opts = self.options
         obs, scene = look.obs, look.scene
-        self._event(f"observed {len(scene.objects)} objects from pose {self.current}" + ("; the target is in view" if obs.target_pose else ""))
         queue: list = []  # the rest of the current plan, while the world follows its prediction
         grasping_plan = False
         for _ in range(opts.max_steps):
@@ -294,13 +328,15 @@ class Runtime:
     def _observe(self) -> _Look:
         stamp, points, rgb = self.client.capture()
         base = self.believed
-        obs, scene, points_world, colours = self.tracker.perceive(points, rgb, T_world_optical(self.robot.head_camera, base))
-        return _Look(stamp, base, obs, scene, points_world, colours)
+        T = T_world_optical(self.robot.head_camera, base)
+        obs, scene, points_world, colours = self.tracker.perceive(points, rgb, T)
+        return _Look(stamp, base, obs, scene, points_world, colours, points, T)
 
     def _look(self, look: _Look) -> None:
         """A view enters the world model: its empty space is kept, and it is recorded."""
         self.current = self.tracker.pose_index(look.base)
-        self.tracker.look(look.scene, look.base)  # from where the robot stood: it may face away from its candidate
+        self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)  # from where it stood: it may face away from its candidate
+        self._previous_points = look.points_world  # a resumed run relocalises against it
         self._record_view(look)
 
     def _plan(self, scene: Scene, grasping: bool) -> Plan:
@@ -340,12 +376,14 @@ class Runtime:
             self.current = action.to_pose
             self._event(f"moved to pose {action.to_pose}")
             return None
-        paths = self.timer.arm_paths(robot_pose, action, objects)
+        paths, failed = self.timer.arm_plan(robot_pose, action, objects)
         if paths is None:
             if len(self._banned) >= MAX_BANNED:
                 raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before")
-            self._banned.add((robot_pose, _key(action), _rounded(objects)))
-            self._event(f"{_describe(action)}: no collision-free arm motion in the perceived world; re-planning without it")
+            whole = failed == "grasp" and isinstance(action, GraspPlace)
+            self._banned.add((robot_pose, ("grasp", action.obj) if whole else _key(action), _rounded(objects)))
+            self._event(f"{_describe(action)}: no collision-free arm motion in the perceived world"
+                        + (" (the grasp itself: no placement of it from here)" if whole else "") + "; re-planning without it")
             return None
         g = self.robot.gripper
         # Open as far as the motion plan assumed (pre-shaped to the object), not wider: wider

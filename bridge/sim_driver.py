@@ -9,10 +9,13 @@ and rejects (and logs) malformed, oversized or ill-typed requests. Simulated tim
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 import threading
 import time
 from collections import OrderedDict
+from pathlib import Path
 
 import numpy as np
 import zenoh
@@ -30,9 +33,18 @@ REPLY_CACHE = 1024
 class SimDriver:
     """The zenoh face of a `SimWorld`."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys, world: SimWorld, speed: float = 20.0, state_rate_hz: float = 20.0) -> None:
+    def __init__(self, session: zenoh.Session, keys: Keys, world: SimWorld, speed: float = 20.0, state_rate_hz: float = 20.0,
+                 state_path: Path | None = None) -> None:
         self.session, self.keys, self.world, self.speed = session, keys, world, speed
         self.sim_time_s = 0.0
+        self.state_path = state_path
+        """Where the world is kept between commands, so a driver killed and started again goes on
+        from the last completed command (a real robot stays where it stands)."""
+        if state_path is not None and state_path.is_file():
+            saved = json.loads(state_path.read_text())
+            world.restore(saved["world"])
+            self.sim_time_s = float(saved["sim_time_s"])
+            log.warning("restored the world of %s at %.1f s", state_path, self.sim_time_s)
         self._lock = threading.Lock()  # one motion at a time; the world is not thread-safe
         self._replies: OrderedDict[str, bytes] = OrderedDict()
         self._stop = threading.Event()
@@ -101,31 +113,44 @@ class SimDriver:
             self._replies.popitem(last=False)
         query.reply(query.key_expr, data)
 
+    def _save(self) -> None:
+        if self.state_path is None:
+            return
+        tmp = self.state_path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"world": self.world.state(), "sim_time_s": self.sim_time_s}))
+        os.replace(tmp, self.state_path)  # atomic: a kill leaves the old state or the new one
+
     def _execute(self, req) -> dict:
         with self._lock:
-            self._stop.clear()
-            w = self.world
-            if isinstance(req, GotoRequest):
-                duration = w.goto([tuple(p) for p in req.path])
-                ok = self._wait(duration)
-                self.moves += 1
-                return {"id": req.id, "ok": ok, "error": None if ok else "stopped", "odom": [w.odom.x_m, w.odom.y_m, w.odom.yaw_rad]}
-            if isinstance(req, ArmRequest):
-                if list(req.joint_names) != list(w.scene.robot.arm.joints):
-                    return {"id": req.id, "ok": False, "error": f"joint_names must be {list(w.scene.robot.arm.joints)}", "q": w.q.tolist()}
-                duration = w.execute([(p.q, p.t) for p in req.points])
-                ok = self._wait(duration)
-                self.moves += 1
-                return {"id": req.id, "ok": ok, "error": None if ok else "stopped", "q": w.q.tolist()}
-            if isinstance(req, GripperRequest):
-                duration = w.gripper(req.width_m)
-                ok = self._wait(duration)
-                return {"id": req.id, "ok": ok, "error": None, "width_m": w.width_m, "holding": w.held is not None}
-            assert isinstance(req, CaptureRequest)
-            cloud, _ = w.head_cloud()
-            stamp = int(self.sim_time_s * 1e9)
-            self._pub_head.put(encode_cloud(stamp, "head_camera_optical", cloud.points, cloud.rgb))
-            return {"id": req.id, "ok": True, "stamp_ns": stamp}
+            try:
+                return self._execute_locked(req)
+            finally:
+                self._save()
+
+    def _execute_locked(self, req) -> dict:
+        self._stop.clear()
+        w = self.world
+        if isinstance(req, GotoRequest):
+            duration = w.goto([tuple(p) for p in req.path])
+            ok = self._wait(duration)
+            self.moves += 1
+            return {"id": req.id, "ok": ok, "error": None if ok else "stopped", "odom": [w.odom.x_m, w.odom.y_m, w.odom.yaw_rad]}
+        if isinstance(req, ArmRequest):
+            if list(req.joint_names) != list(w.scene.robot.arm.joints):
+                return {"id": req.id, "ok": False, "error": f"joint_names must be {list(w.scene.robot.arm.joints)}", "q": w.q.tolist()}
+            duration = w.execute([(p.q, p.t) for p in req.points])
+            ok = self._wait(duration)
+            self.moves += 1
+            return {"id": req.id, "ok": ok, "error": None if ok else "stopped", "q": w.q.tolist()}
+        if isinstance(req, GripperRequest):
+            duration = w.gripper(req.width_m)
+            ok = self._wait(duration)
+            return {"id": req.id, "ok": ok, "error": None, "width_m": w.width_m, "holding": w.held is not None}
+        assert isinstance(req, CaptureRequest)
+        cloud, _ = w.head_cloud()
+        stamp = int(self.sim_time_s * 1e9)
+        self._pub_head.put(encode_cloud(stamp, "head_camera_optical", cloud.points, cloud.rgb))
+        return {"id": req.id, "ok": True, "stamp_ns": stamp}
 
     def _wait(self, duration_s: float) -> bool:
         """Let simulated time pass; False when stopped on the way."""
@@ -157,13 +182,13 @@ class SimDriver:
                 return
 
 
-def run_sim_driver(scene, config: zenoh.Config, robot_name: str, speed: float, seed: int, stop: threading.Event) -> None:
+def run_sim_driver(scene, config: zenoh.Config, robot_name: str, speed: float, seed: int, stop: threading.Event, state_path: Path | None = None) -> None:
     """Serve until `stop` is set (the CLI sets it on a signal)."""
     from motion.robot import RobotModel
 
     world = SimWorld(scene, RobotModel(scene.robot.urdf_path, scene.robot.arm.joints), np.random.default_rng(seed))
     with zenoh.open(config) as session:
-        driver = SimDriver(session, Keys(robot_name), world, speed)
+        driver = SimDriver(session, Keys(robot_name), world, speed, state_path=state_path)
         try:
             stop.wait()
         finally:

@@ -74,6 +74,25 @@ class SimWorld:
         self.base_speed = scene.robot.base.max_linear_speed_m_s
         self.turn_speed = math.radians(scene.robot.base.max_angular_speed_deg_s)
 
+    # -- state (a driver restarting where the robot stands) ----------------------------------------
+
+    def state(self) -> dict:
+        """Everything that changes, as JSON data: a restarted driver continues from it."""
+        return {"base": [self.base.x_m, self.base.y_m, self.base.yaw_deg], "odom": [self.odom.x_m, self.odom.y_m, self.odom.yaw_deg],
+                "q": self.q.tolist(), "width_m": self.width_m, "held": self.held, "grip_offset": list(self._grip_offset),
+                "T_gripper_held": self._T_gripper_held.tolist(), "objects": {oid: [p.x_m, p.y_m, p.yaw_deg] for oid, (_, p) in self.objects.items()},
+                "collisions": self.collisions, "rng": self.rng.bit_generator.state}
+
+    def restore(self, state: dict) -> None:
+        self.base, self.odom = Pose2(*state["base"]), Pose2(*state["odom"])
+        self.q = np.asarray(state["q"], dtype=float)
+        self.width_m, self.held = float(state["width_m"]), state["held"]
+        self._grip_offset = tuple(state["grip_offset"])
+        self._T_gripper_held = np.asarray(state["T_gripper_held"], dtype=float)
+        self.objects = {oid: (self.objects[oid][0], Pose2(*p)) for oid, p in state["objects"].items()}
+        self.collisions = list(state["collisions"])
+        self.rng.bit_generator.state = state["rng"]
+
     # -- commands ---------------------------------------------------------------------------------
 
     def goto(self, path: list[tuple[float, float, float]]) -> float:

@@ -56,6 +56,10 @@ class MotionTime:
     motions_s: tuple[tuple[str, float], ...]
 
 
+GRASP_MOTIONS = ("home to pre-grasp", "approach", "lift", "retreat with object")
+"""The motions that reach, close on and lift an object: when one fails, no placement helps."""
+
+
 class MotionTimes:
     """Motion-planned action times with admissible lower bounds and a cache."""
 
@@ -228,26 +232,40 @@ class MotionTimes:
         """The collision-free joint paths of an arm action, named as in the plan's motions, each
         with the collision world it was planned in (the runtime re-checks and executes them);
         None when a motion is infeasible."""
+        return self.arm_plan(robot_pose, action, objects, seed)[0]
+
+    def arm_plan(self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None) -> tuple[list | None, str | None]:
+        """`arm_paths`, and when they are None which part failed: "grasp" (reaching, closing on or
+        lifting the object: no placement can help) or "rest" (placing, pushing, going home)."""
         objects = tuple(objects)
         if seed is None:
             seed = self._seed_of((robot_pose, action, objects))
         script = self._script(robot_pose, action, objects)
         if script is None:
-            return None
+            return None, self._ik_failure(robot_pose, action, objects)
         out = []
         gap = self.finger_gap_m(robot_pose, action, objects)
         for k, (name, q_a, q_b, world_key, free_space) in enumerate(script):
             world = self._world(robot_pose, *world_key, gap)
+            part = "grasp" if name in GRASP_MOTIONS and not isinstance(action, PushAside) else "rest"
             if free_space:
                 path = plan_joint_path(world.check, q_a, q_b, self.arm_limits, seed + k, self.plan_timeout_s, self.planner, self.check_step_rad * 2)
                 if path is None:
-                    return None
+                    return None, part
             else:
                 if not world.segment_free(q_a, q_b, self.check_step_rad):
-                    return None
+                    return None, part
                 path = [q_a, q_b]
             out.append((name, [np.asarray(q, dtype=float) for q in path], world))
-        return out
+        return out, None
+
+    def _ik_failure(self, robot_pose: int, action: Action, objects: Objects) -> str:
+        if isinstance(action, (PushAside, Place)):
+            return "rest"
+        shape, pose = objects[len(objects) - 1 if isinstance(action, GraspTarget) else action.obj]
+        pre, grasp = self._approach(robot_pose, shape, pose)
+        pre_up, grasp_up = self._approach(robot_pose, shape, pose, self.lift_m)
+        return "grasp" if None in (pre, grasp, pre_up, grasp_up) else "rest"
 
     def _overheads(self, action: Action, n_motions: int) -> float:
         o = self.overheads

@@ -19,6 +19,8 @@ from tamp.geometry import Pose2, canonical_pose
 from tamp.problem import visibility_model
 from tamp.world import RobotPoses, Scene, Workspace, robot_pose_candidates
 
+OCCLUSION_MARGIN_M = 0.01
+"""A measured surface this far in front of a voxel hides it, m (depth noise ~2 mm, voxels 1 cm)."""
 SAME_POSE_M = 0.01
 """A robot within this of a candidate stands at that candidate, m."""
 
@@ -64,13 +66,45 @@ class WorldTracker:
             self.poses = robot_pose_candidates(self.workspace, scene.objects, p.n_poses, p.d_wr_m)
         return obs, scene, points_world, rgb[ok]
 
-    def look(self, scene: Scene, base: Pose2) -> np.ndarray:
+    def look(self, scene: Scene, base: Pose2, points_optical: np.ndarray | None = None, T_world_camera: np.ndarray | None = None) -> np.ndarray:
         """Add what the view from `base` (where the robot really stood) saw empty; returns the
-        space seen so far."""
+        space seen so far.
+
+        The world model says which voxels the view saw; with the view's organised cloud, a voxel
+        the cloud shows a surface clearly in front of (something perception did not model: a
+        sliver of the target, a fragment) is not counted as seen.
+        """
         vis = visibility_model(scene, RobotPoses((base,), 0))
-        visible = vis.view(0, [(o.shape, o.pose) for o in scene.objects]).visible
+        # A target in sight occupies its space and hides what is behind it, as any object: its
+        # pose must stay possible should another object hide it again.
+        seen_target = [(scene.target.shape, scene.target.pose)] if scene.target.pose is not None else []
+        visible = vis.view(0, [(o.shape, o.pose) for o in scene.objects] + seen_target).visible
+        if points_optical is not None:
+            visible = visible & ~self._occluded(visible, points_optical, T_world_camera)
         self.seen = visible if self.seen is None else self.seen | visible
         return self.seen
+
+    def _occluded(self, visible: np.ndarray, points_optical: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
+        """Voxels among `visible` whose pixel measured a surface more than OCCLUSION_MARGIN_M in front."""
+        ws, cam = self.workspace, self.template.robot.head_camera
+        i, j, k = np.nonzero(visible)
+        centres = np.column_stack([ws.centres(0)[i], ws.centres(1)[j], ws.centres(2)[k]])
+        T = np.linalg.inv(T_world_camera)
+        p = centres @ T[:3, :3].T + T[:3, 3]
+        z = p[:, 2]
+        h, w = points_optical.shape[:2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # open3d casts pixel (u, v) through its centre (u + 0.5, v + 0.5).
+            u = np.floor(cam.fx_px * p[:, 0] / z + cam.cx_px).astype(int)
+            v = np.floor(cam.fy_px * p[:, 1] / z + cam.cy_px).astype(int)
+        inside = (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        measured = np.full(len(z), np.nan)
+        measured[inside] = points_optical[v[inside], u[inside], 2]
+        out = np.zeros_like(visible)
+        with np.errstate(invalid="ignore"):
+            hit = np.isfinite(measured) & (measured < z - OCCLUSION_MARGIN_M)
+        out[i[hit], j[hit], k[hit]] = True
+        return out
 
     def pose_index(self, pose: Pose2) -> int:
         """The candidate the robot stands at (within SAME_POSE_M; turning in place is free to

@@ -270,6 +270,7 @@ def sim_driver(
     seed: int = typer.Option(0, "--seed", help="seed of the execution and sensor noise"),
     robot_name: str = typer.Option("ario", "--robot", help="the <robot> of the key space"),
     zenoh_config: Path | None = typer.Option(None, "--zenoh-config", help="a zenoh json5 config (e.g. configs/zenoh/secure.json5) instead of the loopback peer; --listen is ignored"),
+    state: Path | None = typer.Option(None, "--state", help="keep the world here after every command, and start from it when it exists (a restarted driver goes on where the robot stands)"),
 ) -> None:
     """A simulated ARIO driver as a zenoh node, until interrupted."""
     import logging
@@ -298,7 +299,7 @@ def sim_driver(
             return
     else:
         config = loopback(listen_port=listen)
-    run_sim_driver(scene, config, robot_name, speed, seed, stop)
+    run_sim_driver(scene, config, robot_name, speed, seed, stop, state)
 
 
 @app.command()

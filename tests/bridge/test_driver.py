@@ -30,7 +30,11 @@ def driver():
     yield session, proc
     session.close()
     proc.terminate()
-    proc.wait(10)
+    try:
+        proc.communicate(timeout=10)  # drains its log, so a full pipe cannot hold it up
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
 
 
 def _ask(session, key, payload: bytes) -> dict:

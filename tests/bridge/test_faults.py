@@ -98,3 +98,46 @@ def test_tamp_run_grasps_the_target_with_a_separate_driver_process(tmp_path):
     log = read_log(tmp_path / "run.mcap")
     events = [log.decode(m) for m in log.topic("/tamp/events")]
     assert events[-1]["time_s"] > 1.0 and "grasped" in events[-1]["text"]
+
+
+@pytest.mark.slow
+def test_a_driver_killed_mid_drive_and_restarted_is_resumed_to_a_grasp(tmp_path):
+    """The driver keeps its world in a state file (a real robot stays where it stands); killed
+    during the first drive and started again, the runtime waits, checks the arm is home, looks
+    afresh, relocalises and goes on to hold the target."""
+    state = tmp_path / "world.json"
+    port = free_port()
+
+    def start(speed: float) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(SCENE), "--listen", str(port), "--speed", str(speed),
+                                 "--state", str(state)], stderr=subprocess.DEVNULL)
+
+    proc = start(0.5)  # slow at first: a drive takes seconds, time to kill it during one
+    try:
+        with zenoh.open(loopback(connect_port=port)) as session:
+            _wait_driver(session)
+            phases = []
+            sub = session.declare_subscriber(KEYS.status, lambda s: phases.append(json.loads(s.payload.to_bytes())))
+            runtime = Runtime(session, KEYS, load_scene(SCENE), RuntimeOptions(driver_wait_s=30.0))
+            result = {}
+            t = threading.Thread(target=lambda: result.setdefault("report", runtime.run()))
+            t.start()
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and not any(p["phase"] == "act" and (p["action"] or "").startswith("move") for p in phases):
+                time.sleep(0.05)
+            time.sleep(0.5)  # inside the drive
+            proc.kill()
+            proc.wait(10)
+            time.sleep(1.0)
+            proc = start(50.0)
+            t.join(300.0)
+            sub.undeclare()
+        report = result["report"]
+        text = "\n".join(report.events)
+        assert "driver lost" in text and "driver back: resuming" in text, text
+        assert report.success, text
+        assert state.is_file()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(10)

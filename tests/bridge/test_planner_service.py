@@ -91,7 +91,7 @@ def _view_inputs(name: str, grasping: bool):
     obs, scene, _, _ = tracker.perceive(frame.points, frame.rgb, T)
     assert (obs.target_pose is not None) == grasping
     current = tracker.pose_index(base)
-    tracker.look(scene, base)
+    tracker.look(scene, base, frame.points, T)
     return scene, RobotPoses(tracker.poses.poses, current), tracker.seen, tracker.workspace
 
 
