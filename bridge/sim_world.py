@@ -65,7 +65,6 @@ class SimWorld:
         self.q = np.radians(np.asarray(scene.robot.arm.home_deg, dtype=float))
         self.width_m = scene.robot.gripper.spread_max_m
         self.held: str | None = None
-        self._grip_offset = (0.0, 0.0, 0.0)
         self._T_gripper_held = np.eye(4)
         self.objects: dict[str, tuple[Shape, Pose2]] = {o.id: (o.shape, o.pose) for o in scene.objects}
         self.objects["target"] = (scene.target.shape, scene.target.pose)
@@ -79,7 +78,7 @@ class SimWorld:
     def state(self) -> dict:
         """Everything that changes, as JSON data: a restarted driver continues from it."""
         return {"base": [self.base.x_m, self.base.y_m, self.base.yaw_deg], "odom": [self.odom.x_m, self.odom.y_m, self.odom.yaw_deg],
-                "q": self.q.tolist(), "width_m": self.width_m, "held": self.held, "grip_offset": list(self._grip_offset),
+                "q": self.q.tolist(), "width_m": self.width_m, "held": self.held,
                 "T_gripper_held": self._T_gripper_held.tolist(), "objects": {oid: [p.x_m, p.y_m, p.yaw_deg] for oid, (_, p) in self.objects.items()},
                 "collisions": self.collisions, "rng": self.rng.bit_generator.state}
 
@@ -87,7 +86,6 @@ class SimWorld:
         self.base, self.odom = Pose2(*state["base"]), Pose2(*state["odom"])
         self.q = np.asarray(state["q"], dtype=float)
         self.width_m, self.held = float(state["width_m"]), state["held"]
-        self._grip_offset = tuple(state["grip_offset"])
         self._T_gripper_held = np.asarray(state["T_gripper_held"], dtype=float)
         self.objects = {oid: (self.objects[oid][0], Pose2(*p)) for oid, p in state["objects"].items()}
         self.collisions = list(state["collisions"])
@@ -152,7 +150,6 @@ class SimWorld:
             for oid, (shape, pose) in self.objects.items():
                 if _inside(shape, pose, g[:2], 0.0) and g[2] < self.scene.workspace.min_m[2] + shape.height_m:
                     self.held = oid
-                    self._grip_offset = (pose.x_m - g[0], pose.y_m - g[1], pose.yaw_deg)
                     # Where it sits in the hand, from the floor it stood on (lifted by HELD_LIFT_M:
                     # resting on the floor when set down again is no collision).
                     T_wg = T_world_base(self.base) @ self.robot.forward(self.q)
@@ -188,9 +185,10 @@ class SimWorld:
         turn = math.atan2(Tb[1, 0], Tb[0, 0]) - math.atan2(Ta[1, 0], Ta[0, 0])
         c, s = math.cos(turn), math.sin(turn)
         if self.held is not None:
-            shape, pose = self.objects[self.held]
-            ox, oy, yaw = self._grip_offset
-            self.objects[self.held] = (shape, canonical_pose(b[0] + ox, b[1] + oy, yaw))
+            # Rigid in the hand: it turns with the gripper as the shoulder swings.
+            shape, _ = self.objects[self.held]
+            T = Tb @ self._T_gripper_held
+            self.objects[self.held] = (shape, canonical_pose(T[0, 3], T[1, 3], math.degrees(math.atan2(T[1, 0], T[0, 0]))))
             return
         if self.width_m > self.scene.robot.gripper.spread_min_m + 1e-6:
             return  # an open gripper's fingers straddle what they approach

@@ -22,6 +22,10 @@ from tamp.manipulation import squeeze, width_across
 from tamp.world import Workspace
 
 ARM_LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_link", "gripper_link", "finger_left_link", "finger_right_link")
+FINGER_LINKS = ("finger_left_link", "finger_right_link")
+STRADDLE_CONTACT_M = 0.005
+"""How deep the palm may press into an object it grasps (contact, not collision), m: a 66 mm
+bottle centred between the fingers touches the palm face 3 mm deep (ario.urdf)."""
 
 
 def pre_shaped_gap_m(shape: Shape, yaw_deg: float, approach_yaw_deg: float, clearance_m: float) -> float:
@@ -72,7 +76,10 @@ class CollisionWorld:
         held: tuple[Shape, np.ndarray] | None = None,
         cached_gjk_guess: bool = False,
         finger_gap_m: float | None = None,
+        straddled: Sequence[tuple[Shape, Pose2]] = (),
     ) -> None:
+        """`straddled`: objects the fingers may enclose (the one being grasped, or just set down):
+        obstacles for every other link, palm included, which may touch them (STRADDLE_CONTACT_M)."""
         self.robot = robot
         model = robot.model
         gm = pin.buildGeomFromUrdfString(model, robot.urdf_text, pin.GeometryType.COLLISION)
@@ -97,6 +104,10 @@ class CollisionWorld:
         for k, (shape, pose) in enumerate(objects):
             T = T_base_world @ object_transform(shape, pose, floor)
             obstacle_ids.append(gm.addGeometryObject(pin.GeometryObject(f"object_{k}", 0, 0, pin.SE3(T), coal_shape(shape))))
+        straddled_ids = []
+        for k, (shape, pose) in enumerate(straddled):
+            T = T_base_world @ object_transform(shape, pose, floor)
+            straddled_ids.append(gm.addGeometryObject(pin.GeometryObject(f"straddled_{k}", 0, 0, pin.SE3(T), coal_shape(shape))))
         moving = list(arm_ids)
         if held is not None:
             shape, T_gripper_object = held
@@ -106,12 +117,17 @@ class CollisionWorld:
         for a in moving:
             for b in obstacle_ids:
                 gm.addCollisionPair(pin.CollisionPair(a, b))
+        n_regular = len(gm.collisionPairs)
+        for a in arm_ids:
+            if gm.geometryObjects[a].name.rsplit("_", 1)[0] not in FINGER_LINKS:
+                for b in straddled_ids:
+                    gm.addCollisionPair(pin.CollisionPair(a, b))
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
         guess = coal.GJKInitialGuess.CachedGuess if cached_gjk_guess else coal.GJKInitialGuess.DefaultGuess
-        for req in self.geom_data.collisionRequests:
+        for k, req in enumerate(self.geom_data.collisionRequests):
             req.gjk_initial_guess = guess  # the successor of enable_cached_gjk_guess = False
-            req.security_margin = clearance_m
+            req.security_margin = clearance_m if k < n_regular else -STRADDLE_CONTACT_M
         self.data = model.createData()
         self.checks = 0
 

@@ -246,7 +246,7 @@ class MotionTimes:
         out = []
         gap = self.finger_gap_m(robot_pose, action, objects)
         for k, (name, q_a, q_b, world_key, free_space) in enumerate(script):
-            world = self._world(robot_pose, *world_key, gap)
+            world = self._world(robot_pose, *world_key, finger_gap_m=gap)
             part = "grasp" if name in GRASP_MOTIONS and not isinstance(action, PushAside) else "rest"
             if free_space:
                 path = plan_joint_path(world.check, q_a, q_b, self.arm_limits, seed + k, self.plan_timeout_s, self.planner, self.check_step_rad * 2)
@@ -303,7 +303,7 @@ class MotionTimes:
             # down at the end: those two short segments sweep only its own volume.
             grasp_part = [
                 ("home to pre-grasp", self.home, pre, (objects, None), True),
-                ("approach", pre, grasp, (others, None), False),
+                ("approach", pre, grasp, (others, None, ((shape, pose),)), False),
                 ("lift", grasp, grasp_up, (others, None), False),
                 ("retreat with object", grasp_up, pre_up, (others, held), False),
             ]
@@ -314,7 +314,7 @@ class MotionTimes:
                 ("to pre-place", start, place_pre_up, (others, held), True),
                 ("approach to place", place_pre_up, place_up, (others, held_place), False),
                 ("lower", place_up, place_q, (others, None), False),
-                ("retreat", place_q, place_pre, (others, None), False),
+                ("retreat", place_q, place_pre, (others, None, ((shape, action.place),)), False),
                 ("home", place_pre, self.home, (placed, None), True),
             ]
         if isinstance(action, PushAside):
@@ -343,7 +343,7 @@ class MotionTimes:
             ]
         return [
             ("home to pre-grasp", self.home, pre, (objects, None), True),
-            ("approach", pre, grasp, (others, None), False),
+            ("approach", pre, grasp, (others, None, ((shape, pose),)), False),
             ("lift", grasp, grasp_up, (others, None), False),
             ("retreat with target", grasp_up, pre_up, (others, held), False),
             ("home", pre_up, self.home, (others, held), True),
@@ -411,11 +411,12 @@ class MotionTimes:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
         return math.atan2(pose.y_m - (robot.y_m + s * sx + c * sy), pose.x_m - (robot.x_m + c * sx - s * sy))
 
-    def _world(self, robot_pose: int, obstacles: Objects, held, finger_gap_m: float | None = None) -> CollisionWorld:
-        key = (robot_pose, obstacles, None if held is None else (held[0], held[1].tobytes()), finger_gap_m)
+    def _world(self, robot_pose: int, obstacles: Objects, held, straddled: Objects = (), finger_gap_m: float | None = None) -> CollisionWorld:
+        key = (robot_pose, obstacles, None if held is None else (held[0], held[1].tobytes()), straddled, finger_gap_m)
         world = self._worlds.get(key)
         if world is None:
-            world = CollisionWorld(self.robot, T_world_base(self.robot_poses[robot_pose]), self.workspace, obstacles, self.clearance_m, held, finger_gap_m=finger_gap_m)
+            world = CollisionWorld(self.robot, T_world_base(self.robot_poses[robot_pose]), self.workspace, obstacles, self.clearance_m, held,
+                                   finger_gap_m=finger_gap_m, straddled=straddled)
             if len(self._worlds) > 4096:
                 self._worlds.clear()
             self._worlds[key] = world

@@ -3,6 +3,7 @@ the object where the plan put it, a push carries it along the arc, base drift is
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,7 +12,7 @@ from bridge.sim_world import NO_NOISE, ExecutionNoise, SimWorld
 from motion.robot import RobotModel
 from motion.timing import MotionTimes
 from tamp.actions import CorridorReach, GraspPlace
-from tamp.geometry import Pose2
+from tamp.geometry import Pose2, canonical_pose
 from tamp.manipulation import ArmGeometry
 from tamp.planner import fixed_times
 from tamp.problem import build_problem
@@ -155,3 +156,28 @@ def test_closed_loop_trials_keep_targets_the_gripper_can_reach_once_the_shelf_is
         if name == "approach":
             world.gripper(0.0)
     assert world.held == "target" and world.collisions == []
+
+
+def test_every_grasp_the_motion_layer_accepts_on_scene_g_runs_collision_free_in_the_simulator():
+    """The planner's collision model against the simulator's (coal on the true world, no
+    clearance): the arm may straddle what it grasps, nothing else may touch it."""
+    scene, problem, world, timer, search = _setup("g")
+    start = search.start()
+    objects = tuple(search.objects(start.poses))
+    accepted = 0
+    for r in range(len(problem.robot_poses.poses)):
+        for action, _ in search.actions(dataclasses.replace(start, robot_pose=r)):
+            if not isinstance(action, GraspPlace) or timer.evaluate(r, action, objects) is None:
+                continue
+            w = SimWorld(scene, world.robot, np.random.default_rng(0), NO_NOISE, start=problem.robot_poses.poses[r])
+            _run(w, timer, r, action, objects, scene.robot.gripper.spread_max_m, 0.0)
+            assert w.collisions == [], (r, action, w.collisions)
+            accepted += 1
+    assert accepted > 0
+    # The box (8 x 22 x 25 cm) alone, the bottles gone: it fits between the fingers, but the
+    # palm and wrist would go into it. No grasp of it, from any pose.
+    box = next(o for o in scene.objects if o.id == "box")
+    alone = ((box.shape, box.pose),)
+    for r in range(len(problem.robot_poses.poses)):
+        paths, failed = timer.arm_plan(r, GraspPlace(0, canonical_pose(box.pose.x_m - 0.05, box.pose.y_m, box.pose.yaw_deg)), alone)
+        assert paths is None and failed == "grasp", r
