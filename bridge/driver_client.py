@@ -50,6 +50,7 @@ class DriverClient:
         self.joint_states = 0
         """Joint states received so far."""
         self._subs = [session.declare_subscriber(keys.head_points, self._on_cloud),
+                      session.declare_subscriber(keys.wrist_points, self._on_wrist),
                       session.declare_subscriber(keys.odom, self._on_odom),
                       session.declare_subscriber(keys.joint_states, self._on_joints)]
         self._driver_alive = threading.Event()
@@ -117,6 +118,16 @@ class DriverClient:
         self.joints = dict(zip(names, q))
         self.joint_states += 1
         self.on_stream(self.keys.joint_states, payload, stamp)
+
+    def _on_wrist(self, sample: zenoh.Sample) -> None:
+        payload = bytes(sample.payload.to_bytes())
+        try:
+            stamp = decode_cloud(payload)[0]
+        except MessageError as exc:
+            self.rejected_clouds += 1
+            log.warning("rejected a wrist cloud: %s", exc)
+            return
+        self.on_stream(self.keys.wrist_points, payload, stamp)
 
     def _on_cloud(self, sample: zenoh.Sample) -> None:
         payload = bytes(sample.payload.to_bytes())

@@ -190,7 +190,8 @@ class Runtime:
         self.session, self.keys, self.template, self.options = session, keys, template, options
         self.recording = recording or NoRecording()
         self._streams = {keys.odom: ("/odom", "nav_msgs/msg/Odometry"), keys.joint_states: ("/joint_states", "sensor_msgs/msg/JointState"),
-                         keys.head_points: ("/head/points", "sensor_msgs/msg/PointCloud2")}
+                         keys.head_points: ("/head/points", "sensor_msgs/msg/PointCloud2"),
+                         keys.wrist_points: ("/wrist/points", "sensor_msgs/msg/PointCloud2")}
         self.client = DriverClient(session, keys, on_stream=self._on_stream, on_command=self._on_command)
         self.robot = template.robot
         self.clock = clock or (lambda: self.client.robot_time_s)

@@ -41,6 +41,10 @@ class Keys:
         return self._k("head/points")
 
     @property
+    def wrist_points(self) -> str:
+        return self._k("wrist/points")
+
+    @property
     def base_goto(self) -> str:
         return self._k("base/goto")
 

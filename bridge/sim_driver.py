@@ -1,5 +1,6 @@
 """A simulated ARIO driver as a zenoh node (spec/zenoh.md): serves the command queryables,
-publishes odometry, joint states and head clouds, declares its liveliness token.
+publishes odometry, joint states, head clouds (on capture) and wrist clouds (at the end of every
+arm motion), declares its liveliness token.
 
 It refuses commands while no runtime token is alive, answers a repeated command id with the
 first reply without moving again, stops all motion on `stop` or when the runtime vanishes,
@@ -55,6 +56,7 @@ class SimDriver:
         self._pub_odom = session.declare_publisher(keys.odom)
         self._pub_joints = session.declare_publisher(keys.joint_states)
         self._pub_head = session.declare_publisher(keys.head_points)
+        self._pub_wrist = session.declare_publisher(keys.wrist_points)
         self._queryables = [
             session.declare_queryable(keys.base_goto, lambda q: self._serve(q, "base/goto")),
             session.declare_queryable(keys.arm_execute, lambda q: self._serve(q, "arm/execute")),
@@ -141,6 +143,9 @@ class SimDriver:
             duration = w.execute([(p.q, p.t) for p in req.points])
             ok = self._wait(duration)
             self.moves += 1
+            # The wrist camera's view where the motion ended (spec: wrist/points during grasps).
+            cloud, _ = w.wrist_cloud()
+            self._pub_wrist.put(encode_cloud(int(self.sim_time_s * 1e9), "wrist_camera_optical", cloud.points, cloud.rgb))
             return {"id": req.id, "ok": ok, "error": None if ok else "stopped", "q": w.q.tolist()}
         if isinstance(req, GripperRequest):
             duration = w.gripper(req.width_m)

@@ -21,9 +21,9 @@ import numpy as np
 
 from motion.collision import CollisionWorld, object_transform
 from motion.robot import RobotModel
-from perception.render import Cloud, SensorNoise, T_world_optical, camera_for, render_items
+from perception.render import T_BODY_OPTICAL, Cloud, SensorNoise, T_world_optical, camera_for, render_items
 from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_contains, footprint_polygon, point_polygon_distance
-from tamp.visibility import T_world_base
+from tamp.visibility import T_world_base, transform_from_xyz_rpy
 from tamp.world import Scene
 
 
@@ -164,6 +164,13 @@ class SimWorld:
                 self.held = None
             self.width_m = width_m
         return self.scene.robot.motion.gripper_s
+
+    def wrist_cloud(self) -> tuple[Cloud, np.ndarray]:
+        """A wrist camera frame of the true world at the arm's configuration, and the camera's optical pose."""
+        cam = self.scene.robot.wrist_camera
+        items = render_items([(oid, s, p) for oid, (s, p) in self.objects.items() if oid != "target"], self.objects["target"])
+        T = T_world_base(self.base) @ self.robot.frame_pose(self.q, cam.parent_link) @ transform_from_xyz_rpy(cam.xyz_m, cam.rpy_deg) @ T_BODY_OPTICAL
+        return camera_for(cam, self.scene.workspace, items).render(T, self.rng, self.noise.sensor), T
 
     def head_cloud(self) -> tuple[Cloud, np.ndarray]:
         """A head frame of the true world and the camera's true optical pose."""

@@ -28,7 +28,7 @@ from motion.collision import CollisionWorld, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.geometry import Pose2, Shape
-from tamp.manipulation import PUSH_GAP_M, push_contact_xy
+from tamp.manipulation import PUSH_GAP_M, depth_along, push_contact_xy
 from tamp.problem import build_problem
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
@@ -38,6 +38,10 @@ Objects = tuple[tuple[Shape, Pose2], ...]
 
 FINGERTIP_BEYOND_CENTRE_M = 0.04
 """How far the fingertips reach past the gripper centre (ario.urdf: fingers 0.06-0.13, centre 0.09), m."""
+PALM_BEHIND_CENTRE_M = 0.03
+"""How far the palm's face is behind the gripper centre (ario.urdf: palm 0-0.06, centre 0.09), m."""
+PALM_CONTACT_M = 0.003
+"""How far into an object's near side the palm may come at the grasp (within STRADDLE_CONTACT_M), m."""
 
 
 @dataclass(frozen=True)
@@ -377,22 +381,34 @@ class MotionTimes:
         T_base_world = np.linalg.inv(T_world_base(self.robot_poses[robot_pose]))
         z = self.workspace.min_m[2] + self._grasp_height(shape) + lift_m
         grasp = np.array([pose.x_m, pose.y_m, z])
-        # Near the back board the gripper stops short of the object's centre, so its fingertips
-        # keep the clearance from the board; the fingers still close around the object.
-        T_world = T_world_base(self.robot_poses[robot_pose])
-        s = (T_world @ np.array([*self.robot.kinematics.shoulder_xyz_m[:2], 0.0, 1.0]))[:2]
-        u = (grasp[:2] - s) / np.linalg.norm(grasp[:2] - s)
-        limit = self.workspace.max_m[0] - self.clearance_m - FINGERTIP_BEYOND_CENTRE_M - 0.005
-        if grasp[0] > limit and u[0] > 1e-6:
-            grasp[:2] -= u * (grasp[0] - limit) / u[0]
+        u, shift = self._grasp_shift(robot_pose, shape, pose)
+        grasp[:2] -= u * shift
         a = horizontal_approach(self.robot.kinematics, T_base_world, grasp, self.workspace.min_m[0] - self.approach_offset_m)
         return horizontal_ik(self.robot.kinematics, a.pre_base), horizontal_ik(self.robot.kinematics, a.grasp_base)
 
+    def _grasp_shift(self, robot_pose: int, shape: Shape, pose: Pose2) -> tuple[np.ndarray, float]:
+        """The approach direction (world x-y) and how far the gripper centre stops short of the
+        object's centre along it: so the palm only touches an object deeper than the fingers'
+        middle, and near the back board so the fingertips keep the clearance from it. The fingers
+        still close around the object."""
+        T_world = T_world_base(self.robot_poses[robot_pose])
+        s = (T_world @ np.array([*self.robot.kinematics.shoulder_xyz_m[:2], 0.0, 1.0]))[:2]
+        u = (np.array([pose.x_m, pose.y_m]) - s) / np.linalg.norm(np.array([pose.x_m, pose.y_m]) - s)
+        rel = pose.yaw_deg - math.degrees(math.atan2(u[1], u[0]))
+        near = -depth_along(shape, rel)[0]
+        shift = max(0.0, near - PALM_BEHIND_CENTRE_M - PALM_CONTACT_M)
+        limit = self.workspace.max_m[0] - self.clearance_m - FINGERTIP_BEYOND_CENTRE_M - 0.005
+        if pose.x_m > limit and u[0] > 1e-6:
+            shift = max(shift, (pose.x_m - limit) / u[0])
+        return u, shift
+
     def _held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
-        """The held object in the gripper frame: centred on the grasp point, turned by its relative yaw."""
+        """The held object in the gripper frame: its centre ahead of the gripper centre by the
+        grasp's shift, turned by its relative yaw."""
         rel = pose.yaw_rad - self._approach_yaw_rad(robot_pose, pose)
         T = np.eye(4)
         T[:2, :2] = [[math.cos(rel), -math.sin(rel)], [math.sin(rel), math.cos(rel)]]
+        T[0, 3] = self._grasp_shift(robot_pose, shape, pose)[1]
         T[2, 3] = shape.height_m / 2 - self._grasp_height(shape)
         return shape, T
 

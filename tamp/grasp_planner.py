@@ -177,7 +177,11 @@ class GraspSearch:
         return [(p, GraspNode(node.robot_pose, _replace(node.poses, j, p.to))) for p in pushes]
 
     def _sample(self, children: list[tuple[Action, GraspNode]]) -> list[tuple[Action, GraspNode]]:
-        """Per accessibility class, the pose blocking the fewest target corridors, farthest from the free ones."""
+        """Per accessibility class, the pose blocking the fewest target corridors, farthest from the free ones.
+
+        With a lazy (motion-checked) timer the runner-up is kept too: an edge the motion layer
+        refuses when it is expanded is dropped, and a class with a single member would go with it.
+        """
         if not self.sampling or len(children) <= 1:
             return children
         target = children[0][1].poses[self.target]
@@ -198,13 +202,15 @@ class GraspSearch:
         for ac in children:
             acs = tuple(self.reach.access(r, self.shapes[k], ac[1].poses[k], self.objects(ac[1].poses, k), self._none) for r in range(self.n_poses) for k in range(len(self.shapes)))
             classes.setdefault(acs, []).append(ac)
+        per_class = 2 if self.timer.lazy else 1
         kept = []
         for members in classes.values():
             scored = [(score(ac), ac) for ac in members]
             fewest = min(sum(s[0]) for s, _ in scored)
-            by_combo: dict[tuple, tuple] = {}
-            for (blocked, dist), ac in scored:
-                if sum(blocked) == fewest and (blocked not in by_combo or dist > by_combo[blocked][0]):
-                    by_combo[blocked] = (dist, ac)
-            kept.extend(ac for _, ac in by_combo.values())
+            by_combo: dict[tuple, list] = {}
+            for k, ((blocked, dist), ac) in enumerate(scored):
+                if sum(blocked) == fewest:
+                    by_combo.setdefault(blocked, []).append((-dist, k, ac))  # farthest first, then the first generated
+            for ranked in by_combo.values():
+                kept.extend(ac for _, _, ac in sorted(ranked, key=lambda x: x[:2])[:per_class])
         return kept

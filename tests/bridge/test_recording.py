@@ -42,7 +42,7 @@ def test_simulate_grasps_the_target_and_records_every_channel(run_a):
     assert "grasped the target" in r.stdout and "target found" in r.stdout and str(path) in r.stdout
     log = read_log(path)
     assert log.truncated is None
-    expected = {"/odom", "/joint_states", "/head/points", "/tf", "/tf_static", "/tamp/config", "/tamp/commands", "/tamp/status", "/tamp/events",
+    expected = {"/odom", "/joint_states", "/head/points", "/wrist/points", "/tf", "/tf_static", "/tamp/config", "/tamp/commands", "/tamp/status", "/tamp/events",
                 "/tamp/plan", "/tamp/plan_request", "/tamp/view", "/tamp/world", "/foxglove/tf", "/foxglove/scene", "/foxglove/points"}
     assert expected <= set(log.messages)
     decoded = {t: [log.decode(m) for m in ms] for t, ms in log.messages.items()}  # every message of every channel decodes

@@ -174,10 +174,39 @@ def test_every_grasp_the_motion_layer_accepts_on_scene_g_runs_collision_free_in_
             assert w.collisions == [], (r, action, w.collisions)
             accepted += 1
     assert accepted > 0
-    # The box (8 x 22 x 25 cm) alone, the bottles gone: it fits between the fingers, but the
-    # palm and wrist would go into it. No grasp of it, from any pose.
+    # The box (8 x 22 x 25 cm) alone, the bottles gone: the gripper stops short so that the palm
+    # meets its near face (the fingers straddle its front); in the simulator that grasp holds it
+    # and touches nothing else. (Centred on the box, palm and wrist went into it.)
     box = next(o for o in scene.objects if o.id == "box")
     alone = ((box.shape, box.pose),)
+    held = 0
     for r in range(len(problem.robot_poses.poses)):
-        paths, failed = timer.arm_plan(r, GraspPlace(0, canonical_pose(box.pose.x_m - 0.05, box.pose.y_m, box.pose.yaw_deg)), alone)
-        assert paths is None and failed == "grasp", r
+        action = GraspPlace(0, canonical_pose(box.pose.x_m - 0.05, box.pose.y_m, box.pose.yaw_deg))
+        if timer.arm_paths(r, action, alone) is None:
+            continue
+        w = SimWorld(scene, world.robot, np.random.default_rng(0), NO_NOISE, start=problem.robot_poses.poses[r])
+        w.objects = {"box": (box.shape, box.pose), "target": w.objects["target"]}
+        assert _run(w, timer, r, action, alone, scene.robot.gripper.spread_max_m, 0.0)
+        assert w.collisions == [], w.collisions
+        held += 1
+    assert held > 0
+
+
+def test_the_wrist_camera_sees_the_object_ahead_at_the_pre_grasp():
+    scene, problem, world, timer, search = _setup("a")
+    start = search.start()
+    objects = tuple(search.objects(start.poses))
+    action = next(a for a, _ in search.actions(start) if isinstance(a, GraspPlace) and timer.evaluate(start.robot_pose, a, objects) is not None)
+    for name, path, _ in timer.arm_paths(start.robot_pose, action, objects):
+        world.execute([(list(q), 0.1 * k) for k, q in enumerate(path)])
+        if name == "home to pre-grasp":
+            break  # at the grasp itself the object is nearer than the near-range camera's 15 cm
+    cloud, T = world.wrist_cloud()
+    cam = scene.robot.wrist_camera
+    assert cloud.points.shape == (cam.height_px, cam.width_px, 3)
+    # Ground truth from the ray caster's labels: the image centre is the object about to be grasped.
+    cy, cx = cam.height_px // 2, cam.width_px // 2
+    centre = cloud.labels[cy - 10: cy + 10, cx - 10: cx + 10].ravel()
+    labels, counts = np.unique(centre[centre >= 0], return_counts=True)
+    assert cloud.names[labels[np.argmax(counts)]] == scene.objects[action.obj].id
+    assert cam.min_range_m < np.nanmedian(cloud.points[cy - 10: cy + 10, cx - 10: cx + 10, 2]) < 0.4  # close, m
