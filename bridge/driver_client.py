@@ -41,8 +41,8 @@ class DriverClient:
         self._run = uuid.uuid4().hex[:8]
         self._cloud_cv = threading.Condition()
         self._clouds: dict[int, tuple] = {}
-        self.rejected_clouds = 0
-        self.rejected_state = 0
+        self.rejected: dict[str, int] = {}
+        """Malformed stream messages dropped, per key."""
         self.robot_stamp_ns = 0
         """The latest odometry stamp: the robot's clock (simulated time on the simulator)."""
         self.joints: dict[str, float] | None = None
@@ -96,51 +96,39 @@ class DriverClient:
             time.sleep(0.05)
         return None
 
-    def _on_odom(self, sample: zenoh.Sample) -> None:
+    def _receive(self, sample: zenoh.Sample, key: str, decode):
+        """A stream message decoded, recorded as received and returned; None (logged, counted) when malformed."""
         payload = bytes(sample.payload.to_bytes())
         try:
-            stamp = decode_odometry(payload)[0]
+            msg = decode(payload)
         except MessageError as exc:
-            self.rejected_state += 1
-            log.warning("rejected odometry: %s", exc)
-            return
-        self.robot_stamp_ns = max(self.robot_stamp_ns, stamp)
-        self.on_stream(self.keys.odom, payload, stamp)
+            self.rejected[key] = self.rejected.get(key, 0) + 1
+            log.warning("rejected a message on %s: %s", key, exc)
+            return None
+        self.on_stream(key, payload, msg[0])
+        return msg
+
+    def _on_odom(self, sample: zenoh.Sample) -> None:
+        msg = self._receive(sample, self.keys.odom, decode_odometry)
+        if msg is not None:
+            self.robot_stamp_ns = max(self.robot_stamp_ns, msg[0])
 
     def _on_joints(self, sample: zenoh.Sample) -> None:
-        payload = bytes(sample.payload.to_bytes())
-        try:
-            stamp, names, q = decode_joint_state(payload)
-        except MessageError as exc:
-            self.rejected_state += 1
-            log.warning("rejected joint states: %s", exc)
-            return
-        self.joints = dict(zip(names, q))
-        self.joint_states += 1
-        self.on_stream(self.keys.joint_states, payload, stamp)
+        msg = self._receive(sample, self.keys.joint_states, decode_joint_state)
+        if msg is not None:
+            self.joints = dict(zip(msg[1], msg[2]))
+            self.joint_states += 1
 
     def _on_wrist(self, sample: zenoh.Sample) -> None:
-        payload = bytes(sample.payload.to_bytes())
-        try:
-            stamp = decode_cloud(payload)[0]
-        except MessageError as exc:
-            self.rejected_clouds += 1
-            log.warning("rejected a wrist cloud: %s", exc)
-            return
-        self.on_stream(self.keys.wrist_points, payload, stamp)
+        self._receive(sample, self.keys.wrist_points, decode_cloud)
 
     def _on_cloud(self, sample: zenoh.Sample) -> None:
-        payload = bytes(sample.payload.to_bytes())
-        try:
-            stamp, _, points, rgb = decode_cloud(payload)
-        except MessageError as exc:
-            self.rejected_clouds += 1
-            log.warning("rejected a head cloud: %s", exc)
-            return
-        self.on_stream(self.keys.head_points, payload, stamp)
-        with self._cloud_cv:
-            self._clouds = {stamp: (points, rgb)}
-            self._cloud_cv.notify_all()
+        msg = self._receive(sample, self.keys.head_points, decode_cloud)
+        if msg is not None:
+            stamp, _, points, rgb = msg
+            with self._cloud_cv:
+                self._clouds = {stamp: (points, rgb)}
+                self._cloud_cv.notify_all()
 
     def command(self, key: str, body: dict, timeout_s: float | None = None) -> dict:
         """Send one command and wait for its reply; DriverError on timeout, no reply or ok=false.

@@ -12,6 +12,7 @@ the base at the first cloud.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Callable
@@ -112,6 +113,9 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
         tracker.look(scene, base, points, T)
     if scene is None:
         raise LogError(log.path, "no /tamp/view message before the plan")
+    if request.get("target") is not None and scene.target.pose is None:
+        # The runtime planned with the target where it was last seen (it is hidden now).
+        scene = dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=Pose2(*request["target"])))
     problem, plan = plan_view(scene, RobotPoses(tracker.poses.poses, request["robot_pose"]), tracker.seen, request["grasping"],
                               banned_from_json(request["banned"]), options, tracker.workspace, on_expand)
     recorded = plans[chosen] if chosen < len(plans) else None

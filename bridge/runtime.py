@@ -16,6 +16,7 @@ import json
 import logging
 import math
 import time
+import dataclasses
 from dataclasses import asdict, dataclass, field
 from typing import Callable
 
@@ -144,13 +145,19 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
     problem = build_problem(scene, poses, seen)
     if options.times == "motion":
         inner = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)
-    elif grasping and options.grasp_feasible:
-        inner = FeasibleFixedTimes(fixed_times(scene.robot), MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed))
     else:
         inner = fixed_times(scene.robot)
     timer = _Excluding(inner, banned)
     po = PlanOptions(options.planner, options.times, options.time_limit_s, options.max_actions, options.seed)
     if grasping:
+        if options.times == "fixed" and options.grasp_feasible:
+            # Motion-checked first, in half the time; failing that, the geometric grasp plan
+            # (execution bans what the arm cannot make and plans again).
+            feasible = _Excluding(FeasibleFixedTimes(inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)), banned)
+            plan = plan_grasp(scene, dataclasses.replace(po, time_limit_s=po.time_limit_s / 2), timer=feasible, problem=problem)
+            if plan.grasp is not None and plan.grasp["success"]:
+                return problem, plan
+            po = dataclasses.replace(po, time_limit_s=po.time_limit_s / 2)
         return problem, plan_grasp(scene, po, timer=timer, problem=problem)
     return problem, plan_scene(scene, po, timer=timer, problem=problem, on_expand=on_expand)
 
@@ -203,6 +210,8 @@ class Runtime:
         self._token = None
         self._banned: set = set()
         self._views = 0
+        self._target_pose: Pose2 | None = None
+        """Where the target was last seen."""
 
     # -- the script -------------------------------------------------------------------------------
 
@@ -277,11 +286,11 @@ class Runtime:
 
     def _loop(self, look: _Look) -> None:
         opts = self.options
-        obs, scene = look.obs, look.scene
+        obs, scene = look.obs, self._with_known_target(look.scene)
         queue: list = []  # the rest of the current plan, while the world follows its prediction
         grasping_plan = False
         for _ in range(opts.max_steps):
-            grasping = obs.target_pose is not None
+            grasping = scene.target.pose is not None
             if grasping and self.report.found_s is None:
                 self.report.found_s = self.clock()
                 self._event(f"target found at ({obs.target_pose.x_m:.3f}, {obs.target_pose.y_m:.3f}) after {self.report.found_s:.1f} s")
@@ -312,7 +321,7 @@ class Runtime:
             if isinstance(action, Move):
                 look = self._relocalise(previous, look)
             self._look(look)
-            obs, scene = look.obs, look.scene
+            obs, scene = look.obs, self._with_known_target(look.scene)
             log.info("observed %s", [(o.id, type(o.shape).__name__, round(o.pose.x_m, 3), round(o.pose.y_m, 3)) for o in scene.objects])
             if outcome is None and not isinstance(action, Move):
                 queue = []  # the action did not happen as planned: re-plan
@@ -323,6 +332,23 @@ class Runtime:
                 else:
                     queue[0] = (queue[0][0], queue[0][1], matched)
         raise NoPlanFound(f"the target is not held after {opts.max_steps} actions")
+
+    def _with_known_target(self, scene: Scene) -> Scene:
+        """The scene with the target where it was last seen, while no view has seen through that
+        place since: a grasp plan may move the robot where an object hides the target."""
+        if scene.target.pose is not None:
+            self._target_pose = scene.target.pose
+            return scene
+        if self._target_pose is None:
+            return scene
+        ws, p = self.workspace, self._target_pose
+        ix = min(ws.shape[0] - 1, max(0, int((p.x_m - ws.min_m[0]) / ws.voxel_m)))
+        iy = min(ws.shape[1] - 1, max(0, int((p.y_m - ws.min_m[1]) / ws.voxel_m)))
+        if self.tracker.seen[ix, iy].any():
+            self._event("the target is not where it was seen (a view saw through that place); searching again")
+            self._target_pose = None
+            return scene
+        return dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=self._target_pose))
 
     # -- steps ------------------------------------------------------------------------------------
 
@@ -342,8 +368,9 @@ class Runtime:
 
     def _plan(self, scene: Scene, grasping: bool) -> Plan:
         t0 = time.perf_counter()
+        target = scene.target.pose
         request = {"plan": self.report.plans, "view": self._views - 1, "robot_pose": self.current, "grasping": grasping,
-                   "banned": banned_to_json(self._banned)}
+                   "banned": banned_to_json(self._banned), "target": None if target is None else [target.x_m, target.y_m, target.yaw_deg]}
         self.recording.json("/tamp/plan_request", "tamp.PlanRequest", request, self._now_ns())  # first: a call that fails can be replayed
         poses = RobotPoses(self.poses.poses, self.current)
         where = ""

@@ -131,13 +131,7 @@ def plan(
         write_plan_rrd(rrd, problem, result, tree)
     if progress is not None:
         progress.close()
-    text = result.to_json(timing=not no_timing)
-    if json_path == "-":
-        sys.stdout.write(text)
-    else:
-        if json_path is not None:
-            Path(json_path).write_text(text)
-        _print_plan(result)
+    _emit_plan(result, json_path, no_timing)
     if not result.success:
         raise typer.Exit(EXIT_NO_PLAN)
 
@@ -476,13 +470,7 @@ def replan(
         from bridge.viz import write_plan_rrd
 
         write_plan_rrd(rrd, result.problem, plan, tree)
-    text = plan.to_json(timing=not no_timing)
-    if json_path == "-":
-        sys.stdout.write(text)
-    else:
-        if json_path is not None:
-            Path(json_path).write_text(text)
-        _print_plan(plan)
+    _emit_plan(plan, json_path, no_timing)
     err.print(f"planned from {result.views} view(s) up to {result.at_s:.3f} s of the log"
               + ("" if result.matches is None else "; the same plan as the runtime made, byte for byte" if result.matches
                  else "; it differs from the plan the runtime made then (options changed, or the time limit cut a search short)"), highlight=False)
@@ -607,6 +595,17 @@ def _print_perception_errors(truth, scene, obs, elapsed_s: float) -> None:
 
 def _mm(v: float | None) -> str:
     return "-" if v is None else f"{v * 1000:.1f}"
+
+
+def _emit_plan(plan, json_path: str | None, no_timing: bool) -> None:
+    """The plan JSON to stdout (`--json -`), or to a file and the readable plan on stdout."""
+    text = plan.to_json(timing=not no_timing)
+    if json_path == "-":
+        sys.stdout.write(text)
+        return
+    if json_path is not None:
+        Path(json_path).write_text(text)
+    _print_plan(plan)
 
 
 def _print_plan(result) -> None:
