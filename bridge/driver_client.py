@@ -163,11 +163,16 @@ class DriverClient:
         self.on_command(key, body, None, error, time.perf_counter() - t0)
         raise DriverError(error)
 
-    def capture(self, timeout_s: float = 10.0) -> tuple[int, np.ndarray, np.ndarray]:
-        """A fresh head cloud: its stamp (ns), (h, w, 3) optical-frame points and colours."""
-        reply = self.command(self.keys.head_capture, {}, timeout_s)
-        stamp = reply["stamp_ns"]
-        with self._cloud_cv:
-            if not self._cloud_cv.wait_for(lambda: stamp in self._clouds, timeout_s):
-                raise DriverError(f"{self.keys.head_points}: the cloud of capture {reply['id']} did not arrive in {timeout_s:.0f} s")
-            return (stamp, *self._clouds[stamp])
+    def capture(self, timeout_s: float = 10.0, attempts: int = 3) -> tuple[int, np.ndarray, np.ndarray]:
+        """A fresh head cloud: its stamp (ns), (h, w, 3) optical-frame points and colours.
+
+        A cloud published before the driver learnt of our subscription is lost (zenoh drops
+        what no subscriber is matched to yet): the capture is asked again, a few times."""
+        for attempt in range(attempts):
+            reply = self.command(self.keys.head_capture, {}, timeout_s)
+            stamp = reply["stamp_ns"]
+            with self._cloud_cv:
+                if self._cloud_cv.wait_for(lambda: stamp in self._clouds, timeout_s / attempts):
+                    return (stamp, *self._clouds[stamp])
+            log.warning("the cloud of capture %s did not arrive; asking again", reply["id"])
+        raise DriverError(f"{self.keys.head_points}: no cloud arrived for {attempts} captures in {timeout_s:.0f} s")
