@@ -22,3 +22,18 @@ def problems():
     from tamp.world import load_scene
 
     return {p.stem: build_problem(load_scene(p)) for p in SCENES}
+
+
+def head_view(truth, base, seed: int = 0):
+    """The head camera's noisy cloud of a true scene from a base pose: (frame, T_world_optical),
+    and the template a runtime would have (the target's pose unknown)."""
+    import dataclasses
+
+    import numpy as np
+
+    from perception.render import SensorNoise, T_world_optical, camera_for, render_items
+
+    cam = camera_for(truth.robot.head_camera, truth.workspace, render_items([(o.id, o.shape, o.pose) for o in truth.objects], (truth.target.shape, truth.target.pose)))
+    T = T_world_optical(truth.robot.head_camera, base)
+    frame = cam.render(T, np.random.default_rng(seed), SensorNoise())
+    return frame, T, dataclasses.replace(truth, target=dataclasses.replace(truth.target, pose=None))

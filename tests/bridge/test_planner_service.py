@@ -69,24 +69,17 @@ def test_bench_via_zenoh_spreads_trials_over_two_worker_processes(tmp_path):
 
 def _view_inputs(name: str, grasping: bool):
     """A perceived view of a scene, as the runtime plans from it: scene, poses, seen space."""
-    import dataclasses
-
-    import numpy as np
-
-    from perception.render import SensorNoise, T_world_optical, camera_for, render_items
     from perception.tracker import WorldTracker
     from tamp.benchmark import trial_scene
     from tamp.geometry import Pose2
     from tamp.world import RobotPoses
+    from tests.conftest import head_view
 
     truth = load_scene(ROOT / "configs/scenes" / f"{name}.yaml")
     if grasping:
         truth = trial_scene(truth, 0, 0, "grasp")  # the target in view from the start
     base = Pose2(0.0, 0.0, 0.0)
-    cam = camera_for(truth.robot.head_camera, truth.workspace, render_items([(o.id, o.shape, o.pose) for o in truth.objects], (truth.target.shape, truth.target.pose)))
-    T = T_world_optical(truth.robot.head_camera, base)
-    frame = cam.render(T, np.random.default_rng(0), SensorNoise())
-    template = dataclasses.replace(truth, target=dataclasses.replace(truth.target, pose=None))
+    frame, T, template = head_view(truth, base)
     tracker = WorldTracker(template, 0, 0.08)
     obs, scene, _, _ = tracker.perceive(frame.points, frame.rgb, T)
     assert (obs.target_pose is not None) == grasping

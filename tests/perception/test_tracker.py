@@ -5,24 +5,18 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-
-from perception.render import SensorNoise, T_world_optical, camera_for, render_items
 from perception.tracker import WorldTracker
 from tamp.benchmark import trial_scene
 from tamp.geometry import Pose2
 from tamp.problem import visibility_model
 from tamp.world import RobotPoses, load_scene
-from tests.conftest import ROOT
+from tests.conftest import ROOT, head_view
 
 
 def test_space_behind_what_perception_missed_is_not_seen_empty():
     truth = trial_scene(load_scene(ROOT / "configs/scenes/a.yaml"), 0, 0, "grasp")  # the target in view
     base = Pose2(0.0, 0.0, 0.0)
-    cam = camera_for(truth.robot.head_camera, truth.workspace, render_items([(o.id, o.shape, o.pose) for o in truth.objects], (truth.target.shape, truth.target.pose)))
-    T = T_world_optical(truth.robot.head_camera, base)
-    frame = cam.render(T, np.random.default_rng(0), SensorNoise())
-    template = dataclasses.replace(truth, target=dataclasses.replace(truth.target, pose=None))
+    frame, T, template = head_view(truth, base)
     tracker = WorldTracker(template, 0, 0.08)
     _, scene, _, _ = tracker.perceive(frame.points, frame.rgb, T)
     # Perception "misses" the target and one object: the model alone would see through them.
