@@ -17,14 +17,12 @@ from __future__ import annotations
 
 import json
 import logging
-import struct
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.exceptions import McapError
 from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.writer import CompressionType, Writer
@@ -233,16 +231,10 @@ def read_log(path: str | Path) -> RunLog:
                 rec = next(records)
             except StopIteration:
                 break
-            except (McapError, struct.error, EOFError, ValueError) as exc:
+            except Exception as exc:  # McapError, struct.error, or the decompressor on a chunk cut short
                 if n == 0:
                     raise LogError(path, f"is not a readable MCAP file ({type(exc).__name__}: {exc})") from None
                 out.truncated = f"the file ends inside a record after byte {f.tell()} ({type(exc).__name__}); read what came before"
-                log.warning("%s: %s", path, out.truncated)
-                break
-            except Exception as exc:  # a chunk cut short fails inside the decompressor
-                if n == 0:
-                    raise LogError(path, f"is not a readable MCAP file ({type(exc).__name__}: {exc})") from None
-                out.truncated = f"the last chunk is incomplete ({type(exc).__name__}: {exc}); read what came before"
                 log.warning("%s: %s", path, out.truncated)
                 break
             n += 1
