@@ -186,6 +186,7 @@ class _Look:
     points_optical: np.ndarray
     """The organised cloud as it came, (h, w, 3): its depth confirms what the view saw empty."""
     T_world_camera: np.ndarray
+    rgb_image: np.ndarray
 
 
 class Runtime:
@@ -207,6 +208,9 @@ class Runtime:
         self.tracker = WorldTracker(template, options.seed, options.prior_margin_m)
         self.relocalizer = Relocalizer()
         self.believed = Pose2(0.0, 0.0, 0.0)
+        """Where odometry has the base: what base commands are given in."""
+        self.located = Pose2(0.0, 0.0, 0.0)
+        """Where the base is in the world (relocalised): clouds are placed and arm motions planned from here."""
         self._token = None
         self._banned: set = set()
         self._views = 0
@@ -354,10 +358,13 @@ class Runtime:
 
     def _observe(self) -> _Look:
         stamp, points, rgb = self.client.capture()
-        base = self.believed
+        return self._perceive(stamp, points, rgb)
+
+    def _perceive(self, stamp: int, points: np.ndarray, rgb: np.ndarray) -> _Look:
+        base = self.located
         T = T_world_optical(self.robot.head_camera, base)
         obs, scene, points_world, colours = self.tracker.perceive(points, rgb, T)
-        return _Look(stamp, base, obs, scene, points_world, colours, points, T)
+        return _Look(stamp, base, obs, scene, points_world, colours, points, T, rgb)
 
     def _look(self, look: _Look) -> None:
         """A view enters the world model: its empty space is kept, and it is recorded."""
@@ -404,7 +411,7 @@ class Runtime:
             self.current = action.to_pose
             self._event(f"moved to pose {action.to_pose}")
             return None
-        paths, failed = self.timer.arm_plan(robot_pose, action, objects)
+        paths, failed = self._timer_here().arm_plan(robot_pose, action, objects)
         if paths is None:
             if len(self._banned) >= MAX_BANNED:
                 raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before")
@@ -448,15 +455,17 @@ class Runtime:
             predicted[action.obj] = (objects[action.obj][0], action.to)
         return predicted
 
-    def _relocalise(self, previous_world: np.ndarray, look: _Look) -> _Look:
-        # The scan in the base frame: undo the believed (odometry) pose the points were placed with.
+    def _relocalise(self, previous_world: np.ndarray, look: _Look, correct: bool = True) -> _Look:
+        """Where the base really is: the view placed again from there; a base off its candidate by
+        more than the tolerance is driven back first (once) and the new view relocalised too."""
+        # The scan in the base frame: undo the pose the points were placed with.
         T_bw = np.linalg.inv(T_world_base(look.base))
         scan_base = look.points_world @ T_bw[:3, :3].T + T_bw[:3, 3]
         # Map: the start view's static structure (exact frame) and the previous view's objects
         # (they have not moved since, and they tell the shelf's aliased positions apart).
         map_world = np.vstack([self._static_map, previous_world[self._in_cell(previous_world)]])
         try:
-            r = self.relocalizer.relocalize(map_world, scan_base, self.believed)
+            r = self.relocalizer.relocalize(map_world, scan_base, look.base)
         except PerceptionError as exc:
             self._event(f"relocalisation failed ({exc}); keeping odometry")
             return look
@@ -467,16 +476,27 @@ class Runtime:
         off_m = math.hypot(r.pose.x_m - target.x_m, r.pose.y_m - target.y_m)
         off_deg = abs((r.pose.yaw_deg - target.yaw_deg + 180) % 360 - 180)
         self._event(f"relocalised: {off_m * 1000:.1f} mm, {off_deg:.2f} deg from pose {self.current}")
-        if off_m <= self.options.base_tolerance_m and off_deg <= self.options.base_tolerance_deg:
-            return look
-        # Drive the difference out, then look again from where the robot really stands.
-        odom = self.believed
-        self.believed = r.pose
+        if not correct or (off_m <= self.options.base_tolerance_m and off_deg <= self.options.base_tolerance_deg):
+            self.located = r.pose
+            return self._perceive(look.stamp_ns, look.points_optical, look.rgb_image)
+        # Drive the difference out (in odometry's frame), then look again and place that view.
+        odom, world = self.believed, look.base
         goal = Pose2(target.x_m + odom.x_m - r.pose.x_m, target.y_m + odom.y_m - r.pose.y_m, target.yaw_deg + odom.yaw_deg - r.pose.yaw_deg)
         self.client.command(self.keys.base_goto, {"path": [[goal.x_m, goal.y_m, goal.yaw_rad]], "timeout_s": 30.0})
-        self.believed = target
+        self.believed = goal
+        self.located = Pose2(world.x_m + goal.x_m - odom.x_m, world.y_m + goal.y_m - odom.y_m, world.yaw_deg + goal.yaw_deg - odom.yaw_deg)
         self._event("base corrected")
-        return self._observe()
+        return self._relocalise(previous_world, self._observe(), correct=False)
+
+    def _timer_here(self) -> MotionTimes:
+        """The motion layer for the base where it is (relocalised), not where its candidate is:
+        millimetres and tenths of a degree at the base are centimetres at the gripper."""
+        c = self.poses.poses[self.current]
+        if math.hypot(self.located.x_m - c.x_m, self.located.y_m - c.y_m) < 1e-4 and abs((self.located.yaw_deg - c.yaw_deg + 180) % 360 - 180) < 0.01:
+            return self.timer
+        poses = list(self.poses.poses)
+        poses[self.current] = self.located
+        return MotionTimes.from_spec(self.robot, poses, self.workspace, self.options.seed)
 
     def _in_cell(self, points_world: np.ndarray) -> np.ndarray:
         lo = np.asarray(self.workspace.min_m) + [0.0, 0.015, 0.006]
@@ -490,7 +510,7 @@ class Runtime:
         if path is None:
             raise NoPlanFound(f"no base path to {target}")
         self.client.command(self.keys.base_goto, {"path": [[p.x_m, p.y_m, p.yaw_rad] for p in path[1:] or path], "timeout_s": 60.0})
-        self.believed = target
+        self.believed = self.located = target
 
     def _arm(self, path: list[np.ndarray]) -> None:
         t, points = 0.0, [{"q": [float(v) for v in path[0]], "t": 0.0}]
