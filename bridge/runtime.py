@@ -151,11 +151,13 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
     po = PlanOptions(options.planner, options.times, options.time_limit_s, options.max_actions, options.seed)
     if grasping:
         if options.times == "fixed" and options.grasp_feasible:
-            # Motion-checked first, in half the time; failing that, the geometric grasp plan
-            # (execution bans what the arm cannot make and plans again).
+            # Motion-checked first, in half the time; if that runs out, the geometric grasp plan
+            # (execution bans what the arm cannot make and plans again). A motion-checked search
+            # that ends without a plan is the answer: the geometric one would only hold steps
+            # the arm cannot make.
             feasible = _Excluding(FeasibleFixedTimes(inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)), banned)
             plan = plan_grasp(scene, dataclasses.replace(po, time_limit_s=po.time_limit_s / 2), timer=feasible, problem=problem)
-            if plan.grasp is not None and plan.grasp["success"]:
+            if plan.grasp is None or plan.grasp["success"] or "time limit" not in (plan.grasp["reason"] or ""):
                 return problem, plan
             po = dataclasses.replace(po, time_limit_s=po.time_limit_s / 2)
         return problem, plan_grasp(scene, po, timer=timer, problem=problem)
