@@ -107,9 +107,10 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
         base = Pose2(*v["base"])
         T = T_world_optical(template.robot.head_camera, base)
         _, scene, _, _ = tracker.perceive(points, rgb, T)
-        current = tracker.pose_index(base)
-        if current != v["robot_pose"]:
-            raise LogError(log.path, f"view {v['view']}: the base {base} is candidate {current} here, {v['robot_pose']} in the run")
+        if v["view"] == 0:
+            tracker.pose_index(base)  # the start, as the runtime places it
+        if not 0 <= v["robot_pose"] < len(tracker.poses.poses):
+            raise LogError(log.path, f"view {v['view']}: candidate {v['robot_pose']} does not exist (there are {len(tracker.poses.poses)})")
         tracker.look(scene, base, points, T)
     if scene is None:
         raise LogError(log.path, "no /tamp/view message before the plan")

@@ -370,7 +370,7 @@ class Runtime:
 
     def _look(self, look: _Look) -> None:
         """A view enters the world model: its empty space is kept, and it is recorded."""
-        self.current = self.tracker.pose_index(look.base)
+        # The candidate the robot drove to is where it stands (relocalisation moves it by millimetres).
         self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)  # from where it stood: it may face away from its candidate
         self._previous_points = look.points_world  # a resumed run relocalises against it
         self._record_view(look)

@@ -104,16 +104,19 @@ def scene_from_observation(observation: Observation, template: Scene, name: str 
     pose is set only when it was seen. Objects are named `object_1`... in the order perceived."""
     objects: list[SceneObject] = []
     ws = observation.workspace
+    target_pose = None if observation.target_pose is None else _inside(ws, template.target.shape, observation.target_pose)
+    placed = [] if target_pose is None else [(template.target.shape, target_pose)]
     for i, obj in enumerate(observation.objects):
         if i == observation.target_index:
             continue
         # A cluster that breaks the scene rules (a board fragment from a misplaced view, an
-        # object overlapping another) is left out rather than failing the whole world model.
+        # object overlapping another or the target) is left out rather than failing the whole
+        # world model.
         pose = _inside(ws, obj.shape, obj.pose)
-        if pose is None or any(footprint_distance(o.shape, o.pose, obj.shape, pose) <= 0.0 for o in objects):
+        if pose is None or any(footprint_distance(s, p, obj.shape, pose) <= 0.0 for s, p in placed):
             continue
         objects.append(SceneObject(f"object_{len(objects) + 1}", obj.shape, pose))
-    target_pose = None if observation.target_pose is None else _inside(ws, template.target.shape, observation.target_pose)
+        placed.append((obj.shape, pose))
     scene = replace(
         template,
         name=name or template.name,
