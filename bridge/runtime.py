@@ -380,7 +380,7 @@ class Runtime:
         target = scene.target.pose
         request = {"plan": self.report.plans, "view": self._views - 1, "robot_pose": self.current, "grasping": grasping,
                    "banned": banned_to_json(self._banned), "target": None if target is None else [target.x_m, target.y_m, target.yaw_deg]}
-        self.recording.json("/tamp/plan_request", "tamp.PlanRequest", request, self._now_ns())  # first: a call that fails can be replayed
+        self._record("/tamp/plan_request", "tamp.PlanRequest", request)  # first: a call that fails can be replayed
         poses = RobotPoses(self.poses.poses, self.current)
         where = ""
         if self.options.planner_via == "zenoh":
@@ -392,7 +392,7 @@ class Runtime:
             _, plan = plan_view(scene, poses, self.tracker.seen, grasping, self._banned, self.options, self.workspace)
         text = plan.to_json(timing=False)
         self.session.put(self.keys.plan, text.encode())
-        self.recording.json("/tamp/plan", "tamp.Plan", text, self._now_ns())
+        self._record("/tamp/plan", "tamp.Plan", text)
         self._event(f"planned{where} in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(a) for _, a, _ in (plan.grasp_steps or plan.steps)) or "nothing to do")
                     + (f" (expected time to find {plan.expected_time_s:.0f} s)" if plan.expected_time_s and not plan.grasp_steps else ""))
         if not plan.success and not grasping and plan.partial:
@@ -577,13 +577,19 @@ class Runtime:
     def _now_ns(self) -> int:
         return int(self.clock() * 1e9)
 
+    def _record(self, topic: str, schema: str, data) -> None:
+        """A JSON message at the robot's time; without a recording the clock is not even read
+        (on the simulator it is a query)."""
+        if self.recording.active:
+            self.recording.json(topic, schema, data, self._now_ns())
+
     def _on_stream(self, key: str, payload: bytes, stamp_ns: int) -> None:
         topic, msgtype = self._streams[key]
         self.recording.ros(topic, msgtype, payload, stamp_ns)
 
     def _on_command(self, key: str, request: dict, reply: dict | None, error: str | None, round_trip_s: float) -> None:
-        self.recording.json("/tamp/commands", "tamp.Command", {"key": key, "request": request, "reply": reply, "error": error,
-                                                              "round_trip_ms": round(round_trip_s * 1000, 3)}, self._now_ns())
+        self._record("/tamp/commands", "tamp.Command", {"key": key, "request": request, "reply": reply, "error": error,
+                                                        "round_trip_ms": round(round_trip_s * 1000, 3)})
 
     def _record_config(self) -> None:
         scene = scene_to_dict(self.template)
