@@ -13,11 +13,13 @@ the base at the first cloud.
 from __future__ import annotations
 
 import dataclasses
+import tempfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
+import yaml
 
 from bridge.recording import LogMessage, RunLog, TfTree, Topics, cloud_arrays, matrix, planar, read_log, stamp_ns, view_clouds
 from bridge.runtime import RuntimeOptions, banned_from_json, plan_view
@@ -28,7 +30,7 @@ from tamp.geometry import Pose2
 from tamp.plan import Plan
 from tamp.problem import SearchProblem
 from tamp.visibility import T_world_base
-from tamp.world import RobotPoses, Scene, scene_from_dict
+from tamp.world import CONFIG_DIR, RobotPoses, Scene, scene_from_dict
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,10 +78,36 @@ def _cloud(log: RunLog, msg: LogMessage):
     return decoded, points, rgb
 
 
+def _recorded_template(log: RunLog, config: dict) -> tuple[Scene, tuple[str, ...]]:
+    """The run's scene template with the robot file as it was recorded: read from its path when
+    that still holds the recorded text, else (recorded on another machine, or the file changed
+    since) from the recorded text, its URDF from beside the shipped robot file of that name."""
+    source = f"{log.path}:/tamp/config"
+    recorded = config.get("robot_file") or {}
+    path = Path(recorded.get("path") or config["scene"]["robot"])
+    text = recorded.get("text")
+    if text is None or (path.is_file() and path.read_text() == text):
+        return scene_from_dict(config["scene"], source, base_dir=Path.cwd()), ()
+    robot = yaml.safe_load(text)
+    urdf = path.parent / robot["urdf"]
+    if not urdf.is_file():
+        urdf = CONFIG_DIR / "robots" / Path(robot["urdf"]).name
+    if not urdf.is_file():
+        raise LogError(log.path, f"the run's robot file {path} is not as recorded and its URDF {robot['urdf']} is nowhere here; "
+                                 "give the scene with --scene")
+    robot["urdf"] = str(urdf.resolve())
+    with tempfile.TemporaryDirectory() as tmp:
+        robot_path = Path(tmp) / path.name
+        robot_path.write_text(yaml.safe_dump(robot))
+        scene = scene_from_dict(dict(config["scene"], robot=str(robot_path)), source, base_dir=Path.cwd())
+    return scene, (f"{path} differs from the run's: using the robot file as recorded (URDF {urdf})",)
+
+
 def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, notes) -> Replanned:
     config = log.decode(log.topic("/tamp/config")[0])
     if template is None:
-        template = scene_from_dict(config["scene"], f"{log.path}:/tamp/config", base_dir=Path.cwd())
+        template, robot_notes = _recorded_template(log, config)
+        notes = notes + robot_notes
     options = _options(RuntimeOptions(**config["options"]), overrides)
     requests = [(m.log_time_ns, log.decode(m)) for m in log.topic("/tamp/plan_request")]
     plans = [m.data.decode() for m in log.topic("/tamp/plan")]

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from motion.collision import CollisionWorld, object_transform
+from tamp.manipulation import squeeze
 from motion.robot import RobotModel
 from perception.render import T_BODY_OPTICAL, Cloud, SensorNoise, T_world_optical, camera_for, render_items
 from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_contains, footprint_polygon, point_polygon_distance
@@ -150,9 +151,14 @@ class SimWorld:
             for oid, (shape, pose) in self.objects.items():
                 if _inside(shape, pose, g[:2], 0.0) and g[2] < self.scene.workspace.min_m[2] + shape.height_m:
                     self.held = oid
+                    # Closing turns it to where it stops slipping (the thesis's settle rotation,
+                    # 3.5.1, as the planner predicts it), about its centre.
+                    T_wg = T_world_base(self.base) @ self.robot.forward(self.q)
+                    rel = pose.yaw_deg - math.degrees(math.atan2(T_wg[1, 0], T_wg[0, 0]))
+                    pose = canonical_pose(pose.x_m, pose.y_m, pose.yaw_deg + squeeze(shape, rel) - rel)
+                    self.objects[oid] = (shape, pose)
                     # Where it sits in the hand, from the floor it stood on (lifted by HELD_LIFT_M:
                     # resting on the floor when set down again is no collision).
-                    T_wg = T_world_base(self.base) @ self.robot.forward(self.q)
                     self._T_gripper_held = np.linalg.inv(T_wg) @ object_transform(shape, pose, self.scene.workspace.min_m[2] + HELD_LIFT_M)
                     break
             self.width_m = max(width_m, spread.spread_min_m) if self.held else width_m

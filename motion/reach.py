@@ -84,7 +84,7 @@ class CoalReach:
         sweep = self._sweep(robot_pose, shape, pose)
         if sweep is None:
             return OUT_OF_REACH
-        mask = self.corridor.corridor_mask(robot_pose, shape, pose, to_far_side=not self.corridor.arm.is_large(shape))
+        mask = self.corridor.corridor_mask(robot_pose, shape, pose, to_far_side=not self.corridor.arm.is_large(shape), past_far_side=False)
         if mask is not None and (mask & hidden_cells).any():
             return BLOCKED
         if self._hits_boards(robot_pose, shape, pose, sweep):

@@ -28,20 +28,12 @@ from motion.collision import CollisionWorld, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.geometry import Pose2, Shape
-from tamp.manipulation import PUSH_GAP_M, depth_along, push_contact_xy
+from tamp.manipulation import PUSH_GAP_M, grasp_shift_m, push_contact_xy, squeeze
 from tamp.problem import build_problem
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
 
 Objects = tuple[tuple[Shape, Pose2], ...]
-
-
-FINGERTIP_BEYOND_CENTRE_M = 0.04
-"""How far the fingertips reach past the gripper centre (ario.urdf: fingers 0.06-0.13, centre 0.09), m."""
-PALM_BEHIND_CENTRE_M = 0.03
-"""How far the palm's face is behind the gripper centre (ario.urdf: palm 0-0.06, centre 0.09), m."""
-PALM_CONTACT_M = 0.003
-"""How far into an object's near side the palm may come at the grasp (within STRADDLE_CONTACT_M), m."""
 
 
 @dataclass(frozen=True)
@@ -89,6 +81,8 @@ class MotionTimes:
         lift_m: float = 0.02,
         spread_max_m: float = 0.11,
         palm_width_m: float = 0.14,
+        finger_length_m: float = 0.07,
+        fingertip_reach_m: float = 0.04,
     ) -> None:
         self.robot = robot
         self.robot_poses = tuple(robot_poses)
@@ -108,6 +102,8 @@ class MotionTimes:
         self.lift_m = lift_m
         self.spread_max_m = spread_max_m
         self.palm_width_m = palm_width_m
+        self.fingertip_reach_m = fingertip_reach_m
+        self.palm_behind_m = finger_length_m - fingertip_reach_m
         self._min_pre_s: float | None = None
         self._manip_bounds: dict[tuple, float] = {}
         self._cache: dict[tuple, MotionTime | None] = {}
@@ -140,6 +136,8 @@ class MotionTimes:
             m.lift_m,
             spread.spread_max_m,
             spread.palm_width_m,
+            spread.finger_length_m,
+            spread.fingertip_reach_m,
         )
 
     # -- the ActionTimer protocol --------------------------------------------------------------
@@ -395,17 +393,17 @@ class MotionTimes:
         s = (T_world @ np.array([*self.robot.kinematics.shoulder_xyz_m[:2], 0.0, 1.0]))[:2]
         u = (np.array([pose.x_m, pose.y_m]) - s) / np.linalg.norm(np.array([pose.x_m, pose.y_m]) - s)
         rel = pose.yaw_deg - math.degrees(math.atan2(u[1], u[0]))
-        near = -depth_along(shape, rel)[0]
-        shift = max(0.0, near - PALM_BEHIND_CENTRE_M - PALM_CONTACT_M)
-        limit = self.workspace.max_m[0] - self.clearance_m - FINGERTIP_BEYOND_CENTRE_M - 0.005
+        shift = grasp_shift_m(shape, rel, self.palm_behind_m)
+        limit = self.workspace.max_m[0] - self.clearance_m - self.fingertip_reach_m - 0.005
         if pose.x_m > limit and u[0] > 1e-6:
             shift = max(shift, (pose.x_m - limit) / u[0])
         return u, shift
 
     def _held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
         """The held object in the gripper frame: its centre ahead of the gripper centre by the
-        grasp's shift, turned by its relative yaw."""
-        rel = pose.yaw_rad - self._approach_yaw_rad(robot_pose, pose)
+        grasp's shift, turned by its relative yaw once settled by the closing fingers (3.5.1; a
+        placement's yaw is already settled, so the grasp and the place hold it alike)."""
+        rel = math.radians(squeeze(shape, math.degrees(pose.yaw_rad - self._approach_yaw_rad(robot_pose, pose))))
         T = np.eye(4)
         T[:2, :2] = [[math.cos(rel), -math.sin(rel)], [math.sin(rel), math.cos(rel)]]
         T[0, 3] = self._grasp_shift(robot_pose, shape, pose)[1]

@@ -128,7 +128,7 @@ def scene_from_observation(observation: Observation, template: Scene, name: str 
     )
     try:
         # Through the loader's rules, so a perceived scene is as valid as a file.
-        return scene_from_dict(scene_to_dict(scene), template.source or "perceived", base_dir=template.source.parent if template.source else None)
+        return scene_from_dict(scene_to_dict(scene), template.source or "perceived", robot=template.robot)
     except SceneError as exc:
         raise PerceptionError(f"the perceived scene breaks a scene rule: {exc.field}: {exc.rule}") from None
 

@@ -7,12 +7,12 @@ approach corridor on the floor grid), enough for the planner and its tests.
 
 from __future__ import annotations
 
-from tamp.cache import BoundedCache
 from dataclasses import dataclass
 from typing import Protocol, Sequence, Union
 
 import numpy as np
 
+from tamp.cache import BoundedCache
 from tamp.geometry import Cylinder, Pose2, Shape, footprint_contains, footprint_polygon, polygon_contains
 from tamp.manipulation import ArmGeometry, depth_along, width_across
 from tamp.world import Workspace
@@ -187,8 +187,8 @@ class CorridorReach:
     Out of reach when the grasp point is outside the arm's horizontal reach; blocked when the
     corridor (the object's width plus the fingers and `clearance_m` on each side, at most the
     palm width; from the shelf front to the fingertips) leaves the cell through a side or back
-    board, or covers a floor cell of another object (grown by `clearance_m`) or of a
-    still-possible target pose.
+    board, or covers a floor cell of another object (grown by `clearance_m`), or (up to the
+    object's far side) of a still-possible target pose.
     """
 
     def __init__(self, workspace: Workspace, arm: ArmGeometry, robot_poses: Sequence[Pose2], clearance_m: float = 0.005, cache_entries: int = 65536) -> None:
@@ -206,7 +206,8 @@ class CorridorReach:
         self._hidden_bits: BoundedCache = BoundedCache(1024)
 
     def object_mask(self, shape: Shape, pose: Pose2) -> np.ndarray:
-        """Floor cells within `clearance_m` of the footprint."""
+        """Floor cells within `clearance_m` (and half a cell: the corridor is sampled at cell
+        centres) of the footprint."""
         key = (shape, pose)
         hit = self._object_masks.get(key)
         if hit is None:
@@ -214,13 +215,17 @@ class CorridorReach:
             self._object_masks.put(key, hit)
         return hit
 
-    def corridor_mask(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True) -> np.ndarray | None:
+    def corridor_mask(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True, past_far_side: bool = True) -> np.ndarray | None:
         """The approach corridor's floor cells, or None if it crosses a board.
 
-        A grasp reaches in until the fingertips pass the grasp point by half a finger (never past
-        the object's far side); a push only reaches the object's side (`to_far_side=False`).
+        A grasp reaches in until the fingertips are `fingertip_reach_m` past the grasp point (which
+        stops short of a deep object's centre, `ArmGeometry.grasp_shift_m`), as the motion layer's
+        grasp does; a push only reaches the object's side (`to_far_side=False`). With
+        `past_far_side=False` the corridor stops at the object's far side: where the fingertips
+        pass it, only a possible target pose touching the object could be hit, and the thesis's
+        model (4.2.4) does not count that.
         """
-        key = (robot_pose, shape, pose, to_far_side)
+        key = (robot_pose, shape, pose, to_far_side, past_far_side)
         if key in self._corridors:
             return self._corridors[key]
         robot = self.robot_poses[robot_pose]
@@ -228,11 +233,13 @@ class CorridorReach:
         rel = pose.yaw_deg - approach
         # The gripper opens just past the object's width: the fingers' thickness plus the clearance.
         half = min(self.arm.palm_width_m / 2, width_across(shape, rel) / 2 + self.arm.finger_thickness_m + self.clearance_m)
-        far = min(depth_along(shape, rel)[1], self.arm.finger_length_m / 2) if to_far_side else 0.0
+        shift = self.arm.grasp_shift_m(shape, rel) if to_far_side else 0.0
+        far = self.arm.fingertip_reach_m - shift if to_far_side else 0.0
+        if not past_far_side:
+            far = min(far, depth_along(shape, rel)[1])
         polys = [self.arm.corridor(robot, pose.x_m, pose.y_m, far, half, self.workspace.min_m[0])]
-        # The palm behind the fingers is wider; it sweeps the approach up to half a finger
-        # short of the grasp point.
-        palm = self.arm.corridor(robot, pose.x_m, pose.y_m, -self.arm.finger_length_m / 2, self.arm.palm_width_m / 2 + self.clearance_m, self.workspace.min_m[0])
+        # The palm behind the fingers is wider; it sweeps the approach up to its face.
+        palm = self.arm.corridor(robot, pose.x_m, pose.y_m, -(self.arm.palm_behind_m + shift), self.arm.palm_width_m / 2 + self.clearance_m, self.workspace.min_m[0])
         if np.dot(palm[1] - palm[0], polys[0][1] - polys[0][0]) > 1e-12:
             polys.append(palm)
         ws = self.workspace
@@ -249,11 +256,11 @@ class CorridorReach:
             hit = self._object_bits.put(key, mask_bits(self.object_mask(shape, pose)))
         return hit
 
-    def corridor_bits(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True) -> int | None:
-        key = (robot_pose, shape, pose, to_far_side)
+    def corridor_bits(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True, past_far_side: bool = True) -> int | None:
+        key = (robot_pose, shape, pose, to_far_side, past_far_side)
         if key in self._corridor_bits:
             return self._corridor_bits[key]
-        mask = self.corridor_mask(robot_pose, shape, pose, to_far_side)
+        mask = self.corridor_mask(robot_pose, shape, pose, to_far_side, past_far_side)
         return self._corridor_bits.put(key, None if mask is None else mask_bits(mask))
 
     def hidden_bits(self, hidden_cells: np.ndarray) -> int:
@@ -266,8 +273,12 @@ class CorridorReach:
     def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
         if not self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m):
             return OUT_OF_REACH
-        corridor = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
-        if corridor is None or corridor & self.hidden_bits(hidden_cells):
+        grasp = not self.arm.is_large(shape)
+        corridor = self.corridor_bits(robot_pose, shape, pose, to_far_side=grasp)
+        if corridor is None:
+            return BLOCKED
+        hidden = self.hidden_bits(hidden_cells)
+        if hidden and self.corridor_bits(robot_pose, shape, pose, to_far_side=grasp, past_far_side=False) & hidden:
             return BLOCKED
         for s, p in others:
             if corridor & self.object_bits(s, p):

@@ -60,9 +60,21 @@ def squeeze(shape: Shape, rel_yaw_deg: float, step_deg: float = 1.0) -> float:
     return yaw
 
 
+def grasp_shift_m(shape: Shape, rel_yaw_deg: float, palm_behind_m: float) -> float:
+    """How far short of the object's centre the grasp point stops along the approach: a deep
+    object stops the palm (`palm_behind_m` behind the grasp point) at its near face, within
+    PALM_CONTACT_M; the fingers still close around it."""
+    near = -depth_along(shape, rel_yaw_deg)[0]
+    return max(0.0, near - palm_behind_m - PALM_CONTACT_M)
+
+
 def snap_yaw(yaw_deg: float, step_deg: float) -> float:
     return (round(yaw_deg / step_deg) * step_deg) % 360.0
 
+
+PALM_CONTACT_M = 0.003
+"""How far into an object's near side the palm may come at the grasp, m (the motion layer allows
+contact with the grasped object up to `motion.collision.STRADDLE_CONTACT_M`)."""
 
 PUSH_GAP_M = 0.01
 """Clearance of the palm's edge from a pushed object at the push's start, m."""
@@ -102,6 +114,9 @@ class ArmGeometry:
     """Push-aside angles along the arc, each at least the thesis's 10 degrees."""
     plate_width_m: float
     yaw_step_deg: float
+    fingertip_reach_m: float = 0.04
+    """How far the fingertips reach past the grasp point; the palm's face is behind it by the rest
+    of the finger length."""
 
     @classmethod
     def from_spec(cls, robot: "RobotSpec") -> "ArmGeometry":
@@ -121,7 +136,17 @@ class ArmGeometry:
             push_angles_deg=tuple(round(push.min_angle_deg + k * push.angle_step_deg, 6) for k in range(n)),
             plate_width_m=push.plate_width_m,
             yaw_step_deg=robot.planning.yaw_step_deg,
+            fingertip_reach_m=robot.gripper.fingertip_reach_m,
         )
+
+    @property
+    def palm_behind_m(self) -> float:
+        """How far the palm's face is behind the grasp point."""
+        return self.finger_length_m - self.fingertip_reach_m
+
+    def grasp_shift_m(self, shape: Shape, rel_yaw_deg: float) -> float:
+        """`grasp_shift_m` for this gripper."""
+        return grasp_shift_m(shape, rel_yaw_deg, self.palm_behind_m)
 
     def push_contact_xy(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M) -> np.ndarray:
         """Where the palm's centre starts a push (see `push_contact_xy`), for this arm at `robot`."""

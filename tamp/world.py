@@ -79,6 +79,8 @@ class GripperSpec(_Strict):
     area_width_m: PositiveFloat = Field(description="gripper area across the approach, m")
     finger_length_m: PositiveFloat = Field(description="finger length along the approach, m")
     finger_thickness_m: PositiveFloat = Field(description="finger thickness, m")
+    fingertip_reach_m: PositiveFloat = Field(0.04, description="how far the fingertips reach past the grasp point (the fingers' "
+                                             "centre between them) along the approach, m; the palm's face is finger_length_m minus this behind it")
     palm_width_m: PositiveFloat = Field(description="widest part behind the fingers, m")
     grasp_height_fraction: float = Field(gt=0, lt=1, description="grasp height as a fraction of object height")
     max_grasp_height_m: PositiveFloat = Field(description="highest grasp point above the shelf floor, m")
@@ -395,18 +397,20 @@ def load_scene(path: str | Path) -> Scene:
     return scene_from_dict(_read_yaml(path), path)
 
 
-def scene_from_dict(data: Any, source: str | Path, base_dir: Path | None = None) -> Scene:
-    """Validate scene data (as parsed from YAML or JSON); `source` names it in errors."""
+def scene_from_dict(data: Any, source: str | Path, base_dir: Path | None = None, robot: RobotSpec | None = None) -> Scene:
+    """Validate scene data (as parsed from YAML or JSON); `source` names it in errors. `robot`,
+    when given, is the loaded robot file the data's `robot` names (it is not read again)."""
     source_path = Path(source)
     try:
         model = _SceneModel.model_validate(data)
     except ValidationError as exc:
         raise _scene_error_from_pydantic(source_path, exc) from None
 
-    robot_path = _resolve_robot(model.robot, base_dir or source_path.parent)
-    if not robot_path.is_file():
-        raise SceneError(source_path, "robot", f"robot file {robot_path} does not exist")
-    robot = load_robot(robot_path)
+    if robot is None:
+        robot_path = _resolve_robot(model.robot, base_dir or source_path.parent)
+        if not robot_path.is_file():
+            raise SceneError(source_path, "robot", f"robot file {robot_path} does not exist")
+        robot = load_robot(robot_path)
 
     ws = model.workspace
     for axis, name in enumerate("xyz"):

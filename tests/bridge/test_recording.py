@@ -344,3 +344,24 @@ def test_foxglove_scene_update_draws_every_shape(name):
             area = 0.5 * abs(np.dot(poly[:, 0], np.roll(poly[:, 1], 1)) - np.dot(poly[:, 1], np.roll(poly[:, 0], 1)))
             assert volume == pytest.approx(area * o.shape.height_m, rel=1e-6)  # closed and outward-facing
     assert "target" in by_id and msg["deletions"][0]["type"] == 1
+
+
+def test_a_log_from_another_checkout_replans_with_the_robot_file_as_recorded(tmp_path):
+    # The robot file's path in the log is gone (another machine) or holds other text (edited
+    # since): the template is built from the recorded text, the URDF from the shipped robots.
+    from bridge.recording import RunLog
+    from bridge.replan import _recorded_template
+    import yaml
+    shipped = ROOT / "configs/robots/ario.yaml"
+    scene = yaml.safe_load(SCENE_A.read_text())
+    robot = yaml.safe_load(shipped.read_text())
+    robot["arm"]["reach_max_m"] = 0.8
+    for path in (tmp_path / "gone" / "ario.yaml", shipped):
+        config = {"scene": dict(scene, robot=str(path)), "robot_file": {"path": str(path), "text": yaml.safe_dump(robot)}}
+        template, notes = _recorded_template(RunLog(tmp_path / "x.mcap"), config)
+        assert template.robot.arm.reach_max_m == 0.8 and template.robot.urdf_path == (ROOT / "configs/robots/ario.urdf").resolve()
+        assert notes and "as recorded" in notes[0]
+    # The recorded text still at its path: read from there, nothing to say.
+    config = {"scene": dict(scene, robot=str(shipped)), "robot_file": {"path": str(shipped), "text": shipped.read_text()}}
+    template, notes = _recorded_template(RunLog(tmp_path / "x.mcap"), config)
+    assert template.robot.arm.reach_max_m == yaml.safe_load(shipped.read_text())["arm"]["reach_max_m"] and notes == ()

@@ -49,3 +49,35 @@ def test_plan_with_coal_reach_is_valid(scene_and_reach):
     assert plan.success
     d = plan.to_dict()
     assert sum(a["revealed"] for a in d["search"]["actions"]) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("robot_pose", [0, 1, 2])
+def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(scene_and_reach, robot_pose):
+    # A bottle to grasp and a neighbour around it on a 1 cm grid: wherever the floor-grid corridor
+    # says the bottle can be grasped, the motion layer (IK, coal, the pre-shaped fingers reaching
+    # past the grasp point) must make that grasp. The other way round the corridor may be stricter.
+    from motion.timing import MotionTimes
+    from tamp.actions import CorridorReach, GraspTarget
+    from tamp.geometry import footprint_distance
+    from tamp.manipulation import ArmGeometry
+    scene, problem, _ = scene_and_reach
+    poses, ws = problem.robot_poses.poses, scene.workspace
+    corridor = CorridorReach(ws, ArmGeometry.from_spec(scene.robot), poses)
+    timer = MotionTimes.from_spec(scene.robot, poses, ws, 0)
+    none = np.zeros(ws.shape[:2], dtype=bool)
+    bottle, grasped = Cylinder(0.033, 0.22), Pose2(0.74, -0.03, 0.0)
+    free = admitted_but_refused = 0
+    for dx in np.arange(-0.02, 0.125, 0.01):
+        for dy in np.arange(-0.14, 0.145, 0.01):
+            other = Pose2(round(grasped.x_m + dx, 3), round(grasped.y_m + dy, 3), 0.0)
+            if footprint_distance(bottle, grasped, bottle, other) < 0.003 or not ws.min_m[0] + 0.04 < other.x_m < ws.max_m[0] - 0.04:
+                continue
+            if corridor.access(robot_pose, bottle, grasped, [(bottle, other)], none) != MANIPULABLE:
+                continue
+            free += 1
+            paths, _ = timer.arm_plan(robot_pose, GraspTarget(), ((bottle, other), (bottle, grasped)))
+            admitted_but_refused += paths is None
+    assert free > 200
+    # The grid samples the corridor at cell centres: a sliver thinner than a cell may slip through
+    # (a corridor ending at the grasped object's far side, as before, admitted 5, 5 and 15 here).
+    assert admitted_but_refused <= 3
