@@ -46,6 +46,9 @@ from tamp.world import RobotPoses, Scene, Workspace, scene_to_dict
 
 log = logging.getLogger("tamp.runtime")
 MAX_BANNED = 50
+LOOKAHEAD_PLANS = 3
+"""Plans a planning call may discard because a later arm action of theirs (from where the robot
+stands, in the plan's predicted world) has no motion plan, before one is followed regardless."""
 MAX_RESUMES = 3
 """Times a run resumes after losing its driver."""
 
@@ -304,6 +307,11 @@ class Runtime:
                 self._status("plan")
                 plan = self._plan(scene, grasping)
                 self.report.plans += 1
+                for _ in range(LOOKAHEAD_PLANS):
+                    if self._feasible_ahead(plan.grasp_steps if grasping else plan.steps):
+                        break
+                    plan = self._plan(scene, grasping)
+                    self.report.plans += 1
                 if self.report.expected_found_s is None and plan.expected_time_s is not None:
                     self.report.expected_found_s = plan.expected_time_s
                 if grasping and (plan.grasp is None or not plan.grasp["success"]):
@@ -405,6 +413,29 @@ class Runtime:
             raise NoPlanFound(plan.reason or "no plan")
         return plan
 
+    def _feasible_ahead(self, steps) -> bool:
+        """Whether the plan's arm actions after the first, up to its next move, have motion plans
+        in the worlds the plan predicts for them; the first that has none is banned. The first
+        action is checked when it is executed: a plan is not followed into a step known to fail."""
+        for robot_pose, action, objects in steps[1:]:
+            if isinstance(action, Move):
+                return True
+            _, failed = self._timer_here().arm_plan(robot_pose, action, objects)
+            if failed is not None:
+                self._ban(robot_pose, action, objects, failed)
+                self._event(f"{_describe(action)} (later in the plan): no collision-free arm motion in the predicted world; re-planning without it")
+                return False
+        return True
+
+    def _ban(self, robot_pose: int, action, objects, failed: str) -> bool:
+        """Remove an infeasible action from later plans; True when it is the whole grasp of a
+        grasp-and-place (no placement of it from here)."""
+        if len(self._banned) >= MAX_BANNED:
+            raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before")
+        whole = failed == "grasp" and isinstance(action, GraspPlace)
+        self._banned.add((robot_pose, ("grasp", action.obj) if whole else _key(action), _rounded(objects)))
+        return whole
+
     def _act(self, robot_pose: int, action, objects):
         """Execute one action; returns the predicted object poses after it (or "holding")."""
         if isinstance(action, Move):
@@ -415,10 +446,7 @@ class Runtime:
             return None
         paths, failed = self._timer_here().arm_plan(robot_pose, action, objects)
         if paths is None:
-            if len(self._banned) >= MAX_BANNED:
-                raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before")
-            whole = failed == "grasp" and isinstance(action, GraspPlace)
-            self._banned.add((robot_pose, ("grasp", action.obj) if whole else _key(action), _rounded(objects)))
+            whole = self._ban(robot_pose, action, objects, failed)
             self._event(f"{_describe(action)}: no collision-free arm motion in the perceived world"
                         + (" (the grasp itself: no placement of it from here)" if whole else "") + "; re-planning without it")
             return None

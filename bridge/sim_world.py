@@ -20,14 +20,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from motion.collision import CollisionWorld, object_transform
-from tamp.manipulation import squeeze
+from tamp.manipulation import ArmGeometry, squeeze
 from motion.robot import RobotModel
 from perception.render import T_BODY_OPTICAL, Cloud, SensorNoise, T_world_optical, camera_for, render_items
-from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_contains, footprint_polygon, point_polygon_distance
+from tamp.geometry import Pose2, Shape, canonical_pose, footprint_contains
 from tamp.visibility import T_world_base, transform_from_xyz_rpy
 from tamp.world import Scene
 
 
+TOUCH_M = 0.001
+"""The closed hand carries an object this close to it, m."""
 HELD_LIFT_M = 0.003
 """A held object is checked this far above where it is, m: resting on the floor is no collision."""
 
@@ -57,6 +59,7 @@ class SimWorld:
             raise ValueError(f"{scene.source}: the simulator needs the target's true pose")
         self.scene = scene
         self.robot = robot
+        self._hand = ArmGeometry.from_spec(scene.robot)
         self.rng = rng
         self.noise = noise
         self.base = start
@@ -206,12 +209,12 @@ class SimWorld:
         if self.width_m > self.scene.robot.gripper.spread_min_m + 1e-6:
             return  # an open gripper's fingers straddle what they approach
         floor = self.scene.workspace.min_m[2]
-        palm = self.scene.robot.gripper.palm_width_m / 2
+        yaw_b = math.atan2(Tb[1, 0], Tb[0, 0])
         for oid, (shape, pose) in self.objects.items():
-            # The closed hand is a plate as wide as the palm: it carries what it touches along
-            # (moving away from an object does not pull it).
+            # The closed hand (palm and fingers) carries what it touches along (moving away from
+            # an object does not pull it).
             towards = (b[0] - a[0]) * (pose.x_m - a[0]) + (b[1] - a[1]) * (pose.y_m - a[1]) > 0
-            if towards and b[2] < floor + shape.height_m and _touches(shape, pose, b[:2], palm):
+            if towards and b[2] < floor + shape.height_m and self._hand.hand_distance_m(b[0], b[1], yaw_b, shape, pose) < TOUCH_M:
                 # Carried rigidly with the plate's planar motion (so a shoulder sweep moves it
                 # along its arc); its yaw stays, as the thesis's push model has it.
                 rx, ry = pose.x_m - a[0], pose.y_m - a[1]
@@ -222,15 +225,6 @@ def _unintended(moving: str, obstacle: str) -> bool:
     """A contact that is not manipulation: the hand (palm, fingers) on an object is."""
     hand = moving.startswith(("gripper_link", "finger_left_link", "finger_right_link"))
     return not (hand and obstacle.startswith("object_"))
-
-
-def _touches(shape: Shape, pose: Pose2, xy: np.ndarray, radius_m: float) -> bool:
-    """Whether a disc of `radius_m` at `xy` (the palm) overlaps the footprint."""
-    if _inside(shape, pose, xy, 0.0):
-        return True
-    if isinstance(shape, Cylinder):
-        return math.hypot(xy[0] - pose.x_m, xy[1] - pose.y_m) < shape.radius_m + radius_m
-    return point_polygon_distance(np.asarray(xy, dtype=float), footprint_polygon(shape, pose)) < radius_m
 
 
 def _inside(shape: Shape, pose: Pose2, xy: np.ndarray, margin_m: float) -> bool:

@@ -94,14 +94,18 @@ class CoalReach:
                 return BLOCKED
         return MANIPULABLE
 
+    def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
+        return self.corridor.push_blocks(robot_pose, shape, pose, direction, other, other_pose)
+
     def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
         sweep = self._sweep(robot_pose, shape, pose)
         return sweep is not None and self._hits_object(robot_pose, shape, pose, sweep, other, other_pose)
 
-    def path_clear(self, robot_pose: int, shape: Shape, path: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
+    def push_clear(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2],
+                   others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
         # The push: the object's footprint and the plate along the arc on the grid (as the
         # geometric checker), and the arm reaching every pose of the arc checked with coal.
-        if not self.corridor.path_clear(robot_pose, shape, path, others, hidden_cells):
+        if not self.corridor.push_clear(robot_pose, shape, start, direction, path, others, hidden_cells):
             return False
         for p in path:
             sweep = self._sweep(robot_pose, shape, p)

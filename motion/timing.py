@@ -28,7 +28,7 @@ from motion.collision import CollisionWorld, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.geometry import Pose2, Shape
-from tamp.manipulation import PUSH_GAP_M, grasp_shift_m, push_contact_xy, squeeze
+from tamp.manipulation import ArmGeometry, back_board_shift_m, grasp_shift_m, squeeze
 from tamp.problem import build_problem
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
@@ -80,9 +80,7 @@ class MotionTimes:
         seed: int = 0,
         lift_m: float = 0.02,
         spread_max_m: float = 0.11,
-        palm_width_m: float = 0.14,
-        finger_length_m: float = 0.07,
-        fingertip_reach_m: float = 0.04,
+        hand: ArmGeometry | None = None,
     ) -> None:
         self.robot = robot
         self.robot_poses = tuple(robot_poses)
@@ -101,9 +99,8 @@ class MotionTimes:
         self.seed = seed
         self.lift_m = lift_m
         self.spread_max_m = spread_max_m
-        self.palm_width_m = palm_width_m
-        self.fingertip_reach_m = fingertip_reach_m
-        self.palm_behind_m = finger_length_m - fingertip_reach_m
+        self.hand = hand
+        """The gripper's geometry as the planner models it: grasps stop and pushes start where it says."""
         self._min_pre_s: float | None = None
         self._manip_bounds: dict[tuple, float] = {}
         self._cache: dict[tuple, MotionTime | None] = {}
@@ -135,9 +132,7 @@ class MotionTimes:
             seed,
             m.lift_m,
             spread.spread_max_m,
-            spread.palm_width_m,
-            spread.finger_length_m,
-            spread.fingertip_reach_m,
+            ArmGeometry.from_spec(spec),
         )
 
     # -- the ActionTimer protocol --------------------------------------------------------------
@@ -246,7 +241,9 @@ class MotionTimes:
         if script is None:
             return None, self._ik_failure(robot_pose, action, objects)
         out = []
-        gap = self.finger_gap_m(robot_pose, action, objects)
+        # A push is made with the gripper closed (the runtime closes it first): the hand the
+        # planner's push contact is computed for.
+        gap = 0.0 if isinstance(action, PushAside) else self.finger_gap_m(robot_pose, action, objects)
         for k, (name, q_a, q_b, world_key, free_space) in enumerate(script):
             world = self._world(robot_pose, *world_key, finger_gap_m=gap)
             part = "grasp" if name in GRASP_MOTIONS and not isinstance(action, PushAside) else "rest"
@@ -327,13 +324,19 @@ class MotionTimes:
                 return None
             pre_side, start_q, gap_rad = side
             end_q = start_q.copy()
-            # The palm starts a gap short of the object: sweep the gap, then the push itself;
-            # at the end it backs off by the gap before it retreats past the object's side.
+            # The hand starts a gap short of the object: sweep the gap, then the push itself.
             end_q[0] += action.direction * (math.radians(action.angle_deg) + gap_rad)
-            off_q = end_q.copy()
-            off_q[0] -= action.direction * gap_rad
-            back = pre_side.copy()
-            back[0] = off_q[0]
+            # At the end it backs off to where a push of the object as it now stands would start
+            # (its yaw has not turned with the arc, so that is not simply the gap back), then
+            # retreats radially past the object's side.
+            end_side = self._push_side(robot_pose, shape, action.to, action.direction)
+            if end_side is None:
+                return None
+            back, off_q, _ = end_side
+            if action.direction * (off_q[0] - end_q[0]) > 0:
+                off_q = end_q.copy()  # already clear where the push ended
+                back = back.copy()
+                back[0] = off_q[0]
             pushed = others + ((shape, action.to),)
             return [
                 ("home to pre-push", self.home, pre_side, (objects, None), True),
@@ -356,13 +359,11 @@ class MotionTimes:
         T_world = T_world_base(self.robot_poses[robot_pose])
         T_base_world = np.linalg.inv(T_world)
         sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
-        shoulder_world = (T_world @ np.array([sx, sy, 0.0, 1.0]))[:2]
-        # The same contact rule as the planner's push model; here in the base frame.
-        c_world = push_contact_xy(shoulder_world, shape, pose, direction, self.palm_width_m)
-        c = (T_base_world @ np.array([c_world[0], c_world[1], 0.0, 1.0]))[:2]
+        # The same contact as the planner's push model; here in the base frame.
+        cx, cy, gap = self.hand.push_contact(self.robot_poses[robot_pose], shape, pose, direction)
+        c = (T_base_world @ np.array([cx, cy, 0.0, 1.0]))[:2]
         rho = math.hypot(c[0] - sx, c[1] - sy)
         alpha = math.atan2(c[1] - sy, c[0] - sx)
-        gap = PUSH_GAP_M / rho
         z = self.workspace.min_m[2] + self._grasp_height(shape)
         contact = np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha), z])
         front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, 0.0, 0.0, 1.0]))[0]
@@ -393,11 +394,8 @@ class MotionTimes:
         s = (T_world @ np.array([*self.robot.kinematics.shoulder_xyz_m[:2], 0.0, 1.0]))[:2]
         u = (np.array([pose.x_m, pose.y_m]) - s) / np.linalg.norm(np.array([pose.x_m, pose.y_m]) - s)
         rel = pose.yaw_deg - math.degrees(math.atan2(u[1], u[0]))
-        shift = grasp_shift_m(shape, rel, self.palm_behind_m)
-        limit = self.workspace.max_m[0] - self.clearance_m - self.fingertip_reach_m - 0.005
-        if pose.x_m > limit and u[0] > 1e-6:
-            shift = max(shift, (pose.x_m - limit) / u[0])
-        return u, shift
+        shift = grasp_shift_m(shape, rel, self.hand.palm_behind_m)
+        return u, max(shift, back_board_shift_m(pose.x_m, float(u[0]), self.workspace.max_m[0], self.clearance_m, self.hand.fingertip_reach_m))
 
     def _held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
         """The held object in the gripper frame: its centre ahead of the gripper centre by the
@@ -413,7 +411,7 @@ class MotionTimes:
     def finger_gap_m(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
         """The fingers open to the grasped object's width across them plus the clearance each side
         (as the planner's approach corridor assumes; the runtime opens them so far, no farther);
-        a push keeps them as they are (None)."""
+        None for a push, which is made with the gripper closed."""
         if isinstance(action, PushAside):
             return None
         shape, pose = objects[len(objects) - 1 if isinstance(action, GraspTarget) else action.obj]

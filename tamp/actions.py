@@ -7,6 +7,7 @@ approach corridor on the floor grid), enough for the planner and its tests.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, Sequence, Union
 
@@ -14,7 +15,7 @@ import numpy as np
 
 from tamp.cache import BoundedCache
 from tamp.geometry import Cylinder, Pose2, Shape, footprint_contains, footprint_polygon, polygon_contains
-from tamp.manipulation import ArmGeometry, depth_along, width_across
+from tamp.manipulation import ArmGeometry, back_board_shift_m, depth_along, width_across
 from tamp.world import Workspace
 
 OUT_OF_REACH, BLOCKED, MANIPULABLE = -1, 0, 1
@@ -167,12 +168,18 @@ class ReachChecker(Protocol):
         """OUT_OF_REACH, BLOCKED or MANIPULABLE for grasping or pushing the object at `pose`."""
         ...
 
-    def path_clear(self, robot_pose: int, shape: Shape, path: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
-        """Whether the object and the arm can move along `path` (a push arc) without collision."""
+    def push_clear(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2],
+                   others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
+        """Whether the hand can reach the object's side at `start`, push it along `path` (an arc,
+        `direction` +1 ccw) and retreat, without collision."""
         ...
 
     def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
         """Whether `other` at `other_pose` is in the way of manipulating the object at `pose`."""
+        ...
+
+    def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
+        """Whether `other` is in the hand's way in beside the object to push it in `direction`."""
         ...
 
 
@@ -204,6 +211,7 @@ class CorridorReach:
         self._object_bits: BoundedCache = BoundedCache(cache_entries)
         self._corridor_bits: BoundedCache = BoundedCache(cache_entries)
         self._hidden_bits: BoundedCache = BoundedCache(1024)
+        self._hands: BoundedCache = BoundedCache(cache_entries)
 
     def object_mask(self, shape: Shape, pose: Pose2) -> np.ndarray:
         """Floor cells within `clearance_m` (and half a cell: the corridor is sampled at cell
@@ -233,7 +241,13 @@ class CorridorReach:
         rel = pose.yaw_deg - approach
         # The gripper opens just past the object's width: the fingers' thickness plus the clearance.
         half = min(self.arm.palm_width_m / 2, width_across(shape, rel) / 2 + self.arm.finger_thickness_m + self.clearance_m)
-        shift = self.arm.grasp_shift_m(shape, rel) if to_far_side else 0.0
+        shift = 0.0
+        if to_far_side:
+            # Where the motion layer's grasp stops: short of a deep object's centre, and short
+            # enough near the back board for the fingertips to keep their clearance from it.
+            ux = math.cos(math.radians(approach))
+            shift = max(self.arm.grasp_shift_m(shape, rel),
+                        back_board_shift_m(pose.x_m, ux, self.workspace.max_m[0], self.clearance_m, self.arm.fingertip_reach_m))
         far = self.arm.fingertip_reach_m - shift if to_far_side else 0.0
         if not past_far_side:
             far = min(far, depth_along(shape, rel)[1])
@@ -285,16 +299,50 @@ class CorridorReach:
                 return BLOCKED
         return MANIPULABLE
 
+    def hand_corridor_mask(self, robot_pose: int, x_m: float, y_m: float, fingertips: bool = True) -> np.ndarray | None:
+        """The closed hand's radial approach to put its centre at (x, y): the palm's width and the
+        clearance to each side, from the shelf front to the fingertips (or to the centre); None
+        if it crosses a board."""
+        key = (robot_pose, round(x_m, 5), round(y_m, 5), fingertips)
+        hit = self._hands.get(key)
+        if hit is None:
+            far = self.arm.fingertip_reach_m if fingertips else 0.0
+            poly = self.arm.corridor(self.robot_poses[robot_pose], x_m, y_m, far, self.arm.palm_width_m / 2 + self.clearance_m, self.workspace.min_m[0])
+            ws, eps = self.workspace, BOARD_TOLERANCE_M
+            crosses = poly[:, 1].min() < ws.min_m[1] - eps or poly[:, 1].max() > ws.max_m[1] + eps or poly[:, 0].max() > ws.max_m[0] + eps
+            hit = self._hands.put(key, (None,) if crosses else (polygon_contains(poly, self._cells),))
+        return hit[0]
+
+    def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
+        cx, cy, _ = self.arm.push_contact(self.robot_poses[robot_pose], shape, pose, direction)
+        hand = self.hand_corridor_mask(robot_pose, cx, cy)
+        return hand is not None and bool(np.any(hand & self.object_mask(other, other_pose)))
+
     def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
         corridor = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
         return corridor is not None and bool(corridor & self.object_bits(other, other_pose))
 
-    def path_clear(self, robot_pose: int, shape: Shape, path: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
+    def push_clear(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2],
+                   others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
         objects = np.zeros_like(hidden_cells)
         for s, p in others:
             objects |= self.object_mask(s, p)
         blocked = objects | hidden_cells
         robot = self.robot_poses[robot_pose]
+        # The closed hand enters beside the object where the push starts, and leaves from where it
+        # ends (the arc turned by the push), radially: those corridors must be clear of the others.
+        sx, sy = self.arm.shoulder_xy(robot)
+        cx, cy, _ = self.arm.push_contact(robot, shape, start, direction)
+        turn = math.atan2(path[-1].y_m - sy, path[-1].x_m - sx) - math.atan2(start.y_m - sy, start.x_m - sx)
+        c, s_ = math.cos(turn), math.sin(turn)
+        ex, ey = sx + c * (cx - sx) - s_ * (cy - sy), sy + s_ * (cx - sx) + c * (cy - sy)
+        entry, leave = self.hand_corridor_mask(robot_pose, cx, cy), self.hand_corridor_mask(robot_pose, ex, ey)
+        if entry is None or leave is None or np.any(entry & objects) or np.any(leave & objects):
+            return False
+        # A possible target pose only where the hand's centre passes (as a grasp's corridor stops
+        # at the object's far side for them).
+        if hidden_cells.any() and np.any(self.hand_corridor_mask(robot_pose, cx, cy, fingertips=False) & hidden_cells):
+            return False
         for pose in path:
             if not self.arm.in_reach(robot, pose.x_m, pose.y_m):
                 return False

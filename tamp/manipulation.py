@@ -20,7 +20,7 @@ import numpy as np
 
 from typing import TYPE_CHECKING
 
-from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, rotation2, footprint_polygon
+from tamp.geometry import Box, Cylinder, Pose2, Shape, canonical_pose, footprint_distance, rotation2
 
 if TYPE_CHECKING:
     from tamp.world import RobotSpec
@@ -68,6 +68,20 @@ def grasp_shift_m(shape: Shape, rel_yaw_deg: float, palm_behind_m: float) -> flo
     return max(0.0, near - palm_behind_m - PALM_CONTACT_M)
 
 
+BACK_BOARD_SLACK_M = 0.005
+"""Room kept between the fingertips and the back board beyond the collision clearance, m."""
+
+
+def back_board_shift_m(x_m: float, approach_x: float, back_x_m: float, clearance_m: float, fingertip_reach_m: float) -> float:
+    """How far short of a grasp point at `x_m` the grasp must stop so that fingertips reaching
+    `fingertip_reach_m` past it keep the clearance from the back board (0 when they do anyway);
+    `approach_x` is the approach direction's x component."""
+    limit = back_x_m - clearance_m - fingertip_reach_m - BACK_BOARD_SLACK_M
+    if x_m <= limit or approach_x <= 1e-6:
+        return 0.0
+    return (x_m - limit) / approach_x
+
+
 def snap_yaw(yaw_deg: float, step_deg: float) -> float:
     return (round(yaw_deg / step_deg) * step_deg) % 360.0
 
@@ -78,18 +92,6 @@ contact with the grasped object up to `motion.collision.STRADDLE_CONTACT_M`)."""
 
 PUSH_GAP_M = 0.01
 """Clearance of the palm's edge from a pushed object at the push's start, m."""
-
-
-def push_contact_xy(shoulder_xy: np.ndarray, shape: Shape, pose: Pose2, direction: int, palm_width_m: float, gap_m: float = PUSH_GAP_M) -> np.ndarray:
-    """Where the palm's centre starts a push, world frame: on the object's arc about the shoulder,
-    behind it in the push direction by its extent along the arc, half the palm and `gap_m`."""
-    sx, sy = float(shoulder_xy[0]), float(shoulder_xy[1])
-    rho = math.hypot(pose.x_m - sx, pose.y_m - sy)
-    radial = math.atan2(pose.y_m - sy, pose.x_m - sx)
-    tangent = np.array([-math.sin(radial), math.cos(radial)])
-    half_extent = float(np.max(np.abs((footprint_polygon(shape, pose) - [pose.x_m, pose.y_m]) @ tangent)))
-    alpha = radial - direction * (half_extent + palm_width_m / 2 + gap_m) / rho
-    return np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha)])
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,8 @@ class ArmGeometry:
     fingertip_reach_m: float = 0.04
     """How far the fingertips reach past the grasp point; the palm's face is behind it by the rest
     of the finger length."""
+    palm_depth_m: float = 0.06
+    """The palm's length along the approach, behind its face."""
 
     @classmethod
     def from_spec(cls, robot: "RobotSpec") -> "ArmGeometry":
@@ -137,6 +141,7 @@ class ArmGeometry:
             plate_width_m=push.plate_width_m,
             yaw_step_deg=robot.planning.yaw_step_deg,
             fingertip_reach_m=robot.gripper.fingertip_reach_m,
+            palm_depth_m=robot.gripper.palm_depth_m,
         )
 
     @property
@@ -148,9 +153,59 @@ class ArmGeometry:
         """`grasp_shift_m` for this gripper."""
         return grasp_shift_m(shape, rel_yaw_deg, self.palm_behind_m)
 
+    def hand_footprint(self, x_m: float, y_m: float, yaw_rad: float) -> tuple[tuple[Box, Pose2], ...]:
+        """The closed hand on the floor with its centre (the grasp point) at (x, y), pointing at
+        `yaw_rad`: the palm behind its face and the closed fingers ahead of it, as boxes."""
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        palm_mid = -(self.palm_behind_m + self.palm_depth_m / 2)
+        fingers_mid = (self.fingertip_reach_m - self.palm_behind_m) / 2
+        yaw_deg = math.degrees(yaw_rad)
+        return (
+            (Box((self.palm_depth_m, self.palm_width_m, 0.05)), Pose2(x_m + c * palm_mid, y_m + s * palm_mid, yaw_deg)),
+            (Box((self.finger_length_m, 2 * self.finger_thickness_m, 0.04)), Pose2(x_m + c * fingers_mid, y_m + s * fingers_mid, yaw_deg)),
+        )
+
+    def hand_distance_m(self, x_m: float, y_m: float, yaw_rad: float, shape: Shape, pose: Pose2) -> float:
+        """Floor distance from the closed hand (`hand_footprint`) to an object's footprint."""
+        return min(footprint_distance(b, p, shape, pose) for b, p in self.hand_footprint(x_m, y_m, yaw_rad))
+
+    @functools.lru_cache(maxsize=4096)  # noqa: B019 - frozen, hashable self and arguments
+    def push_contact(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M) -> tuple[float, float, float]:
+        """Where the closed hand starts a push (3.4.3): on the object's arc about the shoulder,
+        behind it in the push direction, its palm and fingers `gap_m` clear of the object's
+        footprint. Returns (x, y) of the hand's centre and the sweep, rad, after which the hand
+        touches the object. The hand points radially, so it is turned against the object's face
+        by the angle between them: its corner, not its centre line, meets the object first."""
+        sx, sy = self._shoulder(robot)
+        rho = math.hypot(pose.x_m - sx, pose.y_m - sy)
+        radial = math.atan2(pose.y_m - sy, pose.x_m - sx)
+
+        def distance(delta: float) -> float:
+            a = radial - direction * delta
+            return self.hand_distance_m(sx + rho * math.cos(a), sy + rho * math.sin(a), a, shape, pose)
+
+        def first(at_least_m: float) -> float:
+            # The smallest turn away from the object that leaves the hand this far from it
+            # (the distance grows with the turn): bracket, then bisect to a hundredth of a mm.
+            lo, hi = 0.0, (shape.bounding_radius_m + self.palm_width_m / 2 + at_least_m) / rho
+            while distance(hi) < at_least_m and hi < math.pi / 2:
+                lo, hi = hi, 2 * hi
+            for _ in range(60):
+                if (hi - lo) * rho < 1e-5:
+                    break
+                mid = (lo + hi) / 2
+                lo, hi = (mid, hi) if distance(mid) < at_least_m else (lo, mid)
+            return hi
+
+        start = first(gap_m)
+        touch = first(1e-4)
+        a = radial - direction * start
+        return sx + rho * math.cos(a), sy + rho * math.sin(a), start - touch
+
     def push_contact_xy(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M) -> np.ndarray:
-        """Where the palm's centre starts a push (see `push_contact_xy`), for this arm at `robot`."""
-        return push_contact_xy(np.array(self._shoulder(robot)), shape, pose, direction, self.palm_width_m, gap_m)
+        """Where the closed hand's centre starts a push (see `push_contact`)."""
+        x, y, _ = self.push_contact(robot, shape, pose, direction, gap_m)
+        return np.array([x, y])
 
     def shoulder_xy(self, robot: Pose2) -> np.ndarray:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)

@@ -168,8 +168,38 @@ class ObjectSearch:
         return self.reach.access(robot_pose, self.shapes[j], poses[j], self.objects(poses, j), self.hidden_cells(revealed))
 
     def accessibility_state(self, poses: tuple[Pose2, ...], revealed: int) -> tuple[int, ...]:
-        """ACS (4.6): the access class of every object from every robot pose."""
-        return tuple(self.access(r, poses, j, revealed) for r in range(self.n_poses) for j in range(len(poses)))
+        """ACS (4.6): the access class of every object from every robot pose; beyond the thesis,
+        for a large object, whether the hand can enter beside it to push it either way."""
+        access = tuple(self.access(r, poses, j, revealed) for r in range(self.n_poses) for j in range(len(poses)))
+        return access + self._push_entries(poses)
+
+    def _push_entries(self, poses: tuple[Pose2, ...], moved: int = -1, base: dict | None = None) -> tuple[bool, ...]:
+        """For every robot pose, large object and push direction: whether the hand's way in beside
+        it is clear of the other objects. With `base` (the entries of the objects but `moved`,
+        clear of all but `moved`), only `moved` at its new pose is checked against them."""
+        out = []
+        for r in range(self.n_poses):
+            for k, shape in enumerate(self.shapes):
+                if not self.arm.is_large(shape):
+                    continue
+                for d in (1, -1):
+                    if base is not None and k != moved:
+                        clear = base[(r, k, d)] and not self.reach.push_blocks(r, shape, poses[k], d, self.shapes[moved], poses[moved])
+                    else:
+                        clear = not any(self.reach.push_blocks(r, shape, poses[k], d, self.shapes[m], poses[m]) for m in range(len(poses)) if m != k)
+                    out.append(clear)
+        return tuple(out)
+
+    def _entries_without(self, poses: tuple[Pose2, ...], j: int) -> dict:
+        """`_push_entries` of the objects but j, clear of all the others but j."""
+        out = {}
+        for r in range(self.n_poses):
+            for k, shape in enumerate(self.shapes):
+                if k == j or not self.arm.is_large(shape):
+                    continue
+                for d in (1, -1):
+                    out[(r, k, d)] = not any(self.reach.push_blocks(r, shape, poses[k], d, self.shapes[m], poses[m]) for m in range(len(poses)) if m not in (k, j))
+        return out
 
     def _acs_without(self, poses: tuple[Pose2, ...], j: int, revealed: int) -> dict[tuple[int, int], int]:
         """Access of every object but j, with j out of the shelf: the part of ACS its placement leaves alone."""
@@ -180,6 +210,7 @@ class ObjectSearch:
                 if k != j:
                     others = [(s, p) for m, (s, p) in enumerate(zip(self.shapes, poses)) if m not in (j, k)]
                     out[(r, k)] = self.reach.access(r, self.shapes[k], poses[k], others, hidden)
+        out["push_entries"] = self._entries_without(poses, j)
         return out
 
     def _acs_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, revealed: int) -> tuple[int, ...]:
@@ -194,7 +225,7 @@ class ObjectSearch:
                     if a == MANIPULABLE and self.reach.blocks(r, self.shapes[k], poses[k], self.shapes[j], poses[j]):
                         a = BLOCKED
                     acs.append(a)
-        return tuple(acs)
+        return tuple(acs) + self._push_entries(poses, j, base["push_entries"])
 
     def actions(self, node: Node) -> list[tuple[Action, Node]]:
         """Every action the search considers at `node`, with the node it leads to."""
@@ -300,7 +331,7 @@ class ObjectSearch:
         for direction in (1, -1):
             for angle in self.arm.push_angles_deg:
                 path = self.arm.push_path(robot, shape, poses[j], direction, angle)
-                if all(inside_workspace(ws, shape, p) for p in path) and self.reach.path_clear(robot_pose, shape, path, others, hidden):
+                if all(inside_workspace(ws, shape, p) for p in path) and self.reach.push_clear(robot_pose, shape, poses[j], direction, path, others, hidden):
                     out.append(PushAside(j, direction, angle, path[-1]))
         return out
 

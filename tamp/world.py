@@ -79,6 +79,7 @@ class GripperSpec(_Strict):
     area_width_m: PositiveFloat = Field(description="gripper area across the approach, m")
     finger_length_m: PositiveFloat = Field(description="finger length along the approach, m")
     finger_thickness_m: PositiveFloat = Field(description="finger thickness, m")
+    palm_depth_m: PositiveFloat = Field(0.06, description="the palm's length along the approach, behind its face, m")
     fingertip_reach_m: PositiveFloat = Field(0.04, description="how far the fingertips reach past the grasp point (the fingers' "
                                              "centre between them) along the approach, m; the palm's face is finger_length_m minus this behind it")
     palm_width_m: PositiveFloat = Field(description="widest part behind the fingers, m")

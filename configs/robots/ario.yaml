@@ -29,6 +29,7 @@ gripper:
   area_width_m: 0.11                  # gripper area: across the approach direction
   finger_length_m: 0.07
   finger_thickness_m: 0.015
+  palm_depth_m: 0.06                  # the palm's length along the approach behind its face (ario.urdf gripper_link)
   fingertip_reach_m: 0.04             # fingertips past the grasp point along the approach (ario.urdf: fingers 0.06-0.13, centre 0.09)
   palm_width_m: 0.14                  # the widest part behind the fingers, swept along the approach
   grasp_height_fraction: 0.5          # grasp point height as a fraction of the object's height

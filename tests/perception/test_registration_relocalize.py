@@ -105,5 +105,14 @@ def test_planner_succeeds_on_the_perceived_scene(view, name):
                   v.scene.target.shape, np.random.default_rng(0))
     scene = scene_from_observation(obs, v.scene)
     assert obs.target_pose is None and len(scene.objects) == len(v.scene.objects)
+    if name == "g":
+        # g has no complete plan in the model (the box can only be pushed from the side poses, and
+        # a push from there turns it into possible target poses behind it): perceived as in truth,
+        # the search ends at its limit with the same most revealing path.
+        options = PlanOptions("proposed", "fixed", 20.0, 20, 0)
+        result, truth = plan_scene(scene, options), plan_scene(v.scene, options)
+        assert not result.success and not truth.success
+        assert [(a.type, a.robot_pose, a.object) for a in result.partial] == [(a.type, a.robot_pose, a.object) for a in truth.partial] and result.partial_revealed >= 0.3
+        return
     result = plan_scene(scene, PlanOptions("proposed", "fixed", 120.0, 20, 0))
     assert result.success, result.reason

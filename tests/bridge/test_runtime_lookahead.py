@@ -1,0 +1,44 @@
+"""The runtime does not follow a plan into a later arm action the motion layer cannot make."""
+
+from __future__ import annotations
+
+import zenoh
+
+from bridge.config import free_port, loopback
+from bridge.runtime import Runtime, RuntimeOptions, _Excluding
+from bridge.schema import Keys
+from motion.timing import MotionTimes
+from tamp.actions import GraspPlace, Move
+from tamp.geometry import Pose2
+from tamp.planner import fixed_times
+from tamp.problem import build_problem
+from tamp.world import load_scene
+from tests.conftest import ROOT
+
+
+def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_executed():
+    scene = load_scene(ROOT / "configs/scenes/g.yaml")
+    problem = build_problem(scene)
+    poses = problem.robot_poses
+    with zenoh.open(loopback(listen_port=free_port())) as session:
+        runtime = Runtime(session, Keys(), scene, RuntimeOptions())
+        runtime.workspace, runtime.poses, runtime.current = scene.workspace, poses, 0
+        runtime.located = poses.poses[0]
+        runtime.timer = MotionTimes.from_spec(scene.robot, poses.poses, scene.workspace, 0)
+        objects = tuple(problem.objects())
+        bottle = objects[1][0]
+        # bottle_2 goes to the right front, then bottle_1 beside it: 17 mm between the two
+        # bottles, where the open fingers do not fit (the fingers' 15 mm and the 5 mm clearance).
+        first = GraspPlace(1, Pose2(0.737, -0.2, 0.0))
+        after_first = objects[:1] + ((bottle, first.place),) + objects[2:]
+        tight = GraspPlace(0, Pose2(0.68, -0.14, 0.0))
+        roomy = GraspPlace(0, Pose2(0.68, 0.14, 0.0))
+        assert runtime.timer.arm_plan(0, first, objects)[1] is None
+        assert runtime._feasible_ahead([(0, first, objects), (0, roomy, after_first), (0, Move(1), after_first)])
+        assert runtime._banned == set()
+        assert not runtime._feasible_ahead([(0, first, objects), (0, tight, after_first), (0, Move(1), after_first)])
+        assert len(runtime._banned) == 1
+        # The next plan cannot contain it: the planner's timer removes that edge in that world.
+        timer = _Excluding(fixed_times(scene.robot), runtime._banned)
+        assert timer.time_s(0, tight, after_first) is None and timer.time_s(0, roomy, after_first) is not None
+        runtime.client.close()
