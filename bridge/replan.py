@@ -139,7 +139,10 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
             tracker.pose_index(base)  # the start, as the runtime places it
         if not 0 <= v["robot_pose"] < len(tracker.poses.poses):
             raise LogError(log.path, f"view {v['view']}: candidate {v['robot_pose']} does not exist (there are {len(tracker.poses.poses)})")
-        tracker.look(scene, base, points, T)
+        if v["view"] == request.get("seen_since_view", 0):
+            tracker.forget()  # the run searched again from this view (what earlier views saw empty forgotten)
+        if v["view"] >= request.get("seen_since_view", 0):
+            tracker.look(scene, base, points, T)
     if scene is None:
         raise LogError(log.path, "no /tamp/view message before the plan")
     if request.get("target") is not None and scene.target.pose is None:

@@ -49,6 +49,9 @@ MAX_BANNED = 50
 LOOKAHEAD_PLANS = 3
 """Plans a planning call may discard because a later arm action of theirs (from where the robot
 stands, in the plan's predicted world) has no motion plan, before one is followed regardless."""
+SEARCH_RESTARTS = 1
+"""Times a search that revealed every possible target pose without seeing the target starts
+again from the current view alone (what earlier views saw empty is forgotten)."""
 MAX_RESUMES = 3
 """Times a run resumes after losing its driver."""
 
@@ -219,6 +222,9 @@ class Runtime:
         self._token = None
         self._banned: set = set()
         self._views = 0
+        self._seen_since = 0
+        """The first view whose empty space the world model still counts (`SEARCH_RESTARTS`)."""
+        self._restarts = 0
         self._target_pose: Pose2 | None = None
         """Where the target was last seen."""
 
@@ -318,6 +324,16 @@ class Runtime:
                     raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
                 queue = list(plan.grasp_steps if grasping else plan.steps)
                 grasping_plan = grasping
+                if not queue and not grasping and self._restarts < SEARCH_RESTARTS:
+                    # Every possible pose was revealed, yet the target is not in view: a view
+                    # took something for empty that was not. Search again from this view alone.
+                    self._restarts += 1
+                    self._seen_since = self._views - 1
+                    self.tracker.forget()
+                    self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)
+                    self._event("every possible target pose is revealed but the target is not in view: "
+                                "forgetting what earlier views saw empty and searching again")
+                    continue
                 if not queue:
                     raise NoPlanFound("the plan has no action left but the target is not in view")
             robot_pose, action, objects = queue.pop(0)
@@ -386,7 +402,7 @@ class Runtime:
     def _plan(self, scene: Scene, grasping: bool) -> Plan:
         t0 = time.perf_counter()
         target = scene.target.pose
-        request = {"plan": self.report.plans, "view": self._views - 1, "robot_pose": self.current, "grasping": grasping,
+        request = {"plan": self.report.plans, "view": self._views - 1, "seen_since_view": self._seen_since, "robot_pose": self.current, "grasping": grasping,
                    "banned": banned_to_json(self._banned), "target": None if target is None else [target.x_m, target.y_m, target.yaw_deg]}
         self._record("/tamp/plan_request", "tamp.PlanRequest", request)  # first: a call that fails can be replayed
         poses = RobotPoses(self.poses.poses, self.current)
@@ -467,7 +483,9 @@ class Runtime:
             if name == "approach" and isinstance(action, (GraspPlace, GraspTarget)):
                 holding = self._gripper(closed_w)
                 if not holding:
-                    self._event(f"{_describe(action)}: the grasp closed on nothing; re-planning")
+                    # The same grasp in the same world would close on nothing again: not again.
+                    self._ban(robot_pose, action, objects, "grasp")
+                    self._event(f"{_describe(action)}: the grasp closed on nothing; re-planning without it")
                     self._arm(path[::-1])
                     self._gripper(open_w)
                     return None

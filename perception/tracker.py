@@ -66,6 +66,10 @@ class WorldTracker:
             self.poses = robot_pose_candidates(self.workspace, scene.objects, p.n_poses, p.d_wr_m)
         return obs, scene, points_world, rgb[ok]
 
+    def forget(self) -> None:
+        """Drop the space earlier views saw empty (the next `look` starts it again)."""
+        self.seen = None
+
     def look(self, scene: Scene, base: Pose2, points_optical: np.ndarray | None = None, T_world_camera: np.ndarray | None = None) -> np.ndarray:
         """Add what the view from `base` (where the robot really stood) saw empty; returns the
         space seen so far.
