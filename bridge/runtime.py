@@ -321,7 +321,10 @@ class Runtime:
                 if self.report.expected_found_s is None and plan.expected_time_s is not None:
                     self.report.expected_found_s = plan.expected_time_s
                 if grasping and (plan.grasp is None or not plan.grasp["success"]):
-                    raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
+                    if not (plan.grasp and plan.grasp.get("best_partial") and plan.grasp_steps):
+                        raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
+                    self._event(f"no grasp plan ({plan.grasp['reason']}); following the grasp search's path that clears most of "
+                                f"the target's way ({len(plan.grasp_steps)} actions), then planning again")
                 queue = list(plan.grasp_steps if grasping else plan.steps)
                 grasping_plan = grasping
                 if not queue and not grasping and self._restarts < SEARCH_RESTARTS:

@@ -77,6 +77,15 @@ class GraspSearch:
     def rank(self, node: GraspNode, g: float, elapsed_s: float) -> float:
         return g
 
+    def progress(self, node: GraspNode) -> float:
+        """How close a node is to a grasp: the objects left out of the target's way from the best
+        robot pose (what a partial grasp plan is judged by)."""
+        if node.done:
+            return float(self.target + 1)
+        if node.held >= 0:
+            return 0.0  # mid-manipulation: not a place to stop
+        return float(self.target - min(self.blockers(r, node.poses) for r in range(self.n_poses)))
+
     def objects(self, poses, skip: int = -1) -> list[tuple[Shape, Pose2]]:
         return [(s, p) for k, (s, p) in enumerate(zip(self.shapes, poses)) if k != skip]
 

@@ -200,4 +200,16 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
     for a in g_actions:
         a.pop("revealed", None)
     grasp = {"success": result.success, "reason": result.reason, "time_s": round(total, 6), "total_time_s": round(found_time + total, 6), "actions": g_actions}
-    return found, grasp, _steps(result.edges, gs.start(), gs.objects)
+    if result.success or not result.partial:
+        return found, grasp, _steps(result.edges, gs.start(), gs.objects)
+    # No grasp plan within the limits: the search's path that clears the most of the target's
+    # way (its steps are the plan's grasp steps), for an executive to act and plan again.
+    partial, gnode, total = [], gs.start(), 0.0
+    for e in result.partial:
+        total += e.time_s
+        partial.append(_describe(e.action, gnode.robot_pose, gnode.poses, names, e.time_s, 0.0, total).to_dict())
+        gnode = e.child
+    for a in partial:
+        a.pop("revealed", None)
+    grasp["best_partial"] = partial
+    return found, grasp, _steps(result.partial, gs.start(), gs.objects)

@@ -172,3 +172,32 @@ def test_a_plan_beyond_the_limits_reports_its_most_revealing_part(scene_paths):
     assert plan.partial_revealed * problem.hidden.n == pytest.approx(best)
     data = json.loads(plan.to_json())
     assert data["search"]["actions"] == [] and data["search"]["best_partial"]["revealed"] == pytest.approx(best / problem.hidden.n, abs=1e-6)
+
+
+def test_a_grasp_beyond_the_limits_reports_the_path_clearing_most_of_the_way(scene_paths):
+    from tamp.grasp_planner import GraspNode, GraspSearch
+    from tamp.planner import PlanOptions, fixed_times, plan_grasp
+    from tamp.problem import build_problem
+    from tamp.search_planner import ObjectSearch, SearchOptions
+    from tamp.world import load_scene
+
+    # h: five bottles before the target; three actions cannot clear the way and grasp.
+    scene = load_scene(scene_paths["h"])
+    plan = plan_grasp(scene, PlanOptions("proposed", "fixed", 60.0, 3, 0))
+    assert not plan.grasp["success"] and "at most 3 actions" in plan.grasp["reason"]
+    assert len(plan.grasp["best_partial"]) == len(plan.grasp_steps) > 0 and plan.grasp["actions"] == []
+    # By brute force over every path of at most three actions: the partial path ends where the
+    # fewest objects stand in the target's way.
+    problem = build_problem(scene)
+    arm = ArmGeometry.from_spec(scene.robot)
+    timer, reach = fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
+    gs = GraspSearch(ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=0.06)), scene.target.shape, timer, reach, arm)
+    gs.with_start(GraspNode(problem.robot_poses.start, tuple(o.pose for o in scene.objects) + (scene.target.pose,)))
+    frontier, best = [gs.start()], gs.progress(gs.start())
+    for _ in range(3):
+        frontier = [e.child for n in frontier for e in gs.successors(n, 0.0, 0.0)]
+        best = max([best] + [gs.progress(n) for n in frontier])
+    node = gs.start()
+    for _, action, _ in plan.grasp_steps:
+        node = next(e.child for e in gs.successors(node, 0.0, 0.0) if e.action == action)
+    assert gs.progress(node) == best > gs.progress(gs.start())
