@@ -122,6 +122,9 @@ class _Excluding:
             return None
         if isinstance(action, GraspPlace) and (robot_pose, ("grasp", action.obj), world) in self.banned:
             return None  # the object cannot be grasped from here, wherever it would go
+        alone = _alone(action, objects)
+        if alone is not None and (robot_pose, alone[0], _rounded(alone[1])) in self.banned:
+            return None  # nor, standing where it stands, whatever else is around it
         return self.inner.time_s(robot_pose, action, objects)
 
     def __getattr__(self, name):
@@ -135,6 +138,15 @@ def _key(action):
     if isinstance(action, (GraspPlace, Place)):
         return (action.kind, action.obj, round(action.place.x_m, 2), round(action.place.y_m, 2))
     return (action.kind,)
+
+
+def _alone(action, objects):
+    """The grasp of an action as a question about its object alone: (ban key, objects), or None."""
+    if isinstance(action, GraspPlace):
+        return ("grasp alone", action.obj), (objects[action.obj],)
+    if isinstance(action, GraspTarget):
+        return ("grasp alone", "target"), (objects[-1],)
+    return None
 
 
 def _rounded(objects) -> tuple:
@@ -453,6 +465,14 @@ class Runtime:
             raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before")
         whole = failed == "grasp" and isinstance(action, GraspPlace)
         self._banned.add((robot_pose, ("grasp", action.obj) if whole else _key(action), _rounded(objects)))
+        alone = _alone(action, objects) if failed == "grasp" else None
+        if alone is not None:
+            # Does the grasp fail with nothing else in the shelf (a board, the reach)? Then no
+            # rearrangement of the others helps while the object stands where it stands.
+            key, objs = alone
+            single = GraspPlace(0, action.place) if isinstance(action, GraspPlace) else action
+            if self._timer_here().arm_plan(robot_pose, single, objs)[1] == "grasp":
+                self._banned.add((robot_pose, key, _rounded(objs)))
         return whole
 
     def _act(self, robot_pose: int, action, objects):

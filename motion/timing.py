@@ -264,7 +264,7 @@ class MotionTimes:
         shape, pose = objects[len(objects) - 1 if isinstance(action, GraspTarget) else action.obj]
         pre, grasp = self._approach(robot_pose, shape, pose)
         pre_up, grasp_up = self._approach(robot_pose, shape, pose, self.lift_m)
-        return "grasp" if None in (pre, grasp, pre_up, grasp_up) else "rest"
+        return "grasp" if any(q is None for q in (pre, grasp, pre_up, grasp_up)) else "rest"
 
     def _overheads(self, action: Action, n_motions: int) -> float:
         o = self.overheads

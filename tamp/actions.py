@@ -249,9 +249,12 @@ class CorridorReach:
             shift = max(self.arm.grasp_shift_m(shape, rel),
                         back_board_shift_m(pose.x_m, ux, self.workspace.max_m[0], self.clearance_m, self.arm.fingertip_reach_m))
         far = self.arm.fingertip_reach_m - shift if to_far_side else 0.0
-        if not past_far_side:
-            far = min(far, depth_along(shape, rel)[1])
-        polys = [self.arm.corridor(robot, pose.x_m, pose.y_m, far, half, self.workspace.min_m[0])]
+        # The whole width up to the object's far side; past it only the two fingers reach on.
+        far_side = depth_along(shape, rel)[1]
+        polys = [self.arm.corridor(robot, pose.x_m, pose.y_m, min(far, far_side), half, self.workspace.min_m[0])]
+        if past_far_side and far > far_side:
+            inner = max(0.0, half - self.arm.finger_thickness_m)
+            polys += [self.arm.band(robot, pose.x_m, pose.y_m, (far_side, far), across) for across in ((inner, half + self.workspace.voxel_m / 2), (-half - self.workspace.voxel_m / 2, -inner))]
         # The palm behind the fingers is wider; it sweeps the approach up to its face.
         palm = self.arm.corridor(robot, pose.x_m, pose.y_m, -(self.arm.palm_behind_m + shift), self.arm.palm_width_m / 2 + self.clearance_m, self.workspace.min_m[0])
         if np.dot(palm[1] - palm[0], polys[0][1] - polys[0][0]) > 1e-12:

@@ -42,3 +42,33 @@ def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_execut
         timer = _Excluding(fixed_times(scene.robot), runtime._banned)
         assert timer.time_s(0, tight, after_first) is None and timer.time_s(0, roomy, after_first) is not None
         runtime.client.close()
+
+
+def test_a_grasp_that_fails_with_the_shelf_empty_is_banned_whatever_stands_around_it():
+    scene = load_scene(ROOT / "configs/scenes/g.yaml")
+    problem = build_problem(scene)
+    poses = problem.robot_poses
+    with zenoh.open(loopback(listen_port=free_port())) as session:
+        runtime = Runtime(session, Keys(), scene, RuntimeOptions())
+        runtime.workspace, runtime.poses, runtime.current = scene.workspace, poses, 0
+        runtime.located = poses.poses[0]
+        runtime.timer = MotionTimes.from_spec(scene.robot, poses.poses, scene.workspace, 0)
+        objects = list(problem.objects())
+        bottle = objects[0][0]
+        # bottle_1 in the far corner, against the side and back boards: the fingers cannot pass
+        # the side board whatever else is in the shelf.
+        corner = (bottle, Pose2(0.945, -0.235, 0.0))
+        world = tuple([corner] + objects[1:])
+        grasp = GraspPlace(0, Pose2(0.68, 0.14, 0.0))
+        _, failed = runtime.timer.arm_plan(0, grasp, world)
+        assert failed == "grasp"
+        assert runtime.timer.arm_plan(0, GraspPlace(0, grasp.place), (corner,))[1] == "grasp"
+        runtime._ban(0, grasp, world, failed)
+        timer = _Excluding(fixed_times(scene.robot), runtime._banned)
+        # The others moved (the box pushed aside): still not proposed from this pose.
+        moved = (world[0], world[1], (world[2][0], Pose2(0.8, 0.12, 0.0)))
+        assert timer.time_s(0, GraspPlace(0, Pose2(0.74, 0.17, 0.0)), moved) is None
+        # Elsewhere in the shelf it is.
+        free = ((bottle, Pose2(0.70, 0.0, 0.0)),) + world[1:]
+        assert timer.time_s(0, GraspPlace(0, grasp.place), free) is not None
+        runtime.client.close()
