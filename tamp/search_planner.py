@@ -175,31 +175,25 @@ class ObjectSearch:
 
     def _push_entries(self, poses: tuple[Pose2, ...], moved: int = -1, base: dict | None = None) -> tuple[bool, ...]:
         """For every robot pose, large object and push direction: whether the hand's way in beside
-        it is clear of the other objects. With `base` (the entries of the objects but `moved`,
-        clear of all but `moved`), only `moved` at its new pose is checked against them."""
+        it is clear of the other objects. With `base` (`_entries_without(poses, moved)`) only
+        `moved` at its new pose is checked against the entries of the others."""
         out = []
-        for r in range(self.n_poses):
-            for k, shape in enumerate(self.shapes):
-                if not self.arm.is_large(shape):
-                    continue
-                for d in (1, -1):
-                    if base is not None and k != moved:
-                        clear = base[(r, k, d)] and not self.reach.push_blocks(r, shape, poses[k], d, self.shapes[moved], poses[moved])
-                    else:
-                        clear = not any(self.reach.push_blocks(r, shape, poses[k], d, self.shapes[m], poses[m]) for m in range(len(poses)) if m != k)
-                    out.append(clear)
+        for r, k, d in self._entry_keys():
+            if base is not None and k != moved:
+                out.append(base[(r, k, d)] and not self.reach.push_blocks(r, self.shapes[k], poses[k], d, self.shapes[moved], poses[moved]))
+            else:
+                out.append(self._entry_clear(r, k, d, poses))
         return tuple(out)
 
     def _entries_without(self, poses: tuple[Pose2, ...], j: int) -> dict:
-        """`_push_entries` of the objects but j, clear of all the others but j."""
-        out = {}
-        for r in range(self.n_poses):
-            for k, shape in enumerate(self.shapes):
-                if k == j or not self.arm.is_large(shape):
-                    continue
-                for d in (1, -1):
-                    out[(r, k, d)] = not any(self.reach.push_blocks(r, shape, poses[k], d, self.shapes[m], poses[m]) for m in range(len(poses)) if m not in (k, j))
-        return out
+        """The push entries of the objects but j, clear of all the others but j."""
+        return {(r, k, d): self._entry_clear(r, k, d, poses, skip=j) for r, k, d in self._entry_keys() if k != j}
+
+    def _entry_keys(self) -> list[tuple[int, int, int]]:
+        return [(r, k, d) for r in range(self.n_poses) for k, shape in enumerate(self.shapes) if self.arm.is_large(shape) for d in (1, -1)]
+
+    def _entry_clear(self, r: int, k: int, d: int, poses: tuple[Pose2, ...], skip: int = -1) -> bool:
+        return not any(self.reach.push_blocks(r, self.shapes[k], poses[k], d, self.shapes[m], poses[m]) for m in range(len(poses)) if m not in (k, skip))
 
     def _acs_without(self, poses: tuple[Pose2, ...], j: int, revealed: int) -> dict[tuple[int, int], int]:
         """Access of every object but j, with j out of the shelf: the part of ACS its placement leaves alone."""

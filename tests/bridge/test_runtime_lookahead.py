@@ -16,15 +16,20 @@ from tamp.world import load_scene
 from tests.conftest import ROOT
 
 
+def _runtime_at_pose_0(session, scene, problem) -> Runtime:
+    """A runtime as it stands after its first view at candidate 0 (no driver needed for these)."""
+    runtime = Runtime(session, Keys(), scene, RuntimeOptions())
+    poses = problem.robot_poses
+    runtime.workspace, runtime.poses, runtime.current, runtime.located = scene.workspace, poses, 0, poses.poses[0]
+    runtime.timer = MotionTimes.from_spec(scene.robot, poses.poses, scene.workspace, 0)
+    return runtime
+
+
 def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_executed():
     scene = load_scene(ROOT / "configs/scenes/g.yaml")
     problem = build_problem(scene)
-    poses = problem.robot_poses
     with zenoh.open(loopback(listen_port=free_port())) as session:
-        runtime = Runtime(session, Keys(), scene, RuntimeOptions())
-        runtime.workspace, runtime.poses, runtime.current = scene.workspace, poses, 0
-        runtime.located = poses.poses[0]
-        runtime.timer = MotionTimes.from_spec(scene.robot, poses.poses, scene.workspace, 0)
+        runtime = _runtime_at_pose_0(session, scene, problem)
         objects = tuple(problem.objects())
         bottle = objects[1][0]
         # bottle_2 goes to the right front, then bottle_1 beside it: 17 mm between the two
@@ -47,12 +52,8 @@ def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_execut
 def test_a_grasp_that_fails_with_the_shelf_empty_is_banned_whatever_stands_around_it():
     scene = load_scene(ROOT / "configs/scenes/g.yaml")
     problem = build_problem(scene)
-    poses = problem.robot_poses
     with zenoh.open(loopback(listen_port=free_port())) as session:
-        runtime = Runtime(session, Keys(), scene, RuntimeOptions())
-        runtime.workspace, runtime.poses, runtime.current = scene.workspace, poses, 0
-        runtime.located = poses.poses[0]
-        runtime.timer = MotionTimes.from_spec(scene.robot, poses.poses, scene.workspace, 0)
+        runtime = _runtime_at_pose_0(session, scene, problem)
         objects = list(problem.objects())
         bottle = objects[0][0]
         # bottle_1 in the far corner, against the side and back boards: the fingers cannot pass
