@@ -237,6 +237,8 @@ class Runtime:
         self._seen_since = 0
         """The first view whose empty space the world model still counts (`SEARCH_RESTARTS`)."""
         self._restarts = 0
+        self._here: tuple | None = None
+        """(candidate, relocalised base) and the motion layer planned from there."""
         self._target_pose: Pose2 | None = None
         """Where the target was last seen."""
 
@@ -565,9 +567,13 @@ class Runtime:
         c = self.poses.poses[self.current]
         if math.hypot(self.located.x_m - c.x_m, self.located.y_m - c.y_m) < 1e-4 and abs((self.located.yaw_deg - c.yaw_deg + 180) % 360 - 180) < 0.01:
             return self.timer
-        poses = list(self.poses.poses)
-        poses[self.current] = self.located
-        return MotionTimes.from_spec(self.robot, poses, self.workspace, self.options.seed)
+        key = (self.current, self.located)
+        if self._here is None or self._here[0] != key:
+            # Kept while the base stays put: executing, looking ahead and banning ask it in turn.
+            poses = list(self.poses.poses)
+            poses[self.current] = self.located
+            self._here = (key, MotionTimes.from_spec(self.robot, poses, self.workspace, self.options.seed))
+        return self._here[1]
 
     def _in_cell(self, points_world: np.ndarray) -> np.ndarray:
         lo = np.asarray(self.workspace.min_m) + [0.0, 0.015, 0.006]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import zenoh
 
 from bridge.config import free_port, loopback
@@ -16,60 +17,58 @@ from tamp.world import load_scene
 from tests.conftest import ROOT
 
 
-def _runtime_at_pose_0(session, scene, problem) -> Runtime:
-    """A runtime as it stands after its first view at candidate 0 (no driver needed for these)."""
-    runtime = Runtime(session, Keys(), scene, RuntimeOptions())
+@pytest.fixture
+def at_pose_0():
+    """Scene g, its problem, and a runtime as it stands after its first view at candidate 0
+    (no driver needed for these)."""
+    scene = load_scene(ROOT / "configs/scenes/g.yaml")
+    problem = build_problem(scene)
     poses = problem.robot_poses
-    runtime.workspace, runtime.poses, runtime.current, runtime.located = scene.workspace, poses, 0, poses.poses[0]
-    runtime.timer = MotionTimes.from_spec(scene.robot, poses.poses, scene.workspace, 0)
-    return runtime
-
-
-def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_executed():
-    scene = load_scene(ROOT / "configs/scenes/g.yaml")
-    problem = build_problem(scene)
     with zenoh.open(loopback(listen_port=free_port())) as session:
-        runtime = _runtime_at_pose_0(session, scene, problem)
-        objects = tuple(problem.objects())
-        bottle = objects[1][0]
-        # bottle_2 goes to the right front, then bottle_1 beside it: 17 mm between the two
-        # bottles, where the open fingers do not fit (the fingers' 15 mm and the 5 mm clearance).
-        first = GraspPlace(1, Pose2(0.737, -0.2, 0.0))
-        after_first = objects[:1] + ((bottle, first.place),) + objects[2:]
-        tight = GraspPlace(0, Pose2(0.68, -0.14, 0.0))
-        roomy = GraspPlace(0, Pose2(0.68, 0.14, 0.0))
-        assert runtime.timer.arm_plan(0, first, objects)[1] is None
-        assert runtime._feasible_ahead([(0, first, objects), (0, roomy, after_first), (0, Move(1), after_first)])
-        assert runtime._banned == set()
-        assert not runtime._feasible_ahead([(0, first, objects), (0, tight, after_first), (0, Move(1), after_first)])
-        assert len(runtime._banned) == 1
-        # The next plan cannot contain it: the planner's timer removes that edge in that world.
-        timer = _Excluding(fixed_times(scene.robot), runtime._banned)
-        assert timer.time_s(0, tight, after_first) is None and timer.time_s(0, roomy, after_first) is not None
+        runtime = Runtime(session, Keys(), scene, RuntimeOptions())
+        runtime.workspace, runtime.poses, runtime.current, runtime.located = scene.workspace, poses, 0, poses.poses[0]
+        runtime.timer = MotionTimes.from_spec(scene.robot, poses.poses, scene.workspace, 0)
+        yield scene, problem, runtime
         runtime.client.close()
 
 
-def test_a_grasp_that_fails_with_the_shelf_empty_is_banned_whatever_stands_around_it():
-    scene = load_scene(ROOT / "configs/scenes/g.yaml")
-    problem = build_problem(scene)
-    with zenoh.open(loopback(listen_port=free_port())) as session:
-        runtime = _runtime_at_pose_0(session, scene, problem)
-        objects = list(problem.objects())
-        bottle = objects[0][0]
-        # bottle_1 in the far corner, against the side and back boards: the fingers cannot pass
-        # the side board whatever else is in the shelf.
-        corner = (bottle, Pose2(0.945, -0.235, 0.0))
-        world = tuple([corner] + objects[1:])
-        grasp = GraspPlace(0, Pose2(0.68, 0.14, 0.0))
-        _, failed = runtime.timer.arm_plan(0, grasp, world)
-        assert failed == "grasp"
-        assert runtime.timer.arm_plan(0, GraspPlace(0, grasp.place), (corner,))[1] == "grasp"
-        runtime._ban(0, grasp, world, failed)
-        timer = _Excluding(fixed_times(scene.robot), runtime._banned)
-        # The others moved (the box pushed aside): still not proposed from this pose.
-        moved = (world[0], world[1], (world[2][0], Pose2(0.8, 0.12, 0.0)))
-        assert timer.time_s(0, GraspPlace(0, Pose2(0.74, 0.17, 0.0)), moved) is None
-        # Elsewhere in the shelf it is.
-        free = ((bottle, Pose2(0.70, 0.0, 0.0)),) + world[1:]
-        assert timer.time_s(0, GraspPlace(0, grasp.place), free) is not None
-        runtime.client.close()
+def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_executed(at_pose_0):
+    scene, problem, runtime = at_pose_0
+    objects = tuple(problem.objects())
+    bottle = objects[1][0]
+    # bottle_2 goes to the right front, then bottle_1 beside it: 17 mm between the two
+    # bottles, where the open fingers do not fit (the fingers' 15 mm and the 5 mm clearance).
+    first = GraspPlace(1, Pose2(0.737, -0.2, 0.0))
+    after_first = objects[:1] + ((bottle, first.place),) + objects[2:]
+    tight = GraspPlace(0, Pose2(0.68, -0.14, 0.0))
+    roomy = GraspPlace(0, Pose2(0.68, 0.14, 0.0))
+    assert runtime.timer.arm_plan(0, first, objects)[1] is None
+    assert runtime._feasible_ahead([(0, first, objects), (0, roomy, after_first), (0, Move(1), after_first)])
+    assert runtime._banned == set()
+    assert not runtime._feasible_ahead([(0, first, objects), (0, tight, after_first), (0, Move(1), after_first)])
+    assert len(runtime._banned) == 1
+    # The next plan cannot contain it: the planner's timer removes that edge in that world.
+    timer = _Excluding(fixed_times(scene.robot), runtime._banned)
+    assert timer.time_s(0, tight, after_first) is None and timer.time_s(0, roomy, after_first) is not None
+
+
+def test_a_grasp_that_fails_with_the_shelf_empty_is_banned_whatever_stands_around_it(at_pose_0):
+    scene, problem, runtime = at_pose_0
+    objects = list(problem.objects())
+    bottle = objects[0][0]
+    # bottle_1 in the far corner, against the side and back boards: the fingers cannot pass
+    # the side board whatever else is in the shelf.
+    corner = (bottle, Pose2(0.945, -0.235, 0.0))
+    world = tuple([corner] + objects[1:])
+    grasp = GraspPlace(0, Pose2(0.68, 0.14, 0.0))
+    _, failed = runtime.timer.arm_plan(0, grasp, world)
+    assert failed == "grasp"
+    assert runtime.timer.arm_plan(0, GraspPlace(0, grasp.place), (corner,))[1] == "grasp"
+    runtime._ban(0, grasp, world, failed)
+    timer = _Excluding(fixed_times(scene.robot), runtime._banned)
+    # The others moved (the box pushed aside): still not proposed from this pose.
+    moved = (world[0], world[1], (world[2][0], Pose2(0.8, 0.12, 0.0)))
+    assert timer.time_s(0, GraspPlace(0, Pose2(0.74, 0.17, 0.0)), moved) is None
+    # Elsewhere in the shelf it is.
+    free = ((bottle, Pose2(0.70, 0.0, 0.0)),) + world[1:]
+    assert timer.time_s(0, GraspPlace(0, grasp.place), free) is not None
