@@ -127,6 +127,9 @@ class FixedTimes:
     grasp_place_s: float = 80.0
     push_aside_s: float = 60.0
     grasp_target_s: float = 80.0
+    spread_max_m: float | None = None
+    """The gripper's widest opening, m: an object narrower than it can only be grasped, never
+    pushed (3.2), so its manipulation costs a grasp-and-place; None: any object may be pushed."""
 
     def _of(self, action: Action) -> float:
         if isinstance(action, Move):
@@ -155,6 +158,8 @@ class FixedTimes:
         return min(self.grasp_place_s, self.push_aside_s)
 
     def manipulation_lower_bound_s(self, robot_pose: int, shape: Shape, pose: Pose2) -> float:
+        if self.spread_max_m is not None and 2 * shape.bounding_radius_m <= self.spread_max_m:
+            return self.grasp_place_s
         return min(self.grasp_place_s, self.push_aside_s)
 
     def min_action_s(self) -> float:

@@ -126,7 +126,7 @@ def _grasp_trial(scene: Scene, spec: TrialSpec) -> dict[str, Any]:
     arm = ArmGeometry.from_spec(scene.robot)
     timer = fixed_times(scene.robot)
     reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
-    search = ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=2 * PlanOptions().placement_step_m))
+    search = ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=PlanOptions().placement_step_m))
     gs = GraspSearch(search, scene.target.shape, timer, reach, arm, sampling=spec.planner != "astar")
     start = GraspNode(problem.robot_poses.start, tuple(o.pose for o in scene.objects) + (scene.target.pose,))
     t0 = time.perf_counter()

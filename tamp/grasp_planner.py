@@ -13,7 +13,7 @@ from typing import Iterator
 
 import numpy as np
 
-from tamp.actions import MANIPULABLE, Action, ActionTimer, GraspPlace, GraspTarget, Move, Place, ReachChecker, mask_bits
+from tamp.actions import BLOCKED, MANIPULABLE, Action, ActionTimer, GraspPlace, GraspTarget, Move, Place, ReachChecker, mask_bits
 from tamp.cache import BoundedCache
 from tamp.geometry import Pose2, Shape, footprint_contains, polygon_contains
 from tamp.manipulation import ArmGeometry
@@ -49,6 +49,8 @@ class GraspSearch:
         self._none = np.zeros(ws.shape[:2], dtype=bool)
         self._start: GraspNode | None = None
         self._grasp_bounds: dict[tuple, float] = {}
+        self._manipulation_bounds: BoundedCache = BoundedCache(65536)
+        self._movable: BoundedCache = BoundedCache(65536)
         # Corridors and footprints are pure functions of poses: kept, as arrays and as int bitsets.
         self._corridors: BoundedCache = BoundedCache(4096)
         self._footprints: BoundedCache = BoundedCache(65536)
@@ -111,11 +113,15 @@ class GraspSearch:
         return hit
 
     def blockers(self, robot_pose: int, poses: tuple[Pose2, ...], held: int = -1) -> int:
+        return len(self._blocking(robot_pose, poses, held))
+
+    def _blocking(self, robot_pose: int, poses: tuple[Pose2, ...], held: int = -1) -> list[int]:
         corridor = self._corridor(robot_pose, poses[self.target])[1]
-        return sum(1 for k in range(self.target) if k != held and corridor & self._footprint_bits(self.shapes[k], poses[k]))
+        return [k for k in range(self.target) if k != held and corridor & self._footprint_bits(self.shapes[k], poses[k])]
 
     def heuristic(self, node: GraspNode, g: float, elapsed_s: float) -> float:
-        """(4.16), with the final grasp's own lower bound from each pose instead of T_mani,min."""
+        """(4.16), with the final grasp's own lower bound from each pose instead of T_mani,min, and
+        each blocking object's own least manipulation (a bottle is grasped, never pushed)."""
         if node.done:
             return 0.0
         t_mani = self.timer.min_manipulation_s()
@@ -125,8 +131,61 @@ class GraspSearch:
         for r in range(self.n_poses):
             move = 0.0 if r == node.robot_pose else self.timer.lower_bound_s(node.robot_pose, Move(r), objects)
             grasp = max(t_mani, self._grasp_bound(r, node.poses[self.target], objects))
-            best = min(best, self.blockers(r, node.poses, node.held) * t_mani + grasp + move)
+            best = min(best, self._clearing_bound(r, node.poses, node.held) + grasp + move)
         return float(best + extra)
+
+    def _clearing_bound(self, robot_pose: int, poses: tuple[Pose2, ...], held: int) -> float:
+        """The least time to clear the target's way from a robot pose: every object in it must be
+        moved, and before that whatever stands in its own way from the pose it is moved from
+        (objects move only when manipulated). Over every choice of those poses, the cheapest
+        union; inf when some object in the way cannot be moved from anywhere."""
+        blocking = self._blocking(robot_pose, poses, held)
+        first = sum(self._manipulation_bound(self.shapes[k], poses[k]) for k in blocking)
+        if not blocking:
+            return first
+        taken = sum(1 << k for k in blocking)
+        unions = {0}
+        for k in blocking:
+            choices = [b & ~taken for b in (self._in_the_way(r, poses, k, held) for r in range(self.n_poses)) if b is not None]
+            if not choices:
+                return np.inf
+            unions = {u | b for u in unions for b in set(choices)}
+        second = min(sum(self._manipulation_bound(self.shapes[m], poses[m]) for m in range(self.target) if u >> m & 1) for u in unions)
+        return first + second
+
+    def _in_the_way(self, robot_pose: int, poses: tuple[Pose2, ...], k: int, held: int) -> int | None:
+        """The objects (bit m) standing in the way of manipulating object k from a robot pose, or
+        None if it cannot be manipulated from there whatever is moved (out of reach, a board, no
+        grasp fits, or the target in the way)."""
+        shape, pose = self.shapes[k], poses[k]
+        if not self._movable_from(robot_pose, shape, pose):
+            return None
+        bits = 0
+        for m in range(len(self.shapes)):
+            if m not in (k, held) and self.reach.blocks(robot_pose, shape, pose, self.shapes[m], poses[m]):
+                if m == self.target:
+                    return None
+                bits |= 1 << m
+        return bits
+
+    def _movable_from(self, robot_pose: int, shape: Shape, pose: Pose2) -> bool:
+        key = (robot_pose, shape, pose)
+        hit = self._movable.get(key)
+        if hit is None:
+            robot = self.search.problem.robot_poses.poses[robot_pose]
+            hit = self._movable.put(key, self.reach.access(robot_pose, shape, pose, [], self._none) == MANIPULABLE
+                                    and (self.arm.is_large(shape) or self.arm.grasp(robot, shape, pose) is not None))
+        return hit
+
+    def _manipulation_bound(self, shape: Shape, pose: Pose2) -> float:
+        """The least time to move this object out of the way, from whichever robot pose."""
+        key = (shape, pose)
+        hit = self._manipulation_bounds.get(key)
+        if hit is None:
+            t_mani = self.timer.min_manipulation_s()
+            hit = max(t_mani, min(self.timer.manipulation_lower_bound_s(r, shape, pose) for r in range(self.n_poses)))
+            self._manipulation_bounds.put(key, hit)
+        return hit
 
     def _grasp_bound(self, robot_pose: int, target_pose: Pose2, objects: tuple) -> float:
         key = (robot_pose, target_pose)
@@ -208,9 +267,10 @@ class GraspSearch:
             return blocked, float(dist)
 
         classes: dict[object, list] = {}
+        j = children[0][0].obj
+        base = self._access_without(children[0][1].poses, j)
         for ac in children:
-            acs = tuple(self.reach.access(r, self.shapes[k], ac[1].poses[k], self.objects(ac[1].poses, k), self._none) for r in range(self.n_poses) for k in range(len(self.shapes)))
-            classes.setdefault(acs, []).append(ac)
+            classes.setdefault(self._access_moved(base, ac[1].poses, j), []).append(ac)
         per_class = 2 if self.timer.lazy else 1
         kept = []
         for members in classes.values():
@@ -223,3 +283,29 @@ class GraspSearch:
             for ranked in by_combo.values():
                 kept.extend(ac for _, _, ac in sorted(ranked, key=lambda x: x[:2])[:per_class])
         return kept
+
+    def _access_without(self, poses: tuple[Pose2, ...], j: int) -> dict[tuple[int, int], int]:
+        """Access of every object but j with j out of the shelf: what j's placement leaves alone."""
+        out = {}
+        for r in range(self.n_poses):
+            for k in range(len(self.shapes)):
+                if k != j:
+                    others = [(s, p) for m, (s, p) in enumerate(zip(self.shapes, poses)) if m not in (j, k)]
+                    out[(r, k)] = self.reach.access(r, self.shapes[k], poses[k], others, self._none)
+        return out
+
+    def _access_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int) -> tuple[int, ...]:
+        """The accessibility class (every object from every robot pose) once j stands at poses[j]:
+        the same as checking each against all the others, with only j's new pose checked."""
+        acs = []
+        for r in range(self.n_poses):
+            for k in range(len(self.shapes)):
+                if k == j:
+                    acs.append(self.reach.access(r, self.shapes[j], poses[j], self.objects(poses, j), self._none))
+                else:
+                    a = base[(r, k)]
+                    if a == MANIPULABLE and self.reach.blocks(r, self.shapes[k], poses[k], self.shapes[j], poses[j]):
+                        a = BLOCKED
+                    acs.append(a)
+        return tuple(acs)
+

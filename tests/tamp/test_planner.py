@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 
 from tamp.actions import MANIPULABLE, CorridorReach, GraspPlace, Move
 from tamp.geometry import footprint_distance
@@ -17,7 +18,7 @@ from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.problem import build_problem
 from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
-from tamp.world import load_scene
+from tamp.world import load_scene, scene_from_dict
 
 from tests.conftest import ROOT
 
@@ -191,7 +192,7 @@ def test_a_grasp_beyond_the_limits_reports_the_path_clearing_most_of_the_way(sce
     problem = build_problem(scene)
     arm = ArmGeometry.from_spec(scene.robot)
     timer, reach = fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
-    gs = GraspSearch(ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=0.06)), scene.target.shape, timer, reach, arm)
+    gs = GraspSearch(ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=PlanOptions().placement_step_m)), scene.target.shape, timer, reach, arm)
     gs.with_start(GraspNode(problem.robot_poses.start, tuple(o.pose for o in scene.objects) + (scene.target.pose,)))
     frontier, best = [gs.start()], gs.progress(gs.start())
     for _ in range(3):
@@ -201,3 +202,36 @@ def test_a_grasp_beyond_the_limits_reports_the_path_clearing_most_of_the_way(sce
     for _, action, _ in plan.grasp_steps:
         node = next(e.child for e in gs.successors(node, 0.0, 0.0) if e.action == action)
     assert gs.progress(node) == best > gs.progress(gs.start())
+
+
+def test_the_grasp_heuristic_counts_what_stands_in_the_way_of_the_way_and_stays_admissible(scene_paths):
+    from tamp.grasp_planner import GraspNode, GraspSearch
+
+    # h's target behind bottle_2 and bottle_4, and bottle_4 behind bottle_1 (and bottle_2) from
+    # every robot pose: three objects to move before the grasp, not two.
+    data = yaml.safe_load(scene_paths["h"].read_text())
+    data["objects"] = [o for o in data["objects"] if o["id"] in ("bottle_1", "bottle_2", "bottle_4")]
+    scene = scene_from_dict(data, scene_paths["h"])
+    problem = build_problem(scene)
+    arm = ArmGeometry.from_spec(scene.robot)
+    timer, reach = fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
+    start = GraspNode(1, tuple(o.pose for o in scene.objects) + (scene.target.pose,))
+
+    def grasp_search(heuristic: bool) -> GraspSearch:
+        gs = GraspSearch(ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=PlanOptions().placement_step_m)), scene.target.shape, timer, reach, arm)
+        if not heuristic:
+            gs.heuristic = lambda node, g, elapsed_s: 0.0  # Dijkstra: the optimum of the same graph
+        return gs.with_start(start)
+
+    gs = grasp_search(True)
+    assert gs.heuristic(start, 0.0, 0.0) == pytest.approx(3 * timer.grasp_place_s + timer.grasp_target_s)
+    optimum = astar(grasp_search(False), Limits(120.0, 8))
+    assert optimum.success
+    result = astar(gs, Limits(120.0, 8))
+    cost = sum(e.cost for e in optimum.edges)
+    assert result.success and sum(e.cost for e in result.edges) == pytest.approx(cost)
+    # Every node of the optimal path: the heuristic is at most the cost still to go.
+    node, to_go = start, cost
+    for e in optimum.edges:
+        assert gs.heuristic(node, 0.0, 0.0) <= to_go + 1e-9
+        node, to_go = e.child, to_go - e.cost
