@@ -29,13 +29,13 @@ def main(log: str, index: int) -> None:
     world = SimWorld(scene, RobotModel(scene.robot.urdf_path, scene.robot.arm.joints), np.random.default_rng(0), NO_NOISE)
     timer = MotionTimes.from_spec(scene.robot, poses, scene.workspace, 0)
     ids = [o.id for o in scene.objects] + ["target"]
-    for robot_pose, action, objects in steps:
+    for robot_pose, action, objects, hidden in steps:
         if action.kind == "move":
             continue
         world.base = world.odom = poses[robot_pose]
         world.objects = {ids[k]: (s, p) for k, (s, p) in enumerate(objects)}
         world.objects.setdefault("target", (scene.target.shape, scene.target.pose))
-        paths, failed = timer.arm_plan(robot_pose, action, objects)
+        paths, failed = timer.arm_plan(robot_pose, action, objects, hidden=hidden)
         if paths is None:
             print(f"{action}: infeasible ({failed})")
             continue

@@ -105,15 +105,17 @@ def plan_from_reply(reply: dict[str, Any], scene, grasping: bool):
 def step_to_dict(step) -> dict[str, Any]:
     from tamp.actions import action_to_dict
 
-    robot_pose, action, objects = step
-    return {"robot_pose": robot_pose, "action": action_to_dict(action), "objects": [[p.x_m, p.y_m, p.yaw_deg] for _, p in objects]}
+    robot_pose, action, objects, hidden = step
+    return {"robot_pose": robot_pose, "action": action_to_dict(action), "objects": [[p.x_m, p.y_m, p.yaw_deg] for _, p in objects],
+            "hidden": [[p.x_m, p.y_m, *box.size_m] for box, p in hidden]}
 
 
 def step_from_dict(d: dict[str, Any], shapes: list) -> tuple:
     from tamp.actions import action_from_dict
-    from tamp.geometry import Pose2
+    from tamp.geometry import Box, Pose2
 
-    return (d["robot_pose"], action_from_dict(d["action"]), tuple((shapes[k], Pose2(*p)) for k, p in enumerate(d["objects"])))
+    hidden = tuple((Box((dx, dy, h)), Pose2(x, y, 0.0)) for x, y, dx, dy, h in d.get("hidden", []))
+    return (d["robot_pose"], action_from_dict(d["action"]), tuple((shapes[k], Pose2(*p)) for k, p in enumerate(d["objects"])), hidden)
 
 
 def pack_bools(a: np.ndarray) -> dict[str, Any]:

@@ -116,7 +116,7 @@ class _Excluding:
     def __init__(self, inner, banned: set) -> None:
         self.inner, self.banned = inner, banned
 
-    def time_s(self, robot_pose, action, objects=()):
+    def time_s(self, robot_pose, action, objects=(), hidden=()):
         world = _rounded(objects)
         if (robot_pose, _key(action), world) in self.banned:
             return None
@@ -125,7 +125,7 @@ class _Excluding:
         alone = _alone(action, objects)
         if alone is not None and (robot_pose, alone[0], _rounded(alone[1])) in self.banned:
             return None  # nor, standing where it stands, whatever else is around it
-        return self.inner.time_s(robot_pose, action, objects)
+        return self.inner.time_s(robot_pose, action, objects, hidden)
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
@@ -353,9 +353,9 @@ class Runtime:
                     continue
                 if not queue:
                     raise NoPlanFound("the plan has no action left but the target is not in view")
-            robot_pose, action, objects = queue.pop(0)
+            robot_pose, action, objects, hidden = queue.pop(0)
             self._status("act", _describe(action))
-            outcome = self._act(robot_pose, action, objects)
+            outcome = self._act(robot_pose, action, objects, hidden)
             if isinstance(action, GraspTarget) and outcome == "holding":
                 self.report.grasped_s = self.clock()
                 self.report.success = True
@@ -377,7 +377,7 @@ class Runtime:
                 if matched is None:
                     queue = []
                 else:
-                    queue[0] = (queue[0][0], queue[0][1], matched)
+                    queue[0] = (queue[0][0], queue[0][1], matched, queue[0][3])
         raise NoPlanFound(f"the target is not held after {opts.max_steps} actions")
 
     def _with_known_target(self, scene: Scene) -> Scene:
@@ -434,7 +434,7 @@ class Runtime:
         text = plan.to_json(timing=False)
         self.session.put(self.keys.plan, text.encode())
         self._record("/tamp/plan", "tamp.Plan", text)
-        self._event(f"planned{where} in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(a) for _, a, _ in (plan.grasp_steps or plan.steps)) or "nothing to do")
+        self._event(f"planned{where} in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(step[1]) for step in (plan.grasp_steps or plan.steps)) or "nothing to do")
                     + (f" (expected time to find {plan.expected_time_s:.0f} s)" if plan.expected_time_s and not plan.grasp_steps else ""))
         if not plan.success and not grasping and plan.partial:
             # No plan reveals all of HT within the limits; the most revealing part of the search
@@ -450,10 +450,10 @@ class Runtime:
         """Whether the plan's arm actions after the first, up to its next move, have motion plans
         in the worlds the plan predicts for them; the first that has none is banned. The first
         action is checked when it is executed: a plan is not followed into a step known to fail."""
-        for robot_pose, action, objects in steps[1:]:
+        for robot_pose, action, objects, hidden in steps[1:]:
             if isinstance(action, Move):
                 return True
-            _, failed = self._timer_here().arm_plan(robot_pose, action, objects)
+            _, failed = self._timer_here().arm_plan(robot_pose, action, objects, hidden=hidden)
             if failed is not None:
                 self._ban(robot_pose, action, objects, failed)
                 self._event(f"{_describe(action)} (later in the plan): no collision-free arm motion in the predicted world; re-planning without it")
@@ -477,15 +477,16 @@ class Runtime:
                 self._banned.add((robot_pose, key, _rounded(objs)))
         return whole
 
-    def _act(self, robot_pose: int, action, objects):
-        """Execute one action; returns the predicted object poses after it (or "holding")."""
+    def _act(self, robot_pose: int, action, objects, hidden=()):
+        """Execute one action, its arm kept out of `hidden` (where the target may still stand);
+        returns the predicted object poses after it (or "holding")."""
         if isinstance(action, Move):
             target = self.poses.poses[action.to_pose]
             self._goto(target)
             self.current = action.to_pose
             self._event(f"moved to pose {action.to_pose}")
             return None
-        paths, failed = self._timer_here().arm_plan(robot_pose, action, objects)
+        paths, failed = self._timer_here().arm_plan(robot_pose, action, objects, hidden=hidden)
         if paths is None:
             whole = self._ban(robot_pose, action, objects, failed)
             self._event(f"{_describe(action)}: no collision-free arm motion in the perceived world"
@@ -501,8 +502,8 @@ class Runtime:
             self._gripper(open_w)
         holding = False
         for name, path, world in paths:
-            # Re-checked with coal at twice the planner's resolution before it is sent.
-            if not all(world.segment_free(a, b, self.timer.check_step_rad / 2) for a, b in zip(path[:-1], path[1:])):
+            # Re-checked with coal before it is sent (at the resolution the motion layer verified it).
+            if not all(world.segment_free(a, b, self.timer.verify_step_rad) for a, b in zip(path[:-1], path[1:])):
                 raise NoPlanFound(f"{_describe(action)}: {name} collides with the current world model; not sent")
             self._arm(path)
             if name == "approach" and isinstance(action, (GraspPlace, GraspTarget)):

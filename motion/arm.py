@@ -88,8 +88,11 @@ def plan_joint_path(
     timeout_s: float = 1.0,
     planner: str = "RRTConnect",
     resolution_rad: float = 0.02,
+    verify_rad: float | None = None,
 ) -> list[np.ndarray] | None:
     """A collision-free joint path from start to goal, simplified; None if none is found.
+    OMPL checks motions every `resolution_rad`; the path returned is free at `verify_rad`
+    (half that by default), the resolution an executive re-checks it at before sending it.
 
     Seeded and budgeted by state checks, not wall-clock time, so the same question and seed
     give the same path (or the same failure) on a loaded machine too. `timeout_s` is a safety
@@ -105,8 +108,9 @@ def plan_joint_path(
     if in_collision(q_start) or in_collision(q_goal):
         return None
     n = len(q_start)
+    verify_rad = resolution_rad / 2 if verify_rad is None else verify_rad
     # Straight segment first: most free-space moves need no sampling at all.
-    if _segment_free(in_collision, q_start, q_goal, resolution_rad):
+    if _segment_free(in_collision, q_start, q_goal, resolution_rad) and _segment_free(in_collision, q_start, q_goal, verify_rad):
         return [q_start, q_goal]
     seed_ompl_once(seed)
     space = ob.RealVectorStateSpace(n)
@@ -137,7 +141,7 @@ def plan_joint_path(
     path = setup.getSolutionPath()
     out = [np.array([path.getState(k)[i] for i in range(n)]) for k in range(path.getStateCount())]
     # OMPL checks motions at its own resolution; re-check at ours so nothing slips through.
-    if not all(_segment_free(in_collision, a, b, resolution_rad / 2) for a, b in zip(out, out[1:])):
+    if not all(_segment_free(in_collision, a, b, verify_rad) for a, b in zip(out, out[1:])):
         return None
     return out
 

@@ -77,9 +77,13 @@ class CollisionWorld:
         cached_gjk_guess: bool = False,
         finger_gap_m: float | None = None,
         straddled: Sequence[tuple[Shape, Pose2]] = (),
+        keep_out: Sequence[tuple[Shape, Pose2]] = (),
     ) -> None:
         """`straddled`: objects the fingers may enclose (the one being grasped, or just set down):
-        obstacles for every other link, palm included, which may touch them (STRADDLE_CONTACT_M)."""
+        obstacles for every other link, palm included, which may touch them (STRADDLE_CONTACT_M).
+        `keep_out`: where the target may still stand (upright boxes over its possible poses):
+        obstacles for the arm and a held object, not for the fingertips, which may pass an
+        object's far side into them (the thesis's model, 4.2.4; `CorridorReach` agrees)."""
         self.robot = robot
         model = robot.model
         gm = pin.buildGeomFromUrdfString(model, robot.urdf_text, pin.GeometryType.COLLISION)
@@ -108,6 +112,10 @@ class CollisionWorld:
         for k, (shape, pose) in enumerate(straddled):
             T = T_base_world @ object_transform(shape, pose, floor)
             straddled_ids.append(gm.addGeometryObject(pin.GeometryObject(f"straddled_{k}", 0, 0, pin.SE3(T), coal_shape(shape))))
+        keep_out_ids = []
+        for k, (shape, pose) in enumerate(keep_out):
+            T = T_base_world @ object_transform(shape, pose, floor)
+            keep_out_ids.append(gm.addGeometryObject(pin.GeometryObject(f"hidden_{k}", 0, 0, pin.SE3(T), coal_shape(shape))))
         moving = list(arm_ids)
         if held is not None:
             shape, T_gripper_object = held
@@ -117,6 +125,10 @@ class CollisionWorld:
         for a in moving:
             for b in obstacle_ids:
                 gm.addCollisionPair(pin.CollisionPair(a, b))
+        for a in moving:
+            if gm.geometryObjects[a].name.rsplit("_", 1)[0] not in FINGER_LINKS:
+                for b in keep_out_ids:
+                    gm.addCollisionPair(pin.CollisionPair(a, b))
         n_regular = len(gm.collisionPairs)
         for a in arm_ids:
             if gm.geometryObjects[a].name.rsplit("_", 1)[0] not in FINGER_LINKS:
@@ -138,7 +150,7 @@ class CollisionWorld:
 
     def contacts(self, q: np.ndarray) -> list[tuple[str, str]]:
         """(moving, obstacle) geometry names of every pair in collision: links are `<link>_<k>`,
-        obstacles `board_<k>` and `object_<k>` (in the order given), a held object `held`."""
+        obstacles `board_<k>`, `object_<k>` and `hidden_<k>` (in the order given), a held object `held`."""
         self.checks += 1
         pin.computeCollisions(self.robot.model, self.data, self.geom_model, self.geom_data, np.asarray(q, dtype=float), False)
         names = self.geom_model.geometryObjects

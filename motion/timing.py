@@ -96,6 +96,8 @@ class MotionTimes:
         self.planner = planner
         self.plan_timeout_s = plan_timeout_s
         self.check_step_rad = check_step_rad
+        self.verify_step_rad = check_step_rad / 2
+        """Every returned path is free at this resolution: the runtime's re-check before sending."""
         self.seed = seed
         self.lift_m = lift_m
         self.spread_max_m = spread_max_m
@@ -145,8 +147,8 @@ class MotionTimes:
             return 0.0
         return sum(segment_time_s(a, b, self.arm_limits) for _, a, b, _, _ in script) + self._overheads(action, len(script))
 
-    def time_s(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
-        result = self.evaluate(robot_pose, action, objects)
+    def time_s(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> float | None:
+        result = self.evaluate(robot_pose, action, objects, hidden)
         return None if result is None else result.time_s
 
     def min_manipulation_s(self) -> float:
@@ -194,16 +196,18 @@ class MotionTimes:
             self._min_pre_s = max(0.0, best - slack) if math.isfinite(best) else 0.0
         return self._min_pre_s
 
-    def motions(self, robot_pose: int, action: Action, objects: Objects) -> tuple[tuple[str, float], ...]:
+    def motions(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> tuple[tuple[str, float], ...]:
         """The motions and their durations of an evaluated action."""
-        result = self.evaluate(robot_pose, action, objects)
+        result = self.evaluate(robot_pose, action, objects, hidden)
         return () if result is None else result.motions_s
 
     # -- evaluation ----------------------------------------------------------------------------
 
-    def evaluate(self, robot_pose: int, action: Action, objects: Objects) -> MotionTime | None:
-        """The action's motion-planned time, or None when some motion of it is infeasible."""
-        key = (robot_pose, action, tuple(objects))
+    def evaluate(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> MotionTime | None:
+        """The action's motion-planned time, or None when some motion of it is infeasible; the
+        arm keeps out of `hidden` (where the target may still stand)."""
+        hidden = tuple(hidden)
+        key = (robot_pose, action, tuple(objects)) + ((hidden,) if hidden else ())
         if key in self._cache:
             return self._cache[key]
         self.motion_plans += 1
@@ -213,30 +217,30 @@ class MotionTimes:
             path = plan_base_path(a, b, self.workspace, self.base_limits, seed, self.plan_timeout_s)
             result = None if path is None else MotionTime(path_duration_s(path, self.base_limits) + self.overheads.observe_s, (("base", path_duration_s(path, self.base_limits)),))
         else:
-            result = self._evaluate_arm(robot_pose, action, objects, seed)
+            result = self._evaluate_arm(robot_pose, action, objects, seed, hidden)
         self._cache[key] = result
         return result
 
-    def _evaluate_arm(self, robot_pose: int, action: Action, objects: Objects, seed: int) -> MotionTime | None:
-        paths = self.arm_paths(robot_pose, action, objects, seed)
+    def _evaluate_arm(self, robot_pose: int, action: Action, objects: Objects, seed: int, hidden: Objects = ()) -> MotionTime | None:
+        paths = self.arm_paths(robot_pose, action, objects, seed, hidden)
         if paths is None:
             return None
         motions = [(name, path_time_s(path, self.arm_limits)) for name, path, _ in paths]
         total = sum(t for _, t in motions) + self._overheads(action, len(paths))
         return MotionTime(total, tuple(motions))
 
-    def arm_paths(self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None) -> list[tuple[str, list[np.ndarray], CollisionWorld]] | None:
+    def arm_paths(self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None, hidden: Objects = ()) -> list[tuple[str, list[np.ndarray], CollisionWorld]] | None:
         """The collision-free joint paths of an arm action, named as in the plan's motions, each
         with the collision world it was planned in (the runtime re-checks and executes them);
         None when a motion is infeasible."""
-        return self.arm_plan(robot_pose, action, objects, seed)[0]
+        return self.arm_plan(robot_pose, action, objects, seed, hidden)[0]
 
-    def arm_plan(self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None) -> tuple[list | None, str | None]:
+    def arm_plan(self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None, hidden: Objects = ()) -> tuple[list | None, str | None]:
         """`arm_paths`, and when they are None which part failed: "grasp" (reaching, closing on or
         lifting the object: no placement can help) or "rest" (placing, pushing, going home)."""
-        objects = tuple(objects)
+        objects, hidden = tuple(objects), tuple(hidden)
         if seed is None:
-            seed = self._seed_of((robot_pose, action, objects))
+            seed = self._seed_of((robot_pose, action, objects) + ((hidden,) if hidden else ()))
         script = self._script(robot_pose, action, objects)
         if script is None:
             return None, self._ik_failure(robot_pose, action, objects)
@@ -245,14 +249,15 @@ class MotionTimes:
         # planner's push contact is computed for.
         gap = 0.0 if isinstance(action, PushAside) else self.finger_gap_m(robot_pose, action, objects)
         for k, (name, q_a, q_b, world_key, free_space) in enumerate(script):
-            world = self._world(robot_pose, *world_key, finger_gap_m=gap)
+            world = self._world(robot_pose, *world_key, finger_gap_m=gap, keep_out=hidden)
             part = "grasp" if name in GRASP_MOTIONS and not isinstance(action, PushAside) else "rest"
             if free_space:
-                path = plan_joint_path(world.check, q_a, q_b, self.arm_limits, seed + k, self.plan_timeout_s, self.planner, self.check_step_rad * 2)
+                path = plan_joint_path(world.check, q_a, q_b, self.arm_limits, seed + k, self.plan_timeout_s, self.planner, self.check_step_rad * 2,
+                                       self.verify_step_rad)
                 if path is None:
                     return None, part
             else:
-                if not world.segment_free(q_a, q_b, self.check_step_rad):
+                if not world.segment_free(q_a, q_b, self.verify_step_rad):
                     return None, part
                 path = [q_a, q_b]
             out.append((name, [np.asarray(q, dtype=float) for q in path], world))
@@ -423,12 +428,13 @@ class MotionTimes:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
         return math.atan2(pose.y_m - (robot.y_m + s * sx + c * sy), pose.x_m - (robot.x_m + c * sx - s * sy))
 
-    def _world(self, robot_pose: int, obstacles: Objects, held, straddled: Objects = (), finger_gap_m: float | None = None) -> CollisionWorld:
-        key = (robot_pose, obstacles, None if held is None else (held[0], held[1].tobytes()), straddled, finger_gap_m)
+    def _world(self, robot_pose: int, obstacles: Objects, held, straddled: Objects = (), finger_gap_m: float | None = None,
+               keep_out: Objects = ()) -> CollisionWorld:
+        key = (robot_pose, obstacles, None if held is None else (held[0], held[1].tobytes()), straddled, finger_gap_m, keep_out)
         world = self._worlds.get(key)
         if world is None:
             world = CollisionWorld(self.robot, T_world_base(self.robot_poses[robot_pose]), self.workspace, obstacles, self.clearance_m, held,
-                                   finger_gap_m=finger_gap_m, straddled=straddled)
+                                   finger_gap_m=finger_gap_m, straddled=straddled, keep_out=keep_out)
             if len(self._worlds) > 4096:
                 self._worlds.clear()
             self._worlds[key] = world
@@ -457,14 +463,14 @@ class FeasibleFixedTimes:
     def motion_plans(self) -> int:
         return self.motion.motion_plans
 
-    def time_s(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
-        return None if self.motion.evaluate(robot_pose, action, objects) is None else self.fixed.time_s(robot_pose, action, objects)
+    def time_s(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> float | None:
+        return None if self.motion.evaluate(robot_pose, action, objects, hidden) is None else self.fixed.time_s(robot_pose, action, objects)
 
     def lower_bound_s(self, robot_pose: int, action: Action, objects: Objects) -> float:
         return self.fixed.lower_bound_s(robot_pose, action, objects)
 
-    def motions(self, robot_pose: int, action: Action, objects: Objects) -> tuple[tuple[str, float], ...]:
-        return self.motion.motions(robot_pose, action, objects)
+    def motions(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> tuple[tuple[str, float], ...]:
+        return self.motion.motions(robot_pose, action, objects, hidden)
 
     def min_manipulation_s(self) -> float:
         return self.fixed.min_manipulation_s()

@@ -86,7 +86,10 @@ def action_from_dict(d: dict) -> Action:
 
 class ActionTimer(Protocol):
     """How long an action takes from a robot pose among objects: a lower bound first, the real
-    time on demand. `objects` are (shape, pose) before the action, as the node orders them."""
+    time on demand. `objects` are (shape, pose) before the action, as the node orders them;
+    `hidden` are upright boxes (shape, pose) over where the target may still stand, which the
+    arm must not sweep (`tamp.hidden.cell_boxes`; a motion planner's concern, fixed times
+    ignore them)."""
 
     lazy: bool
     """True when `time_s` is costly and the search should ask for it only on the best path."""
@@ -95,7 +98,7 @@ class ActionTimer(Protocol):
         """A time never above `time_s` for the same question."""
         ...
 
-    def time_s(self, robot_pose: int, action: Action, objects: tuple) -> float | None:
+    def time_s(self, robot_pose: int, action: Action, objects: tuple, hidden: tuple = ()) -> float | None:
         """The action's time, or None when no motion achieves it (the edge is dropped)."""
         ...
 
@@ -107,7 +110,7 @@ class ActionTimer(Protocol):
         """A bound never above the time of any grasp-and-place or push of this object from this pose."""
         ...
 
-    def motions(self, robot_pose: int, action: Action, objects: tuple) -> tuple[tuple[str, float], ...]:
+    def motions(self, robot_pose: int, action: Action, objects: tuple, hidden: tuple = ()) -> tuple[tuple[str, float], ...]:
         """The named motions an action is made of, with their durations (empty for fixed times)."""
         ...
 
@@ -145,13 +148,13 @@ class FixedTimes:
     lazy = False
     motion_plans = 0
 
-    def motions(self, robot_pose: int, action: Action, objects: tuple = ()) -> tuple[tuple[str, float], ...]:
+    def motions(self, robot_pose: int, action: Action, objects: tuple = (), hidden: tuple = ()) -> tuple[tuple[str, float], ...]:
         return ()
 
     def lower_bound_s(self, robot_pose: int, action: Action, objects: tuple = ()) -> float:
         return self._of(action)
 
-    def time_s(self, robot_pose: int, action: Action, objects: tuple = ()) -> float | None:
+    def time_s(self, robot_pose: int, action: Action, objects: tuple = (), hidden: tuple = ()) -> float | None:
         return self._of(action)
 
     def min_manipulation_s(self) -> float:

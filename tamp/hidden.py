@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tamp.geometry import Cylinder, Pose2, Shape, distinct_yaws_deg, footprint_contains, footprint_polygon
+from tamp.geometry import Box, Cylinder, Pose2, Shape, distinct_yaws_deg, footprint_contains, footprint_polygon
 from tamp.world import Workspace
 
 
@@ -198,3 +198,30 @@ def _shifted(grid: np.ndarray, dx: int, dy: int) -> np.ndarray:
     ys_src = slice(max(0, dy), min(ny, ny + dy))
     out[xs_dst, ys_dst] = grid[xs_src, ys_src]
     return out
+
+
+def cell_boxes(cells: np.ndarray, workspace: Workspace, height_m: float) -> tuple[tuple[Box, Pose2], ...]:
+    """Upright boxes covering exactly the True floor cells, `height_m` tall: where the target may
+    still stand, as obstacles for the motion layer. Each run of cells along y becomes a box,
+    merged with the same run in the rows behind it; in grid order, so the same cells always
+    give the same boxes."""
+    v = workspace.voxel_m
+    x0, y0 = workspace.min_m[0], workspace.min_m[1]
+    open_runs: dict[tuple[int, int], int] = {}  # (j0, j1) -> first row
+    boxes = []
+
+    def close(run: tuple[int, int], i0: int, i1: int) -> None:
+        (j0, j1) = run
+        size = ((i1 - i0) * v, (j1 - j0) * v, height_m)
+        boxes.append(((i0, j0), Box(size), Pose2(x0 + (i0 + i1) / 2 * v, y0 + (j0 + j1) / 2 * v, 0.0)))
+
+    for i in range(cells.shape[0] + 1):
+        row = cells[i] if i < cells.shape[0] else np.zeros(cells.shape[1], dtype=bool)
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], row.astype(np.int8), [0]))))
+        runs = set(zip(edges[::2].tolist(), edges[1::2].tolist()))
+        for run in [r for r in open_runs if r not in runs]:
+            close(run, open_runs.pop(run), i)
+        for run in runs:
+            open_runs.setdefault(run, i)
+    return tuple((box, pose) for _, box, pose in sorted(boxes, key=lambda b: b[0]))
+

@@ -35,7 +35,7 @@ from tamp.actions import (
     inside_workspace,
 )
 from tamp.geometry import Pose2, Shape, footprint_contains
-from tamp.hidden import RevealState
+from tamp.hidden import RevealState, cell_boxes
 from tamp.manipulation import ArmGeometry
 from tamp.problem import SearchProblem
 from tamp.search import Edge
@@ -97,6 +97,7 @@ class ObjectSearch:
         self._sites: dict[tuple, list[tuple[Pose2, np.ndarray]]] = {}
         self._reveal_cache = BoundedCache(CACHE_ENTRIES)
         self._hidden_cells_cache = BoundedCache(CACHE_ENTRIES)
+        self._hidden_boxes_cache = BoundedCache(CACHE_ENTRIES)
         self._bound_cache = BoundedCache(CACHE_ENTRIES)
         self._footprint_cache = BoundedCache(CACHE_ENTRIES)
         self._manip_cache = BoundedCache(CACHE_ENTRIES)
@@ -128,15 +129,16 @@ class ObjectSearch:
     def successors(self, node: Node, g: float, elapsed_s: float) -> Iterator[Edge[Node]]:
         objects = tuple(self.objects(node.poses))
         lazy = self.timer.lazy
+        hidden = () if lazy else self.hidden_boxes(node.revealed)
         for action, child in self.actions(node):
-            t = self.timer.lower_bound_s(node.robot_pose, action, objects) if lazy else self.timer.time_s(node.robot_pose, action, objects)
+            t = self.timer.lower_bound_s(node.robot_pose, action, objects) if lazy else self.timer.time_s(node.robot_pose, action, objects, hidden)
             if t is None:
                 continue
             delta = (child.revealed & ~node.revealed).bit_count()
             yield Edge(action, child, delta / self.n_ht * (elapsed_s + t), t, delta, exact=not lazy)
 
     def refine(self, parent: Node, edge: Edge[Node], g: float, elapsed_s: float) -> Edge[Node] | None:
-        t = self.timer.time_s(parent.robot_pose, edge.action, tuple(self.objects(parent.poses)))
+        t = self.timer.time_s(parent.robot_pose, edge.action, tuple(self.objects(parent.poses)), self.hidden_boxes(parent.revealed))
         if t is None:
             return None
         return Edge(edge.action, edge.child, edge.revealed / self.n_ht * (elapsed_s + t), t, edge.revealed)
@@ -162,6 +164,14 @@ class ObjectSearch:
         if hit is None:
             hit = self.problem.hidden.cell_mask(~RevealState(revealed, self.n_ht).mask())
             self._hidden_cells_cache.put(revealed, hit)
+        return hit
+
+    def hidden_boxes(self, revealed: int) -> tuple:
+        """The still-possible target poses as upright boxes, for the motion layer to keep out of."""
+        hit = self._hidden_boxes_cache.get(revealed)
+        if hit is None:
+            scene = self.problem.scene
+            hit = self._hidden_boxes_cache.put(revealed, cell_boxes(self.hidden_cells(revealed), scene.workspace, scene.target.shape.height_m))
         return hit
 
     def access(self, robot_pose: int, poses: tuple[Pose2, ...], j: int, revealed: int) -> int:

@@ -43,9 +43,9 @@ def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_execut
     tight = GraspPlace(0, Pose2(0.68, -0.14, 0.0))
     roomy = GraspPlace(0, Pose2(0.68, 0.14, 0.0))
     assert runtime.timer.arm_plan(0, first, objects)[1] is None
-    assert runtime._feasible_ahead([(0, first, objects), (0, roomy, after_first), (0, Move(1), after_first)])
+    assert runtime._feasible_ahead([(0, first, objects, ()), (0, roomy, after_first, ()), (0, Move(1), after_first, ())])
     assert runtime._banned == set()
-    assert not runtime._feasible_ahead([(0, first, objects), (0, tight, after_first), (0, Move(1), after_first)])
+    assert not runtime._feasible_ahead([(0, first, objects, ()), (0, tight, after_first, ()), (0, Move(1), after_first, ())])
     assert len(runtime._banned) == 1
     # The next plan cannot contain it: the planner's timer removes that edge in that world.
     timer = _Excluding(fixed_times(scene.robot), runtime._banned)

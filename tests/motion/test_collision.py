@@ -7,7 +7,7 @@ import pytest
 
 from motion.collision import CollisionWorld
 from motion.robot import RobotModel, horizontal_ik
-from tamp.geometry import Cylinder, Pose2
+from tamp.geometry import Box, Cylinder, Pose2
 from tamp.visibility import T_world_base
 from tamp.world import load_scene
 
@@ -58,3 +58,22 @@ def test_reused_world_agrees_with_fresh_checks(setup):
         hits += fresh
         mismatches += reused.check(q) != fresh
     assert hits > 20 and mismatches == 0
+
+
+def test_possible_target_poses_keep_the_arm_out_but_not_the_fingertips(setup):
+    scene, robot = setup
+    # Gripper centre at x 0.80 (ario.urdf): the palm spans x 0.71..0.77, the open fingers
+    # x 0.77..0.84 at y +-0.062. A 2 cm block at the left fingertip, and one in the palm.
+    q = horizontal_ik(robot.kinematics, np.array([0.80, 0.0, 1.04]))
+    at_fingertip = [(Box((0.02, 0.01, 0.12)), Pose2(0.825, 0.062, 0.0))]
+    in_palm = [(Box((0.02, 0.02, 0.12)), Pose2(0.75, 0.0, 0.0))]
+    T = T_world_base(Pose2(0, 0, 0))
+    assert CollisionWorld(robot, T, scene.workspace, at_fingertip, clearance_m=0.0).check(q)  # as an object: a collision
+    assert not CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.0, keep_out=at_fingertip).check(q)
+    assert CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.0, keep_out=in_palm).check(q)
+    assert not CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.0).check(q)
+    # A held bottle counts too: its 66 mm body in the gripper, against a block where it hangs.
+    held = (Cylinder(0.033, 0.22), np.eye(4))
+    under = [(Box((0.02, 0.02, 0.12)), Pose2(0.80, 0.0, 0.0))]
+    assert not CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.0, keep_out=under).check(q)
+    assert CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.0, keep_out=under, held=held).check(q)

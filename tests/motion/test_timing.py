@@ -80,3 +80,23 @@ def test_motion_times_same_seed_same_plan_json():
         timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, seed=5)
         outs.append(plan_scene(scene, PlanOptions(times="motion", seed=5), timer=timer, problem=problem).to_json(timing=False))
     assert outs[0] == outs[1]
+
+
+def test_motion_times_keep_the_arm_out_of_possible_target_poses(world):
+    from tamp.actions import GraspPlace
+    from tamp.geometry import Box, Pose2
+
+    scene, problem, _ = world
+    timer = _timers(scene, problem)["motion"]
+    objects = tuple(problem.objects())
+    grasp_place = GraspPlace(0, Pose2(0.68, 0.2, 0.0))  # bottle_1 (0.70, 0.08) to the left front
+
+    def feasible(r, hidden):
+        return timer.evaluate(r, grasp_place, objects, hidden) is not None
+
+    where_it_goes = ((Box((0.04, 0.04, 0.12)), Pose2(0.68, 0.2, 0.0)),)
+    in_front = ((Box((0.04, 0.02, 0.12)), Pose2(0.655, 0.08, 0.0)),)  # on the hand's way in
+    right_behind = ((Box((0.02, 0.02, 0.12)), Pose2(0.75, 0.08, 0.0)),)  # where only fingertips pass
+    for r in range(len(problem.robot_poses.poses)):
+        assert feasible(r, ()) and feasible(r, right_behind)
+        assert not feasible(r, where_it_goes) and not feasible(r, in_front)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tamp.geometry import Box, Cylinder, Pose2, footprint_contains
-from tamp.hidden import RevealState, bits_from_mask, footprint_offsets, possible_target_poses, reveal_band
+from tamp.hidden import RevealState, bits_from_mask, cell_boxes, footprint_offsets, possible_target_poses, reveal_band
 from tamp.world import Workspace
 
 from tests.conftest import SCENE_NAMES
@@ -104,3 +104,19 @@ def test_reveal_state_is_an_immutable_bitset():
     assert s2.newly_revealed(bits_from_mask(np.ones(10, dtype=bool))) == 7
     assert hash(s2) == hash(RevealState(bits, 10)) and s2 == RevealState(bits, 10)
     assert s2.union(bits_from_mask(~mask)).complete
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_cell_boxes_cover_exactly_the_hidden_cells(problems, seed):
+    problem = problems["h"]
+    ws = problem.scene.workspace
+    rng = np.random.default_rng(seed)
+    # Some of h's possible target poses: ragged regions, as after a few views.
+    cells = problem.hidden.cell_mask(rng.random(problem.hidden.n) < 0.3)
+    boxes = cell_boxes(cells, ws, 0.12)
+    covered = np.zeros(cells.shape, dtype=int)
+    for box, pose in boxes:
+        assert box.height_m == 0.12 and pose.yaw_deg == 0.0
+        covered += footprint_contains(box, pose, ws.cell_xy())  # cell centres inside the box
+    assert np.array_equal(covered, cells.astype(int))  # every hidden cell once, nothing else
+    assert len(boxes) < cells.sum() / 4  # merged, not one box per cell

@@ -199,7 +199,7 @@ def test_a_grasp_beyond_the_limits_reports_the_path_clearing_most_of_the_way(sce
         frontier = [e.child for n in frontier for e in gs.successors(n, 0.0, 0.0)]
         best = max([best] + [gs.progress(n) for n in frontier])
     node = gs.start()
-    for _, action, _ in plan.grasp_steps:
+    for _, action, _, _ in plan.grasp_steps:
         node = next(e.child for e in gs.successors(node, 0.0, 0.0) if e.action == action)
     assert gs.progress(node) == best > gs.progress(gs.start())
 
