@@ -86,7 +86,8 @@ class GraspSearch:
             return float(self.target + 1)
         if node.held >= 0:
             return 0.0  # mid-manipulation: not a place to stop
-        return float(self.target - min(self.blockers(r, node.poses) for r in range(self.n_poses)))
+        counts = [len(b) for b in (self._blocking(r, node.poses) for r in range(self.n_poses)) if b is not None]
+        return float(self.target - min(counts)) if counts else 0.0
 
     def objects(self, poses, skip: int = -1) -> list[tuple[Shape, Pose2]]:
         return [(s, p) for k, (s, p) in enumerate(zip(self.shapes, poses)) if k != skip]
@@ -112,12 +113,14 @@ class GraspSearch:
             hit = self._footprints.put(key, mask_bits(footprint_contains(shape, pose, self._cells, margin_m=margin_m)))
         return hit
 
-    def blockers(self, robot_pose: int, poses: tuple[Pose2, ...], held: int = -1) -> int:
-        return len(self._blocking(robot_pose, poses, held))
-
-    def _blocking(self, robot_pose: int, poses: tuple[Pose2, ...], held: int = -1) -> list[int]:
-        corridor = self._corridor(robot_pose, poses[self.target])[1]
-        return [k for k in range(self.target) if k != held and corridor & self._footprint_bits(self.shapes[k], poses[k])]
+    def _blocking(self, robot_pose: int, poses: tuple[Pose2, ...], held: int = -1) -> list[int] | None:
+        """The objects in the way of grasping the target from a robot pose (exactly what keeps
+        the final grasp from being generated: the reach checker's access); None when it cannot
+        be grasped from there whatever is moved."""
+        target = self.shapes[self.target], poses[self.target]
+        if not self._movable_from(robot_pose, *target):
+            return None
+        return [k for k in range(self.target) if k != held and self.reach.blocks(robot_pose, *target, self.shapes[k], poses[k])]
 
     def heuristic(self, node: GraspNode, g: float, elapsed_s: float) -> float:
         """(4.16), with the final grasp's own lower bound from each pose instead of T_mani,min, and
@@ -140,6 +143,8 @@ class GraspSearch:
         (objects move only when manipulated). Over every choice of those poses, the cheapest
         union; inf when some object in the way cannot be moved from anywhere."""
         blocking = self._blocking(robot_pose, poses, held)
+        if blocking is None:
+            return np.inf
         first = sum(self._manipulation_bound(self.shapes[k], poses[k]) for k in blocking)
         if not blocking:
             return first
