@@ -26,6 +26,11 @@ FINGER_LINKS = ("finger_left_link", "finger_right_link")
 STRADDLE_CONTACT_M = 0.005
 """How deep the palm may press into an object it grasps (contact, not collision), m: a 66 mm
 bottle centred between the fingers touches the palm face 3 mm deep (ario.urdf)."""
+KEEP_OUT_CONTACT_M = 0.001
+"""How deep the arm or a held object may touch where the target may still stand, m (no
+clearance there): those regions are whole 1 cm floor cells, which may reach the surface of the
+object beside them, so a grasped object drawn back from a possible pose right behind it would
+otherwise "collide" with it at the first step."""
 
 
 def pre_shaped_gap_m(shape: Shape, yaw_deg: float, approach_yaw_deg: float, clearance_m: float) -> float:
@@ -122,24 +127,27 @@ class CollisionWorld:
             joint = model.njoints - 1  # wrist roll carries the gripper
             T_joint_gripper = robot.model.frames[robot.gripper_frame].placement.homogeneous
             moving.append(gm.addGeometryObject(pin.GeometryObject("held", joint, robot.gripper_frame, pin.SE3(T_joint_gripper @ T_gripper_object), coal_shape(shape))))
+        margins = []  # each pair's security margin, in the order the pairs are added
         for a in moving:
             for b in obstacle_ids:
                 gm.addCollisionPair(pin.CollisionPair(a, b))
+                margins.append(clearance_m)
         for a in moving:
             if gm.geometryObjects[a].name.rsplit("_", 1)[0] not in FINGER_LINKS:
                 for b in keep_out_ids:
                     gm.addCollisionPair(pin.CollisionPair(a, b))
-        n_regular = len(gm.collisionPairs)
+                    margins.append(-KEEP_OUT_CONTACT_M)
         for a in arm_ids:
             if gm.geometryObjects[a].name.rsplit("_", 1)[0] not in FINGER_LINKS:
                 for b in straddled_ids:
                     gm.addCollisionPair(pin.CollisionPair(a, b))
+                    margins.append(-STRADDLE_CONTACT_M)
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
         guess = coal.GJKInitialGuess.CachedGuess if cached_gjk_guess else coal.GJKInitialGuess.DefaultGuess
-        for k, req in enumerate(self.geom_data.collisionRequests):
+        for req, margin in zip(self.geom_data.collisionRequests, margins):
             req.gjk_initial_guess = guess  # the successor of enable_cached_gjk_guess = False
-            req.security_margin = clearance_m if k < n_regular else -STRADDLE_CONTACT_M
+            req.security_margin = margin
         self.data = model.createData()
         self.checks = 0
 

@@ -77,3 +77,17 @@ def test_possible_target_poses_keep_the_arm_out_but_not_the_fingertips(setup):
     under = [(Box((0.02, 0.02, 0.12)), Pose2(0.80, 0.0, 0.0))]
     assert not CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.0, keep_out=under).check(q)
     assert CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.0, keep_out=under, held=held).check(q)
+
+
+def test_a_held_object_may_touch_a_possible_target_pose_but_not_enter_it(setup):
+    scene, robot = setup
+    q = horizontal_ik(robot.kinematics, np.array([0.70, 0.0, 1.06]))
+    held = (Cylinder(0.033, 0.22), np.eye(4))  # lifted 2 cm; its surface at x 0.733
+    T = T_world_base(Pose2(0, 0, 0))
+
+    def hits(near_face_x: float) -> bool:
+        box = [(Box((0.02, 0.02, 0.12)), Pose2(near_face_x + 0.01, 0.0, 0.0))]
+        return CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.005, keep_out=box, held=held).check(q)
+
+    assert not hits(0.7335)  # a cell touching the bottle: where it would be drawn back from
+    assert hits(0.729)  # 4 mm inside it
