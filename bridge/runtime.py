@@ -137,6 +137,8 @@ def _key(action):
         return ("push", action.obj, action.direction, round(action.angle_deg))
     if isinstance(action, (GraspPlace, Place)):
         return (action.kind, action.obj, round(action.place.x_m, 2), round(action.place.y_m, 2))
+    if isinstance(action, Move):
+        return (action.kind, action.to_pose)
     return (action.kind,)
 
 
@@ -233,6 +235,8 @@ class Runtime:
         """Where the base is in the world (relocalised): clouds are placed and arm motions planned from here."""
         self._token = None
         self._banned: set = set()
+        self._viewed: set = set()
+        """(robot pose, objects to the centimetre) of every view so far."""
         self._views = 0
         self._seen_since = 0
         """The first view whose empty space the world model still counts (`SEARCH_RESTARTS`)."""
@@ -348,6 +352,7 @@ class Runtime:
                     self._seen_since = self._views - 1
                     self.tracker.forget()
                     self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)
+                    self._viewed = {(self.current, _rounded([(o.shape, o.pose) for o in look.scene.objects]))}
                     self._event("every possible target pose is revealed but the target is not in view: "
                                 "forgetting what earlier views saw empty and searching again")
                     continue
@@ -414,23 +419,32 @@ class Runtime:
         # The candidate the robot drove to is where it stands (relocalisation moves it by millimetres).
         self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)  # from where it stood: it may face away from its candidate
         self._previous_points = look.points_world  # a resumed run relocalises against it
+        self._viewed.add((self.current, _rounded([(o.shape, o.pose) for o in look.scene.objects])))
         self._record_view(look)
+
+    def _revisits(self) -> set:
+        """Moves back to a pose that has seen the objects as they stand: its view is in the world
+        model already, so the move cannot reveal what the model's prediction says it would (that
+        prediction and the camera disagree there). Banned while searching, not while grasping."""
+        n = len(self.poses.poses)
+        return {(r, ("move", to), world) for to, world in self._viewed for r in range(n) if r != to}
 
     def _plan(self, scene: Scene, grasping: bool) -> Plan:
         t0 = time.perf_counter()
         target = scene.target.pose
+        banned = self._banned if grasping else self._banned | self._revisits()
         request = {"plan": self.report.plans, "view": self._views - 1, "seen_since_view": self._seen_since, "robot_pose": self.current, "grasping": grasping,
-                   "banned": banned_to_json(self._banned), "target": None if target is None else [target.x_m, target.y_m, target.yaw_deg]}
+                   "banned": banned_to_json(banned), "target": None if target is None else [target.x_m, target.y_m, target.yaw_deg]}
         self._record("/tamp/plan_request", "tamp.PlanRequest", request)  # first: a call that fails can be replayed
         poses = RobotPoses(self.poses.poses, self.current)
         where = ""
         if self.options.planner_via == "zenoh":
-            req = view_request(scene, poses, self.tracker.seen, grasping, self._banned, self.options, self.workspace)
+            req = view_request(scene, poses, self.tracker.seen, grasping, banned, self.options, self.workspace)
             reply = remote_plan(self.session, req.pop("scene"), req.pop("options"), timeout_s=2 * self.options.time_limit_s + 30.0, extra=req)
             where = f" by worker {reply.get('stats', {}).get('worker', '?')}"
             plan = plan_from_reply(reply, scene, grasping)
         else:
-            _, plan = plan_view(scene, poses, self.tracker.seen, grasping, self._banned, self.options, self.workspace)
+            _, plan = plan_view(scene, poses, self.tracker.seen, grasping, banned, self.options, self.workspace)
         text = plan.to_json(timing=False)
         self.session.put(self.keys.plan, text.encode())
         self._record("/tamp/plan", "tamp.Plan", text)

@@ -26,11 +26,12 @@ FINGER_LINKS = ("finger_left_link", "finger_right_link")
 STRADDLE_CONTACT_M = 0.005
 """How deep the palm may press into an object it grasps (contact, not collision), m: a 66 mm
 bottle centred between the fingers touches the palm face 3 mm deep (ario.urdf)."""
-KEEP_OUT_CONTACT_M = 0.001
-"""How deep the arm or a held object may touch where the target may still stand, m (no
-clearance there): those regions are whole 1 cm floor cells, which may reach the surface of the
-object beside them, so a grasped object drawn back from a possible pose right behind it would
-otherwise "collide" with it at the first step."""
+KEEP_OUT_CONTACT_M = 0.005
+"""How deep the arm or a held object may enter where the target may still stand, m (no
+clearance there): those regions are whole 1 cm floor cells, up to half a cell beyond the
+footprints of the poses they stand for, and may reach the surface of the object beside them;
+a grasped object drawn back from a possible pose right behind it (a joint-space segment, a few
+millimetres off the straight line) would otherwise "collide" with it."""
 
 
 def pre_shaped_gap_m(shape: Shape, yaw_deg: float, approach_yaw_deg: float, clearance_m: float) -> float:

@@ -27,7 +27,7 @@ from motion.base import BaseLimits, lower_bound_s as base_lower_bound_s, path_du
 from motion.collision import CollisionWorld, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
-from tamp.geometry import Pose2, Shape
+from tamp.geometry import Pose2, Shape, footprints_overlap
 from tamp.manipulation import ArmGeometry, back_board_shift_m, grasp_shift_m, squeeze
 from tamp.problem import build_problem
 from tamp.visibility import T_world_base
@@ -249,7 +249,8 @@ class MotionTimes:
         # planner's push contact is computed for.
         gap = 0.0 if isinstance(action, PushAside) else self.finger_gap_m(robot_pose, action, objects)
         for k, (name, q_a, q_b, world_key, free_space) in enumerate(script):
-            world = self._world(robot_pose, *world_key, finger_gap_m=gap, keep_out=hidden)
+            keep_out = self._turned_clear(robot_pose, action, objects, hidden) if hidden and name == "retreat with object" else hidden
+            world = self._world(robot_pose, *world_key, finger_gap_m=gap, keep_out=keep_out)
             part = "grasp" if name in GRASP_MOTIONS and not isinstance(action, PushAside) else "rest"
             if free_space:
                 path = plan_joint_path(world.check, q_a, q_b, self.arm_limits, seed + k, self.plan_timeout_s, self.planner, self.check_step_rad * 2,
@@ -262,6 +263,15 @@ class MotionTimes:
                 path = [q_a, q_b]
             out.append((name, [np.asarray(q, dtype=float) for q in path], world))
         return out, None
+
+    def _turned_clear(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects) -> Objects:
+        """The possible target poses a grasped object is drawn back past: not those its own
+        footprint covers, as it stands or as the closing fingers turn it (3.5.1; the thesis's
+        model, like the planner's corridor, does not count a target touched by that turn)."""
+        shape, pose = objects[action.obj]
+        approach = math.degrees(self._approach_yaw_rad(robot_pose, pose))
+        turned = Pose2(pose.x_m, pose.y_m, approach + squeeze(shape, pose.yaw_deg - approach))
+        return tuple((box, p) for box, p in hidden if not (footprints_overlap(shape, pose, box, p) or footprints_overlap(shape, turned, box, p)))
 
     def _ik_failure(self, robot_pose: int, action: Action, objects: Objects) -> str:
         if isinstance(action, (PushAside, Place)):

@@ -60,7 +60,7 @@ def plan_scene(
     names = [o.id for o in scene.objects]
     actions = _planned(result.edges, search, names, timer)
     partial = () if result.success else _planned(result.partial, search, names, timer)
-    steps = _steps(result.edges if result.success else result.partial, search.start(), search.objects, lambda n: search.hidden_boxes(n.revealed))
+    steps = _steps(result.edges if result.success else result.partial, search.start(), search.objects, search.hidden_boxes)
     stats = {
         "planning_time_s": result.stats.planning_time_s,
         "nodes_expanded": result.stats.expanded,
@@ -141,7 +141,7 @@ def _planned(edges: list[Edge], search: ObjectSearch, names: list[str], timer: A
     for e in edges:
         total += e.time_s
         a = _describe(e.action, node.robot_pose, node.poses, names, e.time_s, e.revealed / n if n else 0.0, total)
-        motions = timer.motions(node.robot_pose, e.action, tuple(search.objects(node.poses)), search.hidden_boxes(node.revealed))
+        motions = timer.motions(node.robot_pose, e.action, tuple(search.objects(node.poses)), search.hidden_boxes(node))
         out.append(dataclasses.replace(a, motions=motions) if motions else a)
         node = e.child
     return tuple(out)

@@ -129,7 +129,7 @@ class ObjectSearch:
     def successors(self, node: Node, g: float, elapsed_s: float) -> Iterator[Edge[Node]]:
         objects = tuple(self.objects(node.poses))
         lazy = self.timer.lazy
-        hidden = () if lazy else self.hidden_boxes(node.revealed)
+        hidden = () if lazy else self.hidden_boxes(node)
         for action, child in self.actions(node):
             t = self.timer.lower_bound_s(node.robot_pose, action, objects) if lazy else self.timer.time_s(node.robot_pose, action, objects, hidden)
             if t is None:
@@ -138,7 +138,7 @@ class ObjectSearch:
             yield Edge(action, child, delta / self.n_ht * (elapsed_s + t), t, delta, exact=not lazy)
 
     def refine(self, parent: Node, edge: Edge[Node], g: float, elapsed_s: float) -> Edge[Node] | None:
-        t = self.timer.time_s(parent.robot_pose, edge.action, tuple(self.objects(parent.poses)), self.hidden_boxes(parent.revealed))
+        t = self.timer.time_s(parent.robot_pose, edge.action, tuple(self.objects(parent.poses)), self.hidden_boxes(parent))
         if t is None:
             return None
         return Edge(edge.action, edge.child, edge.revealed / self.n_ht * (elapsed_s + t), t, edge.revealed)
@@ -166,12 +166,18 @@ class ObjectSearch:
             self._hidden_cells_cache.put(revealed, hit)
         return hit
 
-    def hidden_boxes(self, revealed: int) -> tuple:
-        """The still-possible target poses as upright boxes, for the motion layer to keep out of."""
-        hit = self._hidden_boxes_cache.get(revealed)
+    def hidden_boxes(self, node: Node) -> tuple:
+        """The still-possible target poses at a node as upright boxes, for the motion layer to keep
+        out of; not where an object stands (a perceived hull may reach into space no view saw,
+        and the target cannot stand inside it)."""
+        key = (node.revealed, node.poses)
+        hit = self._hidden_boxes_cache.get(key)
         if hit is None:
             scene = self.problem.scene
-            hit = self._hidden_boxes_cache.put(revealed, cell_boxes(self.hidden_cells(revealed), scene.workspace, scene.target.shape.height_m))
+            cells = self.hidden_cells(node.revealed).copy()
+            for shape, pose in self.objects(node.poses):
+                cells &= ~self._footprint_cells(shape, pose)
+            hit = self._hidden_boxes_cache.put(key, cell_boxes(cells, scene.workspace, scene.target.shape.height_m))
         return hit
 
     def access(self, robot_pose: int, poses: tuple[Pose2, ...], j: int, revealed: int) -> int:

@@ -72,3 +72,29 @@ def test_a_grasp_that_fails_with_the_shelf_empty_is_banned_whatever_stands_aroun
     # Elsewhere in the shelf it is.
     free = ((bottle, Pose2(0.70, 0.0, 0.0)),) + world[1:]
     assert timer.time_s(0, GraspPlace(0, grasp.place), free) is not None
+
+
+def test_a_pose_that_has_seen_the_objects_as_they_stand_is_not_driven_back_to(at_pose_0):
+    import numpy as np
+
+    from bridge.runtime import plan_view
+    from tamp.world import RobotPoses
+
+    scene, problem, runtime = at_pose_0
+    objects = tuple(problem.objects())
+    fixed = fixed_times(scene.robot)
+    # The plan from pose 0 on g starts by driving to another pose to look (nothing seen empty yet).
+    seen = np.zeros(scene.workspace.shape, dtype=bool)
+    start = RobotPoses(problem.robot_poses.poses, 0)
+    first = plan_view(scene, start, seen, False, set(), RuntimeOptions(time_limit_s=20.0), scene.workspace)[1].steps[0][1]
+    assert isinstance(first, Move)
+    # Once that pose has seen these objects (its view is in the model), moving there is banned
+    # while searching; with one object moved it is not.
+    runtime._viewed.add((first.to_pose, tuple((round(p.x_m, 2), round(p.y_m, 2)) for _, p in objects)))
+    banned = runtime._revisits()
+    timer = _Excluding(fixed, banned)
+    assert timer.time_s(0, first, objects) is None
+    moved = objects[:1] + ((objects[1][0], Pose2(0.68, -0.2, 0.0)),) + objects[2:]
+    assert timer.time_s(0, first, moved) is not None
+    plan = plan_view(scene, start, seen, False, banned, RuntimeOptions(time_limit_s=20.0), scene.workspace)[1]
+    assert plan.steps and plan.steps[0][1] != first
