@@ -60,7 +60,11 @@ def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int 
             truth = _truth(session)
     finally:
         proc.terminate()
-        proc.wait(10)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()  # a driver that does not stop when asked must not end the benchmark
+            proc.wait(10)
         if recording is not None:
             recording.close()
     return {"scene": scene.name, "trial": trial, "success": r.success, "reason": r.reason, "found_s": r.found_s, "grasped_s": r.grasped_s,

@@ -115,10 +115,18 @@ class _Excluding:
 
     def __init__(self, inner, banned: set) -> None:
         self.inner, self.banned = inner, banned
+        # Moves are banned where a view saw the objects as they stand: perception re-estimates
+        # them by millimetres from view to view, so they match within REVISIT_TOLERANCE_M.
+        self.moves: dict = {}
+        for r, key, world in banned:
+            if key[0] == "move":
+                self.moves.setdefault((r, key), []).append(world)
 
     def time_s(self, robot_pose, action, objects=(), hidden=()):
         world = _rounded(objects)
         if (robot_pose, _key(action), world) in self.banned:
+            return None
+        if isinstance(action, Move) and any(_close(world, seen) for seen in self.moves.get((robot_pose, _key(action)), ())):
             return None
         if isinstance(action, GraspPlace) and (robot_pose, ("grasp", action.obj), world) in self.banned:
             return None  # the object cannot be grasped from here, wherever it would go
@@ -129,6 +137,15 @@ class _Excluding:
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
+
+
+REVISIT_TOLERANCE_M = 0.02
+"""How far apart two estimates of the same objects may be and still be the same arrangement, m
+(as the runtime's check of a prediction)."""
+
+
+def _close(world: tuple, other: tuple) -> bool:
+    return len(world) == len(other) and all(abs(a - b) <= REVISIT_TOLERANCE_M + 1e-9 for p, q in zip(world, other) for a, b in zip(p, q))
 
 
 def _key(action):

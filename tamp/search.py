@@ -10,6 +10,7 @@ through an `on_expand` callback and never prints.
 from __future__ import annotations
 
 import heapq
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Generic, Hashable, Iterable, Protocol, TypeVar
@@ -132,8 +133,9 @@ def astar(
     best_rank: dict[S, float] = {start: problem.rank(start, 0.0, 0.0)}
     closed: set[S] = set()
     h0 = problem.heuristic(start, 0.0, 0.0)
-    # (f, -depth, insertion id): ties go to deeper nodes, then to the first generated.
-    heap: list[tuple[float, int, int]] = [(h0, 0, 0)]
+    # (f, -depth, insertion id): ties go to deeper nodes, then to the first generated. A node
+    # whose heuristic is infinite has no way to the goal: it is not queued.
+    heap: list[tuple[float, int, int]] = [(h0, 0, 0)] if math.isfinite(h0) else []
     stats.generated = 1
     while heap:
         f, _, rid = heapq.heappop(heap)
@@ -156,7 +158,9 @@ def astar(
                 continue
             best_rank[state] = rank
             records.append(_Record(state, g, t, rec.depth, rec.parent, edge))
-            heapq.heappush(heap, (g + problem.heuristic(state, g, t), -rec.depth, len(records) - 1))
+            h = problem.heuristic(state, g, t)
+            if math.isfinite(h):
+                heapq.heappush(heap, (g + h, -rec.depth, len(records) - 1))
             continue
         closed.add(state)
         if progress is not None:
@@ -195,7 +199,9 @@ def astar(
                 best_rank[child] = rank
             records.append(_Record(child, g, t, rec.depth + 1, rid, edge))
             stats.generated += 1
-            heapq.heappush(heap, (g + problem.heuristic(child, g, t), -(rec.depth + 1), len(records) - 1))
+            h = problem.heuristic(child, g, t)
+            if math.isfinite(h):
+                heapq.heappush(heap, (g + h, -(rec.depth + 1), len(records) - 1))
     stats.planning_time_s = clock() - t0
     return failed(f"no action sequence of at most {limits.max_depth} actions reaches the goal")
 

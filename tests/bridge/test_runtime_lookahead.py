@@ -94,6 +94,9 @@ def test_a_pose_that_has_seen_the_objects_as_they_stand_is_not_driven_back_to(at
     banned = runtime._revisits()
     timer = _Excluding(fixed, banned)
     assert timer.time_s(0, first, objects) is None
+    # Perception's next estimate of the same objects, a few millimetres off: the same arrangement.
+    jittered = tuple((shape, Pose2(p.x_m + 0.006, p.y_m - 0.004, p.yaw_deg)) for shape, p in objects)
+    assert timer.time_s(0, first, jittered) is None
     moved = objects[:1] + ((objects[1][0], Pose2(0.68, -0.2, 0.0)),) + objects[2:]
     assert timer.time_s(0, first, moved) is not None
     plan = plan_view(scene, start, seen, False, banned, RuntimeOptions(time_limit_s=20.0), scene.workspace)[1]

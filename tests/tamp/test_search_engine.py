@@ -88,3 +88,24 @@ def test_a_failed_search_returns_its_most_progressing_path():
     assert [e.action for e in astar(Progressing(), Limits(max_depth=1)).partial] == ["s->a"]
     # Without a progress measure there is no partial path.
     assert astar(Graph(), Limits(max_depth=1)).partial == []
+
+
+class DeadEnds(Graph):
+    """The heuristic knows b is a dead end (inf): the search never expands it."""
+
+    dead: frozenset = frozenset({"b"})
+
+    def heuristic(self, state, g, elapsed_s):
+        return float("inf") if state in self.dead else 0.0
+
+
+def test_a_node_with_an_infinite_heuristic_is_never_expanded():
+    events = []
+    result = astar(DeadEnds(lazy_extra=0.5), on_expand=events.append)
+    # s->a->c is infeasible and b is dead: nothing else reaches g.
+    assert not result.success and "no action sequence" in result.reason
+    assert [e.node for e in events] == ["s", "a"]
+    dead_start = DeadEnds()
+    dead_start.dead = frozenset({"s"})
+    result = astar(dead_start, on_expand=events.append)
+    assert not result.success and result.stats.expanded == 0
