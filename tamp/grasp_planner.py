@@ -57,13 +57,13 @@ class GraspSearch:
 
     def graspable_somewhere(self, target_pose: Pose2) -> bool:
         """Whether some robot pose could grasp the target with every other object out of the way."""
-        for r in range(self.n_poses):
-            robot = self.search.problem.robot_poses.poses[r]
-            if self.arm.grasp(robot, self.shapes[self.target], target_pose) is None:
-                continue
-            if self.reach.access(r, self.shapes[self.target], target_pose, [], self._none) == MANIPULABLE:
-                return True
-        return False
+        return any(self._graspable_from(r, target_pose) for r in range(self.n_poses))
+
+    def _graspable_from(self, robot_pose: int, target_pose: Pose2) -> bool:
+        """Whether the target could be grasped from a robot pose with every other object gone."""
+        robot = self.search.problem.robot_poses.poses[robot_pose]
+        shape = self.shapes[self.target]
+        return self.arm.grasp(robot, shape, target_pose) is not None and self._movable_from(robot_pose, shape, target_pose)
 
     def with_start(self, node: GraspNode) -> "GraspSearch":
         self._start = node
@@ -118,7 +118,7 @@ class GraspSearch:
         the final grasp from being generated: the reach checker's access); None when it cannot
         be grasped from there whatever is moved."""
         target = self.shapes[self.target], poses[self.target]
-        if not self._movable_from(robot_pose, *target):
+        if not self._graspable_from(robot_pose, poses[self.target]):
             return None
         return [k for k in range(self.target) if k != held and self.reach.blocks(robot_pose, *target, self.shapes[k], poses[k])]
 
