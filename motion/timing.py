@@ -28,7 +28,7 @@ from motion.collision import CollisionWorld, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.geometry import Pose2, Shape, footprints_overlap
-from tamp.manipulation import ArmGeometry, back_board_shift_m, grasp_shift_m, squeeze
+from tamp.manipulation import ArmGeometry, back_board_shift_m, squeeze
 from tamp.problem import build_problem
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
@@ -402,14 +402,14 @@ class MotionTimes:
 
     def _grasp_shift(self, robot_pose: int, shape: Shape, pose: Pose2) -> tuple[np.ndarray, float]:
         """The approach direction (world x-y) and how far the gripper centre stops short of the
-        object's centre along it: so the palm only touches an object deeper than the fingers'
-        middle, and near the back board so the fingertips keep the clearance from it. The fingers
-        still close around the object."""
+        object's centre along it (`ArmGeometry.grasp_shift_m`: the palm stops at a deep object's
+        near face, the fingertips inside any object's far side), and near the back board so the
+        fingertips keep the clearance from it. The fingers still close around the object."""
         T_world = T_world_base(self.robot_poses[robot_pose])
         s = (T_world @ np.array([*self.robot.kinematics.shoulder_xyz_m[:2], 0.0, 1.0]))[:2]
         u = (np.array([pose.x_m, pose.y_m]) - s) / np.linalg.norm(np.array([pose.x_m, pose.y_m]) - s)
         rel = pose.yaw_deg - math.degrees(math.atan2(u[1], u[0]))
-        shift = grasp_shift_m(shape, rel, self.hand.palm_behind_m)
+        shift = self.hand.grasp_shift_m(shape, rel)
         return u, max(shift, back_board_shift_m(pose.x_m, float(u[0]), self.workspace.max_m[0], self.clearance_m, self.hand.fingertip_reach_m))
 
     def _held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:

@@ -235,8 +235,8 @@ class CorridorReach:
         """The approach corridor's floor cells, or None if it crosses a board.
 
         A grasp reaches in until the fingertips are `fingertip_reach_m` past the grasp point (which
-        stops short of a deep object's centre, `ArmGeometry.grasp_shift_m`), as the motion layer's
-        grasp does; a push only reaches the object's side (`to_far_side=False`). With
+        stops short of the object's centre, `ArmGeometry.grasp_shift_m`, so the fingertips end
+        inside its far side), as the motion layer's grasp does; a push only reaches the object's side (`to_far_side=False`). With
         `past_far_side=False` the corridor stops at the object's far side: where the fingertips
         pass it, only a possible target pose touching the object could be hit, and the thesis's
         model (4.2.4) does not count that.
@@ -257,9 +257,14 @@ class CorridorReach:
             shift = max(self.arm.grasp_shift_m(shape, rel),
                         back_board_shift_m(pose.x_m, ux, self.workspace.max_m[0], self.clearance_m, self.arm.fingertip_reach_m))
         far = self.arm.fingertip_reach_m - shift if to_far_side else 0.0
-        # The whole width up to the object's far side; past it only the two fingers reach on.
+        # The whole width up to the fingertips or the object's far side; past it only the two
+        # fingers could reach on.
         far_side = depth_along(shape, rel)[1]
         polys = [self.arm.corridor(robot, pose.x_m, pose.y_m, min(far, far_side), half, self.workspace.min_m[0])]
+        if to_far_side and past_far_side and far < far_side:
+            # The fingertips stop inside the object; it is drawn back through its own width, which
+            # only a possible target pose touching it could meet (not counted, as above).
+            polys.append(self.arm.corridor(robot, pose.x_m, pose.y_m, far_side, width_across(shape, rel) / 2 + self.clearance_m, self.workspace.min_m[0]))
         if past_far_side and far > far_side:
             inner = max(0.0, half - self.arm.finger_thickness_m)
             polys += [self.arm.band(robot, pose.x_m, pose.y_m, (far_side, far), across) for across in ((inner, half + self.workspace.voxel_m / 2), (-half - self.workspace.voxel_m / 2, -inner))]

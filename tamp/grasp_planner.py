@@ -35,8 +35,13 @@ class GraspNode:
 class GraspSearch:
     """The grasp problem for `tamp.search.astar`; reuses the search problem's action generators."""
 
-    def __init__(self, search: ObjectSearch, target_shape: Shape, timer: ActionTimer, reach: ReachChecker, arm: ArmGeometry, sampling: bool = True) -> None:
+    def __init__(self, search: ObjectSearch, target_shape: Shape, timer: ActionTimer, reach: ReachChecker, arm: ArmGeometry, sampling: bool = True,
+                 clear_only: bool = False) -> None:
         self.search = search
+        self.clear_only = clear_only
+        """For when the model proves no grasp (an object in the target's way is stuck: movable from
+        nowhere, e.g. one seen in part that looks too thin to hold): the goal is then the cheapest
+        way to clear all else from the target's way, for an executive to act and look again."""
         self.timer = timer
         self.reach = reach
         self.arm = arm
@@ -69,12 +74,24 @@ class GraspSearch:
         self._start = node
         return self
 
+    def clearing(self) -> "GraspSearch":
+        """The same problem in `clear_only` mode, from the same start."""
+        gs = GraspSearch(self.search, self.shapes[self.target], self.timer, self.reach, self.arm, self.sampling, clear_only=True)
+        return gs.with_start(self.start())
+
     def start(self) -> GraspNode:
         assert self._start is not None
         return self._start
 
     def is_goal(self, node: GraspNode) -> bool:
+        if self.clear_only:
+            return node.held < 0 and any(b is not None and all(self._stuck(node.poses, k) for k in b)
+                                         for b in (self._blocking(r, node.poses) for r in range(self.n_poses)))
         return node.done
+
+    def _stuck(self, poses: tuple[Pose2, ...], k: int) -> bool:
+        """Whether object k cannot be moved from any robot pose, whatever else is moved."""
+        return all(self._in_the_way(r, poses, k, -1) is None for r in range(self.n_poses))
 
     def rank(self, node: GraspNode, g: float, elapsed_s: float) -> float:
         return g
@@ -133,7 +150,8 @@ class GraspSearch:
         best = np.inf
         for r in range(self.n_poses):
             move = 0.0 if r == node.robot_pose else self.timer.lower_bound_s(node.robot_pose, Move(r), objects)
-            grasp = max(t_mani, self._grasp_bound(r, node.poses[self.target], objects))
+            # With `clear_only` the goal is the way cleared, not the grasp.
+            grasp = 0.0 if self.clear_only else max(t_mani, self._grasp_bound(r, node.poses[self.target], objects))
             best = min(best, self._clearing_bound(r, node.poses, node.held) + grasp + move)
         return float(best + extra)
 
@@ -141,10 +159,13 @@ class GraspSearch:
         """The least time to clear the target's way from a robot pose: every object in it must be
         moved, and before that whatever stands in its own way from the pose it is moved from
         (objects move only when manipulated). Over every choice of those poses, the cheapest
-        union; inf when some object in the way cannot be moved from anywhere."""
+        union; inf when some object in the way cannot be moved from anywhere (with `clear_only`
+        such a stuck object is left where it is and not counted)."""
         blocking = self._blocking(robot_pose, poses, held)
         if blocking is None:
             return np.inf
+        if self.clear_only:
+            blocking = [k for k in blocking if not self._stuck(poses, k)]
         first = sum(self._manipulation_bound(self.shapes[k], poses[k]) for k in blocking)
         if not blocking:
             return first

@@ -60,12 +60,28 @@ def squeeze(shape: Shape, rel_yaw_deg: float, step_deg: float = 1.0) -> float:
     return yaw
 
 
-def grasp_shift_m(shape: Shape, rel_yaw_deg: float, palm_behind_m: float) -> float:
-    """How far short of the object's centre the grasp point stops along the approach: a deep
-    object stops the palm (`palm_behind_m` behind the grasp point) at its near face, within
-    PALM_CONTACT_M; the fingers still close around it."""
-    near = -depth_along(shape, rel_yaw_deg)[0]
-    return max(0.0, near - palm_behind_m - PALM_CONTACT_M)
+def grasp_shift_m(shape: Shape, rel_yaw_deg: float, palm_behind_m: float, fingertip_reach_m: float) -> float:
+    """How far short of the object's centre the grasp point stops along the approach.
+
+    A deep object stops the palm (`palm_behind_m` behind the grasp point) at its near face,
+    within PALM_CONTACT_M. Any object stops the fingertips (`fingertip_reach_m` past the grasp
+    point) FINGERTIP_INSET_M inside its far side, so what stands right behind it is never
+    touched (a bottle in front of the target is graspable), as long as the grasp point stays
+    HOLD_DEPTH_M inside the near face. The fingers still close across the object's centre.
+    """
+    near, far = -depth_along(shape, rel_yaw_deg)[0], depth_along(shape, rel_yaw_deg)[1]
+    palm = near - palm_behind_m - PALM_CONTACT_M
+    shallow = min(fingertip_reach_m + FINGERTIP_INSET_M - far, near - HOLD_DEPTH_M)
+    return max(0.0, palm, shallow)
+
+
+FINGERTIP_INSET_M = 0.01
+"""How far inside an object's far side a grasp's fingertips stop, m: a neighbour touching it
+stays beyond the collision clearance."""
+
+HOLD_DEPTH_M = 0.015
+"""How far inside an object's near face the grasp point (where the fingers close) stays at
+least, m: margin for the object's pose error, so the fingers do close on it."""
 
 
 BACK_BOARD_SLACK_M = 0.005
@@ -151,7 +167,7 @@ class ArmGeometry:
 
     def grasp_shift_m(self, shape: Shape, rel_yaw_deg: float) -> float:
         """`grasp_shift_m` for this gripper."""
-        return grasp_shift_m(shape, rel_yaw_deg, self.palm_behind_m)
+        return grasp_shift_m(shape, rel_yaw_deg, self.palm_behind_m, self.fingertip_reach_m)
 
     def hand_footprint(self, x_m: float, y_m: float, yaw_rad: float) -> tuple[tuple[Box, Pose2], ...]:
         """The closed hand on the floor with its centre (the grasp point) at (x, y), pointing at

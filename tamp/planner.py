@@ -23,6 +23,10 @@ from tamp.world import RobotSpec, Scene
 
 PLANNERS = ("proposed", "greedy", "astar")
 
+CLEARING_TIME_SHARE = 0.25
+"""Share of the planning time limit a grasp problem the model proves dead gets to find what can
+be cleared of the target's way (its best partial path)."""
+
 
 @dataclass(frozen=True)
 class PlanOptions:
@@ -187,6 +191,11 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
     gs = GraspSearch(search, scene.target.shape, timer, reach, arm, sampling).with_start(GraspNode(node.robot_pose, poses, held))
     if gs.graspable_somewhere(scene.target.pose):
         result = astar(gs, limits)
+        if not result.success and not result.partial and result.reason.startswith("no action sequence"):
+            # The model proves no grasp (an object in the way is stuck): clear all else from the
+            # target's way, so an executive acts, looks again and plans with what it then sees.
+            clearing = astar(gs.clearing(), dataclasses.replace(limits, time_limit_s=limits.time_limit_s * CLEARING_TIME_SHARE))
+            result = dataclasses.replace(result, partial=clearing.edges)
     else:
         result = SearchResult([], False, "the target cannot be grasped from any robot pose, even with the shelf cleared")
     names = [o.id for o in scene.objects] + ["target"]

@@ -36,11 +36,12 @@ def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_execut
     scene, problem, runtime = at_pose_0
     objects = tuple(problem.objects())
     bottle = objects[1][0]
-    # bottle_2 goes to the right front, then bottle_1 beside it: 17 mm between the two
+    # bottle_2 goes to the right front, then bottle_1 beside it: 14 mm between the two
     # bottles, where the open fingers do not fit (the fingers' 15 mm and the 5 mm clearance).
     first = GraspPlace(1, Pose2(0.737, -0.2, 0.0))
     after_first = objects[:1] + ((bottle, first.place),) + objects[2:]
-    tight = GraspPlace(0, Pose2(0.68, -0.14, 0.0))
+    tight = GraspPlace(0, Pose2(0.71, -0.125, 0.0))
+    assert runtime.timer.arm_plan(0, tight, objects[:1] + ((bottle, Pose2(0.92, 0.2, 0.0)),) + objects[2:])[1] is None  # bottle_2 elsewhere
     roomy = GraspPlace(0, Pose2(0.68, 0.14, 0.0))
     assert runtime.timer.arm_plan(0, first, objects)[1] is None
     assert runtime._feasible_ahead([(0, first, objects, ()), (0, roomy, after_first, ()), (0, Move(1), after_first, ())])

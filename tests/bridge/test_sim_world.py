@@ -192,6 +192,26 @@ def test_every_grasp_the_motion_layer_accepts_on_scene_g_runs_collision_free_in_
     assert held > 0
 
 
+def test_a_bottle_right_in_front_of_another_is_grasped_and_placed_without_touching_it():
+    # Its fingertips stop inside the grasped bottle (`ArmGeometry.grasp_shift_m`): the bottle 1 cm
+    # behind is not touched, and the fingers still close on the grasped one.
+    scene, problem, world, timer, search = _setup("a")
+    bottle = scene.objects[0].shape
+    r = problem.robot_poses.start
+    front = Pose2(0.76, 0.0, 0.0)
+    yaw = math.radians(search.arm.approach_yaw_deg(problem.robot_poses.poses[r], front.x_m, front.y_m))
+    d = 2 * bottle.radius_m + 0.01
+    behind = canonical_pose(front.x_m + d * math.cos(yaw), front.y_m + d * math.sin(yaw), 0.0)
+    world.objects = {"front": (bottle, front), "behind": (bottle, behind), "target": world.objects["target"]}
+    action = GraspPlace(0, Pose2(0.70, -0.18, 0.0))
+    objects = ((bottle, front), (bottle, behind))
+    assert _run(world, timer, r, action, objects, scene.robot.gripper.spread_max_m, 0.0)
+    assert world.collisions == []
+    assert world.objects["behind"] == (bottle, behind)
+    placed = world.objects["front"][1]
+    assert math.hypot(placed.x_m - 0.70, placed.y_m + 0.18) < 0.005
+
+
 def test_the_wrist_camera_sees_the_object_ahead_at_the_pre_grasp():
     scene, problem, world, timer, search = _setup("a")
     start = search.start()

@@ -79,5 +79,36 @@ def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(scene_and_re
             admitted_but_refused += paths is None
     assert free > 200
     # The grid samples the corridor at cell centres: a sliver thinner than a cell may slip through
-    # (a corridor ending at the grasped object's far side, as before, admitted 5, 5 and 15 here).
+    # (2, 0 and 2 here since grasps stop their fingertips inside the object; 5, 5 and 15 before).
     assert admitted_but_refused <= 3
+
+
+@pytest.mark.parametrize("robot_pose", [0, 1, 2])
+def test_a_bottle_right_in_front_of_another_is_grasped_without_touching_it(scene_and_reach, robot_pose):
+    # The neighbour stands 1 cm behind the grasped bottle along the approach. The fingertips stop
+    # inside the grasped bottle's far side, so the corridor admits the grasp and the motion layer
+    # makes it; at the grasp they are within the bottle (by forward kinematics).
+    import math
+
+    from tamp.visibility import T_world_base
+    from motion.timing import MotionTimes
+    from tamp.actions import CorridorReach, GraspTarget
+    from tamp.manipulation import ArmGeometry
+    scene, problem, _ = scene_and_reach
+    poses, ws = problem.robot_poses.poses, scene.workspace
+    arm = ArmGeometry.from_spec(scene.robot)
+    corridor = CorridorReach(ws, arm, poses)
+    timer = MotionTimes.from_spec(scene.robot, poses, ws, 0)
+    bottle, grasped = Cylinder(0.033, 0.22), Pose2(0.76, 0.0, 0.0)
+    yaw = math.radians(arm.approach_yaw_deg(poses[robot_pose], grasped.x_m, grasped.y_m))
+    d = 2 * bottle.radius_m + 0.01
+    behind = Pose2(round(grasped.x_m + d * math.cos(yaw), 4), round(grasped.y_m + d * math.sin(yaw), 4), 0.0)
+    none = np.zeros(ws.shape[:2], dtype=bool)
+    assert corridor.access(robot_pose, bottle, grasped, [(bottle, behind)], none) == MANIPULABLE
+    paths, failed = timer.arm_plan(robot_pose, GraspTarget(), ((bottle, behind), (bottle, grasped)))
+    assert failed is None
+    q_grasp = next(path[-1] for name, path, _ in paths if name == "approach")
+    T = T_world_base(poses[robot_pose]) @ timer.robot.forward(q_grasp)
+    tip = T[:3, 3] + arm.fingertip_reach_m * T[:3, 0]
+    assert math.hypot(tip[0] - grasped.x_m, tip[1] - grasped.y_m) < bottle.radius_m - 0.009
+    assert math.hypot(T[0, 3] - grasped.x_m, T[1, 3] - grasped.y_m) < bottle.radius_m - 0.014  # the fingers close on it

@@ -37,6 +37,23 @@ def test_cylinders_never_turn():
     assert squeeze(Cylinder(0.03, 0.1), 37.0) == 37.0
 
 
+@pytest.mark.parametrize("shape,rel_yaw_deg,shift_m", [
+    # A bottle (r 3.3 cm): fingertips 4 cm past the grasp point end 1 cm inside its far side when
+    # the grasp point stops 4 + 1 - 3.3 = 1.7 cm short of its centre (1.6 cm inside the near face).
+    (Cylinder(0.033, 0.22), 0.0, 0.017),
+    # A box 12 cm deep: the palm (3 cm behind the grasp point) stops at its near face, within
+    # 3 mm: 6 - 3 - 0.3 = 2.7 cm short. The fingertips end well inside it anyway.
+    (Box((0.12, 0.05, 0.2)), 0.0, 0.027),
+    # A box 2.5 cm deep: the fingertips would stop 1 cm inside only with the grasp point in front
+    # of it; it stays 1.5 cm inside the near face instead: none (1.25 - 1.5 < 0).
+    (Box((0.025, 0.05, 0.2)), 0.0, 0.0),
+    # A box 4 cm deep turned a quarter turn is 5 cm deep: min(4 + 1 - 2.5, 2.5 - 1.5) = 1 cm.
+    (Box((0.04, 0.05, 0.2)), 90.0, 0.01),
+])
+def test_a_grasp_stops_its_fingertips_inside_the_object(shape, rel_yaw_deg, shift_m):
+    assert ARM.grasp_shift_m(shape, rel_yaw_deg) == pytest.approx(shift_m, abs=1e-9)
+
+
 def test_large_box_grasps_from_the_side_only():
     box = Box((0.08, 0.22, 0.25))
     assert ARM.is_large(box) and not ARM.is_large(Cylinder(0.033, 0.22))

@@ -235,3 +235,42 @@ def test_the_grasp_heuristic_counts_what_stands_in_the_way_of_the_way_and_stays_
     for e in optimum.edges:
         assert gs.heuristic(node, 0.0, 0.0) <= to_go + 1e-9
         node, to_go = e.child, to_go - e.cost
+
+
+def test_a_grasp_the_model_proves_impossible_clears_all_else_from_the_target_s_way(scene_paths):
+    from tamp.grasp_planner import GraspNode, GraspSearch
+    from tamp.planner import plan_grasp
+
+    # a, and a card 1.2 cm thin right in front of the target: narrower than the gripper holds
+    # (2 cm) and too small to push, it can be moved from nowhere, so no grasp exists in this model.
+    # (In a run such a sliver is mostly an object seen in part.) The plan's partial path clears all
+    # else from the target's way, for an executive to act and look again.
+    data = yaml.safe_load(scene_paths["a"].read_text())
+    data["objects"].append({"id": "card", "shape": {"type": "box", "size": [0.06, 0.012, 0.15]}, "pose": [0.85, -0.03, 0.0]})
+    scene = scene_from_dict(data, scene_paths["a"])
+    plan = plan_grasp(scene, PlanOptions("proposed", "fixed", 60.0, 20, 0))
+    assert not plan.grasp["success"] and plan.grasp["reason"].startswith("no action sequence")
+    partial = plan.grasp["best_partial"]
+    assert partial and {a["object"] for a in partial} <= {"bottle_1", "bottle_2", "bottle_3"}
+    # Followed, it leaves only the card in the way from some robot pose, at the least cost: the
+    # same as a uniform-cost search (heuristic 0) over the same problem finds.
+    problem = build_problem(scene)
+    arm = ArmGeometry.from_spec(scene.robot)
+    timer, reach = fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
+    search = ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=PlanOptions().placement_step_m))
+    start = GraspNode(problem.robot_poses.start, tuple(o.pose for o in scene.objects) + (scene.target.pose,))
+    clearing = GraspSearch(search, scene.target.shape, timer, reach, arm, clear_only=True).with_start(start)
+    node = clearing.start()
+    for _, action, _, _ in plan.grasp_steps:
+        node = next(e.child for e in clearing.successors(node, 0.0, 0.0) if e.action == action)
+    card = len(scene.objects) - 1
+    assert clearing.is_goal(node)
+    assert any(clearing._blocking(r, node.poses) == [card] for r in range(clearing.n_poses))
+
+    class UniformCost(GraspSearch):
+        def heuristic(self, node, g, elapsed_s):
+            return 0.0
+
+    best = astar(UniformCost(search, scene.target.shape, timer, reach, arm, clear_only=True).with_start(start), Limits(300.0))
+    assert best.success
+    assert partial[-1]["cumulative_time_s"] == pytest.approx(sum(e.time_s for e in best.edges))
