@@ -187,7 +187,8 @@ class ReachChecker(Protocol):
         ...
 
     def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
-        """Whether `other` is in the hand's way in beside the object to push it in `direction`."""
+        """Whether `other` is in the way of the farthest push of the object in `direction`: of the
+        hand's way in beside it, its sweep along the arc, or the object's own way."""
         ...
 
 
@@ -330,9 +331,39 @@ class CorridorReach:
         return hit[0]
 
     def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
-        cx, cy, _ = self.arm.push_contact(self.robot_poses[robot_pose], shape, pose, direction)
-        hand = self.hand_corridor_mask(robot_pose, cx, cy)
-        return hand is not None and bool(np.any(hand & self.object_mask(other, other_pose)))
+        way = self._push_way(robot_pose, shape, pose, direction)
+        return way is not None and bool(np.any(way & self.object_mask(other, other_pose)))
+
+    def _push_way(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int) -> np.ndarray | None:
+        """The floor cells the farthest push in `direction` (`farthest_push_deg`, else the
+        shortest) needs clear of other objects, as `push_clear` checks them: the closed hand's way
+        in beside the object and along the arc, and the object's footprints, with the clearance,
+        along it. None if a board is in the way."""
+        key = ("push", robot_pose, shape, pose, direction)
+        hit = self._hands.get(key)
+        if hit is None:
+            robot = self.robot_poses[robot_pose]
+            angle = farthest_push_deg(self.arm, self.workspace, robot, shape, pose, direction) or self.arm.push_angles_deg[0]
+            path = self.arm.push_path(robot, shape, pose, direction, angle)
+            hands = [self.hand_corridor_mask(robot_pose, x, y) for x, y in self._push_hands(robot_pose, shape, pose, direction, path)]
+            way = None
+            if all(h is not None for h in hands):
+                way = np.logical_or.reduce(hands + [footprint_contains(shape, p, self._cells, margin_m=self.clearance_m) for p in path])
+            hit = self._hands.put(key, (way,))
+        return hit[0]
+
+    def _push_hands(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2]) -> list[tuple[float, float]]:
+        """The closed hand's centre where a push starts, beside the object, and at each pose of
+        its arc: the shoulder turns it with the object (as the motion layer plans the push)."""
+        robot = self.robot_poses[robot_pose]
+        sx, sy = self.arm.shoulder_xy(robot)
+        cx, cy, _ = self.arm.push_contact(robot, shape, start, direction)
+        turn = math.atan2(path[-1].y_m - sy, path[-1].x_m - sx) - math.atan2(start.y_m - sy, start.x_m - sx)
+        out = [(cx, cy)]
+        for k in range(1, len(path) + 1):
+            c, s = math.cos(turn * k / len(path)), math.sin(turn * k / len(path))
+            out.append((sx + c * (cx - sx) - s * (cy - sy), sy + s * (cx - sx) + c * (cy - sy)))
+        return out
 
     def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
         corridor = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
@@ -343,27 +374,19 @@ class CorridorReach:
         objects = np.zeros_like(hidden_cells)
         for s, p in others:
             objects |= self.object_mask(s, p)
-        blocked = objects | hidden_cells
         robot = self.robot_poses[robot_pose]
-        # The closed hand enters beside the object where the push starts, and leaves from where it
-        # ends (the arc turned by the push), radially: those corridors must be clear of the others.
-        sx, sy = self.arm.shoulder_xy(robot)
-        cx, cy, _ = self.arm.push_contact(robot, shape, start, direction)
-        turn = math.atan2(path[-1].y_m - sy, path[-1].x_m - sx) - math.atan2(start.y_m - sy, start.x_m - sx)
-        c, s_ = math.cos(turn), math.sin(turn)
-        ex, ey = sx + c * (cx - sx) - s_ * (cy - sy), sy + s_ * (cx - sx) + c * (cy - sy)
-        entry, leave = self.hand_corridor_mask(robot_pose, cx, cy), self.hand_corridor_mask(robot_pose, ex, ey)
-        if entry is None or leave is None or np.any(entry & objects) or np.any(leave & objects):
-            return False
-        # A possible target pose only where the hand's centre passes (as a grasp's corridor stops
-        # at the object's far side for them).
-        if hidden_cells.any() and np.any(self.hand_corridor_mask(robot_pose, cx, cy, fingertips=False) & hidden_cells):
-            return False
+        # The closed hand enters beside the object where the push starts, radially, and the
+        # shoulder sweeps it (and the arm behind it) along the arc: those corridors must be clear
+        # of the others; of a possible target pose only where the hand's centre passes (as a
+        # grasp's corridor stops at the object's far side for them).
+        for x, y in self._push_hands(robot_pose, shape, start, direction, path):
+            hand = self.hand_corridor_mask(robot_pose, x, y)
+            if hand is None or np.any(hand & objects):
+                return False
+            if hidden_cells.any() and np.any(self.hand_corridor_mask(robot_pose, x, y, fingertips=False) & hidden_cells):
+                return False
         for pose in path:
             if not self.arm.in_reach(robot, pose.x_m, pose.y_m):
-                return False
-            corridor = self.corridor_mask(robot_pose, shape, pose, to_far_side=False)
-            if corridor is None or np.any(corridor & blocked):
                 return False
             # The object keeps its clearance from other objects; a possible target pose is hit
             # only if the footprint itself covers its cells.
@@ -377,6 +400,25 @@ class CorridorReach:
 def mask_bits(mask: np.ndarray) -> int:
     """A boolean array as an int, bit k set where the flattened array is True."""
     return int.from_bytes(np.packbits(mask.ravel(), bitorder="little").tobytes(), "little")
+
+
+PUSH_BOARD_MARGIN_M = 0.01
+"""How far short of a side board the farthest push leaves the object, m (execution errs)."""
+
+
+def farthest_push_deg(arm: ArmGeometry, workspace: Workspace, robot: Pose2, shape: Shape, pose: Pose2, direction: int) -> float | None:
+    """Beyond the thesis's fixed angles, the push as far as the shelf allows (whole degrees,
+    PUSH_BOARD_MARGIN_M short of the side board); None if not even the shortest fits. A wide
+    object pushed aside by a fixed angle may still hide, at its new place, what stood behind it,
+    and then cannot be pushed back."""
+    lo, hi = arm.push_angles_deg[0], arm.push_angles_deg[-1]
+    best = None
+    # The arc leads away from the middle of the shelf: once out, farther stays out.
+    for angle in range(int(math.ceil(lo)), int(math.floor(hi)) + 1):
+        if not all(inside_workspace(workspace, shape, p, PUSH_BOARD_MARGIN_M) for p in arm.push_path(robot, shape, pose, direction, float(angle))):
+            break
+        best = float(angle)
+    return best
 
 
 def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2, margin_m: float = 0.0) -> bool:

@@ -266,18 +266,22 @@ class ArmGeometry:
 
         The thesis models the object's motion as a pure translation along the arm's circular
         trajectory plus a pure rotation about its centre: the turn that settles a face against
-        the plate. So the centre follows the arc while the yaw changes only by that settling turn.
+        the plate. So the centre follows the arc while the yaw changes only by that settling turn,
+        which the plate makes as it pushes: it grows evenly along the arc to the settled yaw at the
+        end. (All at once, the turn would swing a back corner into what stands behind the object.)
         """
         sx, sy = self._shoulder(robot)
         rho = math.hypot(pose.x_m - sx, pose.y_m - sy)
         alpha = math.atan2(pose.y_m - sy, pose.x_m - sx)
         rel = pose.yaw_deg - math.degrees(alpha)
         yaw = snap_yaw(pose.yaw_deg + squeeze(shape, rel) - rel, self.yaw_step_deg)
+        turn = (yaw - pose.yaw_deg + 180.0) % 360.0 - 180.0
         n = max(1, int(math.ceil(angle_deg / step_deg)))
         path = []
         for k in range(1, n + 1):
             phi = math.radians(direction * angle_deg * k / n)
-            path.append(canonical_pose(sx + rho * math.cos(alpha + phi), sy + rho * math.sin(alpha + phi), yaw))
+            yaw_k = yaw if k == n else pose.yaw_deg + turn * k / n
+            path.append(canonical_pose(sx + rho * math.cos(alpha + phi), sy + rho * math.sin(alpha + phi), yaw_k))
         return path
 
     def band(self, robot: Pose2, x_m: float, y_m: float, along_m: tuple[float, float], across_m: tuple[float, float]) -> np.ndarray:

@@ -32,6 +32,7 @@ from tamp.actions import (
     Move,
     PushAside,
     ReachChecker,
+    farthest_push_deg,
     inside_workspace,
 )
 from tamp.geometry import Pose2, Shape, footprint_contains
@@ -42,6 +43,8 @@ from tamp.search import Edge
 
 
 CACHE_ENTRIES = 200_000
+
+
 """Most entries of each per-question cache of the search (a memory guard)."""
 
 
@@ -185,13 +188,14 @@ class ObjectSearch:
 
     def accessibility_state(self, poses: tuple[Pose2, ...], revealed: int) -> tuple[int, ...]:
         """ACS (4.6): the access class of every object from every robot pose; beyond the thesis,
-        for a large object, whether the hand can enter beside it to push it either way."""
+        for a large object, whether the other objects leave way for its shortest push either way
+        (the hand in beside it and along the arc, the object along it)."""
         access = tuple(self.access(r, poses, j, revealed) for r in range(self.n_poses) for j in range(len(poses)))
         return access + self._push_entries(poses)
 
     def _push_entries(self, poses: tuple[Pose2, ...], moved: int = -1, base: dict | None = None) -> tuple[bool, ...]:
-        """For every robot pose, large object and push direction: whether the hand's way in beside
-        it is clear of the other objects. With `base` (`_entries_without(poses, moved)`) only
+        """For every robot pose, large object and push direction: whether the way of its shortest
+        push is clear of the other objects (`ReachChecker.push_blocks`). With `base` (`_entries_without(poses, moved)`) only
         `moved` at its new pose is checked against the entries of the others."""
         out = []
         for r, k, d in self._entry_keys():
@@ -339,11 +343,16 @@ class ObjectSearch:
         ws = self.problem.scene.workspace
         out = []
         for direction in (1, -1):
-            for angle in self.arm.push_angles_deg:
+            angles = list(self.arm.push_angles_deg)
+            farthest = farthest_push_deg(self.arm, ws, robot, shape, poses[j], direction)
+            if farthest is not None and farthest not in angles:
+                angles.append(farthest)
+            for angle in angles:
                 path = self.arm.push_path(robot, shape, poses[j], direction, angle)
                 if all(inside_workspace(ws, shape, p) for p in path) and self.reach.push_clear(robot_pose, shape, poses[j], direction, path, others, hidden):
                     out.append(PushAside(j, direction, angle, path[-1]))
         return out
+
 
     def _push_aside(self, node: Node, j: int) -> list[tuple[Action, Node]]:
         children = []

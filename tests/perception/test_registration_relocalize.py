@@ -106,13 +106,13 @@ def test_planner_succeeds_on_the_perceived_scene(view, name):
     scene = scene_from_observation(obs, v.scene)
     assert obs.target_pose is None and len(scene.objects) == len(v.scene.objects)
     if name == "g":
-        # g has no complete plan in the model (the box can only be pushed from the side poses, and
-        # a push from there turns it into possible target poses behind it): perceived as in truth,
-        # the search ends at its limit with the same most revealing path.
+        # g's true scene plans (the box pushed as far as the shelf allows, 13 deg); perceived, the
+        # sampled placements of the bottles may all stand in that push's way (session 6: no
+        # complete plan in 20 s), and the most revealing path then reveals nearly all.
         options = PlanOptions("proposed", "fixed", 20.0, 20, 0)
         result, truth = plan_scene(scene, options), plan_scene(v.scene, options)
-        assert not result.success and not truth.success
-        assert [(a.type, a.robot_pose, a.object) for a in result.partial] == [(a.type, a.robot_pose, a.object) for a in truth.partial] and result.partial_revealed >= 0.3
+        assert truth.success, truth.reason
+        assert result.success or result.partial_revealed >= 0.9
         return
     result = plan_scene(scene, PlanOptions("proposed", "fixed", 120.0, 20, 0))
     assert result.success, result.reason

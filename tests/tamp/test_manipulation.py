@@ -78,6 +78,14 @@ def test_push_arc_keeps_distance_and_yaw():
     assert cw.y_m < 0 < end.y_m
 
 
+def test_a_push_settles_the_object_against_the_plate_as_it_goes():
+    # The box stands 10 deg off the radial plate: it settles flush (0 deg) by the end of the arc,
+    # a third of the turn per 5 deg step, so its back corners never swing back all at once.
+    box = Box((0.08, 0.22, 0.25))
+    path = ARM.push_path(ROBOT, box, Pose2(0.8, 0.0, 10.0), direction=1, angle_deg=15.0)
+    assert [p.yaw_deg for p in path] == pytest.approx([10.0 * 2 / 3, 10.0 / 3, 0.0])
+
+
 def test_place_pose_turns_with_the_approach():
     # A held object at relative yaw 0, placed straight ahead and then 30 deg to the left of the shoulder.
     ahead = ARM.place_pose(ROBOT, 0.0, 0.8, 0.0)

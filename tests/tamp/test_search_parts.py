@@ -78,6 +78,59 @@ def test_corridor_access_classes(scene_paths):
     assert CorridorReach(scene.workspace, far, search.problem.robot_poses.poses).access(1, bottle, behind, [], none) == OUT_OF_REACH
 
 
+def test_a_push_needs_clear_only_the_way_its_hand_sweeps(scene_paths):
+    # g's box pushed clockwise from the left pose: the closed hand enters at its left side and the
+    # shoulder sweeps it along the arc, beside the box. A bottle straight in front of where the box
+    # ends stays out of that sweep; one in front of the hand's way does not. The motion layer,
+    # planning the push itself, agrees on both.
+    from motion.timing import MotionTimes
+    from tamp.actions import PushAside
+
+    scene = load_scene(scene_paths["g"])
+    search = _search(scene)
+    reach, none = search.reach, np.zeros(scene.workspace.shape[:2], dtype=bool)
+    box = next(o for o in scene.objects if o.id == "box")
+    robot = search.problem.robot_poses.poses[0]
+    path = search.arm.push_path(robot, box.shape, box.pose, -1, 10.0)
+    timer = MotionTimes.from_spec(scene.robot, search.problem.robot_poses.poses, scene.workspace, 0)
+    push = PushAside(1, -1, 10.0, path[-1])
+    bottle = Cylinder(0.033, 0.22)
+    ahead = Pose2(0.68, round(path[-1].y_m, 3), 0.0)
+    in_the_way = Pose2(0.70, 0.15, 0.0)
+    assert reach.push_clear(0, box.shape, box.pose, -1, path, [], none)
+    assert reach.push_clear(0, box.shape, box.pose, -1, path, [(bottle, ahead)], none)
+    assert timer.arm_plan(0, push, ((bottle, ahead), (box.shape, box.pose)))[1] is None
+    assert not reach.push_clear(0, box.shape, box.pose, -1, path, [(bottle, in_the_way)], none)
+    assert timer.arm_plan(0, push, ((bottle, in_the_way), (box.shape, box.pose)))[1] is not None
+
+
+def test_a_wide_object_is_also_pushed_as_far_as_the_shelf_allows(scene_paths):
+    # g's box, alone: besides the fixed 10, 15, ... deg, each way the push that ends 1 cm short of
+    # the side board, in whole degrees: the largest angle whose arc stays inside, by brute force.
+    from tamp.actions import inside_workspace
+    from tamp.actions import PUSH_BOARD_MARGIN_M
+
+    scene = load_scene(scene_paths["g"])
+    box = next(o for o in scene.objects if o.id == "box")
+    scene = dataclasses.replace(scene, objects=(box,))
+    search = _search(scene)
+    none = np.zeros(scene.workspace.shape[:2], dtype=bool)
+    checked = 0
+    for r in range(search.n_poses):
+        robot = search.problem.robot_poses.poses[r]
+        pushes = search.pushes(r, search.shapes, (box.pose,), 0, none)
+        for direction in (1, -1):
+            inside = [a for a in range(10, 41) if all(inside_workspace(scene.workspace, box.shape, p, PUSH_BOARD_MARGIN_M)
+                                                     for p in search.arm.push_path(robot, box.shape, box.pose, direction, float(a)))]
+            angles = {p.angle_deg for p in pushes if p.direction == direction}
+            if not angles:
+                continue  # the hand cannot enter beside it from this pose (a side board)
+            assert inside and max(inside) in angles and max(inside) not in search.arm.push_angles_deg
+            assert all(a <= max(inside) for a in angles)
+            checked += 1
+    assert checked >= 2
+
+
 def _grasp_time(scene, objects, target_pose):
     scene = dataclasses.replace(scene, objects=tuple(objects), target=Target(scene.target.shape, None))
     search = _search(scene, placement_step_m=0.06)
