@@ -254,6 +254,9 @@ class Runtime:
         self._banned: set = set()
         self._viewed: set = set()
         """(robot pose, objects to the centimetre) of every view so far."""
+        self._looked_since_arm: set = set()
+        """Robot poses whose views came after the last arm action: they saw the objects as they
+        stand, however differently perception estimated them from each pose."""
         self._views = 0
         self._seen_since = 0
         """The first view whose empty space the world model still counts (`SEARCH_RESTARTS`)."""
@@ -370,6 +373,7 @@ class Runtime:
                     self.tracker.forget()
                     self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)
                     self._viewed = {(self.current, _rounded([(o.shape, o.pose) for o in look.scene.objects]))}
+                    self._looked_since_arm = {self.current}
                     self._event("every possible target pose is revealed but the target is not in view: "
                                 "forgetting what earlier views saw empty and searching again")
                     continue
@@ -437,19 +441,27 @@ class Runtime:
         self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)  # from where it stood: it may face away from its candidate
         self._previous_points = look.points_world  # a resumed run relocalises against it
         self._viewed.add((self.current, _rounded([(o.shape, o.pose) for o in look.scene.objects])))
+        self._looked_since_arm.add(self.current)
         self._record_view(look)
 
-    def _revisits(self) -> set:
+    def _revisits(self, scene: Scene | None = None) -> set:
         """Moves back to a pose that has seen the objects as they stand: its view is in the world
         model already, so the move cannot reveal what the model's prediction says it would (that
-        prediction and the camera disagree there). Banned while searching, not while grasping."""
+        prediction and the camera disagree there). Banned while searching, not while grasping.
+        As they stand: estimated alike (within REVISIT_TOLERANCE_M), or, in `scene` (the world
+        the next plan starts from), seen since the last arm action: an object seen in part is
+        estimated centimetres apart from two poses (f, session 6: 20 moves to and fro)."""
         n = len(self.poses.poses)
-        return {(r, ("move", to), world) for to, world in self._viewed for r in range(n) if r != to}
+        out = {(r, ("move", to), world) for to, world in self._viewed for r in range(n) if r != to}
+        if scene is not None:
+            now = _rounded([(o.shape, o.pose) for o in scene.objects])
+            out |= {(r, ("move", to), now) for to in self._looked_since_arm for r in range(n) if r != to}
+        return out
 
     def _plan(self, scene: Scene, grasping: bool) -> Plan:
         t0 = time.perf_counter()
         target = scene.target.pose
-        banned = self._banned if grasping else self._banned | self._revisits()
+        banned = self._banned if grasping else self._banned | self._revisits(scene)
         request = {"plan": self.report.plans, "view": self._views - 1, "seen_since_view": self._seen_since, "robot_pose": self.current, "grasping": grasping,
                    "banned": banned_to_json(banned), "target": None if target is None else [target.x_m, target.y_m, target.yaw_deg]}
         self._record("/tamp/plan_request", "tamp.PlanRequest", request)  # first: a call that fails can be replayed
@@ -545,11 +557,13 @@ class Runtime:
                     self._event(f"{_describe(action)}: the grasp closed on nothing; re-planning without it")
                     self._arm(path[::-1])
                     self._gripper(open_w)
+                    self._looked_since_arm = set()  # the fingers may have moved it
                     return None
             if name == "lower":
                 self._gripper(open_w)
         if isinstance(action, PushAside):
             self._gripper(open_w)
+        self._looked_since_arm = set()
         self._event(f"{_describe(action)} done")
         if isinstance(action, GraspTarget):
             return "holding" if holding else None

@@ -102,3 +102,24 @@ def test_a_pose_that_has_seen_the_objects_as_they_stand_is_not_driven_back_to(at
     assert timer.time_s(0, first, moved) is not None
     plan = plan_view(scene, start, seen, False, banned, RuntimeOptions(time_limit_s=20.0), scene.workspace)[1]
     assert plan.steps and plan.steps[0][1] != first
+
+
+def test_a_pose_looked_from_since_the_last_arm_action_is_not_driven_back_to(at_pose_0):
+    # Seen in part from two poses, objects are estimated centimetres apart (f, session 6: the
+    # robot drove between two poses for 20 actions): a pose whose view came after the last arm
+    # action saw the objects as they stand, whatever their estimates now. The plan starts from
+    # the current estimate, so its first move there is banned; after an arm action it is not.
+    import dataclasses
+
+    scene, problem, runtime = at_pose_0
+    fixed = fixed_times(scene.robot)
+    now = dataclasses.replace(scene, objects=tuple(dataclasses.replace(o, pose=Pose2(o.pose.x_m + 0.03, o.pose.y_m - 0.025, o.pose.yaw_deg)) for o in scene.objects))
+    objects = tuple((o.shape, o.pose) for o in now.objects)
+    runtime._looked_since_arm = {2}
+    timer = _Excluding(fixed, runtime._revisits(now))
+    assert timer.time_s(0, Move(2), objects) is None
+    assert timer.time_s(0, Move(1), objects) is not None
+    moved = objects[:1] + ((objects[1][0], Pose2(0.68, -0.2, 0.0)),) + objects[2:]
+    assert timer.time_s(0, Move(2), moved) is not None  # later in a plan, after an arm action
+    runtime._looked_since_arm = set()
+    assert _Excluding(fixed, runtime._revisits(now)).time_s(0, Move(2), objects) is not None
