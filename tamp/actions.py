@@ -221,6 +221,7 @@ class CorridorReach:
         self._corridor_bits: BoundedCache = BoundedCache(cache_entries)
         self._hidden_bits: BoundedCache = BoundedCache(1024)
         self._hands: BoundedCache = BoundedCache(cache_entries)
+        self._push_ways: BoundedCache = BoundedCache(cache_entries)
 
     def object_mask(self, shape: Shape, pose: Pose2) -> np.ndarray:
         """Floor cells within `clearance_m` (and half a cell: the corridor is sampled at cell
@@ -339,8 +340,8 @@ class CorridorReach:
         shortest) needs clear of other objects, as `push_clear` checks them: the closed hand's way
         in beside the object and along the arc, and the object's footprints, with the clearance,
         along it. None if a board is in the way."""
-        key = ("push", robot_pose, shape, pose, direction)
-        hit = self._hands.get(key)
+        key = (robot_pose, shape, pose, direction)
+        hit = self._push_ways.get(key)
         if hit is None:
             robot = self.robot_poses[robot_pose]
             angle = farthest_push_deg(self.arm, self.workspace, robot, shape, pose, direction) or self.arm.push_angles_deg[0]
@@ -349,7 +350,7 @@ class CorridorReach:
             way = None
             if all(h is not None for h in hands):
                 way = np.logical_or.reduce(hands + [footprint_contains(shape, p, self._cells, margin_m=self.clearance_m) for p in path])
-            hit = self._hands.put(key, (way,))
+            hit = self._push_ways.put(key, (way,))
         return hit[0]
 
     def _push_hands(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2]) -> list[tuple[float, float]]:
