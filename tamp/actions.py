@@ -238,7 +238,8 @@ class CorridorReach:
 
         A grasp reaches in until the fingertips are `fingertip_reach_m` past the grasp point (which
         stops short of the object's centre, `ArmGeometry.grasp_shift_m`, so the fingertips end
-        inside its far side), as the motion layer's grasp does; a push only reaches the object's side (`to_far_side=False`). With
+        inside its far side), as the motion layer's grasp does; a push only reaches the object's
+        side (`to_far_side=False`). With
         `past_far_side=False` the corridor stops at the object's far side: where the fingertips
         pass it, only a possible target pose touching the object could be hit, and the thesis's
         model (4.2.4) does not count that.

@@ -188,15 +188,16 @@ class ObjectSearch:
 
     def accessibility_state(self, poses: tuple[Pose2, ...], revealed: int) -> tuple[int, ...]:
         """ACS (4.6): the access class of every object from every robot pose; beyond the thesis,
-        for a large object, whether the other objects leave way for its shortest push either way
+        for a large object, whether the other objects leave way for its farthest push either way
         (the hand in beside it and along the arc, the object along it)."""
         access = tuple(self.access(r, poses, j, revealed) for r in range(self.n_poses) for j in range(len(poses)))
         return access + self._push_entries(poses)
 
     def _push_entries(self, poses: tuple[Pose2, ...], moved: int = -1, base: dict | None = None) -> tuple[bool, ...]:
-        """For every robot pose, large object and push direction: whether the way of its shortest
-        push is clear of the other objects (`ReachChecker.push_blocks`). With `base` (`_entries_without(poses, moved)`) only
-        `moved` at its new pose is checked against the entries of the others."""
+        """For every robot pose, large object and push direction: whether the way of its farthest
+        push is clear of the other objects (`ReachChecker.push_blocks`). With `base`
+        (`_entries_without(poses, moved)`) only `moved` at its new pose is checked against the
+        entries of the others."""
         out = []
         for r, k, d in self._entry_keys():
             if base is not None and k != moved:
@@ -352,7 +353,6 @@ class ObjectSearch:
                 if all(inside_workspace(ws, shape, p) for p in path) and self.reach.push_clear(robot_pose, shape, poses[j], direction, path, others, hidden):
                     out.append(PushAside(j, direction, angle, path[-1]))
         return out
-
 
     def _push_aside(self, node: Node, j: int) -> list[tuple[Action, Node]]:
         children = []
