@@ -599,11 +599,14 @@ class Runtime:
             self.located = r.pose
             return self._perceive(look.stamp_ns, look.points_optical, look.rgb_image)
         # Drive the difference out (in odometry's frame), then look again and place that view.
-        odom, world = self.believed, look.base
+        odom = self.believed
         goal = Pose2(target.x_m + odom.x_m - r.pose.x_m, target.y_m + odom.y_m - r.pose.y_m, target.yaw_deg + odom.yaw_deg - r.pose.yaw_deg)
         self.client.command(self.keys.base_goto, {"path": [[goal.x_m, goal.y_m, goal.yaw_rad]], "timeout_s": 30.0})
         self.believed = goal
-        self.located = Pose2(world.x_m + goal.x_m - odom.x_m, world.y_m + goal.y_m - odom.y_m, world.yaw_deg + goal.yaw_deg - odom.yaw_deg)
+        # It stood at r.pose and drove the difference out: it stands at the candidate, up to this
+        # motion's own error, which the next relocalisation measures (when that one fails, this is
+        # the best estimate; the view's pose before the correction was off by the whole of it).
+        self.located = target
         self._event("base corrected")
         return self._relocalise(previous_world, self._observe(), correct=False)
 

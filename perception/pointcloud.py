@@ -57,19 +57,29 @@ def icp(source: np.ndarray, target: np.ndarray, init: np.ndarray, max_distance_m
     return np.asarray(result.transformation).copy(), float(result.fitness), float(result.inlier_rmse)
 
 
+class PlaneTarget:
+    """A target cloud with normals from local planes, for point-to-plane ICP against it many times."""
+
+    def __init__(self, points: np.ndarray, normal_radius_m: float) -> None:
+        self._cloud = _cloud(points)
+        self._cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=normal_radius_m, max_nn=30))
+
+    def align(self, source: np.ndarray, init: np.ndarray, max_distance_m: float, iterations: int = 30) -> np.ndarray:
+        """The transform target <- source, from `init`.
+
+        Less biased than point-to-point when the two clouds sample surfaces differently (two views)."""
+        result = o3d.pipelines.registration.registration_icp(
+            _cloud(source), self._cloud, max_distance_m, np.asarray(init, dtype=np.float64),
+            o3d.pipelines.registration.TransformationEstimationPointToPlane(),
+            o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=iterations),
+        )
+        return np.asarray(result.transformation).copy()
+
+
 def icp_point_to_plane(source: np.ndarray, target: np.ndarray, init: np.ndarray, max_distance_m: float, normal_radius_m: float,
                        iterations: int = 30) -> np.ndarray:
-    """Point-to-plane ICP (target normals from local planes): the transform target <- source.
-
-    Less biased than point-to-point when the two clouds sample surfaces differently (two views)."""
-    tgt = _cloud(target)
-    tgt.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=normal_radius_m, max_nn=30))
-    result = o3d.pipelines.registration.registration_icp(
-        _cloud(source), tgt, max_distance_m, np.asarray(init, dtype=np.float64),
-        o3d.pipelines.registration.TransformationEstimationPointToPlane(),
-        o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=iterations),
-    )
-    return np.asarray(result.transformation).copy()
+    """Point-to-plane ICP once (`PlaneTarget` for several sources or starts): the transform target <- source."""
+    return PlaneTarget(target, normal_radius_m).align(source, init, max_distance_m, iterations)
 
 
 def read_cloud(path: str) -> tuple[np.ndarray, np.ndarray]:

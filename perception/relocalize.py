@@ -18,7 +18,7 @@ from kiss_icp.mapping import VoxelHashMap
 from kiss_icp.registration import Registration
 from kiss_icp.voxelization import voxel_down_sample
 
-from perception.pointcloud import icp_point_to_plane
+from perception.pointcloud import PlaneTarget
 from tamp.errors import PerceptionError
 from tamp.geometry import Pose2, canonical_pose
 from tamp.visibility import T_world_base
@@ -55,15 +55,16 @@ class Relocalizer:
         T = self._registration.align_points_to_map(scan, voxel_map, T, max_distance_m, max_distance_m / 3)
         return T_world_base(_planar(T))  # stay on the floor
 
-    def __init__(self, voxel_m: float = 0.01, coarse_voxel_m: float = 0.03, stages_m: tuple[float, ...] = (0.12, 0.05, 0.02), iterations: int = 200,
-                 convergence: float = 1e-5, threads: int = 1,
+    def __init__(self, voxel_m: float = 0.01, coarse_voxel_m: float = 0.03, coarse_stages_m: tuple[float, ...] = (0.12, 0.05),
+                 fine_stages_m: tuple[float, ...] = (0.05, 0.02), iterations: int = 200, convergence: float = 1e-5, threads: int = 1,
                  starts: tuple[tuple[float, float, float], ...] = tuple((dx, dy, dyaw) for dx in (-0.05, 0.05) for dy in (-0.05, 0.05) for dyaw in (-5.0, 5.0)) + ((0.0, 0.0, 0.0),),
                  min_inliers: float = 0.3) -> None:
         self.starts = starts
         self.min_inliers = min_inliers
         self.voxel_m = voxel_m
         self.coarse_voxel_m = coarse_voxel_m
-        self.stages_m = stages_m
+        self.coarse_stages_m = coarse_stages_m
+        self.fine_stages_m = fine_stages_m
         self._registration = Registration(iterations, convergence, threads)
 
     def relocalize(self, map_points_world: np.ndarray, scan_points_base: np.ndarray, guess: Pose2,
@@ -89,25 +90,32 @@ class Relocalizer:
             scan_world = scan @ T0[:3, :3].T + T0[:3, 3]
             scan = scan[~np.all((scan_world > lo) & (scan_world < hi), axis=1)]
         coarse_map, coarse_scan = self._map(map_points, self.coarse_voxel_m), voxel_down_sample(scan, self.coarse_voxel_m)
-        tree = cKDTree(map_points)
-        best: tuple[float, np.ndarray] | None = None
-        # ICP is local and a shelf aliases along its width: start from the guess and a few poses
-        # around it on a coarse map, keep the one whose scan lies best on the map, refine it.
+        # ICP is local and a shelf aliases along its width: candidates are the guess itself and a
+        # coarse alignment from it and from a few poses around it. The coarse point-to-point fits
+        # slide along the boards when the two views see different parts of them (h, session 7:
+        # 12 cm from a guess 1 cm off), so every candidate is refined point-to-plane and the one
+        # whose scan then lies best on the map wins (the guess on ties).
+        candidates: list[Pose2] = [guess]
         for dx, dy, dyaw in self.starts:
             c, s = math.cos(guess.yaw_rad), math.sin(guess.yaw_rad)
             T = T_world_base(Pose2(guess.x_m + c * dx - s * dy, guess.y_m + s * dx + c * dy, guess.yaw_deg + dyaw))
-            for max_distance in self.stages_m[:-1]:
+            for max_distance in self.coarse_stages_m:
                 T = self._align(coarse_scan, coarse_map, T, max_distance)
-            score = _inliers(tree, coarse_scan, T, COARSE_INLIER_M)
-            if best is None or score > best[0] + 1e-9:
-                best = (score, T)
-        assert best is not None
+            p = _planar(T)
+            if not any(_near(p, q, self.voxel_m) for q in candidates):
+                candidates.append(p)
         fine_scan = voxel_down_sample(scan, self.voxel_m)
-        T = self._align(fine_scan, self._map(map_points, self.voxel_m), best[1], self.stages_m[-1])
-        # Two views sample the same surfaces differently; point-to-plane removes the bias that
-        # leaves in a point-to-point fit (about 0.2 degree per view here).
-        T = T_world_base(_planar(icp_point_to_plane(fine_scan, voxel_down_sample(map_points, self.voxel_m), T, self.stages_m[-1], 3 * self.voxel_m)))
-        pose, score = _planar(T), _inliers(tree, fine_scan, T)
+        target = PlaneTarget(voxel_down_sample(map_points, self.voxel_m), 3 * self.voxel_m)
+        tree = cKDTree(map_points)
+        best: tuple[float, Pose2] | None = None
+        for p in candidates:
+            for max_distance in self.fine_stages_m:
+                p = _planar(target.align(fine_scan, T_world_base(p), max_distance))
+            score = _inliers(tree, fine_scan, T_world_base(p))
+            if best is None or score > best[0] + 1e-9:
+                best = (score, p)
+        assert best is not None
+        score, pose = best
         if score < self.min_inliers:
             raise PerceptionError(f"relocalisation: only {score:.0%} of the scan lies on the previous view (need {self.min_inliers:.0%})")
         dyaw = (pose.yaw_deg - guess.yaw_deg + 180.0) % 360.0 - 180.0
@@ -117,6 +125,10 @@ class Relocalizer:
 def _inliers(tree: cKDTree, scan_base: np.ndarray, T_world_base_: np.ndarray, within_m: float = 0.01) -> float:
     d, _ = tree.query(scan_base @ T_world_base_[:3, :3].T + T_world_base_[:3, 3], distance_upper_bound=within_m)
     return float(np.mean(np.isfinite(d)))
+
+
+def _near(a: Pose2, b: Pose2, within_m: float, within_deg: float = 0.5) -> bool:
+    return math.hypot(a.x_m - b.x_m, a.y_m - b.y_m) < within_m and abs((a.yaw_deg - b.yaw_deg + 180.0) % 360.0 - 180.0) < within_deg
 
 
 def _planar(T: np.ndarray) -> Pose2:

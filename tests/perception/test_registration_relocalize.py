@@ -73,6 +73,33 @@ def test_relocalisation_recovers_odometry_errors_of_10_cm_and_10_degrees(view, t
     assert abs((result.pose.yaw_deg - truth.yaw_deg + 180) % 360 - 180) < 0.5
 
 
+@pytest.mark.parametrize("seed", [2, 3, 5])
+def test_relocalisation_from_a_guess_1_cm_off_does_not_slide_along_the_shelf(seed):
+    """h trial 3 (session 6): after a base correction the scan from candidate 0 was registered
+    against the start view; the coarse point-to-point fits slid 12-17 cm along the boards from a
+    guess 1 cm / 0.9 deg off (6 of 10 sensor seeds), and the base error left made the palm touch
+    a board. Truth, guess and placement are that run's."""
+    from motion.timing import graspable_when_cleared
+    from perception.render import SensorNoise, T_world_optical, camera_for, render_items
+    from tamp.benchmark import redraw_until
+    from tamp.visibility import T_world_base
+    from tamp.world import load_scene
+
+    scene = redraw_until(load_scene(ROOT / "configs/scenes/h.yaml"), 3, 0, graspable_when_cleared)
+    items = render_items([(o.id, o.shape, o.pose) for o in scene.objects], (scene.target.shape, scene.target.pose))
+
+    def cloud(base: Pose2, rng_seed: int) -> np.ndarray:
+        T = T_world_optical(scene.robot.head_camera, base)
+        return camera_for(scene.robot.head_camera, scene.workspace, items).render(T, np.random.default_rng(rng_seed), SensorNoise()).world_points(T)[0]
+
+    truth, guess = Pose2(-0.001208, 0.143711, 349.675108), Pose2(0.000242, 0.134326, 348.791167)
+    T_base_world = np.linalg.inv(T_world_base(truth))
+    scan = cloud(truth, seed + 1) @ T_base_world[:3, :3].T + T_base_world[:3, 3]
+    result = Relocalizer().relocalize(cloud(Pose2(0.0, 0.0, 0.0), 0), scan, guess)
+    assert math.hypot(result.pose.x_m - truth.x_m, result.pose.y_m - truth.y_m) < 0.003
+    assert abs((result.pose.yaw_deg - truth.yaw_deg + 180) % 360 - 180) < 0.2
+
+
 def test_perceive_prints_a_scene_that_plans():
     perceived = subprocess.run([sys.executable, "-m", "tamp.cli", "perceive", str(ROOT / "configs/scenes/a.yaml")],
                                capture_output=True, text=True, check=True, cwd=ROOT)
