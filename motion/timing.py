@@ -9,8 +9,9 @@ the arm moves, gripper, observation, settling).
 
 The lower bound replaces every motion by a straight joint move at the speed limits, with
 the same overheads: a real path through waypoints is never faster. Real plans are cached
-by the geometric question (robot pose, action, object poses) and seeded from it, so the
-same question always gets the same answer.
+by the geometric question (robot pose, action, object poses and the still-possible target
+poses for an arm action; the two poses for a base move) and seeded from it, so the same
+question always gets the same answer.
 """
 
 from __future__ import annotations
@@ -207,7 +208,9 @@ class MotionTimes:
         """The action's motion-planned time, or None when some motion of it is infeasible; the
         arm keeps out of `hidden` (where the target may still stand)."""
         hidden = tuple(hidden)
-        key = (robot_pose, action, tuple(objects)) + ((hidden,) if hidden else ())
+        # The geometric question: a base motion between candidates meets only the shelf, never
+        # the objects in it (the footprint stays outside), so their poses are not part of it.
+        key = (robot_pose, action) if isinstance(action, Move) else (robot_pose, action, tuple(objects)) + ((hidden,) if hidden else ())
         if key in self._cache:
             return self._cache[key]
         self.motion_plans += 1
