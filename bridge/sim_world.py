@@ -210,11 +210,12 @@ class SimWorld:
             return  # an open gripper's fingers straddle what they approach
         floor = self.scene.workspace.min_m[2]
         yaw_b = math.atan2(Tb[1, 0], Tb[0, 0])
+        upright = abs(Tb[2, 1]) > math.sqrt(0.5)  # the fingers close up and down: the wrist rolled a quarter turn
         for oid, (shape, pose) in self.objects.items():
             # The closed hand (palm and fingers) carries what it touches along (moving away from
             # an object does not pull it).
             towards = (b[0] - a[0]) * (pose.x_m - a[0]) + (b[1] - a[1]) * (pose.y_m - a[1]) > 0
-            if towards and b[2] < floor + shape.height_m and self._hand.hand_distance_m(b[0], b[1], yaw_b, shape, pose) < TOUCH_M:
+            if towards and b[2] < floor + shape.height_m and self._hand.hand_distance_m(b[0], b[1], yaw_b, shape, pose, upright) < TOUCH_M:
                 # Carried rigidly with the plate's planar motion (so a shoulder sweep moves it
                 # along its arc); its yaw stays, as the thesis's push model has it.
                 rx, ry = pose.x_m - a[0], pose.y_m - a[1]

@@ -382,16 +382,23 @@ class MotionTimes:
         c = (T_base_world @ np.array([cx, cy, 0.0, 1.0]))[:2]
         rho = math.hypot(c[0] - sx, c[1] - sy)
         alpha = math.atan2(c[1] - sy, c[0] - sx)
-        z = self.workspace.min_m[2] + self._grasp_height(shape)
+        z = self.workspace.min_m[2] + self._push_height(shape)
         contact = np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha), z])
         front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, 0.0, 0.0, 1.0]))[0]
         t_pre = max(0.05, (front - sx) / max(1e-6, math.cos(alpha)))
         pre = np.array([sx + t_pre * math.cos(alpha), sy + t_pre * math.sin(alpha), z])
-        q_pre, q_contact = horizontal_ik(self.robot.kinematics, pre), horizontal_ik(self.robot.kinematics, contact)
+        roll = math.pi / 2 if self.hand.push_upright else 0.0
+        q_pre, q_contact = horizontal_ik(self.robot.kinematics, pre, roll), horizontal_ik(self.robot.kinematics, contact, roll)
         return None if q_pre is None or q_contact is None else (q_pre, q_contact, gap)
 
     def _grasp_height(self, shape: Shape) -> float:
         return grasp_height_m(shape.height_m, self.grasp_height_fraction, self.max_grasp_height_m)
+
+    def _push_height(self, shape: Shape) -> float:
+        """Where the hand pushes, above the shelf floor: at the grasp height, and with the hand
+        upright (its palm's width standing) high enough for the palm to clear the floor."""
+        z = self._grasp_height(shape)
+        return max(z, self.hand.palm_width_m / 2 + 2 * self.clearance_m) if self.hand.push_upright else z
 
     def _approach(self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float = 0.0) -> tuple[np.ndarray | None, np.ndarray | None]:
         """IK of the pre-grasp (in front of the shelf on the approach line) and the grasp, `lift_m` up."""

@@ -319,14 +319,14 @@ class CorridorReach:
         return MANIPULABLE
 
     def hand_corridor_mask(self, robot_pose: int, x_m: float, y_m: float, fingertips: bool = True) -> np.ndarray | None:
-        """The closed hand's radial approach to put its centre at (x, y): the palm's width and the
-        clearance to each side, from the shelf front to the fingertips (or to the centre); None
-        if it crosses a board."""
+        """The closed hand's radial approach to put its centre at (x, y), as a push makes it: its
+        width across the push (`ArmGeometry.push_hand_width_m`) and the clearance to each side,
+        from the shelf front to the fingertips (or to the centre); None if it crosses a board."""
         key = (robot_pose, round(x_m, 5), round(y_m, 5), fingertips)
         hit = self._hands.get(key)
         if hit is None:
             far = self.arm.fingertip_reach_m if fingertips else 0.0
-            poly = self.arm.corridor(self.robot_poses[robot_pose], x_m, y_m, far, self.arm.palm_width_m / 2 + self.clearance_m, self.workspace.min_m[0])
+            poly = self.arm.corridor(self.robot_poses[robot_pose], x_m, y_m, far, self.arm.push_hand_width_m / 2 + self.clearance_m, self.workspace.min_m[0])
             ws, eps = self.workspace, BOARD_TOLERANCE_M
             crosses = poly[:, 1].min() < ws.min_m[1] - eps or poly[:, 1].max() > ws.max_m[1] + eps or poly[:, 0].max() > ws.max_m[0] + eps
             hit = self._hands.put(key, (None,) if crosses else (polygon_contains(poly, self._cells),))

@@ -137,6 +137,11 @@ class ArmGeometry:
     of the finger length."""
     palm_depth_m: float = 0.06
     """The palm's length along the approach, behind its face."""
+    hand_height_m: float = 0.05
+    """The closed hand's height with the palm horizontal (palm and fingers)."""
+    push_upright: bool = False
+    """Pushes are made with the wrist rolled a quarter turn: the hand is `hand_height_m` wide
+    across the push, and the palm's width stands upright."""
 
     @classmethod
     def from_spec(cls, robot: "RobotSpec") -> "ArmGeometry":
@@ -158,6 +163,8 @@ class ArmGeometry:
             yaw_step_deg=robot.planning.yaw_step_deg,
             fingertip_reach_m=robot.gripper.fingertip_reach_m,
             palm_depth_m=robot.gripper.palm_depth_m,
+            hand_height_m=robot.gripper.hand_height_m,
+            push_upright=push.hand_upright,
         )
 
     @property
@@ -169,21 +176,28 @@ class ArmGeometry:
         """`grasp_shift_m` for this gripper."""
         return grasp_shift_m(shape, rel_yaw_deg, self.palm_behind_m, self.fingertip_reach_m)
 
-    def hand_footprint(self, x_m: float, y_m: float, yaw_rad: float) -> tuple[tuple[Box, Pose2], ...]:
+    @property
+    def push_hand_width_m(self) -> float:
+        """How wide the closed hand is across a push: its height when pushing upright, else the palm's width."""
+        return self.hand_height_m if self.push_upright else self.palm_width_m
+
+    def hand_footprint(self, x_m: float, y_m: float, yaw_rad: float, upright: bool = False) -> tuple[tuple[Box, Pose2], ...]:
         """The closed hand on the floor with its centre (the grasp point) at (x, y), pointing at
-        `yaw_rad`: the palm behind its face and the closed fingers ahead of it, as boxes."""
+        `yaw_rad`: the palm behind its face and the closed fingers ahead of it, as boxes; with
+        the wrist rolled a quarter turn (`upright`) both are the hand's height wide."""
         c, s = math.cos(yaw_rad), math.sin(yaw_rad)
         palm_mid = -(self.palm_behind_m + self.palm_depth_m / 2)
         fingers_mid = (self.fingertip_reach_m - self.palm_behind_m) / 2
         yaw_deg = math.degrees(yaw_rad)
+        palm_w, fingers_w = (self.hand_height_m, self.hand_height_m) if upright else (self.palm_width_m, 2 * self.finger_thickness_m)
         return (
-            (Box((self.palm_depth_m, self.palm_width_m, 0.05)), Pose2(x_m + c * palm_mid, y_m + s * palm_mid, yaw_deg)),
-            (Box((self.finger_length_m, 2 * self.finger_thickness_m, 0.04)), Pose2(x_m + c * fingers_mid, y_m + s * fingers_mid, yaw_deg)),
+            (Box((self.palm_depth_m, palm_w, 0.05)), Pose2(x_m + c * palm_mid, y_m + s * palm_mid, yaw_deg)),
+            (Box((self.finger_length_m, fingers_w, 0.04)), Pose2(x_m + c * fingers_mid, y_m + s * fingers_mid, yaw_deg)),
         )
 
-    def hand_distance_m(self, x_m: float, y_m: float, yaw_rad: float, shape: Shape, pose: Pose2) -> float:
+    def hand_distance_m(self, x_m: float, y_m: float, yaw_rad: float, shape: Shape, pose: Pose2, upright: bool = False) -> float:
         """Floor distance from the closed hand (`hand_footprint`) to an object's footprint."""
-        return min(footprint_distance(b, p, shape, pose) for b, p in self.hand_footprint(x_m, y_m, yaw_rad))
+        return min(footprint_distance(b, p, shape, pose) for b, p in self.hand_footprint(x_m, y_m, yaw_rad, upright))
 
     @functools.lru_cache(maxsize=4096)  # noqa: B019 - frozen, hashable self and arguments
     def push_contact(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M) -> tuple[float, float, float]:
@@ -198,12 +212,12 @@ class ArmGeometry:
 
         def distance(delta: float) -> float:
             a = radial - direction * delta
-            return self.hand_distance_m(sx + rho * math.cos(a), sy + rho * math.sin(a), a, shape, pose)
+            return self.hand_distance_m(sx + rho * math.cos(a), sy + rho * math.sin(a), a, shape, pose, self.push_upright)
 
         def first(at_least_m: float) -> float:
             # The smallest turn away from the object that leaves the hand this far from it
             # (the distance grows with the turn): bracket, then bisect to a hundredth of a mm.
-            lo, hi = 0.0, (shape.bounding_radius_m + self.palm_width_m / 2 + at_least_m) / rho
+            lo, hi = 0.0, (shape.bounding_radius_m + self.push_hand_width_m / 2 + at_least_m) / rho
             while distance(hi) < at_least_m and hi < math.pi / 2:
                 lo, hi = hi, 2 * hi
             for _ in range(60):

@@ -83,6 +83,7 @@ class GripperSpec(_Strict):
     fingertip_reach_m: PositiveFloat = Field(0.04, description="how far the fingertips reach past the grasp point (the fingers' "
                                              "centre between them) along the approach, m; the palm's face is finger_length_m minus this behind it")
     palm_width_m: PositiveFloat = Field(description="widest part behind the fingers, m")
+    hand_height_m: PositiveFloat = Field(0.05, description="the closed hand's height, palm and fingers (with the palm horizontal), m")
     grasp_height_fraction: float = Field(gt=0, lt=1, description="grasp height as a fraction of object height")
     max_grasp_height_m: PositiveFloat = Field(description="highest grasp point above the shelf floor, m")
 
@@ -94,6 +95,8 @@ class PushSpec(_Strict):
     max_angle_deg: PositiveFloat = Field(description="largest push along the arc, deg")
     angle_step_deg: PositiveFloat = Field(description="push angles sampled at this step, deg")
     plate_width_m: PositiveFloat = Field(description="span of the blocking plates, m")
+    hand_upright: bool = Field(False, description="push with the wrist rolled a quarter turn: the closed hand is then "
+                                                  "gripper.hand_height_m wide across the push instead of the palm's width")
 
 
 class CameraSpec(_Strict):

@@ -32,6 +32,7 @@ gripper:
   palm_depth_m: 0.06                  # the palm's length along the approach behind its face (ario.urdf gripper_link)
   fingertip_reach_m: 0.04             # fingertips past the grasp point along the approach (ario.urdf: fingers 0.06-0.13, centre 0.09)
   palm_width_m: 0.14                  # the widest part behind the fingers, swept along the approach
+  hand_height_m: 0.05                 # the closed hand's height with the palm horizontal (ario.urdf gripper_link)
   grasp_height_fraction: 0.5          # grasp point height as a fraction of the object's height
   max_grasp_height_m: 0.12            # above the shelf floor
 
@@ -40,6 +41,7 @@ push:
   max_angle_deg: 40.0
   angle_step_deg: 5.0
   plate_width_m: 0.14                 # the blocking plates' span (thesis Figure 3.6)
+  hand_upright: true                  # push with the wrist rolled a quarter turn: 5 cm wide across the push, not 14
 
 head_camera:                          # Xtion Pro Live-like
   width_px: 640

@@ -90,6 +90,36 @@ def test_a_push_carries_the_object_along_the_arc():
     assert world.collisions == []  # pushing is the hand on the box, not a collision
 
 
+def test_a_box_near_a_side_board_is_pushed_away_from_it_with_the_hand_upright():
+    """g trial 1 (session 6): the box's right face 13.5 cm from the right board. With the palm
+    flat the closed hand is 14 cm across the push and cannot get in beside it, and a push the
+    other way runs into the board at once; with the wrist rolled upright it is 5 cm across: the
+    corridor admits the push away from the board, the motion layer plans it (the real hand
+    geometry, rolled), and in the simulator the box ends where the plan says."""
+    scene, problem, world, timer, search = _setup("g")
+    shape = next(o for o in scene.objects if o.id == "box").shape
+    pose = Pose2(0.827126, -0.029757, 170.0)
+    world.objects = {"box": (shape, pose), "target": world.objects["target"]}
+    objects = ((shape, pose),)
+    free = np.zeros(scene.workspace.shape[:2], dtype=bool)
+    flat_arm = dataclasses.replace(search.arm, push_upright=False)
+    flat = ObjectSearch(problem, fixed_times(scene.robot), CorridorReach(scene.workspace, flat_arm, problem.robot_poses.poses), flat_arm, SearchOptions())
+    assert search.arm.push_upright and search.arm.push_hand_width_m == 0.05 and flat_arm.push_hand_width_m == 0.14
+    for r in range(len(problem.robot_poses.poses)):
+        assert not [p for p in flat.pushes(r, [shape], [pose], 0, free) if p.direction > 0]
+    robot_pose = 0
+    world.base = world.odom = problem.robot_poses.poses[robot_pose]
+    pushes = [p for p in search.pushes(robot_pose, [shape], [pose], 0, free) if p.direction > 0]
+    assert pushes
+    push = max(pushes, key=lambda p: p.angle_deg)
+    assert timer.evaluate(robot_pose, push, objects) is not None
+    _run(world, timer, robot_pose, push, objects, scene.robot.gripper.spread_max_m, 0.0)
+    end = world.objects["box"][1]
+    assert end.y_m - pose.y_m > 0.5 * (push.to.y_m - pose.y_m) > 0.05  # carried away from the board
+    assert math.hypot(end.x_m - push.to.x_m, end.y_m - push.to.y_m) < 0.03
+    assert world.collisions == []
+
+
 def test_an_arm_motion_into_a_board_is_counted_as_a_collision():
     scene, problem, world, *_ = _setup("a")
     world.objects = {"target": world.objects["target"]}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -100,3 +101,14 @@ def test_reach_limits():
     assert not ARM.in_reach(ROBOT, 1.1, 0.0)
     assert not ARM.in_reach(ROBOT, 0.3, 0.0)
     np.testing.assert_allclose(ARM.shoulder_xy(Pose2(1.0, 2.0, 90.0)), [1.0, 2.15], atol=1e-12)
+
+
+def test_the_upright_hand_is_its_height_wide_across_a_push():
+    # A bottle (r 2 cm) 10 cm beside the palm's middle (the palm is 3-9 cm behind the hand's
+    # centre at (0.8, 0), pointing along x): 10 - 7 - 2 = 1 cm from the flat palm (14 cm wide);
+    # 10 - 2.5 - 2 = 5.5 cm from the hand rolled upright (5 cm wide).
+    upright = dataclasses.replace(ARM, push_upright=True)
+    bottle, at = Cylinder(0.02, 0.2), Pose2(0.74, 0.10, 0.0)
+    assert ARM.push_hand_width_m == 0.14 and upright.push_hand_width_m == 0.05
+    assert ARM.hand_distance_m(0.8, 0.0, 0.0, bottle, at) == pytest.approx(0.01, abs=1e-9)
+    assert upright.hand_distance_m(0.8, 0.0, 0.0, bottle, at, upright=True) == pytest.approx(0.055, abs=1e-9)
