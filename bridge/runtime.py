@@ -81,6 +81,10 @@ class RuntimeOptions:
     """An object observed further than this from its predicted pose counts as a deviation, m."""
     driver_wait_s: float = 10.0
     """How long to wait for a lost driver before giving up, s."""
+    plan_clearance_m: float = 0.003
+    """Clearance the planning call's motion checks keep beyond execution's, m: between the view a
+    plan is made from and the one its step is executed from, perception moves objects and the
+    base by millimetres, and a motion planned to the millimetre is then refused."""
     grasp_feasible: bool = True
     """With fixed times, the grasp plan's edges are motion-checked as they are expanded (lazily), so
     it holds no action the arm cannot make; the search's are not (it re-plans after every view)."""
@@ -181,7 +185,7 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
     actions found infeasible. A pure function of its inputs: `tamp replan` calls it too."""
     problem = build_problem(scene, poses, seen)
     if options.times == "motion":
-        inner = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)
+        inner = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, options.plan_clearance_m)
     else:
         inner = fixed_times(scene.robot)
     timer = _Excluding(inner, banned)
@@ -192,7 +196,7 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
             # (execution bans what the arm cannot make and plans again). A motion-checked search
             # that ends without a plan is the answer: the geometric one would only hold steps
             # the arm cannot make.
-            feasible = _Excluding(FeasibleFixedTimes(inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)), banned)
+            feasible = _Excluding(FeasibleFixedTimes(inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, options.plan_clearance_m)), banned)
             plan = plan_grasp(scene, dataclasses.replace(po, time_limit_s=po.time_limit_s / 2), timer=feasible, problem=problem)
             if plan.grasp is None or plan.grasp["success"] or "time limit" not in (plan.grasp["reason"] or ""):
                 return problem, plan

@@ -112,8 +112,9 @@ class MotionTimes:
         """Actions evaluated with real motion plans (cache misses)."""
 
     @classmethod
-    def from_spec(cls, spec: RobotSpec, robot_poses: Sequence[Pose2], workspace: Workspace, seed: int = 0) -> "MotionTimes":
-        """Unpack the robot file into the plain values the constructor takes."""
+    def from_spec(cls, spec: RobotSpec, robot_poses: Sequence[Pose2], workspace: Workspace, seed: int = 0, extra_clearance_m: float = 0.0) -> "MotionTimes":
+        """Unpack the robot file into the plain values the constructor takes; `extra_clearance_m`
+        is kept beyond the robot file's clearance (a planner's margin over execution's)."""
         robot = RobotModel(spec.urdf_path, spec.arm.joints)
         kin = robot.kinematics
         m, spread = spec.motion, spec.gripper
@@ -128,7 +129,7 @@ class MotionTimes:
             spec.gripper.grasp_height_fraction,
             spec.gripper.max_grasp_height_m,
             m.approach_offset_m,
-            m.collision_clearance_m,
+            m.collision_clearance_m + extra_clearance_m,
             m.planner,
             m.plan_timeout_s,
             math.radians(m.check_step_deg),

@@ -123,3 +123,27 @@ def test_a_pose_looked_from_since_the_last_arm_action_is_not_driven_back_to(at_p
     assert timer.time_s(0, Move(2), moved) is not None  # later in a plan, after an arm action
     runtime._looked_since_arm = set()
     assert _Excluding(fixed, runtime._revisits(now)).time_s(0, Move(2), objects) is not None
+
+
+def test_a_planning_margin_leaves_out_what_clears_a_neighbour_by_less_than_it(at_pose_0):
+    """`plan_clearance_m`: the plan's motion checks keep 3 mm more than execution's, so a step
+    that clears its neighbour only within what the next view may move it by is not planned. Scan
+    a placement beside another bottle (as in the tight case above) in 1 mm steps: the first one
+    the arm can make with execution's clearance is refused with the margin."""
+    scene, problem, runtime = at_pose_0
+    objects = tuple(problem.objects())
+    bottle = objects[1][0]
+    world = objects[:1] + ((bottle, Pose2(0.737, -0.2, 0.0)),) + objects[2:]
+    margin = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, 0, extra_clearance_m=0.003)
+    assert margin.clearance_m == pytest.approx(runtime.timer.clearance_m + 0.003)
+    first_free = None
+    for k in range(40):
+        step = GraspPlace(0, Pose2(0.71, -0.125 + 0.001 * k, 0.0))
+        if runtime.timer.arm_plan(0, step, world)[0] is not None:
+            first_free = step
+            break
+    assert first_free is not None and first_free.place.y_m > -0.125
+    assert margin.arm_plan(0, first_free, world)[0] is None
+    # Farther out, the margin is kept too, and the step is planned.
+    far = GraspPlace(0, Pose2(0.71, first_free.place.y_m + 0.01, 0.0))
+    assert margin.arm_plan(0, far, world)[0] is not None
