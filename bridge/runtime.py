@@ -194,13 +194,18 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
         if options.times == "fixed" and options.grasp_feasible:
             # Motion-checked first, in half the time; if that runs out, the geometric grasp plan
             # (execution bans what the arm cannot make and plans again). A motion-checked search
-            # that ends without a plan is the answer: the geometric one would only hold steps
-            # the arm cannot make.
-            feasible = _Excluding(FeasibleFixedTimes(inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, options.plan_clearance_m)), banned)
-            plan = plan_grasp(scene, dataclasses.replace(po, time_limit_s=po.time_limit_s / 2), timer=feasible, problem=problem)
+            # that ends without a plan is the answer (the geometric one would only hold steps
+            # the arm cannot make), once it is made without the planning margin too: what
+            # clears by less than the margin is better than nothing (d trial 7, session 7).
+            half = dataclasses.replace(po, time_limit_s=po.time_limit_s / 2)
+            for extra_m in dict.fromkeys((options.plan_clearance_m, 0.0)):
+                feasible = _Excluding(FeasibleFixedTimes(inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, extra_m)), banned)
+                plan = plan_grasp(scene, half, timer=feasible, problem=problem)
+                if plan.grasp is None or plan.grasp["success"] or "time limit" in (plan.grasp["reason"] or ""):
+                    break
             if plan.grasp is None or plan.grasp["success"] or "time limit" not in (plan.grasp["reason"] or ""):
                 return problem, plan
-            po = dataclasses.replace(po, time_limit_s=po.time_limit_s / 2)
+            po = half
         return problem, plan_grasp(scene, po, timer=timer, problem=problem)
     return problem, plan_scene(scene, po, timer=timer, problem=problem, on_expand=on_expand)
 

@@ -147,3 +147,25 @@ def test_a_planning_margin_leaves_out_what_clears_a_neighbour_by_less_than_it(at
     # Farther out, the margin is kept too, and the step is planned.
     far = GraspPlace(0, Pose2(0.71, first_free.place.y_m + 0.01, 0.0))
     assert margin.arm_plan(0, far, world)[0] is not None
+
+
+def test_a_grasp_plan_the_margin_leaves_out_is_made_without_it():
+    """When the margin is what leaves no grasp plan (d trial 7, session 7: a motion-checked grasp
+    search proved none with 3 mm more, one existed with execution's clearance), the planning call
+    plans again without it. A 5 cm margin leaves scene a no grasp plan at all."""
+    import numpy as np
+
+    from bridge.runtime import plan_view
+    from motion.timing import FeasibleFixedTimes
+    from tamp.planner import PlanOptions, plan_grasp
+
+    scene = load_scene(ROOT / "configs/scenes/a.yaml")
+    problem = build_problem(scene)
+    wide = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, 0, extra_clearance_m=0.05)
+    alone = plan_grasp(scene, PlanOptions(time_limit_s=10), timer=FeasibleFixedTimes(fixed_times(scene.robot), wide), problem=problem)
+    assert not alone.grasp["success"] and alone.grasp["reason"].startswith("no action sequence")
+    seen = np.zeros(scene.workspace.shape, dtype=bool)
+    plans = {m: plan_view(scene, problem.robot_poses, seen, True, set(), RuntimeOptions(plan_clearance_m=m, time_limit_s=20), scene.workspace)[1]
+             for m in (0.05, 0.0)}
+    assert plans[0.05].grasp["success"]
+    assert plans[0.05].to_json(timing=False) == plans[0.0].to_json(timing=False)

@@ -6,6 +6,7 @@ import pytest
 
 from motion.timing import MotionTimes
 from tamp.actions import Move
+from tamp.geometry import Pose2
 from tamp.manipulation import ArmGeometry
 from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.problem import build_problem
@@ -100,3 +101,18 @@ def test_motion_times_keep_the_arm_out_of_possible_target_poses(world):
     for r in range(len(problem.robot_poses.poses)):
         assert feasible(r, ()) and feasible(r, right_behind)
         assert not feasible(r, where_it_goes) and not feasible(r, in_front)
+
+
+def test_a_base_move_is_planned_once_whatever_stands_in_the_shelf(world):
+    """The geometric question of a move between candidates is the two poses: the footprint stays
+    outside the shelf, so the objects' poses cannot change its plan (it was planned again for
+    every arrangement: more than half of scene g's 2003 motion plans in session 6)."""
+    scene, problem, search = world
+    timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, seed=0)
+    objects = tuple(search.objects(search.start().poses))
+    moved = ((objects[0][0], Pose2(0.70, 0.2, 0.0)),) + objects[1:]
+    first = timer.evaluate(1, Move(0), objects)
+    assert first is not None and timer.motion_plans == 1
+    assert timer.evaluate(1, Move(0), moved) == first and timer.evaluate(1, Move(0), ()) == first
+    assert timer.motion_plans == 1
+    assert timer.evaluate(1, Move(2), objects) is not None and timer.motion_plans == 2
