@@ -76,12 +76,6 @@ class PlaneTarget:
         return np.asarray(result.transformation).copy()
 
 
-def icp_point_to_plane(source: np.ndarray, target: np.ndarray, init: np.ndarray, max_distance_m: float, normal_radius_m: float,
-                       iterations: int = 30) -> np.ndarray:
-    """Point-to-plane ICP once (`PlaneTarget` for several sources or starts): the transform target <- source."""
-    return PlaneTarget(target, normal_radius_m).align(source, init, max_distance_m, iterations)
-
-
 def read_cloud(path: str) -> tuple[np.ndarray, np.ndarray]:
     """Points and colours (0-255) of a PLY / PCD file; an empty file gives empty arrays."""
     pc = o3d.io.read_point_cloud(path)
