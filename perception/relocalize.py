@@ -24,8 +24,6 @@ from tamp.geometry import Pose2, canonical_pose
 from tamp.visibility import T_world_base
 
 
-COARSE_INLIER_M = 0.025
-"""A coarse alignment's point counts as on the map within this, m (the fine one: 1 cm)."""
 GROUND_CUT_M = 0.05
 """Points lower than this above the floor are ground."""
 
