@@ -59,18 +59,26 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
         return json.dumps({"format": PLAN_FORMAT, "success": False, "reason": f"bad request: {type(exc).__name__}: {exc}", "stats": {"worker": worker_id}})
 
 
-def _view_request(data: dict, worker_id: str) -> str:
-    from bridge.runtime import RuntimeOptions, banned_from_json, plan_view
+def view_from_request(data: dict, source: str = "<tamp/plan request>") -> tuple:
+    """The arguments of `runtime.plan_view` from a view request (the inverse of `view_request`)."""
+    from bridge.runtime import RuntimeOptions, banned_from_json
     from tamp.geometry import Pose2
     from tamp.world import RobotPoses, Workspace, scene_from_dict
 
-    scene = scene_from_dict(data["scene"], "<tamp/plan request>")
+    scene = scene_from_dict(data["scene"], source)
     v = data["view"]
     poses = RobotPoses(tuple(Pose2(*p) for p in v["robot_poses"]), int(v["start"]))
     seen = unpack_bools(v["seen_empty"])
     ws = data["workspace"]
     workspace = Workspace(tuple(ws["min"]), tuple(ws["max"]), ws["voxel"])
-    _, plan = plan_view(scene, poses, seen, bool(v["grasping"]), banned_from_json(v["banned"]), RuntimeOptions(**data["options"]), workspace)
+    return scene, poses, seen, bool(v["grasping"]), banned_from_json(v["banned"]), RuntimeOptions(**data["options"]), workspace
+
+
+def _view_request(data: dict, worker_id: str) -> str:
+    from bridge.runtime import plan_view
+
+    _, plan = plan_view(*view_from_request(data))
+    v = data["view"]
     d = plan.to_dict(timing=False)
     d["stats"]["worker"] = worker_id
     d["steps"] = [step_to_dict(s) for s in (plan.grasp_steps if v["grasping"] else plan.steps)]

@@ -30,6 +30,7 @@ from bridge.recording import NoRecording, RunRecording
 from bridge.schema import Keys, dumps
 from motion.arm import segment_time_s
 from motion.base import plan_base_path
+from motion.reach import CoalReach
 from motion.timing import FeasibleFixedTimes, MotionTimes
 from perception.relocalize import Relocalizer
 from perception.render import T_world_optical
@@ -88,6 +89,9 @@ class RuntimeOptions:
     grasp_feasible: bool = True
     """With fixed times, the grasp plan's edges are motion-checked as they are expanded (lazily), so
     it holds no action the arm cannot make; the search's are not (it re-plans after every view)."""
+    reach: str = "corridor"
+    """Accessibility in the search: "corridor" (geometric, fast) or "coal" (IK and coal collision
+    of every approach: slower, and it admits grasps the corridor's straight sweep refuses)."""
     planner_via: str = "local"
     """Where plans are made: "local" (in this process) or "zenoh" (any `tamp plan-worker` on tamp/plan)."""
 
@@ -182,13 +186,33 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
               on_expand: Callable | None = None) -> tuple[SearchProblem, Plan]:
     """The runtime's planning call from one view: the search (or, with the target in view, the
     grasp planner alone) from candidate `poses.start`, without the space seen empty and the
-    actions found infeasible. A pure function of its inputs: `tamp replan` calls it too."""
+    actions found infeasible. A pure function of its inputs: `tamp replan` calls it too.
+    With the corridor model, a call that leaves nothing to act on is made again with coal's
+    exact approach: the corridor's straight sweep refuses grasps the arm can make (f trials 3
+    and 8, session 7: the only objects left to move were "blocked")."""
+    problem, plan = _plan_view(scene, poses, seen, grasping, banned, options, workspace, on_expand)
+    if options.reach == "corridor" and not _actionable(plan, grasping):
+        problem, plan = _plan_view(scene, poses, seen, grasping, banned, dataclasses.replace(options, reach="coal"), workspace, on_expand)
+        plan = dataclasses.replace(plan, stats={**plan.stats, "reach": "coal"})
+    return problem, plan
+
+
+def _actionable(plan: Plan, grasping: bool) -> bool:
+    """Whether the runtime has something to do with a plan: a complete one, or a partial path."""
+    if grasping:
+        return plan.grasp is not None and (plan.grasp["success"] or bool(plan.grasp.get("best_partial") and plan.grasp_steps))
+    return plan.success or bool(plan.partial)
+
+
+def _plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool, banned: set, options: RuntimeOptions, workspace: Workspace,
+               on_expand: Callable | None) -> tuple[SearchProblem, Plan]:
     problem = build_problem(scene, poses, seen)
     if options.times == "motion":
         inner = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, options.plan_clearance_m)
     else:
         inner = fixed_times(scene.robot)
     timer = _Excluding(inner, banned)
+    reach = CoalReach.from_spec(scene.robot, poses.poses, workspace) if options.reach == "coal" else None
     po = PlanOptions(options.planner, options.times, options.time_limit_s, options.max_actions, options.seed)
     if grasping:
         if options.times == "fixed" and options.grasp_feasible:
@@ -200,14 +224,14 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
             half = dataclasses.replace(po, time_limit_s=po.time_limit_s / 2)
             for extra_m in dict.fromkeys((options.plan_clearance_m, 0.0)):
                 feasible = _Excluding(FeasibleFixedTimes(inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, extra_m)), banned)
-                plan = plan_grasp(scene, half, timer=feasible, problem=problem)
+                plan = plan_grasp(scene, half, timer=feasible, reach=reach, problem=problem)
                 if plan.grasp is None or plan.grasp["success"] or "time limit" in (plan.grasp["reason"] or ""):
                     break
             if plan.grasp is None or plan.grasp["success"] or "time limit" not in (plan.grasp["reason"] or ""):
                 return problem, plan
             po = half
-        return problem, plan_grasp(scene, po, timer=timer, problem=problem)
-    return problem, plan_scene(scene, po, timer=timer, problem=problem, on_expand=on_expand)
+        return problem, plan_grasp(scene, po, timer=timer, reach=reach, problem=problem)
+    return problem, plan_scene(scene, po, timer=timer, reach=reach, problem=problem, on_expand=on_expand)
 
 
 def banned_to_json(banned: set) -> list:
@@ -486,6 +510,8 @@ class Runtime:
         text = plan.to_json(timing=False)
         self.session.put(self.keys.plan, text.encode())
         self._record("/tamp/plan", "tamp.Plan", text)
+        if plan.stats.get("reach") == "coal":
+            where += " with coal's exact reach (the corridor's left nothing to do)"
         self._event(f"planned{where} in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(step[1]) for step in (plan.grasp_steps or plan.steps)) or "nothing to do")
                     + (f" (expected time to find {plan.expected_time_s:.0f} s)" if plan.expected_time_s and not plan.grasp_steps else ""))
         if not plan.success and not grasping and plan.partial:
