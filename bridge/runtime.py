@@ -50,6 +50,9 @@ MAX_BANNED = 50
 LOOKAHEAD_PLANS = 3
 """Plans a planning call may discard because a later arm action of theirs (from where the robot
 stands, in the plan's predicted world) has no motion plan, before one is followed regardless."""
+PLACEMENTS_BEFORE_GRASP_BAN = 3
+"""Placements of one object from one pose that may fail (no arm motion) in the same world before
+its grasp from there is banned whatever the placement."""
 SEARCH_RESTARTS = 1
 """Times a search that revealed every possible target pose without seeing the target starts
 again from the current view alone (what earlier views saw empty is forgotten)."""
@@ -125,9 +128,11 @@ class _Excluding:
         self.inner, self.banned = inner, banned
         # Moves are banned where a view saw the objects as they stand: perception re-estimates
         # them by millimetres from view to view, so they match within REVISIT_TOLERANCE_M.
+        # So is a whole grasp (no placement of the object from there): the same view re-estimated
+        # must not make it feasible again.
         self.moves: dict = {}
         for r, key, world in banned:
-            if key[0] == "move":
+            if key[0] in ("move", "grasp"):
                 self.moves.setdefault((r, key), []).append(world)
 
     def time_s(self, robot_pose, action, objects=(), hidden=()):
@@ -136,7 +141,7 @@ class _Excluding:
             return None
         if isinstance(action, Move) and any(_close(world, seen) for seen in self.moves.get((robot_pose, _key(action)), ())):
             return None
-        if isinstance(action, GraspPlace) and (robot_pose, ("grasp", action.obj), world) in self.banned:
+        if isinstance(action, GraspPlace) and any(_close(world, seen) for seen in self.moves.get((robot_pose, ("grasp", action.obj)), ())):
             return None  # the object cannot be grasped from here, wherever it would go
         alone = _alone(action, objects)
         if alone is not None and (robot_pose, alone[0], _rounded(alone[1])) in self.banned:
@@ -285,6 +290,7 @@ class Runtime:
         """Where the base is in the world (relocalised): clouds are placed and arm motions planned from here."""
         self._token = None
         self._banned: set = set()
+        self._place_failures: list = []  # (robot pose, object, world, placement key) of GraspPlace bans
         self._viewed: set = set()
         """(robot pose, objects to the centimetre) of every view so far."""
         self._looked_since_arm: set = set()
@@ -544,6 +550,16 @@ class Runtime:
         if len(self._banned) >= MAX_BANNED:
             raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before")
         whole = failed == "grasp" and isinstance(action, GraspPlace)
+        if isinstance(action, GraspPlace) and not whole:
+            # The grasp holds, but wherever it is put the arm cannot make the rest (a long box
+            # turned in the hand, g trials 2 and 9, session 7: 15 placements refused one by one):
+            # after PLACEMENTS_BEFORE_GRASP_BAN of them, the grasp from here is given up.
+            same = {key for r, obj, world, key in self._place_failures if r == robot_pose and obj == action.obj and _close(_rounded(objects), world)}
+            self._place_failures.append((robot_pose, action.obj, _rounded(objects), _key(action)))
+            whole = len(same | {_key(action)}) >= PLACEMENTS_BEFORE_GRASP_BAN
+            if whole:
+                self._event(f"object {action.obj + 1}: {PLACEMENTS_BEFORE_GRASP_BAN} placements of it from pose {robot_pose} have no arm motion; "
+                            "not grasping it from there while the shelf stands as it does")
         self._banned.add((robot_pose, ("grasp", action.obj) if whole else _key(action), _rounded(objects)))
         alone = _alone(action, objects) if failed == "grasp" else None
         if alone is not None:

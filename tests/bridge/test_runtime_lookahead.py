@@ -169,3 +169,30 @@ def test_a_grasp_plan_the_margin_leaves_out_is_made_without_it():
              for m in (0.05, 0.0)}
     assert plans[0.05].grasp["success"]
     assert plans[0.05].to_json(timing=False) == plans[0.0].to_json(timing=False)
+
+
+def test_an_object_no_placement_of_which_the_arm_can_make_is_not_grasped_from_there_again(at_pose_0):
+    """g trials 2 and 9 (session 7): the box turned in the hand, every placement refused one by
+    one until the run gave up. After PLACEMENTS_BEFORE_GRASP_BAN placements of one object fail
+    from one pose in one world, no placement of it from there is proposed (in that world as the
+    next view re-estimates it by millimetres); elsewhere, or with the shelf changed, it is."""
+    from bridge.runtime import PLACEMENTS_BEFORE_GRASP_BAN
+
+    scene, problem, runtime = at_pose_0
+    objects = tuple(problem.objects())
+    places = [Pose2(0.70 + 0.03 * k, -0.2, 0.0) for k in range(PLACEMENTS_BEFORE_GRASP_BAN + 1)]
+    jittered = tuple((s, Pose2(p.x_m + 0.004, p.y_m - 0.003, p.yaw_deg)) for s, p in objects)
+    for k, place in enumerate(places[:-1]):
+        timer = _Excluding(fixed_times(scene.robot), runtime._banned)
+        assert timer.time_s(0, GraspPlace(0, places[-1]), jittered) is not None, k
+        # The same placement refused twice counts once.
+        for _ in range(2):
+            whole = runtime._ban(0, GraspPlace(0, place), objects if k % 2 else jittered, "rest")
+        assert whole == (k == len(places) - 2)
+    timer = _Excluding(fixed_times(scene.robot), runtime._banned)
+    assert timer.time_s(0, GraspPlace(0, places[-1]), jittered) is None
+    assert timer.time_s(0, GraspPlace(0, places[-1]), objects) is None
+    assert timer.time_s(1, GraspPlace(0, places[-1]), objects) is not None  # from another pose
+    assert timer.time_s(0, GraspPlace(1, places[-1]), objects) is not None  # another object
+    moved = objects[:1] + ((objects[1][0], Pose2(0.68, 0.2, 0.0)),) + objects[2:]
+    assert timer.time_s(0, GraspPlace(0, places[-1]), moved) is not None
