@@ -132,7 +132,7 @@ class _Excluding:
         # must not make it feasible again.
         self.moves: dict = {}
         for r, key, world in banned:
-            if key[0] in ("move", "grasp"):
+            if key[0] in ("move", "grasp", "grasp alone"):
                 self.moves.setdefault((r, key), []).append(world)
 
     def time_s(self, robot_pose, action, objects=(), hidden=()):
@@ -144,7 +144,7 @@ class _Excluding:
         if isinstance(action, GraspPlace) and any(_close(world, seen) for seen in self.moves.get((robot_pose, ("grasp", action.obj)), ())):
             return None  # the object cannot be grasped from here, wherever it would go
         alone = _alone(action, objects)
-        if alone is not None and (robot_pose, alone[0], _rounded(alone[1])) in self.banned:
+        if alone is not None and any(_close(_rounded(alone[1]), seen) for seen in self.moves.get((robot_pose, alone[0]), ())):
             return None  # nor, standing where it stands, whatever else is around it
         return self.inner.time_s(robot_pose, action, objects, hidden)
 
@@ -546,9 +546,15 @@ class Runtime:
 
     def _ban(self, robot_pose: int, action, objects, failed: str) -> bool:
         """Remove an infeasible action from later plans; True when it is the whole grasp of a
-        grasp-and-place (no placement of it from here)."""
+        grasp-and-place (no placement of it from here). `failed` names the motion that has no
+        plan ("grasp": the grasp itself), or is "closed" when the fingers closed on nothing."""
         if len(self._banned) >= MAX_BANNED:
             raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before")
+        # Fingers that close on nothing: the object and the approach alone decide that, not what
+        # stands around it (the target's grasp is not given up so: it is re-estimated as the
+        # robot approaches it).
+        closed = failed == "closed" and isinstance(action, GraspPlace)
+        failed = "grasp" if failed == "closed" else failed
         whole = failed == "grasp" and isinstance(action, GraspPlace)
         if isinstance(action, GraspPlace) and not whole:
             # The grasp holds, but wherever it is put the arm cannot make the rest (a long box
@@ -567,7 +573,7 @@ class Runtime:
             # rearrangement of the others helps while the object stands where it stands.
             key, objs = alone
             single = GraspPlace(0, action.place) if isinstance(action, GraspPlace) else action
-            if self._timer_here().arm_plan(robot_pose, single, objs)[1] == "grasp":
+            if closed or self._timer_here().arm_plan(robot_pose, single, objs)[1] == "grasp":
                 self._banned.add((robot_pose, key, _rounded(objs)))
         return whole
 
@@ -603,8 +609,10 @@ class Runtime:
             if name == "approach" and isinstance(action, (GraspPlace, GraspTarget)):
                 holding = self._gripper(closed_w)
                 if not holding:
-                    # The same grasp in the same world would close on nothing again: not again.
-                    self._ban(robot_pose, action, objects, "grasp")
+                    # The same grasp would close on nothing again, whatever stands around the
+                    # object (g trial 9, session 8: a box the contact rotation cannot turn, tried
+                    # from every pose): not from here while it stands where it stands.
+                    self._ban(robot_pose, action, objects, "closed")
                     self._event(f"{_describe(action)}: the grasp closed on nothing; re-planning without it")
                     self._arm(path[::-1])
                     self._gripper(open_w)

@@ -196,3 +196,33 @@ def test_an_object_no_placement_of_which_the_arm_can_make_is_not_grasped_from_th
     assert timer.time_s(0, GraspPlace(1, places[-1]), objects) is not None  # another object
     moved = objects[:1] + ((objects[1][0], Pose2(0.68, 0.2, 0.0)),) + objects[2:]
     assert timer.time_s(0, GraspPlace(0, places[-1]), moved) is not None
+
+
+def test_an_object_the_fingers_closed_on_nothing_is_not_grasped_from_there_whatever_stands_around_it(at_pose_0):
+    """g trial 9 (session 8): the box's grasp closed on nothing from pose 0, again after another
+    object was moved, and from pose 1. Closing on nothing depends on the object and the approach:
+    once it happened, that object standing there is not grasped from that pose again, whatever
+    else moves; from another pose, or once it stands elsewhere, it is. The target's grasp is
+    only given up in the world it failed in."""
+    from tamp.actions import GraspTarget
+
+    scene, problem, runtime = at_pose_0
+    objects = tuple(problem.objects())
+    fixed = fixed_times(scene.robot)
+    box = 2
+    place = GraspPlace(box, Pose2(0.74, -0.2, 0.0))
+    assert runtime._ban(0, place, objects, "closed")
+    moved = objects[:1] + ((objects[1][0], Pose2(0.68, 0.2, 0.0)),) + objects[2:]
+    re_estimated = objects[:2] + ((objects[2][0], Pose2(objects[2][1].x_m + 0.004, objects[2][1].y_m - 0.004, objects[2][1].yaw_deg)),)
+    timer = _Excluding(fixed, runtime._banned)
+    for world in (objects, moved, re_estimated):
+        assert timer.time_s(0, GraspPlace(box, Pose2(0.83, 0.2, 0.0)), world) is None
+    assert timer.time_s(1, place, moved) is not None
+    pushed = objects[:2] + ((objects[2][0], Pose2(0.82, 0.12, objects[2][1].yaw_deg)),)
+    assert timer.time_s(0, place, pushed) is not None
+    # The target: refused again only where it failed.
+    with_target = objects + ((scene.target.shape, scene.target.pose),)
+    runtime._ban(0, GraspTarget(), with_target, "closed")
+    timer = _Excluding(fixed, runtime._banned)
+    assert timer.time_s(0, GraspTarget(), with_target) is None
+    assert timer.time_s(0, GraspTarget(), moved + with_target[-1:]) is not None
