@@ -431,6 +431,7 @@ def replan(
     times: str | None = typer.Option(None, "--times", help="fixed | motion (default: as recorded)"),
     time_limit: float | None = typer.Option(None, "--time-limit", help="planning time limit, s (default: as recorded)"),
     seed: int | None = typer.Option(None, "--seed", help="seed (default: as recorded)"),
+    reach: str | None = typer.Option(None, "--reach", help="accessibility: corridor (coal when it leaves nothing to do) or coal (default: as recorded)"),
     json_path: str | None = typer.Option(None, "--json", help="write the plan JSON here (- for stdout)"),
     no_timing: bool = typer.Option(False, "--no-timing", help="leave wall-clock planning time out of the JSON (byte-stable output)"),
     rrd: Path | None = typer.Option(None, "--rrd", help="write a rerun recording of the rebuilt scene, the plan and the search tree here"),
@@ -450,6 +451,8 @@ def replan(
         _fail(SceneError("--planner", "value", f"must be one of {', '.join(PLANNERS)}"))
     if times is not None and times not in ("motion", "fixed"):
         _fail(SceneError("--times", "value", "must be motion or fixed"))
+    if reach is not None and reach not in ("corridor", "coal"):
+        _fail(SceneError("--reach", "value", "must be corridor or coal"))
     topics = Topics(cloud=cloud_topic, odom=odom_topic, tf=tf_topic, tf_static=f"{tf_topic}_static", world_frame=world_frame, base_frame=base_frame)
     tree = None
     if rrd is not None:
@@ -458,7 +461,7 @@ def replan(
         tree = TreeRecorder()
     try:
         template = load_scene(scene_path) if scene_path is not None else None
-        result = replan_log(log_path, at, template, {"planner": planner, "times": times, "time_limit_s": time_limit, "seed": seed}, topics,
+        result = replan_log(log_path, at, template, {"planner": planner, "times": times, "time_limit_s": time_limit, "seed": seed, "reach": reach}, topics,
                             on_expand=tree, plan_index=plan_index)
     except TampError as exc:
         _fail(exc)

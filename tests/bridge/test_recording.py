@@ -264,6 +264,8 @@ def test_bad_logs_get_one_clear_error(tmp_path):
     r = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(tmp_path / "junk.mcap")], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert r.returncode == 2 and "junk.mcap: is not a readable MCAP file" in r.stderr
     assert r.stderr.count("error:") == 1 and "Traceback" not in r.stderr
+    r = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(bag), "--reach", "exact"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 2 and "--reach" in r.stderr and "must be corridor or coal" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_tf_lookups_compose_and_invert():
