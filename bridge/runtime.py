@@ -126,27 +126,29 @@ class _Excluding:
 
     def __init__(self, inner, banned: set) -> None:
         self.inner, self.banned = inner, banned
-        # Moves are banned where a view saw the objects as they stand: perception re-estimates
-        # them by millimetres from view to view, so they match within REVISIT_TOLERANCE_M.
-        # So is a whole grasp (no placement of the object from there): the same view re-estimated
-        # must not make it feasible again.
-        self.moves: dict = {}
+        # Moves are banned where a view saw the objects as they stand, and whole grasps where no
+        # placement (or no grasp at all) was possible: perception re-estimates the objects by
+        # millimetres from view to view, so these match worlds within REVISIT_TOLERANCE_M.
+        self.tolerant: dict = {}
         for r, key, world in banned:
             if key[0] in ("move", "grasp", "grasp alone"):
-                self.moves.setdefault((r, key), []).append(world)
+                self.tolerant.setdefault((r, key), []).append(world)
 
     def time_s(self, robot_pose, action, objects=(), hidden=()):
         world = _rounded(objects)
         if (robot_pose, _key(action), world) in self.banned:
             return None
-        if isinstance(action, Move) and any(_close(world, seen) for seen in self.moves.get((robot_pose, _key(action)), ())):
+        if isinstance(action, Move) and self._near(robot_pose, _key(action), world):
             return None
-        if isinstance(action, GraspPlace) and any(_close(world, seen) for seen in self.moves.get((robot_pose, ("grasp", action.obj)), ())):
+        if isinstance(action, GraspPlace) and self._near(robot_pose, ("grasp", action.obj), world):
             return None  # the object cannot be grasped from here, wherever it would go
         alone = _alone(action, objects)
-        if alone is not None and any(_close(_rounded(alone[1]), seen) for seen in self.moves.get((robot_pose, alone[0]), ())):
+        if alone is not None and self._near(robot_pose, alone[0], _rounded(alone[1])):
             return None  # nor, standing where it stands, whatever else is around it
         return self.inner.time_s(robot_pose, action, objects, hidden)
+
+    def _near(self, robot_pose: int, key: tuple, world: tuple) -> bool:
+        return any(_close(world, seen) for seen in self.tolerant.get((robot_pose, key), ()))
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
