@@ -400,7 +400,7 @@ class Runtime:
                 if self.report.expected_found_s is None and plan.expected_time_s is not None:
                     self.report.expected_found_s = plan.expected_time_s
                 if grasping and (plan.grasp is None or not plan.grasp["success"]):
-                    if not (plan.grasp and plan.grasp.get("best_partial") and plan.grasp_steps):
+                    if not _actionable(plan, grasping):
                         raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
                     self._event(f"no grasp plan ({plan.grasp['reason']}); following the grasp search's path that clears most of "
                                 f"the target's way ({len(plan.grasp_steps)} actions), then planning again")
@@ -555,6 +555,7 @@ class Runtime:
         # Fingers that close on nothing: the object and the approach alone decide that, not what
         # stands around it (the target's grasp is not given up so: it is re-estimated as the
         # robot approaches it).
+        world = _rounded(objects)
         closed = failed == "closed" and isinstance(action, GraspPlace)
         failed = "grasp" if failed == "closed" else failed
         whole = failed == "grasp" and isinstance(action, GraspPlace)
@@ -562,13 +563,13 @@ class Runtime:
             # The grasp holds, but wherever it is put the arm cannot make the rest (a long box
             # turned in the hand, g trials 2 and 9, session 7: 15 placements refused one by one):
             # after PLACEMENTS_BEFORE_GRASP_BAN of them, the grasp from here is given up.
-            same = {key for r, obj, world, key in self._place_failures if r == robot_pose and obj == action.obj and _close(_rounded(objects), world)}
-            self._place_failures.append((robot_pose, action.obj, _rounded(objects), _key(action)))
+            same = {key for r, obj, seen, key in self._place_failures if r == robot_pose and obj == action.obj and _close(world, seen)}
+            self._place_failures.append((robot_pose, action.obj, world, _key(action)))
             whole = len(same | {_key(action)}) >= PLACEMENTS_BEFORE_GRASP_BAN
             if whole:
                 self._event(f"object {action.obj + 1}: {PLACEMENTS_BEFORE_GRASP_BAN} placements of it from pose {robot_pose} have no arm motion; "
                             "not grasping it from there while the shelf stands as it does")
-        self._banned.add((robot_pose, ("grasp", action.obj) if whole else _key(action), _rounded(objects)))
+        self._banned.add((robot_pose, ("grasp", action.obj) if whole else _key(action), world))
         alone = _alone(action, objects) if failed == "grasp" else None
         if alone is not None:
             # Does the grasp fail with nothing else in the shelf (a board, the reach)? Then no
