@@ -26,7 +26,8 @@ def remote_row(session: zenoh.Session, worker: str, spec: TrialSpec) -> dict[str
         return row
     data = scene_to_dict(scene)
     data["robot"] = str(scene.robot.source)
-    plan = remote_plan(session, data, {"planner": spec.planner, "times": "fixed", "time_limit_s": spec.time_limit_s, "max_actions": spec.max_actions, "seed": spec.seed},
+    plan = remote_plan(session, data, {"planner": spec.planner, "times": "fixed", "time_limit_s": spec.time_limit_s, "max_actions": spec.max_actions, "seed": spec.seed,
+                        "max_expansions": spec.max_expansions},
                        worker, spec.time_limit_s + 60.0)
     s = plan.get("stats", {})
     row.update(success=plan["success"], reason=plan.get("reason"), expected_time_s=plan.get("search", {}).get("expected_time_s"),

@@ -2,7 +2,7 @@
 requests, so a fleet shares planners, and `tamp bench --via zenoh` spreads trials over them.
 
 A request is {"scene": <tamp-scene/1 as JSON>, "options": {"planner", "times", "time_limit_s",
-"max_actions", "seed"}}; the reply a tamp-plan/1 (a failed one, with the reason, for a bad
+"max_actions", "seed", "max_expansions"}}; the reply a tamp-plan/1 (a failed one, with the reason, for a bad
 request). Besides `tamp/plan`, each worker serves `tamp/plan/<id>` and declares the liveliness
 token `tamp/worker/<id>`, so a client can address workers one by one (the spec's extension).
 
@@ -43,7 +43,8 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
             return _view_request(data, worker_id)
         scene = scene_from_dict(data["scene"], "<tamp/plan request>")
         o = data.get("options", {})
-        options = PlanOptions(o.get("planner", "proposed"), o.get("times", "fixed"), float(o.get("time_limit_s", 60.0)), int(o.get("max_actions", 20)), int(o.get("seed", 0)))
+        options = PlanOptions(o.get("planner", "proposed"), o.get("times", "fixed"), float(o.get("time_limit_s", 60.0)), int(o.get("max_actions", 20)), int(o.get("seed", 0)),
+                              max_expansions=None if o.get("max_expansions") is None else int(o["max_expansions"]))
         timer = None
         if options.times == "motion":
             from motion.timing import MotionTimes

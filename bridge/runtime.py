@@ -69,6 +69,8 @@ class RuntimeOptions:
     """Action times for the search while running: fixed (fast) or motion; execution always uses motion plans."""
     time_limit_s: float = 60.0
     """Per planning call, s."""
+    max_expansions: int | None = None
+    """Node budget per search of a planning call; None for the time limit alone."""
     max_actions: int = 20
     max_steps: int = 30
     """Actions executed before the run gives up."""
@@ -220,7 +222,7 @@ def _plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool
         inner = fixed_times(scene.robot)
     timer = _Excluding(inner, banned)
     reach = CoalReach.from_spec(scene.robot, poses.poses, workspace) if options.reach == "coal" else None
-    po = PlanOptions(options.planner, options.times, options.time_limit_s, options.max_actions, options.seed)
+    po = PlanOptions(options.planner, options.times, options.time_limit_s, options.max_actions, options.seed, max_expansions=options.max_expansions)
     if grasping:
         if options.times == "fixed" and options.grasp_feasible:
             # Motion-checked first, in half the time; if that runs out, the geometric grasp plan
@@ -228,13 +230,14 @@ def _plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool
             # that ends without a plan is the answer (the geometric one would only hold steps
             # the arm cannot make), once it is made without the planning margin too: what
             # clears by less than the margin is better than nothing (d trial 7, session 7).
-            half = dataclasses.replace(po, time_limit_s=po.time_limit_s / 2)
+            half = dataclasses.replace(po, time_limit_s=po.time_limit_s / 2,
+                                       max_expansions=None if po.max_expansions is None else max(1, po.max_expansions // 2))
             for extra_m in dict.fromkeys((options.plan_clearance_m, 0.0)):
                 feasible = _Excluding(FeasibleFixedTimes(inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, extra_m)), banned)
                 plan = plan_grasp(scene, half, timer=feasible, reach=reach, problem=problem)
-                if plan.grasp is None or plan.grasp["success"] or "time limit" in (plan.grasp["reason"] or ""):
+                if plan.grasp is None or plan.grasp["success"] or plan.grasp.get("limit") is not None:
                     break
-            if plan.grasp is None or plan.grasp["success"] or "time limit" not in (plan.grasp["reason"] or ""):
+            if plan.grasp is None or plan.grasp["success"] or plan.grasp.get("limit") is None:
                 return problem, plan
             po = half
         return problem, plan_grasp(scene, po, timer=timer, reach=reach, problem=problem)

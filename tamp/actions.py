@@ -7,6 +7,7 @@ approach corridor on the floor grid), enough for the planner and its tests.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Protocol, Sequence, Union
@@ -14,7 +15,7 @@ from typing import Protocol, Sequence, Union
 import numpy as np
 
 from tamp.cache import BoundedCache
-from tamp.geometry import Cylinder, Pose2, Shape, footprint_contains, footprint_polygon, polygon_contains
+from tamp.geometry import Cylinder, Pose2, Shape, footprint_vertices, placement_key, grid_footprint_mask, grid_polygon_mask, grid_polygons_mask
 from tamp.manipulation import ArmGeometry, back_board_shift_m, depth_along, width_across
 from tamp.world import Workspace
 
@@ -192,6 +193,9 @@ class ReachChecker(Protocol):
         ...
 
 
+_UNSET = object()
+"""A cache's "not computed yet" (None is an answer: a corridor across a board)."""
+
 BOARD_TOLERANCE_M = 0.002
 """A corridor may touch a board by this much (perceived poses are good to a millimetre or two);
 the motion layer keeps the real clearance when it plans the approach, m."""
@@ -220,16 +224,20 @@ class CorridorReach:
         self._object_bits: BoundedCache = BoundedCache(cache_entries)
         self._corridor_bits: BoundedCache = BoundedCache(cache_entries)
         self._hidden_bits: BoundedCache = BoundedCache(1024)
+        # By array identity (the array kept alive beside its bits, so its id is not reused): the
+        # search hands the same read-only hidden-cell arrays over and over.
+        self._hidden_by_id: BoundedCache = BoundedCache(1024)
+        self._approaches: BoundedCache = BoundedCache(cache_entries)
         self._hands: BoundedCache = BoundedCache(cache_entries)
         self._push_ways: BoundedCache = BoundedCache(cache_entries)
 
     def object_mask(self, shape: Shape, pose: Pose2) -> np.ndarray:
         """Floor cells within `clearance_m` (and half a cell: the corridor is sampled at cell
         centres) of the footprint."""
-        key = (shape, pose)
+        key = (shape, placement_key(shape, pose))
         hit = self._object_masks.get(key)
         if hit is None:
-            hit = footprint_contains(shape, pose, self._cells, margin_m=self.clearance_m + self.workspace.voxel_m / 2)
+            hit = grid_footprint_mask(shape, pose, self._cells, margin_m=self.clearance_m + self.workspace.voxel_m / 2)
             self._object_masks.put(key, hit)
         return hit
 
@@ -244,9 +252,10 @@ class CorridorReach:
         pass it, only a possible target pose touching the object could be hit, and the thesis's
         model (4.2.4) does not count that.
         """
-        key = (robot_pose, shape, pose, to_far_side, past_far_side)
-        if key in self._corridors:
-            return self._corridors[key]
+        key = (robot_pose, shape, placement_key(shape, pose), to_far_side, past_far_side)
+        hit = self._corridors.get(key, _UNSET)
+        if hit is not _UNSET:
+            return hit
         robot = self.robot_poses[robot_pose]
         approach = self.arm.approach_yaw_deg(robot, pose.x_m, pose.y_m)
         rel = pose.yaw_deg - approach
@@ -278,41 +287,65 @@ class CorridorReach:
         ws = self.workspace
         eps = BOARD_TOLERANCE_M
         crosses = any((p[:, 1].min() < ws.min_m[1] - eps) or (p[:, 1].max() > ws.max_m[1] + eps) or (p[:, 0].max() > ws.max_m[0] + eps) for p in polys)
-        mask = None if crosses else np.logical_or.reduce([polygon_contains(p, self._cells) for p in polys])
+        mask = None if crosses else grid_polygons_mask(polys, self._cells)
         self._corridors.put(key, mask)
         return mask
 
     def object_bits(self, shape: Shape, pose: Pose2) -> int:
-        key = (shape, pose)
+        key = (shape, placement_key(shape, pose))
         hit = self._object_bits.get(key)
         if hit is None:
             hit = self._object_bits.put(key, mask_bits(self.object_mask(shape, pose)))
         return hit
 
     def corridor_bits(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True, past_far_side: bool = True) -> int | None:
-        key = (robot_pose, shape, pose, to_far_side, past_far_side)
-        if key in self._corridor_bits:
-            return self._corridor_bits[key]
-        mask = self.corridor_mask(robot_pose, shape, pose, to_far_side, past_far_side)
-        return self._corridor_bits.put(key, None if mask is None else mask_bits(mask))
+        key = (robot_pose, shape, placement_key(shape, pose), to_far_side, past_far_side)
+        hit = self._corridor_bits.get(key, _UNSET)
+        if hit is _UNSET:
+            mask = self.corridor_mask(robot_pose, shape, pose, to_far_side, past_far_side)
+            hit = self._corridor_bits.put(key, None if mask is None else mask_bits(mask))
+        return hit
 
     def hidden_bits(self, hidden_cells: np.ndarray) -> int:
+        by_id = self._hidden_by_id.get(id(hidden_cells))
+        if by_id is not None and by_id[0] is hidden_cells:
+            return by_id[1]
         key = hidden_cells.tobytes()
         hit = self._hidden_bits.get(key)
         if hit is None:
             hit = self._hidden_bits.put(key, mask_bits(hidden_cells))
+        if not hidden_cells.flags.writeable:
+            self._hidden_by_id.put(id(hidden_cells), (hidden_cells, hit))
         return hit
 
+    def _approach(self, robot_pose: int, shape: Shape, pose: Pose2) -> list:
+        """What `access` and `blocks` ask of an object at a pose from a robot pose, under one key:
+        [in reach, the corridor's bits, the corridor's bits up to the far side] (the last two
+        computed when first asked)."""
+        key = (robot_pose, shape, placement_key(shape, pose))
+        hit = self._approaches.get(key)
+        if hit is None:
+            hit = self._approaches.put(key, [self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m), _UNSET, _UNSET])
+        return hit
+
+    def _corridor_of(self, approach: list, robot_pose: int, shape: Shape, pose: Pose2) -> int | None:
+        if approach[1] is _UNSET:
+            approach[1] = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
+        return approach[1]
+
     def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
-        if not self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m):
+        approach = self._approach(robot_pose, shape, pose)
+        if not approach[0]:
             return OUT_OF_REACH
-        grasp = not self.arm.is_large(shape)
-        corridor = self.corridor_bits(robot_pose, shape, pose, to_far_side=grasp)
+        corridor = self._corridor_of(approach, robot_pose, shape, pose)
         if corridor is None:
             return BLOCKED
         hidden = self.hidden_bits(hidden_cells)
-        if hidden and self.corridor_bits(robot_pose, shape, pose, to_far_side=grasp, past_far_side=False) & hidden:
-            return BLOCKED
+        if hidden:
+            if approach[2] is _UNSET:
+                approach[2] = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape), past_far_side=False)
+            if approach[2] & hidden:
+                return BLOCKED
         for s, p in others:
             if corridor & self.object_bits(s, p):
                 return BLOCKED
@@ -329,7 +362,7 @@ class CorridorReach:
             poly = self.arm.corridor(self.robot_poses[robot_pose], x_m, y_m, far, self.arm.push_hand_width_m / 2 + self.clearance_m, self.workspace.min_m[0])
             ws, eps = self.workspace, BOARD_TOLERANCE_M
             crosses = poly[:, 1].min() < ws.min_m[1] - eps or poly[:, 1].max() > ws.max_m[1] + eps or poly[:, 0].max() > ws.max_m[0] + eps
-            hit = self._hands.put(key, (None,) if crosses else (polygon_contains(poly, self._cells),))
+            hit = self._hands.put(key, (None,) if crosses else (grid_polygon_mask(poly, self._cells),))
         return hit[0]
 
     def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
@@ -350,7 +383,7 @@ class CorridorReach:
             hands = [self.hand_corridor_mask(robot_pose, x, y) for x, y in self._push_hands(robot_pose, shape, pose, direction, path)]
             way = None
             if all(h is not None for h in hands):
-                way = np.logical_or.reduce(hands + [footprint_contains(shape, p, self._cells, margin_m=self.clearance_m) for p in path])
+                way = np.logical_or.reduce(hands + [grid_footprint_mask(shape, p, self._cells, margin_m=self.clearance_m) for p in path])
             hit = self._push_ways.put(key, (way,))
         return hit[0]
 
@@ -368,7 +401,7 @@ class CorridorReach:
         return out
 
     def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
-        corridor = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
+        corridor = self._corridor_of(self._approach(robot_pose, shape, pose), robot_pose, shape, pose)
         return corridor is not None and bool(corridor & self.object_bits(other, other_pose))
 
     def push_clear(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2],
@@ -392,9 +425,9 @@ class CorridorReach:
                 return False
             # The object keeps its clearance from other objects; a possible target pose is hit
             # only if the footprint itself covers its cells.
-            if np.any(footprint_contains(shape, pose, self._cells, margin_m=self.clearance_m) & objects):
+            if np.any(grid_footprint_mask(shape, pose, self._cells, margin_m=self.clearance_m) & objects):
                 return False
-            if np.any(footprint_contains(shape, pose, self._cells) & hidden_cells):
+            if np.any(grid_footprint_mask(shape, pose, self._cells) & hidden_cells):
                 return False
         return True
 
@@ -408,6 +441,7 @@ PUSH_BOARD_MARGIN_M = 0.01
 """How far short of a side board the farthest push leaves the object, m (execution errs)."""
 
 
+@functools.lru_cache(maxsize=16384)
 def farthest_push_deg(arm: ArmGeometry, workspace: Workspace, robot: Pose2, shape: Shape, pose: Pose2, direction: int) -> float | None:
     """Beyond the thesis's fixed angles, the push as far as the shelf allows (whole degrees,
     PUSH_BOARD_MARGIN_M short of the side board); None if not even the shortest fits. A wide
@@ -429,7 +463,8 @@ def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2, margin_m: 
         r = shape.radius_m
         lo, hi = (pose.x_m - r, pose.y_m - r), (pose.x_m + r, pose.y_m + r)
     else:
-        poly = footprint_polygon(shape, pose)
-        lo, hi = poly.min(axis=0), poly.max(axis=0)
+        poly = footprint_vertices(shape, pose)
+        xs, ys = [p[0] for p in poly], [p[1] for p in poly]
+        lo, hi = (min(xs), min(ys)), (max(xs), max(ys))
     m = margin_m
     return workspace.min_m[0] + m <= lo[0] and workspace.min_m[1] + m <= lo[1] and hi[0] <= workspace.max_m[0] - m and hi[1] <= workspace.max_m[1] - m

@@ -42,6 +42,8 @@ class TrialSpec:
     time_limit_s: float
     max_actions: int
     mode: str = "search"
+    max_expansions: int | None = None
+    """Node budget of each search; None for the time limit alone."""
 
 
 def trial_scene(scene: Scene, trial: int, seed: int, mode: str) -> Scene:
@@ -103,7 +105,7 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
         row.update(success=False, reason=f"placement: {exc}", planning_time_s=0.0, branching_factor=0.0, expected_time_s=None, grasp_time_s=None)
         return row
     if spec.mode == "search":
-        plan = plan_scene(scene, PlanOptions(spec.planner, "fixed", spec.time_limit_s, spec.max_actions, spec.seed))
+        plan = plan_scene(scene, PlanOptions(spec.planner, "fixed", spec.time_limit_s, spec.max_actions, spec.seed, max_expansions=spec.max_expansions))
         s = plan.stats
         row.update(
             success=plan.success,
@@ -130,7 +132,7 @@ def _grasp_trial(scene: Scene, spec: TrialSpec) -> dict[str, Any]:
     gs = GraspSearch(search, scene.target.shape, timer, reach, arm, sampling=spec.planner != "astar")
     start = GraspNode(problem.robot_poses.start, tuple(o.pose for o in scene.objects) + (scene.target.pose,))
     t0 = time.perf_counter()
-    result = astar(gs.with_start(start), Limits(spec.time_limit_s, spec.max_actions))
+    result = astar(gs.with_start(start), Limits(spec.time_limit_s, spec.max_actions, max_expansions=spec.max_expansions))
     return {
         "success": result.success,
         "reason": result.reason,

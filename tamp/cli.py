@@ -23,6 +23,17 @@ def _root() -> None:
     """Find and grasp a hidden object in a shelf (ario-tamp)."""
 
 
+def _check_limits(time_limit_s: float | None, max_actions: int | None = None, max_expansions: int | None = None) -> None:
+    """Planning limits must be positive (and finite, for the time): one clear line, exit 2."""
+    import math
+
+    if time_limit_s is not None and not (math.isfinite(time_limit_s) and time_limit_s > 0):
+        _fail(SceneError("--time-limit", "value", f"must be a positive number of seconds, got {time_limit_s:g}"))
+    for name, value in (("--max-actions", max_actions), ("--max-expansions", max_expansions)):
+        if value is not None and value < 1:
+            _fail(SceneError(name, "value", f"must be at least 1, got {value}"))
+
+
 def _fail(exc: TampError) -> None:
     err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
     raise typer.Exit(EXIT_BAD_INPUT if isinstance(exc, (SceneError, LogError)) else EXIT_RUNTIME)
@@ -84,6 +95,7 @@ def plan(
     times: str = typer.Option("motion", "--times", help="motion (OMPL + coal motion plans) or fixed (the thesis's 45 / 80 / 60 s)"),
     time_limit: float = typer.Option(600.0, "--time-limit", help="planning time limit, s"),
     max_actions: int = typer.Option(20, "--max-actions", help="most actions in a plan"),
+    max_expansions: int | None = typer.Option(None, "--max-expansions", help="node budget of each search: with it, the plan depends only on the inputs and the seed"),
     seed: int = typer.Option(0, "--seed", help="seed of every random choice"),
     json_path: str | None = typer.Option(None, "--json", help="write the plan JSON here (- for stdout)"),
     no_timing: bool = typer.Option(False, "--no-timing", help="leave wall-clock planning time out of the JSON (byte-stable output)"),
@@ -100,6 +112,7 @@ def plan(
         _fail(SceneError("--times", "value", "must be motion or fixed"))
     if reach not in ("corridor", "coal"):
         _fail(SceneError("--reach", "value", "must be corridor or coal"))
+    _check_limits(time_limit, max_actions, max_expansions)
     try:
         scene = _load_scene_arg(scene_path)
         problem = build_problem(scene)
@@ -124,7 +137,7 @@ def plan(
         tree = TreeRecorder()
     observers = [o for o in (progress, tree) if o is not None]
     on_expand = (lambda event: [o(event) for o in observers]) if observers else None
-    result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed), on_expand=on_expand, timer=timer, reach=checker, problem=problem)
+    result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed, max_expansions=max_expansions), on_expand=on_expand, timer=timer, reach=checker, problem=problem)
     if tree is not None:
         from bridge.viz import write_plan_rrd
 
@@ -143,6 +156,7 @@ def bench(
     planners: str = typer.Option("proposed,greedy,astar", "--planners", help="comma-separated: proposed, greedy, astar"),
     time_limit: float = typer.Option(60.0, "--time-limit", help="planning time limit per trial, s (the thesis used 600)"),
     max_actions: int = typer.Option(20, "--max-actions", help="a plan with more actions fails (thesis 5.2)"),
+    max_expansions: int | None = typer.Option(None, "--max-expansions", help="node budget per trial and search: results independent of the machine's load"),
     jobs: int = typer.Option(1, "--jobs", help="trials in parallel processes"),
     seed: int = typer.Option(0, "--seed", help="seed of the re-placements"),
     mode: str = typer.Option("search", "--mode", help="search (5.2) or grasp (5.3: the target visible from the start)"),
@@ -165,6 +179,10 @@ def bench(
         _fail(SceneError("--planners", "value", f"unknown planner {bad[0] if bad else '(none)'}; use proposed, greedy, astar"))
     if mode not in ("search", "grasp"):
         _fail(SceneError("--mode", "value", "must be search or grasp"))
+    _check_limits(time_limit, max_actions, max_expansions)
+    for name, value in (("--trials", trials), ("--jobs", jobs)):
+        if value < 1:
+            _fail(SceneError(name, "value", f"must be at least 1, got {value}"))
     if mode == "grasp":
         names = [p for p in names if p != "greedy"] or ["proposed"]
     paths = scenes or sorted((CONFIG_DIR / "scenes").glob("*.yaml"))
@@ -177,7 +195,7 @@ def bench(
         _fail(SceneError("--via", "value", "must be local or zenoh"))
     if via == "zenoh" and mode != "search":
         _fail(SceneError("--via", "value", "zenoh workers run --mode search only"))
-    specs = [TrialSpec(str(p), t, planner, seed, time_limit, max_actions, mode) for p in paths for t in range(trials) for planner in names]
+    specs = [TrialSpec(str(p), t, planner, seed, time_limit, max_actions, mode, max_expansions) for p in paths for t in range(trials) for planner in names]
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     with Progress(console=err, disable=not sys.stderr.isatty()) as progress:
@@ -307,6 +325,8 @@ def simulate(
     no_record: bool = typer.Option(False, "--no-record", help="record nothing"),
     rrd: Path | None = typer.Option(None, "--rrd", help="also write a rerun recording of the run (clouds, robot, world model, plans over time)"),
     remote_planner: bool = typer.Option(False, "--remote-planner", help="plan in a `tamp plan-worker` process over zenoh instead of in the runtime"),
+    time_limit: float = typer.Option(60.0, "--time-limit", help="wall-clock limit of each planning call, s"),
+    max_expansions: int | None = typer.Option(None, "--max-expansions", help="node budget of each search of a planning call"),
 ) -> None:
     """Closed loop on the simulated robot: the driver and the runtime as two processes on loopback zenoh."""
     import subprocess
@@ -318,6 +338,7 @@ def simulate(
     from bridge.runtime import Runtime, RuntimeOptions, sim_clock
     from bridge.schema import Keys
 
+    _check_limits(time_limit, None, max_expansions)
     try:
         scene = _load_sim_scene(scene_path)
     except TampError as exc:
@@ -339,7 +360,8 @@ def simulate(
         with zenoh.open(loopback(connect_port=port, listen_port=runtime_port)) as session:
             if worker is not None:
                 _wait_for_worker(session)
-            options = RuntimeOptions(planner=planner, times=times, seed=seed, planner_via="zenoh" if remote_planner else "local")
+            options = RuntimeOptions(planner=planner, times=times, seed=seed, planner_via="zenoh" if remote_planner else "local",
+                                     time_limit_s=time_limit, max_expansions=max_expansions)
             runtime = Runtime(session, keys, scene, options, clock=sim_clock(session, keys), on_event=lambda line: out.print(line, highlight=False),
                               recording=recording)
             report = runtime.run()
@@ -393,6 +415,8 @@ def run(
     record: Path | None = typer.Option(None, "--record", help="the run's MCAP file (default runs/<scene>-<UTC time>.mcap)"),
     no_record: bool = typer.Option(False, "--no-record", help="record nothing"),
     planner_via: str = typer.Option("local", "--planner-via", help="local (in this process) or zenoh (any tamp plan-worker on tamp/plan)"),
+    time_limit: float = typer.Option(60.0, "--time-limit", help="wall-clock limit of each planning call, s"),
+    max_expansions: int | None = typer.Option(None, "--max-expansions", help="node budget of each search of a planning call"),
 ) -> None:
     """The runtime as a zenoh node: find and grasp the target with whatever driver answers on the key space."""
     import zenoh
@@ -404,6 +428,7 @@ def run(
 
     if planner_via not in ("local", "zenoh"):
         _fail(SceneError("--planner-via", "value", "must be local or zenoh"))
+    _check_limits(time_limit, None, max_expansions)
     try:
         scene = load_scene(scene_path)
         config = from_file(zenoh_config) if zenoh_config is not None else loopback(connect_port=connect)
@@ -413,7 +438,7 @@ def run(
     recording = _open_recording(record, no_record, scene.name)
     try:
         with zenoh.open(config) as session:
-            report = Runtime(session, Keys(robot_name), scene, RuntimeOptions(planner=planner, seed=seed, planner_via=planner_via),
+            report = Runtime(session, Keys(robot_name), scene, RuntimeOptions(planner=planner, seed=seed, planner_via=planner_via, time_limit_s=time_limit, max_expansions=max_expansions),
                              on_event=lambda line: out.print(line, highlight=False), recording=recording).run()
     finally:
         if recording is not None:
@@ -430,6 +455,7 @@ def replan(
     planner: str | None = typer.Option(None, "--planner", help="proposed | greedy | astar (default: as recorded)"),
     times: str | None = typer.Option(None, "--times", help="fixed | motion (default: as recorded)"),
     time_limit: float | None = typer.Option(None, "--time-limit", help="planning time limit, s (default: as recorded)"),
+    max_expansions: int | None = typer.Option(None, "--max-expansions", help="node budget of each search (default: as recorded)"),
     seed: int | None = typer.Option(None, "--seed", help="seed (default: as recorded)"),
     reach: str | None = typer.Option(None, "--reach", help="accessibility: corridor (coal when it leaves nothing to do) or coal (default: as recorded)"),
     json_path: str | None = typer.Option(None, "--json", help="write the plan JSON here (- for stdout)"),
@@ -453,6 +479,7 @@ def replan(
         _fail(SceneError("--times", "value", "must be motion or fixed"))
     if reach is not None and reach not in ("corridor", "coal"):
         _fail(SceneError("--reach", "value", "must be corridor or coal"))
+    _check_limits(time_limit, None, max_expansions)
     topics = Topics(cloud=cloud_topic, odom=odom_topic, tf=tf_topic, tf_static=f"{tf_topic}_static", world_frame=world_frame, base_frame=base_frame)
     tree = None
     if rrd is not None:
@@ -461,7 +488,7 @@ def replan(
         tree = TreeRecorder()
     try:
         template = load_scene(scene_path) if scene_path is not None else None
-        result = replan_log(log_path, at, template, {"planner": planner, "times": times, "time_limit_s": time_limit, "seed": seed, "reach": reach}, topics,
+        result = replan_log(log_path, at, template, {"planner": planner, "times": times, "time_limit_s": time_limit, "max_expansions": max_expansions, "seed": seed, "reach": reach}, topics,
                             on_expand=tree, plan_index=plan_index)
     except TampError as exc:
         _fail(exc)

@@ -6,6 +6,7 @@ Objects stand on the shelf floor and are vertical extrusions of a convex footpri
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Union
@@ -138,10 +139,12 @@ def footprint_contains(shape: Shape, pose: Pose2, xy: np.ndarray, margin_m: floa
     Strictly (by more than a nanometre): a voxel centre on an object's face is not inside it,
     which is also what a ray cast to that centre finds.
     """
-    local = (np.asarray(xy, dtype=float) - np.array([pose.x_m, pose.y_m])) @ rotation2(pose.yaw_rad)
     if isinstance(shape, Cylinder):
+        # A disc does not turn: its yaw is left out, so equal discs give equal cells at any yaw.
+        d = np.asarray(xy, dtype=float) - np.array([pose.x_m, pose.y_m])
         r = shape.radius_m + margin_m
-        return np.sqrt(np.einsum("...i,...i->...", local, local)) < r - 1e-9
+        return np.sqrt(np.einsum("...i,...i->...", d, d)) < r - 1e-9
+    local = (np.asarray(xy, dtype=float) - np.array([pose.x_m, pose.y_m])) @ rotation2(pose.yaw_rad)
     return polygon_contains(shape.local_polygon(), local, margin_m - 2e-9)
 
 
@@ -157,6 +160,77 @@ def polygon_contains(poly: np.ndarray, xy: np.ndarray, margin_m: float = 0.0) ->
         d = (e[0] * (xy[..., 1] - a[1]) - e[1] * (xy[..., 0] - a[0])) / length
         inside &= d >= -margin_m - 1e-12
     return inside
+
+
+def grid_polygon_mask(poly: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """`polygon_contains(poly, cells)` for a grid of cell centres (nx, ny, 2) sorted along both
+    axes, evaluated only inside the polygon's bounding box: the same points get the same
+    arithmetic, the rest are outside."""
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    return _grid_window(cells, lo[0], hi[0], lo[1], hi[1], lambda window: polygon_contains(poly, window))
+
+
+def grid_polygons_mask(polys: list[np.ndarray], cells: np.ndarray) -> np.ndarray:
+    """The union of `polygon_contains(p, cells)` over convex polygons, evaluated at once over the
+    cells inside their common bounding box (one array operation per step for all edges)."""
+    verts = np.concatenate(polys)
+    lo, hi = verts.min(axis=0), verts.max(axis=0)
+
+    def inside(window: np.ndarray) -> np.ndarray:
+        a = np.concatenate([p for p in polys])
+        b = np.concatenate([np.roll(p, -1, axis=0) for p in polys])
+        e = b - a
+        length = np.array([math.hypot(ex, ey) for ex, ey in e])
+        x, y = window[..., 0].reshape(1, -1), window[..., 1].reshape(1, -1)
+        # The same arithmetic per edge and point as polygon_contains, for all edges at once.
+        d = (e[:, :1] * (y - a[:, 1:]) - e[:, 1:] * (x - a[:, :1])) / length[:, None]
+        ok = d >= -1e-12
+        out = np.zeros(ok.shape[1], dtype=bool)
+        start = 0
+        for p in polys:
+            out |= ok[start : start + len(p)].all(axis=0)
+            start += len(p)
+        return out.reshape(window.shape[:-1])
+
+    return _grid_window(cells, lo[0], hi[0], lo[1], hi[1], inside)
+
+
+def grid_footprint_mask(shape: Shape, pose: Pose2, cells: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+    """`footprint_contains(shape, pose, cells, margin_m)` for a grid of cell centres (nx, ny, 2),
+    evaluated only within reach of the grown footprint."""
+    reach = _grown_reach_m(shape, margin_m)
+    return _grid_window(cells, pose.x_m - reach, pose.x_m + reach, pose.y_m - reach, pose.y_m + reach,
+                        lambda window: footprint_contains(shape, pose, window, margin_m))
+
+
+def _grid_window(cells: np.ndarray, x_lo: float, x_hi: float, y_lo: float, y_hi: float, inside) -> np.ndarray:
+    out = np.zeros(cells.shape[:2], dtype=bool)
+    slack = 1e-6  # beyond every tolerance of the containment tests
+    xs, ys = cells[:, 0, 0], cells[0, :, 1]
+    i0, i1 = int(np.searchsorted(xs, x_lo - slack, "left")), int(np.searchsorted(xs, x_hi + slack, "right"))
+    j0, j1 = int(np.searchsorted(ys, y_lo - slack, "left")), int(np.searchsorted(ys, y_hi + slack, "right"))
+    if i0 < i1 and j0 < j1:
+        out[i0:i1, j0:j1] = inside(cells[i0:i1, j0:j1])
+    return out
+
+
+@functools.lru_cache(maxsize=1024)
+def _grown_reach_m(shape: Shape, margin_m: float) -> float:
+    """A radius about the pose that holds the footprint grown by `margin_m` along its edge lines:
+    each vertex moves out by margin / sin(half its interior angle)."""
+    if isinstance(shape, Cylinder):
+        return shape.radius_m + max(0.0, margin_m)
+    poly = local_vertices(shape)
+    n = len(poly)
+    reach = max(math.hypot(x, y) for x, y in poly)
+    if margin_m <= 0:
+        return reach
+    least = math.pi
+    for i in range(n):
+        (ax, ay), (bx, by), (cx, cy) = poly[i - 1], poly[i], poly[(i + 1) % n]
+        u, v = (ax - bx, ay - by), (cx - bx, cy - by)
+        least = min(least, math.acos(max(-1.0, min(1.0, (u[0] * v[0] + u[1] * v[1]) / (math.hypot(*u) * math.hypot(*v))))))
+    return reach + margin_m / math.sin(least / 2)
 
 
 def is_convex_ccw(poly: np.ndarray) -> bool:
@@ -214,6 +288,30 @@ def footprints_overlap(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Po
     return d <= 0.0 or d < gap_m
 
 
+# The planner asks these small questions (a few vertices) hundreds of thousands of times: they
+# work on plain floats, where numpy's per-call overhead would cost ten times the arithmetic.
+Vertices = tuple[tuple[float, float], ...]
+
+
+@functools.lru_cache(maxsize=256)
+def local_vertices(shape: Shape) -> Vertices:
+    """The footprint's vertices in the object frame as plain floats (a pure function of the shape)."""
+    return tuple((float(x), float(y)) for x, y in shape.local_polygon())
+
+
+def placement_key(shape: Shape, pose: Pose2) -> object:
+    """What a footprint's floor cells, shadows and approach corridors depend on: the pose, or for
+    a cylinder its centre alone (a cache key; a disc's yaw changes none of them)."""
+    return (pose.x_m, pose.y_m) if isinstance(shape, Cylinder) else pose
+
+
+def footprint_vertices(shape: Shape, pose: Pose2) -> Vertices:
+    """`footprint_polygon` as plain floats, counter-clockwise."""
+    c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+    px, py = pose.x_m, pose.y_m
+    return tuple((x * c + y * -s + px, x * s + y * c + py) for x, y in local_vertices(shape))
+
+
 def footprint_distance(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Pose2) -> float:
     """Distance between two footprints; 0 when they touch or overlap."""
     ca, cb = isinstance(shape_a, Cylinder), isinstance(shape_b, Cylinder)
@@ -222,16 +320,28 @@ def footprint_distance(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Po
         return max(0.0, d - shape_a.radius_m - shape_b.radius_m)
     if ca or cb:
         circ, cpose, poly_shape, ppose = (shape_a, pose_a, shape_b, pose_b) if ca else (shape_b, pose_b, shape_a, pose_a)
-        poly = footprint_polygon(poly_shape, ppose)
-        centre = np.array([cpose.x_m, cpose.y_m])
-        if polygon_contains(poly, centre[None, :])[0]:
+        poly = footprint_vertices(poly_shape, ppose)
+        centre = (cpose.x_m, cpose.y_m)
+        if point_in_convex(centre, poly):
             return 0.0
         return max(0.0, point_polygon_distance(centre, poly) - circ.radius_m)
-    pa, pb = footprint_polygon(shape_a, pose_a), footprint_polygon(shape_b, pose_b)
-    return convex_polygon_distance(pa, pb)
+    return convex_polygon_distance(footprint_vertices(shape_a, pose_a), footprint_vertices(shape_b, pose_b))
 
 
-def point_polygon_distance(p: np.ndarray, poly: np.ndarray) -> float:
+def point_in_convex(p: tuple[float, float], poly: Vertices) -> bool:
+    """Whether a point lies in a convex counter-clockwise polygon (its boundary included), as
+    `polygon_contains` decides it."""
+    n = len(poly)
+    for i in range(n):
+        ax, ay = poly[i]
+        bx, by = poly[(i + 1) % n]
+        ex, ey = bx - ax, by - ay
+        if (ex * (p[1] - ay) - ey * (p[0] - ax)) / math.hypot(ex, ey) < -1e-12:
+            return False
+    return True
+
+
+def point_polygon_distance(p, poly) -> float:
     """Distance from a point to a polygon's boundary."""
     best = math.inf
     n = len(poly)
@@ -240,15 +350,19 @@ def point_polygon_distance(p: np.ndarray, poly: np.ndarray) -> float:
     return best
 
 
-def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    ab = b - a
-    denom = float(ab @ ab)
-    t = 0.0 if denom == 0 else min(1.0, max(0.0, float((p - a) @ ab) / denom))
-    return float(np.linalg.norm(p - (a + t * ab)))
+def point_segment_distance(p, a, b) -> float:
+    px, py = float(p[0]), float(p[1])
+    ax, ay = float(a[0]), float(a[1])
+    abx, aby = float(b[0]) - ax, float(b[1]) - ay
+    denom = abx * abx + aby * aby
+    t = 0.0 if denom == 0 else min(1.0, max(0.0, ((px - ax) * abx + (py - ay) * aby) / denom))
+    return math.hypot(px - (ax + t * abx), py - (ay + t * aby))
 
 
-def convex_polygon_distance(pa: np.ndarray, pb: np.ndarray) -> float:
+def convex_polygon_distance(pa, pb) -> float:
     """Distance between convex polygons: 0 if they intersect (separating axis test)."""
+    pa = [(float(x), float(y)) for x, y in pa]
+    pb = [(float(x), float(y)) for x, y in pb]
     if _polygons_intersect(pa, pb):
         return 0.0
     best = math.inf
@@ -259,13 +373,14 @@ def convex_polygon_distance(pa: np.ndarray, pb: np.ndarray) -> float:
     return best
 
 
-def _polygons_intersect(pa: np.ndarray, pb: np.ndarray) -> bool:
+def _polygons_intersect(pa, pb) -> bool:
     for poly in (pa, pb):
         n = len(poly)
         for i in range(n):
-            e = poly[(i + 1) % n] - poly[i]
-            axis = np.array([-e[1], e[0]])
-            a, b = pa @ axis, pb @ axis
-            if a.max() < b.min() or b.max() < a.min():
+            ex, ey = poly[(i + 1) % n][0] - poly[i][0], poly[(i + 1) % n][1] - poly[i][1]
+            # The edge's normal (-ey, ex) as the separating axis.
+            a = [-ey * x + ex * y for x, y in pa]
+            b = [-ey * x + ex * y for x, y in pb]
+            if max(a) < min(b) or max(b) < min(a):
                 return False
     return True

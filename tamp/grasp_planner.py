@@ -15,7 +15,7 @@ import numpy as np
 
 from tamp.actions import BLOCKED, MANIPULABLE, Action, ActionTimer, GraspPlace, GraspTarget, Move, Place, ReachChecker, mask_bits
 from tamp.cache import BoundedCache
-from tamp.geometry import Pose2, Shape, footprint_contains, polygon_contains
+from tamp.geometry import Pose2, Shape, grid_footprint_mask, grid_polygon_mask
 from tamp.manipulation import ArmGeometry
 from tamp.search import Edge
 from tamp.search_planner import ObjectSearch, _replace
@@ -52,6 +52,7 @@ class GraspSearch:
         ws = search.problem.scene.workspace
         self._cells = ws.cell_xy()
         self._none = np.zeros(ws.shape[:2], dtype=bool)
+        self._none.setflags(write=False)
         self._start: GraspNode | None = None
         self._grasp_bounds: dict[tuple, float] = {}
         self._manipulation_bounds: BoundedCache = BoundedCache(65536)
@@ -119,7 +120,7 @@ class GraspSearch:
         if hit is None:
             robot = self.search.problem.robot_poses.poses[robot_pose]
             poly = self.arm.corridor(robot, target_pose.x_m, target_pose.y_m, 0.0, self.arm.palm_width_m / 2, self.search.problem.scene.workspace.min_m[0])
-            mask = polygon_contains(poly, self._cells)
+            mask = grid_polygon_mask(poly, self._cells)
             hit = self._corridors.put(key, (mask, mask_bits(mask)))
         return hit
 
@@ -127,7 +128,7 @@ class GraspSearch:
         key = (shape, pose, margin_m)
         hit = self._footprints.get(key)
         if hit is None:
-            hit = self._footprints.put(key, mask_bits(footprint_contains(shape, pose, self._cells, margin_m=margin_m)))
+            hit = self._footprints.put(key, mask_bits(grid_footprint_mask(shape, pose, self._cells, margin_m=margin_m)))
         return hit
 
     def _blocking(self, robot_pose: int, poses: tuple[Pose2, ...], held: int = -1) -> list[int] | None:
@@ -279,28 +280,31 @@ class GraspSearch:
         if not self.sampling or len(children) <= 1:
             return children
         target = children[0][1].poses[self.target]
-        corridors = [self._corridor(r, target)[0] for r in range(self.n_poses)]
         corridor_bits = [self._corridor(r, target)[1] for r in range(self.n_poses)]
+        corridor_cells = [self._cells[self._corridor(r, target)[0]] for r in range(self.n_poses)]
+        j = children[0][0].obj
+        # Each placement's distance to the nearest cell of each corridor, for all at once (the
+        # square root of the least square: sqrt is monotonic, so the same number as the least norm).
+        x = np.array([child.poses[j].x_m for _, child in children])[:, None]
+        y = np.array([child.poses[j].y_m for _, child in children])[:, None]
+        nearest = [np.sqrt(np.min((c[None, :, 0] - x) ** 2 + (c[None, :, 1] - y) ** 2, axis=1)) if len(c) else None for c in corridor_cells]
 
-        def score(ac: tuple[Action, GraspNode]) -> tuple:
-            action, child = ac
-            j = action.obj
+        def score(i: int) -> tuple:
+            child = children[i][1]
             mask = self._footprint_bits(self.shapes[j], child.poses[j], 0.01)
             blocked = tuple(bool(mask & c) for c in corridor_bits)
-            xy = np.array([child.poses[j].x_m, child.poses[j].y_m])
-            free = [c for c, b in zip(corridors, blocked) if not b]
-            dist = np.mean([np.min(np.linalg.norm(self._cells[c] - xy, axis=1)) for c in free if c.any()]) if free else 0.0
+            free = [r for r, b in enumerate(blocked) if not b]
+            dist = np.mean([nearest[r][i] for r in free if nearest[r] is not None]) if free else 0.0
             return blocked, float(dist)
 
         classes: dict[object, list] = {}
-        j = children[0][0].obj
         base = self._access_without(children[0][1].poses, j)
-        for ac in children:
-            classes.setdefault(self._access_moved(base, ac[1].poses, j), []).append(ac)
+        for i, ac in enumerate(children):
+            classes.setdefault(self._access_moved(base, ac[1].poses, j), []).append(i)
         per_class = 2 if self.timer.lazy else 1
         kept = []
         for members in classes.values():
-            scored = [(score(ac), ac) for ac in members]
+            scored = [(score(i), children[i]) for i in members]
             fewest = min(sum(s[0]) for s, _ in scored)
             by_combo: dict[tuple, list] = {}
             for k, ((blocked, dist), ac) in enumerate(scored):

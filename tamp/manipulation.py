@@ -20,28 +20,35 @@ import numpy as np
 
 from typing import TYPE_CHECKING
 
-from tamp.geometry import Box, Cylinder, Pose2, Shape, canonical_pose, footprint_distance, rotation2
+from tamp.geometry import Box, Cylinder, Pose2, Shape, canonical_pose, footprint_distance, local_vertices
 
 if TYPE_CHECKING:
     from tamp.world import RobotSpec
 
 
+# The functions below are pure and asked the same questions again and again by the search (one
+# object at a handful of relative yaws): memoised, bounded.
+@functools.lru_cache(maxsize=65536)
 def width_across(shape: Shape, rel_yaw_deg: float) -> float:
     """Extent along the gripper's y axis of the object turned by rel_yaw relative to the gripper."""
     if isinstance(shape, Cylinder):
         return 2 * shape.radius_m
-    pts = shape.local_polygon() @ rotation2(math.radians(rel_yaw_deg)).T
-    return float(pts[:, 1].max() - pts[:, 1].min())
+    c, s = math.cos(math.radians(rel_yaw_deg)), math.sin(math.radians(rel_yaw_deg))
+    ys = [x * s + y * c for x, y in local_vertices(shape)]
+    return max(ys) - min(ys)
 
 
+@functools.lru_cache(maxsize=65536)
 def depth_along(shape: Shape, rel_yaw_deg: float) -> tuple[float, float]:
     """Extent (min, max) along the gripper's x axis of the turned object, about its centre."""
     if isinstance(shape, Cylinder):
         return -shape.radius_m, shape.radius_m
-    pts = shape.local_polygon() @ rotation2(math.radians(rel_yaw_deg)).T
-    return float(pts[:, 0].min()), float(pts[:, 0].max())
+    c, s = math.cos(math.radians(rel_yaw_deg)), math.sin(math.radians(rel_yaw_deg))
+    xs = [x * c + y * -s for x, y in local_vertices(shape)]
+    return min(xs), max(xs)
 
 
+@functools.lru_cache(maxsize=65536)
 def squeeze(shape: Shape, rel_yaw_deg: float, step_deg: float = 1.0) -> float:
     """The relative yaw the object settles at: turn towards a smaller width until it stops falling."""
     if isinstance(shape, Cylinder):
@@ -275,7 +282,8 @@ class ArmGeometry:
         yaw = snap_yaw(self.approach_yaw_deg(robot, x_m, y_m) + rel_yaw_deg, self.yaw_step_deg)
         return canonical_pose(x_m, y_m, yaw)
 
-    def push_path(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, angle_deg: float, step_deg: float = 5.0) -> list[Pose2]:
+    @functools.lru_cache(maxsize=65536)  # noqa: B019 - frozen, hashable self and arguments
+    def push_path(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, angle_deg: float, step_deg: float = 5.0) -> tuple[Pose2, ...]:
         """Poses along a push-aside arc about the shoulder (3.4.3, 3.5.2); direction +1 ccw, -1 cw.
 
         The thesis models the object's motion as a pure translation along the arm's circular
@@ -296,7 +304,7 @@ class ArmGeometry:
             phi = math.radians(direction * angle_deg * k / n)
             yaw_k = yaw if k == n else pose.yaw_deg + turn * k / n
             path.append(canonical_pose(sx + rho * math.cos(alpha + phi), sy + rho * math.sin(alpha + phi), yaw_k))
-        return path
+        return tuple(path)
 
     def band(self, robot: Pose2, x_m: float, y_m: float, along_m: tuple[float, float], across_m: tuple[float, float]) -> np.ndarray:
         """A floor rectangle in the approach frame of (x, y): from `along_m[0]` to `along_m[1]`
@@ -316,14 +324,15 @@ class ArmGeometry:
         From where the approach line crosses x = start_x (the shelf front) to `far_m` beyond
         the point, `half_width_m` to each side; counter-clockwise vertices.
         """
-        s = self.shoulder_xy(robot)
-        d = np.array([x_m - s[0], y_m - s[1]])
-        dist = float(np.linalg.norm(d))
-        u = d / dist
-        n = np.array([-u[1], u[0]])
+        sx, sy = self._shoulder(robot)
+        dx, dy = x_m - sx, y_m - sy
+        dist = math.sqrt(dx * dx + dy * dy)
+        ux, uy = dx / dist, dy / dist
+        nx, ny = -uy, ux
         # Parameter along the approach where it enters the shelf; never behind the shoulder.
-        t0 = (start_x_m - s[0]) / u[0] if u[0] > 1e-9 else 0.0
+        t0 = (start_x_m - sx) / ux if ux > 1e-9 else 0.0
         t0 = max(0.0, min(t0, dist))
-        a = s + u * t0
-        b = s + u * (dist + far_m)
-        return np.array([a - n * half_width_m, b - n * half_width_m, b + n * half_width_m, a + n * half_width_m])
+        ax, ay = sx + ux * t0, sy + uy * t0
+        bx, by = sx + ux * (dist + far_m), sy + uy * (dist + far_m)
+        h = half_width_m
+        return np.array([[ax - nx * h, ay - ny * h], [bx - nx * h, by - ny * h], [bx + nx * h, by + ny * h], [ax + nx * h, ay + ny * h]])

@@ -24,8 +24,8 @@ from tamp.world import RobotSpec, Scene
 PLANNERS = ("proposed", "greedy", "astar")
 
 CLEARING_TIME_SHARE = 0.25
-"""Share of the planning time limit a grasp problem the model proves dead gets to find what can
-be cleared of the target's way (its best partial path)."""
+"""Share of the planning limits (time and node budget) a grasp problem the model proves dead gets
+to find what can be cleared of the target's way (its best partial path)."""
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,14 @@ class PlanOptions:
     max_actions: int = 20
     seed: int = 0
     placement_step_m: float = 0.03
+    max_expansions: int | None = None
+    """Node budget of each search (the object search, then the grasp search); None for none."""
+
+
+def share(limits: Limits, fraction: float) -> Limits:
+    """The same limits with `fraction` of the time and of the node budget (at least one node)."""
+    budget = None if limits.max_expansions is None else max(1, int(limits.max_expansions * fraction))
+    return dataclasses.replace(limits, time_limit_s=limits.time_limit_s * fraction, max_expansions=budget)
 
 
 def fixed_times(robot: RobotSpec) -> FixedTimes:
@@ -70,6 +78,8 @@ def plan_scene(
         "nodes_expanded": result.stats.expanded,
         "nodes_generated": result.stats.generated,
         "branching_factor": round(result.stats.branching_factor, 3),
+        "max_expansions": options.max_expansions,
+        "limit": result.limit,
         "hidden_poses": problem.hidden.n,
         "hidden_poses_unobservable": problem.unobservable,
         "motion_plans": timer.motion_plans,
@@ -113,7 +123,7 @@ def plan_grasp(
     found, grasp, grasp_steps = _found_and_grasp(scene, search, [], (), timer, reach, arm, limits, options.planner != "astar")
     return Plan(scene=scene.name, planner=options.planner, times=options.times, seed=options.seed, success=bool(grasp["success"]),
                 reason=grasp["reason"], expected_time_s=None, actions=(), found=found, grasp=grasp,
-                stats={"hidden_poses": problem.hidden.n, "motion_plans": timer.motion_plans}, grasp_steps=grasp_steps)
+                stats={"hidden_poses": problem.hidden.n, "motion_plans": timer.motion_plans, "max_expansions": options.max_expansions}, grasp_steps=grasp_steps)
 
 
 def _setup(scene: Scene, options: PlanOptions, timer: ActionTimer | None, reach: ReachChecker | None, problem: SearchProblem | None):
@@ -123,7 +133,7 @@ def _setup(scene: Scene, options: PlanOptions, timer: ActionTimer | None, reach:
     timer = timer or fixed_times(scene.robot)
     reach = reach or CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
     search = ObjectSearch(problem, timer, reach, arm, SearchOptions(sampling=options.planner != "astar", placement_step_m=options.placement_step_m))
-    limits = Limits(time_limit_s=options.time_limit_s, max_depth=options.max_actions)
+    limits = Limits(time_limit_s=options.time_limit_s, max_depth=options.max_actions, max_expansions=options.max_expansions)
     return problem, arm, timer, reach, search, limits
 
 
@@ -194,7 +204,7 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
         if not result.success and not result.partial and result.reason.startswith("no action sequence"):
             # The model proves no grasp (an object in the way is stuck): clear all else from the
             # target's way, so an executive acts, looks again and plans with what it then sees.
-            clearing = astar(gs.clearing(), dataclasses.replace(limits, time_limit_s=limits.time_limit_s * CLEARING_TIME_SHARE))
+            clearing = astar(gs.clearing(), share(limits, CLEARING_TIME_SHARE))
             result = dataclasses.replace(result, partial=clearing.edges)
     else:
         result = SearchResult([], False, "the target cannot be grasped from any robot pose, even with the shelf cleared")
@@ -210,7 +220,7 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
         gnode = e.child
     for a in g_actions:
         a.pop("revealed", None)
-    grasp = {"success": result.success, "reason": result.reason, "time_s": round(total, 6), "total_time_s": round(found_time + total, 6), "actions": g_actions}
+    grasp = {"success": result.success, "reason": result.reason, "limit": result.limit, "time_s": round(total, 6), "total_time_s": round(found_time + total, 6), "actions": g_actions}
     if result.success or not result.partial:
         return found, grasp, _steps(result.edges, gs.start(), gs.objects)
     # No grasp plan within the limits: the search's path that clears the most of the target's

@@ -51,6 +51,9 @@ class Limits:
     """Most actions in a plan (thesis 5.2)."""
     max_generated: int = 3_000_000
     """Memory guard: most nodes generated."""
+    max_expansions: int | None = None
+    """Node budget: most nodes expanded; None for no budget. A search that ends within its budget
+    and before the wall-clock limit depends on nothing but its inputs (tests and benchmarks use it)."""
 
 
 @dataclass(frozen=True)
@@ -96,6 +99,9 @@ class SearchResult(Generic[S]):
     reason: str | None
     stats: SearchStats = field(default_factory=SearchStats)
     final_state: S | None = None
+    limit: str | None = None
+    """Which limit ended a failed search: "expansions", "time" or "memory"; None on success and
+    when every path of at most `max_depth` actions was searched."""
     partial: list[Edge[S]] = field(default_factory=list)
     """On failure, for a problem with `progress(state)`: the path to the expanded node of most
     progress (least g among equals), an executive's best next steps; empty without progress."""
@@ -121,9 +127,9 @@ def astar(
     progress = getattr(problem, "progress", None)
     best: tuple[float, float, int] = (0.0, 0.0, 0)  # (progress, -g, record id)
 
-    def failed(reason: str) -> SearchResult[S]:
+    def failed(reason: str, limit: str | None = None) -> SearchResult[S]:
         partial = _path(records, best[2]) if best[0] > 0 else []
-        return SearchResult([], False, reason, stats, partial=partial)
+        return SearchResult([], False, reason, stats, partial=partial, limit=limit)
 
     t0 = clock()
     stats = SearchStats()
@@ -176,10 +182,13 @@ def astar(
         elapsed = clock() - t0
         if elapsed > limits.time_limit_s:
             stats.planning_time_s = elapsed
-            return failed(f"time limit of {limits.time_limit_s:g} s reached")
+            return failed(f"time limit of {limits.time_limit_s:g} s reached", "time")
         if stats.generated > limits.max_generated:
             stats.planning_time_s = elapsed
-            return failed(f"memory guard: more than {limits.max_generated} nodes generated")
+            return failed(f"memory guard: more than {limits.max_generated} nodes generated", "memory")
+        if limits.max_expansions is not None and stats.expanded >= limits.max_expansions:
+            stats.planning_time_s = elapsed
+            return failed(f"expansion budget of {limits.max_expansions} nodes reached", "expansions")
         stats.expanded += 1
         if on_expand is not None:
             on_expand(ExpandEvent(rid, rec.parent, rec.edge.action if rec.edge else None, rec.g, f - rec.g, rec.elapsed_s, rec.depth, stats.expanded, stats.generated, elapsed, rec.state))

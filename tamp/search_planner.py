@@ -30,22 +30,25 @@ from tamp.actions import (
     ActionTimer,
     GraspPlace,
     Move,
+    mask_bits,
     PushAside,
     ReachChecker,
     farthest_push_deg,
     inside_workspace,
 )
-from tamp.geometry import Pose2, Shape, footprint_contains
+from tamp.geometry import Pose2, Shape, footprint_contains, grid_footprint_mask, placement_key
 from tamp.hidden import RevealState, cell_boxes
 from tamp.manipulation import ArmGeometry
 from tamp.problem import SearchProblem
+from tamp.reveal import RevealModel
 from tamp.search import Edge
 
 
 CACHE_ENTRIES = 200_000
-
-
 """Most entries of each per-question cache of the search (a memory guard)."""
+
+_UNSET = object()
+"""A cache's "not computed yet" (None is an answer)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,8 +100,13 @@ class ObjectSearch:
         first = stride // 2
         self._place_grid = [(ix, iy) + ws.cell_centre(ix, iy) for ix in range(first, nx, stride) for iy in range(first, ny, stride)]
         self._kernels: dict[tuple, np.ndarray] = {}
-        self._sites: dict[tuple, list[tuple[Pose2, np.ndarray]]] = {}
+        self._sites = BoundedCache(4096)
+        self._site_cache = BoundedCache(CACHE_ENTRIES)
+        self._reachable: dict[int, list] = {}
+        self._footprint_bits_cache = BoundedCache(CACHE_ENTRIES)
+        self.reveal = RevealModel(problem.visibility, problem.hidden)
         self._reveal_cache = BoundedCache(CACHE_ENTRIES)
+        self._visible_cache = BoundedCache(CACHE_ENTRIES // 10)
         self._hidden_cells_cache = BoundedCache(CACHE_ENTRIES)
         self._hidden_boxes_cache = BoundedCache(CACHE_ENTRIES)
         self._bound_cache = BoundedCache(CACHE_ENTRIES)
@@ -153,12 +161,19 @@ class ObjectSearch:
 
     def reveal_bits(self, robot_pose: int, poses: tuple[Pose2, ...], skip: int = -1) -> int:
         """HT poses seen from a robot pose with these objects (object `skip` out of the shelf)."""
-        key = (robot_pose, poses, skip)
+        present = poses if skip < 0 else poses[:skip] + (None,) + poses[skip + 1 :]
+        key = (robot_pose, present)
         hit = self._reveal_cache.get(key)
         if hit is None:
-            view = self.problem.visibility.view(robot_pose, self.objects(poses, skip))
-            hit = self.problem.hidden.revealed_bits(view.visible)
-            self._reveal_cache.put(key, hit)
+            hit = self._reveal_cache.put(key, self.reveal.revealed(self._visible(robot_pose, present)))
+        return hit
+
+    def _visible(self, robot_pose: int, present: tuple[Pose2 | None, ...]) -> int:
+        """Band voxels seen from a robot pose with the objects whose pose is not None."""
+        key = (robot_pose, present)
+        hit = self._visible_cache.get(key)
+        if hit is None:
+            hit = self._visible_cache.put(key, self.reveal.visible(robot_pose, [(s, p) for s, p in zip(self.shapes, present) if p is not None]))
         return hit
 
     def hidden_cells(self, revealed: int) -> np.ndarray:
@@ -166,6 +181,7 @@ class ObjectSearch:
         hit = self._hidden_cells_cache.get(revealed)
         if hit is None:
             hit = self.problem.hidden.cell_mask(~RevealState(revealed, self.n_ht).mask())
+            hit.setflags(write=False)  # shared: callers copy before they change it
             self._hidden_cells_cache.put(revealed, hit)
         return hit
 
@@ -264,41 +280,59 @@ class ObjectSearch:
         """
         shape = shapes[j]
         others = [(s, p) for k, (s, p) in enumerate(zip(shapes, poses)) if k != j]
-        blocked = hidden.copy()
+        blocked = mask_bits(hidden)
         for s, p in others:
-            blocked |= self._footprint_cells(s, p)
-        blocked = blocked.ravel()
+            blocked |= self._footprint_bits(s, p)
         out = []
         for pose, cells in self._placement_sites(robot_pose, shape, rel_yaw_deg):
-            if blocked[cells].any():
+            if cells & blocked:
                 continue
             if self.reach.access(robot_pose, shape, pose, others, hidden) != MANIPULABLE:
                 continue
             out.append(pose)
         return out
 
-    def _placement_sites(self, robot_pose: int, shape: Shape, rel_yaw_deg: float) -> list[tuple[Pose2, np.ndarray]]:
-        """Grid placements in reach and inside the shelf, each with the floor cells (flat indices)
-        within the placement clearance: the part of `placements` that does not depend on the
-        other objects, computed once per (robot pose, shape, held orientation)."""
+    def _placement_sites(self, robot_pose: int, shape: Shape, rel_yaw_deg: float) -> list[tuple[Pose2, int]]:
+        """Grid placements in reach and inside the shelf, each with the floor cells within the
+        placement clearance (bits of the flat cell index): the part of `placements` that does not
+        depend on the other objects, computed once per (robot pose, shape, held orientation)."""
         key = (robot_pose, shape, rel_yaw_deg)
         hit = self._sites.get(key)
         if hit is not None:
             return hit
         robot = self.problem.robot_poses.poses[robot_pose]
-        ws = self.problem.scene.workspace
-        nx, ny = ws.shape[:2]
         hit = []
-        for ix, iy, x, y in self._place_grid:
-            if not self.arm.in_reach(robot, x, y):
-                continue
+        for ix, iy, x, y in self._reachable_sites(robot_pose):
             pose = self.arm.place_pose(robot, rel_yaw_deg, x, y)
-            if not inside_workspace(ws, shape, pose, self.options.wall_clearance_m):
-                continue
-            k = self._kernel(shape, pose.yaw_deg) + np.array([ix, iy])
-            k = k[(k[:, 0] >= 0) & (k[:, 0] < nx) & (k[:, 1] >= 0) & (k[:, 1] < ny)]  # outside is never blocked
-            hit.append((pose, k[:, 0] * ny + k[:, 1]))
-        self._sites[key] = hit
+            cells = self._site_cells(shape, pose, ix, iy)
+            if cells is not None:
+                hit.append((pose, cells))
+        self._sites.put(key, hit)
+        return hit
+
+    def _reachable_sites(self, robot_pose: int) -> list[tuple[int, int, float, float]]:
+        """The placement grid's cells (ix, iy, x, y) in the arm's reach from a robot pose."""
+        hit = self._reachable.get(robot_pose)
+        if hit is None:
+            robot = self.problem.robot_poses.poses[robot_pose]
+            hit = self._reachable[robot_pose] = [s for s in self._place_grid if self.arm.in_reach(robot, s[2], s[3])]
+        return hit
+
+    def _site_cells(self, shape: Shape, pose: Pose2, ix: int, iy: int) -> int | None:
+        """The cells within the placement clearance of a placement on the grid (None if it is not
+        inside the shelf by the wall clearance): a function of the shape, the cell and the yaw."""
+        key = (shape, placement_key(shape, pose))
+        hit = self._site_cache.get(key, _UNSET)
+        if hit is _UNSET:
+            hit = None
+            if inside_workspace(self.problem.scene.workspace, shape, pose, self.options.wall_clearance_m):
+                nx, ny = self.problem.scene.workspace.shape[:2]
+                k = self._kernel(shape, pose.yaw_deg) + np.array([ix, iy])
+                k = k[(k[:, 0] >= 0) & (k[:, 0] < nx) & (k[:, 1] >= 0) & (k[:, 1] < ny)]  # outside is never blocked
+                flat = np.zeros(nx * ny, dtype=bool)
+                flat[k[:, 0] * ny + k[:, 1]] = True
+                hit = mask_bits(flat)
+            self._site_cache.put(key, hit)
         return hit
 
     def _kernel(self, shape: Shape, yaw_deg: float) -> np.ndarray:
@@ -315,11 +349,18 @@ class ObjectSearch:
             self._kernels[key] = hit
         return hit
 
+    def _footprint_bits(self, shape: Shape, pose: Pose2) -> int:
+        key = (shape, placement_key(shape, pose))
+        hit = self._footprint_bits_cache.get(key)
+        if hit is None:
+            hit = self._footprint_bits_cache.put(key, mask_bits(self._footprint_cells(shape, pose)))
+        return hit
+
     def _footprint_cells(self, shape: Shape, pose: Pose2) -> np.ndarray:
-        key = (shape, pose)
+        key = (shape, placement_key(shape, pose))
         hit = self._footprint_cache.get(key)
         if hit is None:
-            hit = footprint_contains(shape, pose, self._cells)
+            hit = grid_footprint_mask(shape, pose, self._cells)
             self._footprint_cache.put(key, hit)
         return hit
 
@@ -419,9 +460,15 @@ class ObjectSearch:
         if not remaining:
             return 0
         total = 0
+        present = child.poses[:j] + (None,) + child.poses[j + 1 :]
         for r in range(self.n_poses):
             without = self.reveal_bits(r, child.poses, skip=j)
-            with_obj = self.reveal_bits(r, child.poses)
+            key = (r, child.poses)
+            with_obj = self._reveal_cache.get(key)
+            if with_obj is None:
+                # The view without j is shared by all of j's placements: only j's own mask changes.
+                visible = self._visible(r, present) & ~self.reveal.blocked(r, self.shapes[j], child.poses[j])
+                with_obj = self._reveal_cache.put(key, self.reveal.revealed(visible))
             total += (without & ~with_obj & remaining).bit_count()
         return total
 

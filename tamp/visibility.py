@@ -18,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from tamp.cache import BoundedCache
-from tamp.geometry import Cylinder, Pose2, Shape, footprint_contains, footprint_polygon
+from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon, grid_footprint_mask, placement_key
 from tamp.world import CameraSpec, Workspace
 
 
@@ -128,6 +128,7 @@ class VisibilityModel:
         x, y, z = workspace.centres(0), workspace.centres(1), workspace.centres(2)[: self.n_layers]
         X, Y, Z = np.meshgrid(x, y, z, indexing="ij")
         self._points = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
+        self._cells = workspace.cell_xy()
         self.robot_poses = tuple(robot_poses)
         self.T_world_camera = tuple(T_world_base(p) @ T_base_camera for p in self.robot_poses)
         self._static = tuple(self._static_visible(T) for T in self.T_world_camera)
@@ -146,13 +147,13 @@ class VisibilityModel:
 
     def occupancy(self, shape: Shape, pose: Pose2) -> np.ndarray:
         """(nx, ny, nl) voxels whose centre lies inside the object."""
-        key = (shape, pose)
+        key = (shape, placement_key(shape, pose))
         hit = self._occupancy.get(key)
         if hit is not None:
             self._occupancy.move_to_end(key)
             return hit
         nl = self.workspace.layers_below(shape.height_m)
-        cols = footprint_contains(shape, pose, self.workspace.cell_xy())
+        cols = grid_footprint_mask(shape, pose, self._cells)
         occ = np.zeros(self.grid_shape, dtype=bool)
         occ[:, :, : min(nl, self.n_layers)] = cols[:, :, None]
         occ.setflags(write=False)
@@ -161,7 +162,7 @@ class VisibilityModel:
 
     def shadow(self, robot_pose: int, shape: Shape, pose: Pose2) -> np.ndarray:
         """(nx, ny, nl) voxels whose segment to the camera crosses this object before the voxel."""
-        key = (robot_pose, shape, pose)
+        key = (robot_pose, shape, placement_key(shape, pose))
         hit = self._shadows.get(key)
         if hit is not None:
             self._shadows.move_to_end(key)

@@ -10,6 +10,13 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENES = sorted((ROOT / "configs" / "scenes").glob("*.yaml"))
 SCENE_NAMES = [p.stem for p in SCENES]
 
+# Planning in tests is bounded by a node budget, never by the wall clock, so a verdict does not
+# depend on how busy the machine is; the time limit is only a safety net far above any budget.
+BUDGET = 5000
+"""Most nodes one search of a test may expand."""
+SAFETY_S = 3600.0
+"""The wall-clock limit tests plan with: never reached within BUDGET."""
+
 
 @pytest.fixture(scope="session")
 def scene_paths() -> dict[str, Path]:

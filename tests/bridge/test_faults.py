@@ -15,7 +15,7 @@ from bridge.config import free_port, loopback
 from bridge.runtime import Runtime, RuntimeOptions
 from bridge.schema import Keys, dumps
 from tamp.world import load_scene
-from tests.conftest import ROOT
+from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 KEYS = Keys()
 SCENE = ROOT / "configs/scenes/a.yaml"
@@ -61,7 +61,7 @@ def test_a_lost_driver_ends_the_run_with_a_fault_after_the_bound():
     try:
         with zenoh.open(loopback(connect_port=port)) as session:
             _wait_driver(session)
-            runtime = Runtime(session, KEYS, load_scene(SCENE), RuntimeOptions(driver_wait_s=3.0))
+            runtime = Runtime(session, KEYS, load_scene(SCENE), RuntimeOptions(driver_wait_s=3.0, time_limit_s=SAFETY_S, max_expansions=BUDGET))
             result = {}
             t = threading.Thread(target=lambda: result.setdefault("report", runtime.run()))
             t.start()
@@ -85,7 +85,7 @@ def test_tamp_run_grasps_the_target_with_a_separate_driver_process(tmp_path):
     port = free_port()
     proc = _driver(port, speed=50.0)
     try:
-        r = subprocess.run([sys.executable, "-m", "tamp.cli", "run", str(SCENE), "--connect", str(port), "--record", str(tmp_path / "run.mcap")],
+        r = subprocess.run([sys.executable, "-m", "tamp.cli", "run", str(SCENE), "--connect", str(port), "--record", str(tmp_path / "run.mcap"), "--max-expansions", str(BUDGET), "--time-limit", str(SAFETY_S)],
                            capture_output=True, text=True, cwd=ROOT, timeout=300)
     finally:
         proc.terminate()
@@ -118,7 +118,7 @@ def test_a_driver_killed_mid_drive_and_restarted_is_resumed_to_a_grasp(tmp_path)
             _wait_driver(session)
             phases = []
             sub = session.declare_subscriber(KEYS.status, lambda s: phases.append(json.loads(s.payload.to_bytes())))
-            runtime = Runtime(session, KEYS, load_scene(SCENE), RuntimeOptions(driver_wait_s=30.0))
+            runtime = Runtime(session, KEYS, load_scene(SCENE), RuntimeOptions(driver_wait_s=30.0, time_limit_s=SAFETY_S, max_expansions=BUDGET))
             result = {}
             t = threading.Thread(target=lambda: result.setdefault("report", runtime.run()))
             t.start()

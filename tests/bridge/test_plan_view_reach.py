@@ -11,18 +11,20 @@ from bridge.planner_service import view_from_request
 from bridge.runtime import _actionable, _plan_view, plan_view
 from motion.timing import MotionTimes
 from tamp.actions import GraspPlace, Move
-from tests.conftest import ROOT
+from tests.conftest import ROOT, SAFETY_S
 
-# f trial 3's last planning call (session 7), as the runtime made it: three objects moved,
+# f trial 3's last planning call, as the runtime made it: three objects moved,
 # the grasp of a bottle banned. All that is left to reveal is behind the snack, whose corridor
 # from candidate 0 the bottle beside it cuts; the arm's real approach passes the bottle.
 RECORDED = ROOT / "tests/data/f3-view7.json"
+CORRIDOR_BUDGET = 400
+"""Expansions each search of the call may take: the corridor's finds nothing to act on in them."""
 
 
 @pytest.mark.slow
 def test_the_corridor_s_dead_end_is_planned_again_with_coal_and_the_arm_can_make_the_plan():
     scene, poses, seen, grasping, banned, options, workspace = view_from_request(json.loads(RECORDED.read_text()), str(RECORDED))
-    options = dataclasses.replace(options, time_limit_s=8.0)
+    options = dataclasses.replace(options, time_limit_s=SAFETY_S, max_expansions=CORRIDOR_BUDGET)
     assert options.reach == "corridor" and not grasping
     _, stuck = _plan_view(scene, poses, seen, grasping, banned, options, workspace, None)
     assert not _actionable(stuck, grasping) and not stuck.steps

@@ -14,7 +14,7 @@ from bridge.config import free_port, loopback
 from bridge.planner_service import plan_request, remote_plan, workers
 from tamp.planner import PlanOptions, plan_scene
 from tamp.world import load_scene, scene_to_dict
-from tests.conftest import ROOT
+from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 
 def _scene_data(name: str) -> dict:
@@ -23,7 +23,7 @@ def _scene_data(name: str) -> dict:
 
 
 def test_a_request_gives_the_same_plan_as_planning_locally():
-    local = plan_scene(load_scene(ROOT / "configs/scenes/a.yaml"), PlanOptions("proposed", "fixed", 60.0, 20, 0))
+    local = plan_scene(load_scene(ROOT / "configs/scenes/a.yaml"), PlanOptions("proposed", "fixed", SAFETY_S, 20, 0, max_expansions=BUDGET))
     remote = json.loads(plan_request(json.dumps({"scene": _scene_data("a"), "options": {"times": "fixed"}}).encode(), "w"))
     remote["stats"].pop("worker")
     assert remote == json.loads(local.to_json()) | {"stats": remote["stats"]}
@@ -48,7 +48,7 @@ def test_bench_via_zenoh_spreads_trials_over_two_worker_processes(tmp_path):
                 time.sleep(0.3)
             ids = workers(session)
             assert len(ids) == 2
-            plan = remote_plan(session, _scene_data("a"), {"times": "fixed"}, ids[0], 60.0)
+            plan = remote_plan(session, _scene_data("a"), {"times": "fixed", "time_limit_s": SAFETY_S, "max_expansions": BUDGET}, ids[0], 120.0)
             assert plan["success"] and plan["stats"]["worker"] == ids[0]
         finally:
             session.close()
@@ -56,7 +56,7 @@ def test_bench_via_zenoh_spreads_trials_over_two_worker_processes(tmp_path):
             try:
                 bench_port = port
                 bench = subprocess.run([sys.executable, "-m", "tamp.cli", "bench", str(ROOT / "configs/scenes/a.yaml"), "--trials", "4", "--planners", "proposed",
-                                        "--via", "zenoh", "--listen", str(bench_port), "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+                                        "--via", "zenoh", "--listen", str(bench_port), "--out", str(tmp_path), "--max-expansions", str(BUDGET)], capture_output=True, text=True, timeout=300)
             finally:
                 for p in procs:
                     p.terminate()
@@ -95,7 +95,7 @@ def test_a_view_request_gives_the_plan_the_runtime_would_make_locally(name, gras
 
     scene, poses, seen, workspace = _view_inputs(name, grasping)
     banned = {(0, ("push", 0, 1, 20), ((0.7, 0.1),))}  # an action found infeasible before: it travels too
-    options = RuntimeOptions(time_limit_s=60.0)
+    options = RuntimeOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET)
     _, local = plan_view(scene, poses, seen, grasping, banned, options, workspace)
     req = view_request(scene, poses, seen, grasping, banned, options, workspace)
     reply = json.loads(plan_request(json.dumps(req).encode(), "w1"))  # through JSON, as over the wire
@@ -111,7 +111,7 @@ def test_simulate_with_a_remote_planner_grasps_and_its_plans_replay_locally(tmp_
     from bridge.replan import replan
 
     log = tmp_path / "a.mcap"
-    r = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", str(ROOT / "configs/scenes/a.yaml"), "--remote-planner", "--record", str(log)],
+    r = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", str(ROOT / "configs/scenes/a.yaml"), "--remote-planner", "--record", str(log), "--max-expansions", str(BUDGET), "--time-limit", str(SAFETY_S)],
                        capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "grasped the target" in r.stdout and "planned by worker" in r.stdout

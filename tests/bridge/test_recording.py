@@ -21,7 +21,7 @@ from bridge.replan import replan
 from bridge.schema import decode_cloud, encode_cloud, encode_odometry
 from tamp.errors import LogError
 from tamp.geometry import Pose2
-from tests.conftest import ROOT
+from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 SCENE_A = ROOT / "configs/scenes/a.yaml"
 
@@ -31,7 +31,7 @@ SCENE_A = ROOT / "configs/scenes/a.yaml"
 @pytest.fixture(scope="module")
 def run_a(tmp_path_factory):
     path = tmp_path_factory.mktemp("run") / "a.mcap"
-    r = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", str(SCENE_A), "--record", str(path)], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    r = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", str(SCENE_A), "--record", str(path), "--max-expansions", str(BUDGET), "--time-limit", str(SAFETY_S)], capture_output=True, text=True, cwd=ROOT, timeout=600)
     return r, path
 
 

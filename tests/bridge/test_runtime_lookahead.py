@@ -14,7 +14,7 @@ from tamp.geometry import Pose2
 from tamp.planner import fixed_times
 from tamp.problem import build_problem
 from tamp.world import load_scene
-from tests.conftest import ROOT
+from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 
 @pytest.fixture
@@ -25,7 +25,7 @@ def at_pose_0():
     problem = build_problem(scene)
     poses = problem.robot_poses
     with zenoh.open(loopback(listen_port=free_port())) as session:
-        runtime = Runtime(session, Keys(), scene, RuntimeOptions())
+        runtime = Runtime(session, Keys(), scene, RuntimeOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET))
         runtime.workspace, runtime.poses, runtime.current, runtime.located = scene.workspace, poses, 0, poses.poses[0]
         runtime.timer = MotionTimes.from_spec(scene.robot, poses.poses, scene.workspace, 0)
         yield scene, problem, runtime
@@ -87,7 +87,7 @@ def test_a_pose_that_has_seen_the_objects_as_they_stand_is_not_driven_back_to(at
     # The plan from pose 0 on g starts by driving to another pose to look (nothing seen empty yet).
     seen = np.zeros(scene.workspace.shape, dtype=bool)
     start = RobotPoses(problem.robot_poses.poses, 0)
-    first = plan_view(scene, start, seen, False, set(), RuntimeOptions(time_limit_s=20.0), scene.workspace)[1].steps[0][1]
+    first = plan_view(scene, start, seen, False, set(), RuntimeOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET), scene.workspace)[1].steps[0][1]
     assert isinstance(first, Move)
     # Once that pose has seen these objects (its view is in the model), moving there is banned
     # while searching; with one object moved it is not.
@@ -100,7 +100,7 @@ def test_a_pose_that_has_seen_the_objects_as_they_stand_is_not_driven_back_to(at
     assert timer.time_s(0, first, jittered) is None
     moved = objects[:1] + ((objects[1][0], Pose2(0.68, -0.2, 0.0)),) + objects[2:]
     assert timer.time_s(0, first, moved) is not None
-    plan = plan_view(scene, start, seen, False, banned, RuntimeOptions(time_limit_s=20.0), scene.workspace)[1]
+    plan = plan_view(scene, start, seen, False, banned, RuntimeOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET), scene.workspace)[1]
     assert plan.steps and plan.steps[0][1] != first
 
 
@@ -162,10 +162,10 @@ def test_a_grasp_plan_the_margin_leaves_out_is_made_without_it():
     scene = load_scene(ROOT / "configs/scenes/a.yaml")
     problem = build_problem(scene)
     wide = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, 0, extra_clearance_m=0.05)
-    alone = plan_grasp(scene, PlanOptions(time_limit_s=10), timer=FeasibleFixedTimes(fixed_times(scene.robot), wide), problem=problem)
+    alone = plan_grasp(scene, PlanOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET), timer=FeasibleFixedTimes(fixed_times(scene.robot), wide), problem=problem)
     assert not alone.grasp["success"] and alone.grasp["reason"].startswith("no action sequence")
     seen = np.zeros(scene.workspace.shape, dtype=bool)
-    plans = {m: plan_view(scene, problem.robot_poses, seen, True, set(), RuntimeOptions(plan_clearance_m=m, time_limit_s=20), scene.workspace)[1]
+    plans = {m: plan_view(scene, problem.robot_poses, seen, True, set(), RuntimeOptions(plan_clearance_m=m, time_limit_s=SAFETY_S, max_expansions=BUDGET), scene.workspace)[1]
              for m in (0.05, 0.0)}
     assert plans[0.05].grasp["success"]
     assert plans[0.05].to_json(timing=False) == plans[0.0].to_json(timing=False)

@@ -16,7 +16,7 @@ from tamp.errors import PerceptionError
 from tamp.geometry import Pose2
 from tamp.problem import build_problem
 from tamp.world import load_scene
-from tests.conftest import ROOT
+from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 
 class _Relocalizer:
@@ -45,7 +45,7 @@ def test_after_a_correction_whose_check_fails_the_base_is_taken_to_stand_at_its_
     found = Pose2(candidate.x_m, candidate.y_m + 0.0032, candidate.yaw_deg + 0.37)
     sent: list[dict] = []
     with zenoh.open(loopback(listen_port=free_port())) as session:
-        runtime = Runtime(session, Keys(), scene, RuntimeOptions())
+        runtime = Runtime(session, Keys(), scene, RuntimeOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET))
         try:
             runtime.workspace, runtime.poses, runtime.current = scene.workspace, poses, 0
             runtime.believed, runtime.located = odometry, candidate

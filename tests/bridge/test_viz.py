@@ -9,7 +9,7 @@ import sys
 import pyarrow as pa
 from rerun.chunk import RrdReader
 
-from tests.conftest import ROOT
+from tests.conftest import BUDGET, ROOT
 
 
 def _columns(path):
@@ -30,7 +30,7 @@ def _values(batches, column):
 
 def test_the_rrd_of_a_plan_holds_its_tree_path_and_steps(tmp_path):
     rrd, plan_json = tmp_path / "c.rrd", tmp_path / "c.json"
-    subprocess.run([sys.executable, "-m", "tamp.cli", "plan", str(ROOT / "configs/scenes/c.yaml"), "--times", "fixed", "--rrd", str(rrd), "--json", str(plan_json)],
+    subprocess.run([sys.executable, "-m", "tamp.cli", "plan", str(ROOT / "configs/scenes/c.yaml"), "--times", "fixed", "--rrd", str(rrd), "--json", str(plan_json), "--max-expansions", str(BUDGET)],
                    check=True, capture_output=True, cwd=ROOT)
     plan = json.loads(plan_json.read_text())
     cols = _columns(rrd)

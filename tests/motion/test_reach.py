@@ -12,7 +12,7 @@ from tamp.planner import PlanOptions, plan_scene
 from tamp.problem import build_problem
 from tamp.world import load_scene
 
-from tests.conftest import ROOT
+from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,7 @@ def test_plan_with_coal_reach_is_valid(scene_and_reach):
     scene = load_scene(ROOT / "configs/scenes/a.yaml")
     problem = build_problem(scene)
     reach = CoalReach.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace)
-    plan = plan_scene(scene, PlanOptions(times="fixed", time_limit_s=120), reach=reach, problem=problem)
+    plan = plan_scene(scene, PlanOptions(times="fixed", time_limit_s=SAFETY_S, max_expansions=BUDGET), reach=reach, problem=problem)
     assert plan.success
     d = plan.to_dict()
     assert sum(a["revealed"] for a in d["search"]["actions"]) == pytest.approx(1.0)

@@ -14,7 +14,7 @@ from tamp.search_planner import ObjectSearch
 from tamp.actions import CorridorReach
 from tamp.world import load_scene
 
-from tests.conftest import ROOT
+from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 
 def _timers(scene, problem):
@@ -60,7 +60,7 @@ def test_timer_plans_scene_a_and_plan_is_consistent(kind):
     scene = load_scene(ROOT / "configs/scenes/a.yaml")
     problem = build_problem(scene)
     timer = _timers(scene, problem)[kind]
-    plan = plan_scene(scene, PlanOptions(times=kind, time_limit_s=120), timer=timer, problem=problem)
+    plan = plan_scene(scene, PlanOptions(times=kind, time_limit_s=SAFETY_S, max_expansions=BUDGET), timer=timer, problem=problem)
     assert plan.success
     d = plan.to_dict()
     assert d["search"]["expected_time_s"] == pytest.approx(sum(a["revealed"] * a["cumulative_time_s"] for a in d["search"]["actions"]), abs=1e-3)
@@ -79,7 +79,7 @@ def test_motion_times_same_seed_same_plan_json():
         scene = load_scene(ROOT / "configs/scenes/b.yaml")
         problem = build_problem(scene)
         timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, seed=5)
-        outs.append(plan_scene(scene, PlanOptions(times="motion", seed=5), timer=timer, problem=problem).to_json(timing=False))
+        outs.append(plan_scene(scene, PlanOptions(times="motion", seed=5, time_limit_s=SAFETY_S, max_expansions=BUDGET), timer=timer, problem=problem).to_json(timing=False))
     assert outs[0] == outs[1]
 
 

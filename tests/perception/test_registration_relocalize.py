@@ -17,7 +17,11 @@ from perception.relocalize import Relocalizer
 from perception.render import T_BODY_OPTICAL
 from tamp.geometry import Pose2
 from tamp.visibility import transform_from_xyz_rpy
-from tests.conftest import ROOT
+from tests.conftest import BUDGET, ROOT, SAFETY_S
+
+
+G_BUDGET = 600
+"""Expansions the perceived g may take before its most revealing path is judged."""
 
 
 def _objects_of(v):
@@ -106,7 +110,7 @@ def test_perceive_prints_a_scene_that_plans():
     data = yaml.safe_load(perceived.stdout)
     assert data["format"] == "tamp-scene/1" and len(data["objects"]) == 3 and "pose" not in data["target"]
     assert "position mm" in perceived.stderr
-    planned = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "-", "--times", "fixed", "--json", "-", "--no-timing"],
+    planned = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "-", "--times", "fixed", "--json", "-", "--no-timing", "--max-expansions", str(BUDGET)],
                              input=perceived.stdout, capture_output=True, text=True, cwd=ROOT)
     assert planned.returncode == 0, planned.stderr
     assert '"success": true' in planned.stdout
@@ -134,12 +138,12 @@ def test_planner_succeeds_on_the_perceived_scene(view, name):
     assert obs.target_pose is None and len(scene.objects) == len(v.scene.objects)
     if name == "g":
         # g's true scene plans (the box pushed as far as the shelf allows, 13 deg); perceived, the
-        # sampled placements of the bottles may all stand in that push's way (session 6: no
-        # complete plan in 20 s), and the most revealing path then reveals nearly all.
-        options = PlanOptions("proposed", "fixed", 20.0, 20, 0)
+        # sampled placements of the bottles may all stand in that push's way (no complete plan
+        # within a small budget), and the most revealing path then reveals nearly all.
+        options = PlanOptions("proposed", "fixed", SAFETY_S, 20, 0, max_expansions=G_BUDGET)
         result, truth = plan_scene(scene, options), plan_scene(v.scene, options)
         assert truth.success, truth.reason
         assert result.success or result.partial_revealed >= 0.9
         return
-    result = plan_scene(scene, PlanOptions("proposed", "fixed", 120.0, 20, 0))
+    result = plan_scene(scene, PlanOptions("proposed", "fixed", SAFETY_S, 20, 0, max_expansions=BUDGET))
     assert result.success, result.reason

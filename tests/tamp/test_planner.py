@@ -20,7 +20,7 @@ from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
 from tamp.world import load_scene, scene_from_dict
 
-from tests.conftest import ROOT
+from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 
 def _tiny_scene(scene_paths, keep: tuple[int, ...]):
@@ -109,7 +109,7 @@ def _replay(scene, plan_dict):
 @pytest.mark.parametrize("name", ["a", "b", "c"])
 def test_plans_on_shipped_scenes_replay_and_sum_up(scene_paths, name):
     scene = load_scene(scene_paths[name])
-    plan = plan_scene(scene, PlanOptions(time_limit_s=120))
+    plan = plan_scene(scene, PlanOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET))
     assert plan.success, plan.reason
     d = plan.to_dict()
     acts = d["search"]["actions"]
@@ -123,7 +123,7 @@ def test_plans_on_shipped_scenes_replay_and_sum_up(scene_paths, name):
 
 def test_greedy_plan_is_valid_and_not_better_than_proposed(scene_paths):
     scene = load_scene(scene_paths["a"])
-    proposed = plan_scene(scene, PlanOptions(time_limit_s=120))
+    proposed = plan_scene(scene, PlanOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET))
     greedy = plan_scene(scene, PlanOptions(planner="greedy"))
     if greedy.success:
         _replay(scene, greedy.to_dict())
@@ -135,7 +135,7 @@ def test_same_seed_same_json_bytes(tmp_path):
     for k in range(2):
         path = tmp_path / f"plan{k}.json"
         res = subprocess.run(
-            [sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/b.yaml", "--json", str(path), "--no-timing", "--seed", "3"],
+            [sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/b.yaml", "--json", str(path), "--no-timing", "--seed", "3", "--max-expansions", str(BUDGET)],
             cwd=ROOT, capture_output=True, text=True, timeout=300,
         )
         assert res.returncode == 0, res.stderr
@@ -146,7 +146,7 @@ def test_same_seed_same_json_bytes(tmp_path):
 
 
 def test_plan_json_to_stdout_and_exit_codes(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--json", "-"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--json", "-", "--max-expansions", str(BUDGET)], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0
     assert json.loads(res.stdout)["success"] is True
     res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--max-actions", "1"], cwd=ROOT, capture_output=True, text=True, timeout=300)
@@ -162,7 +162,7 @@ def test_a_plan_beyond_the_limits_reports_its_most_revealing_part(scene_paths):
     from tamp.world import load_scene
 
     scene = load_scene(scene_paths["a"])
-    plan = plan_scene(scene, PlanOptions("proposed", "fixed", 60.0, 1, 0))  # one action cannot reveal all of HT
+    plan = plan_scene(scene, PlanOptions("proposed", "fixed", SAFETY_S, 1, 0, max_expansions=BUDGET))  # one action cannot reveal all of HT
     assert not plan.success and "at most 1 actions" in plan.reason and plan.actions == ()
     assert len(plan.partial) == 1 and len(plan.steps) == 1
     # By brute force: the best single action from the start is the one revealing the most.
@@ -184,7 +184,7 @@ def test_a_grasp_beyond_the_limits_reports_the_path_clearing_most_of_the_way(sce
 
     # h: five bottles before the target; three actions cannot clear the way and grasp.
     scene = load_scene(scene_paths["h"])
-    plan = plan_grasp(scene, PlanOptions("proposed", "fixed", 60.0, 3, 0))
+    plan = plan_grasp(scene, PlanOptions("proposed", "fixed", SAFETY_S, 3, 0, max_expansions=BUDGET))
     assert not plan.grasp["success"] and "at most 3 actions" in plan.grasp["reason"]
     assert len(plan.grasp["best_partial"]) == len(plan.grasp_steps) > 0 and plan.grasp["actions"] == []
     # By brute force over every path of at most three actions: the partial path ends where the
@@ -225,9 +225,9 @@ def test_the_grasp_heuristic_counts_what_stands_in_the_way_of_the_way_and_stays_
 
     gs = grasp_search(True)
     assert gs.heuristic(start, 0.0, 0.0) == pytest.approx(3 * timer.grasp_place_s + timer.grasp_target_s)
-    optimum = astar(grasp_search(False), Limits(120.0, 8))
+    optimum = astar(grasp_search(False), Limits(SAFETY_S, 8, max_expansions=2 * BUDGET))
     assert optimum.success
-    result = astar(gs, Limits(120.0, 8))
+    result = astar(gs, Limits(SAFETY_S, 8, max_expansions=2 * BUDGET))
     cost = sum(e.cost for e in optimum.edges)
     assert result.success and sum(e.cost for e in result.edges) == pytest.approx(cost)
     # Every node of the optimal path: the heuristic is at most the cost still to go.
@@ -248,7 +248,7 @@ def test_a_grasp_the_model_proves_impossible_clears_all_else_from_the_target_s_w
     data = yaml.safe_load(scene_paths["a"].read_text())
     data["objects"].append({"id": "card", "shape": {"type": "box", "size": [0.06, 0.012, 0.15]}, "pose": [0.85, -0.03, 0.0]})
     scene = scene_from_dict(data, scene_paths["a"])
-    plan = plan_grasp(scene, PlanOptions("proposed", "fixed", 60.0, 20, 0))
+    plan = plan_grasp(scene, PlanOptions("proposed", "fixed", SAFETY_S, 20, 0, max_expansions=BUDGET))
     assert not plan.grasp["success"] and plan.grasp["reason"].startswith("no action sequence")
     partial = plan.grasp["best_partial"]
     assert partial and {a["object"] for a in partial} <= {"bottle_1", "bottle_2", "bottle_3"}
@@ -271,6 +271,6 @@ def test_a_grasp_the_model_proves_impossible_clears_all_else_from_the_target_s_w
         def heuristic(self, node, g, elapsed_s):
             return 0.0
 
-    best = astar(UniformCost(search, scene.target.shape, timer, reach, arm, clear_only=True).with_start(start), Limits(300.0))
+    best = astar(UniformCost(search, scene.target.shape, timer, reach, arm, clear_only=True).with_start(start), Limits(SAFETY_S, max_expansions=BUDGET))
     assert best.success
     assert partial[-1]["cumulative_time_s"] == pytest.approx(sum(e.time_s for e in best.edges))

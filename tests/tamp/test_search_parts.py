@@ -18,6 +18,8 @@ from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
 from tamp.world import SceneObject, Target, load_scene
 
+from tests.conftest import BUDGET, SAFETY_S
+
 
 def _search(scene, **kw):
     problem = build_problem(scene)
@@ -136,7 +138,7 @@ def _grasp_time(scene, objects, target_pose):
     search = _search(scene, placement_step_m=0.06)
     gs = GraspSearch(search, scene.target.shape, search.timer, search.reach, search.arm)
     start = GraspNode(search.problem.robot_poses.start, tuple(o.pose for o in objects) + (target_pose,))
-    result = astar(gs.with_start(start), Limits(time_limit_s=60))
+    result = astar(gs.with_start(start), Limits(time_limit_s=SAFETY_S, max_expansions=BUDGET))
     assert result.success
     return sum(e.time_s for e in result.edges), [type(e.action).__name__ for e in result.edges]
 

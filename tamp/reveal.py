@@ -1,0 +1,81 @@
+"""Which possible target poses a view reveals, as bitsets, from per-object masks cached once.
+
+The search asks "what does robot pose r reveal with these objects in the shelf" for every
+candidate placement of every object at every node: tens of thousands of views. A pose is
+revealed when some voxel of the reveal band over its footprint is seen (`tamp.hidden`), and a
+voxel is seen when the static view has it and no object shadows or fills it. So only the band's
+layers matter, and each object's contribution (shadow or occupancy in the band) is a fixed mask
+of its (robot pose, shape, pose). Here those masks are Python integers (bit `l * n_cells + c` is
+band layer l of floor cell c), so a view is a few big-integer operations, and moving one object
+changes one operand. `HiddenPoses.revealed_bits(VisibilityModel.view(...).visible)` is the
+reference it must agree with bit for bit (tests/tamp/test_reveal.py).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from tamp.cache import BoundedCache
+from tamp.geometry import Pose2, Shape, placement_key
+from tamp.hidden import HiddenPoses, bits_from_mask
+from tamp.visibility import VisibilityModel
+
+
+def _bits(mask: np.ndarray) -> int:
+    """A (n_cells, n_band) bool array as an int, layer-major: bit l * n_cells + c."""
+    return bits_from_mask(np.ascontiguousarray(mask.T).ravel())
+
+
+class RevealModel:
+    """Views reduced to the reveal band, as integer bitsets over band voxels and over HT."""
+
+    def __init__(self, visibility: VisibilityModel, hidden: HiddenPoses, cache_entries: int = 65536) -> None:
+        self.visibility = visibility
+        self.hidden = hidden
+        nx, ny = visibility.grid_shape[:2]
+        self.n_cells = nx * ny
+        band = hidden.band
+        self.n_band = max(0, min(band.stop, visibility.n_layers) - band.start)
+        self._band = slice(band.start, band.start + self.n_band)
+        self._cell_mask = (1 << self.n_cells) - 1
+        self._n_bytes = (self.n_cells + 7) // 8
+        self._static = tuple(
+            _bits(visibility.static_visible(r)[:, :, self._band].reshape(self.n_cells, self.n_band)) for r in range(len(visibility.robot_poses))
+        )
+        self._blocked = BoundedCache(cache_entries)
+
+    def blocked(self, robot_pose: int, shape: Shape, pose: Pose2) -> int:
+        """Band voxels an object hides from a robot pose or fills."""
+        key = (robot_pose, shape, placement_key(shape, pose))
+        hit = self._blocked.get(key)
+        if hit is None:
+            vis = self.visibility
+            mask = (vis.shadow(robot_pose, shape, pose)[:, :, self._band] | vis.occupancy(shape, pose)[:, :, self._band]).reshape(self.n_cells, self.n_band)
+            hit = self._blocked.put(key, _bits(mask))
+        return hit
+
+    def visible(self, robot_pose: int, objects: Sequence[tuple[Shape, Pose2]]) -> int:
+        """Band voxels seen from a robot pose with these objects in the shelf."""
+        blocked = 0
+        for shape, pose in objects:
+            blocked |= self.blocked(robot_pose, shape, pose)
+        return self._static[robot_pose] & ~blocked
+
+    def revealed(self, visible: int) -> int:
+        """HT poses (bit i is pose i) that the seen band voxels `visible` reveal."""
+        if self.hidden.n == 0 or self.n_band == 0:
+            return 0
+        seen, m, n = 0, self._cell_mask, self.n_cells
+        for layer in range(self.n_band):
+            seen |= (visible >> (layer * n)) & m
+        if not seen:
+            return 0
+        cells = np.unpackbits(np.frombuffer(seen.to_bytes(self._n_bytes, "little"), dtype=np.uint8), count=n, bitorder="little").view(bool)
+        hidden = self.hidden
+        return bits_from_mask(np.logical_or.reduceat(cells[hidden.cells], hidden.cell_start))
+
+    def reveal_bits(self, robot_pose: int, objects: Sequence[tuple[Shape, Pose2]]) -> int:
+        """HT poses seen from a robot pose with these objects: `revealed(visible(...))`."""
+        return self.revealed(self.visible(robot_pose, objects))

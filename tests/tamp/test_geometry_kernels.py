@@ -1,0 +1,81 @@
+"""The plain-float geometry kernels against their numpy references (tests/tamp/reference_geometry.py)
+and against cases worked out by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tamp import geometry
+from tamp.geometry import Box, Cylinder, Pose2, Prism, footprint_polygon, footprint_vertices
+from tamp.manipulation import depth_along, width_across
+
+from tests.tamp import reference_geometry as ref
+
+SHAPES = [
+    Cylinder(0.033, 0.22),
+    Box((0.08, 0.22, 0.25)),
+    Box((0.05, 0.05, 0.1)),
+    Prism(0.2, ((-0.05, -0.08), (0.04, -0.075), (0.055, 0.0), (0.035, 0.085), (-0.045, 0.07))),
+]
+
+
+def _pose(rng: np.random.Generator) -> Pose2:
+    return Pose2(float(rng.uniform(0.6, 1.0)), float(rng.uniform(-0.25, 0.25)), float(rng.uniform(0, 360)))
+
+
+def test_footprint_distance_agrees_with_the_numpy_reference():
+    rng = np.random.default_rng(3)
+    touching = 0
+    for _ in range(3000):
+        a, b = SHAPES[rng.integers(len(SHAPES))], SHAPES[rng.integers(len(SHAPES))]
+        pa, pb = _pose(rng), _pose(rng)
+        d = geometry.footprint_distance(a, pa, b, pb)
+        assert d == pytest.approx(ref.footprint_distance(a, pa, b, pb), abs=1e-12)
+        touching += d == 0.0
+    assert 0 < touching < 3000  # both overlapping and apart pairs were drawn
+
+
+def test_hand_computed_distances():
+    box = Box((0.1, 0.1, 0.1))
+    assert geometry.footprint_distance(box, Pose2(0.0, 0.0), box, Pose2(0.3, 0.0)) == pytest.approx(0.2)
+    # Corner to corner along the diagonal: 0.3 sqrt(2) between centres less two half-diagonals.
+    assert geometry.footprint_distance(box, Pose2(0.0, 0.0), box, Pose2(0.3, 0.3)) == pytest.approx(0.2 * math.sqrt(2))
+    assert geometry.footprint_distance(Cylinder(0.05, 0.1), Pose2(0.2, 0.0), box, Pose2(0.0, 0.0)) == pytest.approx(0.1)
+    assert geometry.footprint_distance(Cylinder(0.05, 0.1), Pose2(0.02, 0.0), box, Pose2(0.0, 0.0)) == 0.0
+
+
+@pytest.mark.parametrize("shape", SHAPES[1:], ids=["box", "square", "prism"])
+def test_vertices_extents_agree_with_the_numpy_reference(shape):
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        pose = _pose(rng)
+        assert np.allclose(np.array(footprint_vertices(shape, pose)), footprint_polygon(shape, pose), atol=1e-15)
+        rel = float(rng.uniform(-180, 180))
+        assert width_across(shape, rel) == pytest.approx(ref.width_across(shape, rel), abs=1e-15)
+        assert depth_along(shape, rel) == pytest.approx(ref.depth_along(shape, rel), abs=1e-15)
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=["cylinder", "box", "square", "prism"])
+def test_windowed_grid_masks_equal_the_whole_grid(shape):
+    from tamp.geometry import footprint_contains, grid_footprint_mask, grid_polygon_mask, grid_polygons_mask, polygon_contains
+    from tamp.world import Workspace
+
+    cells = Workspace((0.635, -0.275, 0.93), (0.985, 0.275, 1.27), 0.01).cell_xy()
+    rng = np.random.default_rng(11)
+    covered = 0
+    for k in range(150):
+        # Every third pose on voxel-centre planes, where ties decide.
+        pose = _pose(rng) if k % 3 else Pose2(0.64 + 0.01 * int(rng.integers(35)), -0.27 + 0.01 * int(rng.integers(55)), 90.0 * int(rng.integers(4)))
+        for margin in (0.0, 0.005, 0.025):
+            full = footprint_contains(shape, pose, cells, margin_m=margin)
+            assert np.array_equal(grid_footprint_mask(shape, pose, cells, margin), full)
+            covered += int(full.sum())
+        poly = footprint_polygon(shape, pose)
+        assert np.array_equal(grid_polygon_mask(poly, cells), polygon_contains(poly, cells))
+        shifted = footprint_polygon(shape, Pose2(pose.x_m + 0.05, pose.y_m - 0.03, pose.yaw_deg + 10))
+        union = polygon_contains(poly, cells) | polygon_contains(shifted, cells)
+        assert np.array_equal(grid_polygons_mask([poly, shifted], cells), union)
+    assert covered > 0

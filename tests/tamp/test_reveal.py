@@ -1,0 +1,49 @@
+"""The bitset views of `tamp.reveal` against the voxel views they stand for, on every shipped scene."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tamp.geometry import canonical_pose
+from tamp.reveal import RevealModel
+
+from tests.conftest import SCENE_NAMES
+
+
+def _arrangements(problem, rng: np.random.Generator, n: int):
+    """The scene's objects, then n arrangements with each object moved by up to 6 cm and turned."""
+    objects = problem.objects()
+    yield objects
+    for _ in range(n):
+        moved = []
+        for shape, pose in objects:
+            dx, dy = rng.uniform(-0.06, 0.06, size=2)
+            moved.append((shape, canonical_pose(pose.x_m + dx, pose.y_m + dy, pose.yaw_deg + rng.uniform(0, 360))))
+        keep = rng.random(len(moved)) < 0.8  # some objects out of the shelf
+        yield [o for o, k in zip(moved, keep) if k]
+
+
+@pytest.mark.parametrize("name", SCENE_NAMES)
+def test_bitset_views_reveal_exactly_what_voxel_views_reveal(problems, name):
+    problem = problems[name]
+    model = RevealModel(problem.visibility, problem.hidden)
+    rng = np.random.default_rng(7)
+    checked = 0
+    for objects in _arrangements(problem, rng, 12):
+        for r in range(len(problem.robot_poses.poses)):
+            reference = problem.hidden.revealed_bits(problem.visibility.view(r, objects).visible)
+            assert model.reveal_bits(r, objects) == reference
+            checked += reference != 0
+    assert checked > 0  # the scenes reveal something: the comparison is not of zeros alone
+
+
+def test_one_object_more_hides_what_its_mask_says(problems):
+    problem = problems["g"]
+    model = RevealModel(problem.visibility, problem.hidden)
+    objects = problem.objects()
+    box_shape, box_pose = objects[-1]
+    without = model.visible(0, objects[:-1])
+    # Adding the box to the view is removing its mask from what the others leave visible.
+    assert model.revealed(without & ~model.blocked(0, box_shape, box_pose)) == model.reveal_bits(0, objects)
+    assert model.reveal_bits(0, objects) != model.reveal_bits(0, objects[:-1])
