@@ -228,6 +228,7 @@ class CorridorReach:
         # search hands the same read-only hidden-cell arrays over and over.
         self._hidden_by_id: BoundedCache = BoundedCache(1024)
         self._approaches: BoundedCache = BoundedCache(cache_entries)
+        self._last_object: tuple = (None, None, 0)
         self._hands: BoundedCache = BoundedCache(cache_entries)
         self._push_ways: BoundedCache = BoundedCache(cache_entries)
 
@@ -292,10 +293,16 @@ class CorridorReach:
         return mask
 
     def object_bits(self, shape: Shape, pose: Pose2) -> int:
+        # The search asks about one moved object against every other in a row: the last answer
+        # is kept by identity, which needs no hashing.
+        last = self._last_object
+        if last[1] is pose and last[0] is shape:
+            return last[2]
         key = (shape, placement_key(shape, pose))
         hit = self._object_bits.get(key)
         if hit is None:
             hit = self._object_bits.put(key, mask_bits(self.object_mask(shape, pose)))
+        self._last_object = (shape, pose, hit)
         return hit
 
     def corridor_bits(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True, past_far_side: bool = True) -> int | None:

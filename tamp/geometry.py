@@ -100,9 +100,15 @@ class Prism:
     height_m: float
     footprint_m: tuple[tuple[float, float], ...]
     _radius_m: float = field(init=False, repr=False, compare=False, default=0.0)
+    _hash: int = field(init=False, repr=False, compare=False, default=0)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_radius_m", min_enclosing_circle_radius(np.asarray(self.footprint_m, dtype=float)))
+        # Shapes are keys of the planner's caches: hash the vertices once, not at every lookup.
+        object.__setattr__(self, "_hash", hash((self.height_m, self.footprint_m)))
+
+    def __hash__(self) -> int:
+        return self._hash
 
     @property
     def symmetry_deg(self) -> float:

@@ -8,6 +8,7 @@ Placements block the fewest approach corridors to the target (4.3.4).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Iterator
 
@@ -283,36 +284,39 @@ class GraspSearch:
         corridor_bits = [self._corridor(r, target)[1] for r in range(self.n_poses)]
         corridor_cells = [self._cells[self._corridor(r, target)[0]] for r in range(self.n_poses)]
         j = children[0][0].obj
-        # Each placement's distance to the nearest cell of each corridor, for all at once (the
-        # square root of the least square: sqrt is monotonic, so the same number as the least norm).
-        x = np.array([child.poses[j].x_m for _, child in children])[:, None]
-        y = np.array([child.poses[j].y_m for _, child in children])[:, None]
-        nearest = [np.sqrt(np.min((c[None, :, 0] - x) ** 2 + (c[None, :, 1] - y) ** 2, axis=1)) if len(c) else None for c in corridor_cells]
-
-        def score(i: int) -> tuple:
-            child = children[i][1]
-            mask = self._footprint_bits(self.shapes[j], child.poses[j], 0.01)
-            blocked = tuple(bool(mask & c) for c in corridor_bits)
-            free = [r for r, b in enumerate(blocked) if not b]
-            dist = np.mean([nearest[r][i] for r in free if nearest[r] is not None]) if free else 0.0
-            return blocked, float(dist)
-
+        blocked = [tuple(bool(self._footprint_bits(self.shapes[j], child.poses[j], 0.01) & c) for c in corridor_bits) for _, child in children]
         classes: dict[object, list] = {}
         base = self._access_without(children[0][1].poses, j)
         for i, ac in enumerate(children):
             classes.setdefault(self._access_moved(base, ac[1].poses, j), []).append(i)
+        # Within a class only the members blocking the fewest corridors compete, by distance.
+        contenders = []
+        for members in classes.values():
+            fewest = min(sum(blocked[i]) for i in members)
+            contenders.append([i for i in members if sum(blocked[i]) == fewest])
+        distance = self._distances(children, j, sorted(i for c in contenders for i in c), blocked, corridor_cells)
         per_class = 2 if self.timer.lazy else 1
         kept = []
-        for members in classes.values():
-            scored = [(score(i), children[i]) for i in members]
-            fewest = min(sum(s[0]) for s, _ in scored)
+        for members in contenders:
             by_combo: dict[tuple, list] = {}
-            for k, ((blocked, dist), ac) in enumerate(scored):
-                if sum(blocked) == fewest:
-                    by_combo.setdefault(blocked, []).append((-dist, k, ac))  # farthest first, then the first generated
+            for k, i in enumerate(members):
+                by_combo.setdefault(blocked[i], []).append((-distance[i], k, children[i]))  # farthest first, then the first generated
             for ranked in by_combo.values():
                 kept.extend(ac for _, _, ac in sorted(ranked, key=lambda x: x[:2])[:per_class])
         return kept
+
+    def _distances(self, children: list, j: int, which: list[int], blocked: list[tuple], corridor_cells: list[np.ndarray]) -> dict[int, float]:
+        """For the children `which`: the mean over the corridors j's placement leaves free of the
+        distance to their nearest cell (0 when it blocks them all). All at once per corridor: the
+        square root of the least square, which is the least norm (sqrt is monotonic)."""
+        x = np.array([children[i][1].poses[j].x_m for i in which])[:, None]
+        y = np.array([children[i][1].poses[j].y_m for i in which])[:, None]
+        nearest = [np.sqrt(np.min((c[None, :, 0] - x) ** 2 + (c[None, :, 1] - y) ** 2, axis=1)) if len(c) else None for c in corridor_cells]
+        out = {}
+        for row, i in enumerate(which):
+            free = [r for r, b in enumerate(blocked[i]) if not b]
+            out[i] = float(_mean([nearest[r][row] for r in free if nearest[r] is not None])) if free else 0.0
+        return out
 
     def _access_without(self, poses: tuple[Pose2, ...], j: int) -> dict[tuple[int, int], int]:
         """Access of every object but j with j out of the shelf: what j's placement leaves alone."""
@@ -327,15 +331,26 @@ class GraspSearch:
     def _access_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int) -> tuple[int, ...]:
         """The accessibility class (every object from every robot pose) once j stands at poses[j]:
         the same as checking each against all the others, with only j's new pose checked."""
-        acs = []
+        shapes, shape, pose = self.shapes, self.shapes[j], poses[j]
+        n, blocks = len(shapes), self.reach.blocks
+        acs = [0] * (self.n_poses * n)
+        # Every other object against j's new pose first, then j against all the others.
         for r in range(self.n_poses):
-            for k in range(len(self.shapes)):
-                if k == j:
-                    acs.append(self.reach.access(r, self.shapes[j], poses[j], self.objects(poses, j), self._none))
-                else:
+            for k in range(n):
+                if k != j:
                     a = base[(r, k)]
-                    if a == MANIPULABLE and self.reach.blocks(r, self.shapes[k], poses[k], self.shapes[j], poses[j]):
-                        a = BLOCKED
-                    acs.append(a)
+                    acs[r * n + k] = BLOCKED if a == MANIPULABLE and blocks(r, shapes[k], poses[k], shape, pose) else a
+        others = self.objects(poses, j)
+        for r in range(self.n_poses):
+            acs[r * n + j] = self.reach.access(r, shape, pose, others, self._none)
         return tuple(acs)
 
+
+def _mean(values: list) -> float:
+    """`np.mean` of a short list, to the bit (numpy adds fewer than eight values one by one), without
+    its call overhead; nan for none, as numpy gives."""
+    if not values:
+        return math.nan
+    if len(values) < 8:
+        return sum(values) / len(values)
+    return float(np.mean(values))

@@ -31,7 +31,7 @@ def _bits(mask: np.ndarray) -> int:
 class RevealModel:
     """Views reduced to the reveal band, as integer bitsets over band voxels and over HT."""
 
-    def __init__(self, visibility: VisibilityModel, hidden: HiddenPoses, cache_entries: int = 65536) -> None:
+    def __init__(self, visibility: VisibilityModel, hidden: HiddenPoses, cache_entries: int = 20000) -> None:
         self.visibility = visibility
         self.hidden = hidden
         nx, ny = visibility.grid_shape[:2]

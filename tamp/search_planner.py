@@ -112,6 +112,7 @@ class ObjectSearch:
         self._bound_cache = BoundedCache(CACHE_ENTRIES)
         self._footprint_cache = BoundedCache(CACHE_ENTRIES)
         self._manip_cache = BoundedCache(CACHE_ENTRIES)
+        self._band_blockers = BoundedCache(CACHE_ENTRIES // 50)  # about 12 kB each
         self._cells = ws.cell_xy()
         self._t_min = timer.min_action_s()
         self.start_node = Node(problem.robot_poses.start, tuple(o.pose for o in problem.scene.objects), 0)
@@ -247,13 +248,15 @@ class ObjectSearch:
     def _acs_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, revealed: int) -> tuple[int, ...]:
         """ACS (4.6) after object j moved to poses[j], from the ACS without j (same as the full check)."""
         acs = []
+        shapes, shape, pose = self.shapes, self.shapes[j], poses[j]
+        others, hidden, blocks = self.objects(poses, j), self.hidden_cells(revealed), self.reach.blocks
         for r in range(self.n_poses):
             for k in range(len(poses)):
                 if k == j:
-                    acs.append(self.access(r, poses, j, revealed))
+                    acs.append(self.reach.access(r, shape, pose, others, hidden))
                 else:
                     a = base[(r, k)]
-                    if a == MANIPULABLE and self.reach.blocks(r, self.shapes[k], poses[k], self.shapes[j], poses[j]):
+                    if a == MANIPULABLE and blocks(r, shapes[k], poses[k], shape, pose):
                         a = BLOCKED
                     acs.append(a)
         return tuple(acs) + self._push_entries(poses, j, base["push_entries"])
@@ -489,12 +492,21 @@ class ObjectSearch:
         for r in range(self.n_poses):
             count = np.zeros(vis.grid_shape[:2] + (band.stop - band.start,), dtype=np.int16)
             for shape, pose in objects:
-                count += (vis.shadow(r, shape, pose)[:, :, band] | vis.occupancy(shape, pose)[:, :, band]).astype(np.int16)
+                count += self._band_blocker(r, shape, pose)
             count = np.where(vis.static_visible(r)[:, :, band], count, np.int16(10_000)).min(axis=2)
             best = count if best is None else np.minimum(best, count)
         k = ht.min_over_cells(best).astype(np.int64)
         self._bound_cache.put(poses, k)
         return k
+
+    def _band_blocker(self, robot_pose: int, shape: Shape, pose: Pose2) -> np.ndarray:
+        """1 where an object hides or fills a reveal-band voxel from a robot pose (uint8, to be counted)."""
+        key = (robot_pose, shape, placement_key(shape, pose))
+        hit = self._band_blockers.get(key)
+        if hit is None:
+            vis, band = self.problem.visibility, self.problem.hidden.band
+            hit = self._band_blockers.put(key, (vis.shadow(robot_pose, shape, pose)[:, :, band] | vis.occupancy(shape, pose)[:, :, band]).astype(np.uint8))
+        return hit
 
     def _removal_weight(self, node: Node) -> float:
         """sum over unrevealed poses of the least time before the pose can be seen, / N_HT: one

@@ -18,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from tamp.cache import BoundedCache
-from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon, grid_footprint_mask, placement_key
+from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon, grid_footprint_mask, local_vertices, placement_key
 from tamp.world import CameraSpec, Workspace
 
 
@@ -133,6 +133,7 @@ class VisibilityModel:
         self.T_world_camera = tuple(T_world_base(p) @ T_base_camera for p in self.robot_poses)
         self._static = tuple(self._static_visible(T) for T in self.T_world_camera)
         self._shadows = BoundedCache(cache_entries)
+        self._polars: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._occupancy = BoundedCache(cache_entries)
         self.shadow_computations = 0
 
@@ -168,7 +169,7 @@ class VisibilityModel:
             self._shadows.move_to_end(key)
             return hit
         self.shadow_computations += 1
-        sh = self._shadow_grid(self.camera_centre(robot_pose), shape, pose)
+        sh = self._shadow_grid(self.camera_centre(robot_pose), shape, pose, self._wedge(robot_pose, shape, pose))
         sh.setflags(write=False)
         self._shadows.put(key, sh)
         return sh
@@ -208,20 +209,49 @@ class VisibilityModel:
 
     # -- internals ---------------------------------------------------------------------------
 
-    def _shadow_grid(self, centre: np.ndarray, shape: Shape, pose: Pose2) -> np.ndarray:
+    def _wedge(self, robot_pose: int, shape: Shape, pose: Pose2) -> np.ndarray:
+        """Flat indices of the floor cells an object could shadow from a robot pose: within the
+        angle it subtends at the camera (plus a margin far above rounding) and not nearer to the
+        camera than the object; every other cell's segment misses its footprint."""
+        angle, dist, centre = self._polar(robot_pose)
+        dx, dy = pose.x_m - centre[0], pose.y_m - centre[1]
+        d = math.hypot(dx, dy)
+        reach = shape.radius_m if isinstance(shape, Cylinder) else max(math.hypot(x, y) for x, y in local_vertices(shape))
+        if d <= reach + 1e-6:
+            return np.arange(len(angle))  # the camera over the object: no wedge to bound it
+        half = math.asin(reach / d) + 1e-6
+        towards = math.atan2(dy, dx)
+        off = np.abs((angle - towards + math.pi) % (2 * math.pi) - math.pi)
+        return np.nonzero((off <= half) & (dist >= d - reach - 1e-6))[0]
+
+    def _polar(self, robot_pose: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bearing and distance of every floor cell's centre from the camera (xy), per robot pose."""
+        hit = self._polars.get(robot_pose)
+        if hit is None:
+            centre = self.camera_centre(robot_pose)[:2]
+            nx, ny, nl = self.grid_shape
+            cells = self._points.reshape(nx * ny, nl, 3)[:, 0, :2]
+            d = cells - centre
+            hit = self._polars[robot_pose] = (np.arctan2(d[:, 1], d[:, 0]), np.hypot(d[:, 0], d[:, 1]), centre)
+        return hit
+
+    def _shadow_grid(self, centre: np.ndarray, shape: Shape, pose: Pose2, wedge: np.ndarray | None = None) -> np.ndarray:
         # Every layer of a floor cell shares the segment's xy projection, so clip it against the
-        # footprint once per cell, then intersect with each layer's height interval.
+        # footprint once per cell, then intersect with each layer's height interval. `wedge`
+        # (flat cell indices) bounds the cells the footprint can shadow at all.
         nx, ny, nl = self.grid_shape
         cells = self._points.reshape(nx * ny, nl, 3)[:, 0, :2]
-        lo_xy, hi_xy = footprint_interval(centre[:2], cells, shape, pose)
+        sub = np.arange(nx * ny) if wedge is None else wedge
+        lo_xy, hi_xy = footprint_interval(centre[:2], cells[sub], shape, pose)
         # Only cells whose segment meets the footprint before the cell can be shadowed.
-        candidates = np.nonzero((np.minimum(hi_xy, 1.0) - np.maximum(lo_xy, 0.0) > 1e-9) & (lo_xy < 1.0 - 1e-9))[0]
+        keep = (np.minimum(hi_xy, 1.0) - np.maximum(lo_xy, 0.0) > 1e-9) & (lo_xy < 1.0 - 1e-9)
+        candidates, lo_xy, hi_xy = sub[keep], lo_xy[keep], hi_xy[keep]
         out = np.zeros((nx * ny, nl), dtype=bool)
         if len(candidates):
             pz = self._points.reshape(nx * ny, nl, 3)[candidates, :, 2]
             floor = self.workspace.min_m[2]
             z_lo, z_hi = height_interval(centre[2], pz, floor, floor + shape.height_m)
-            out[candidates] = _hit(np.maximum(lo_xy[candidates, None], z_lo), np.minimum(hi_xy[candidates, None], z_hi))
+            out[candidates] = _hit(np.maximum(lo_xy[:, None], z_lo), np.minimum(hi_xy[:, None], z_hi))
         return out.reshape(self.grid_shape)
 
     def _static_visible(self, T_world_camera: np.ndarray) -> np.ndarray:

@@ -87,7 +87,9 @@ def test_a_pose_that_has_seen_the_objects_as_they_stand_is_not_driven_back_to(at
     # The plan from pose 0 on g starts by driving to another pose to look (nothing seen empty yet).
     seen = np.zeros(scene.workspace.shape, dtype=bool)
     start = RobotPoses(problem.robot_poses.poses, 0)
-    first = plan_view(scene, start, seen, False, set(), RuntimeOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET), scene.workspace)[1].steps[0][1]
+    # A complete plan is not needed, only its first step: a small budget, and its best partial path.
+    options = RuntimeOptions(time_limit_s=SAFETY_S, max_expansions=200)
+    first = plan_view(scene, start, seen, False, set(), options, scene.workspace)[1].steps[0][1]
     assert isinstance(first, Move)
     # Once that pose has seen these objects (its view is in the model), moving there is banned
     # while searching; with one object moved it is not.
@@ -100,7 +102,7 @@ def test_a_pose_that_has_seen_the_objects_as_they_stand_is_not_driven_back_to(at
     assert timer.time_s(0, first, jittered) is None
     moved = objects[:1] + ((objects[1][0], Pose2(0.68, -0.2, 0.0)),) + objects[2:]
     assert timer.time_s(0, first, moved) is not None
-    plan = plan_view(scene, start, seen, False, banned, RuntimeOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET), scene.workspace)[1]
+    plan = plan_view(scene, start, seen, False, banned, options, scene.workspace)[1]
     assert plan.steps and plan.steps[0][1] != first
 
 

@@ -146,13 +146,16 @@ def test_same_seed_same_json_bytes(tmp_path):
 
 
 def test_plan_json_to_stdout_and_exit_codes(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--json", "-", "--max-expansions", str(BUDGET)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--json", "-", "--times", "fixed", "--max-expansions", str(BUDGET)], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0
     assert json.loads(res.stdout)["success"] is True
-    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--max-actions", "1"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--times", "fixed", "--max-actions", "1"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert res.returncode == 1 and "no plan" in res.stdout
     res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--planner", "magic"], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "--planner" in res.stderr
+    for option, value in (("--max-expansions", "0"), ("--time-limit", "-5"), ("--time-limit", "nan"), ("--max-actions", "0")):
+        res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", option, value], cwd=ROOT, capture_output=True, text=True, timeout=60)
+        assert res.returncode == 2 and option in res.stderr and "Traceback" not in res.stderr, (option, value, res.stderr)
 
 
 def test_a_plan_beyond_the_limits_reports_its_most_revealing_part(scene_paths):

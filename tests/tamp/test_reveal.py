@@ -47,3 +47,25 @@ def test_one_object_more_hides_what_its_mask_says(problems):
     # Adding the box to the view is removing its mask from what the others leave visible.
     assert model.revealed(without & ~model.blocked(0, box_shape, box_pose)) == model.reveal_bits(0, objects)
     assert model.reveal_bits(0, objects) != model.reveal_bits(0, objects[:-1])
+
+
+@pytest.mark.parametrize("name", ["g", "i"])
+def test_shadows_are_the_voxels_whose_segment_to_the_camera_crosses_the_object(problems, name):
+    from tamp.visibility import segment_hits_object
+
+    problem = problems[name]
+    vis = problem.visibility
+    nx, ny, nl = vis.grid_shape
+    ws = problem.scene.workspace
+    X, Y, Z = np.meshgrid(ws.centres(0), ws.centres(1), ws.centres(2)[:nl], indexing="ij")
+    points = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
+    rng = np.random.default_rng(2)
+    shadowed = 0
+    for shape, pose in problem.objects():
+        for _ in range(6):
+            moved = canonical_pose(pose.x_m + rng.uniform(-0.08, 0.08), pose.y_m + rng.uniform(-0.08, 0.08), rng.uniform(0, 360))
+            for r in range(len(problem.robot_poses.poses)):
+                exact = segment_hits_object(vis.camera_centre(r), points, shape, moved, ws.min_m[2]).reshape(nx, ny, nl)
+                assert np.array_equal(vis.shadow(r, shape, moved), exact)
+                shadowed += int(exact.sum())
+    assert shadowed > 0
