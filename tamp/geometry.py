@@ -183,10 +183,10 @@ def grid_polygons_mask(polys: list[np.ndarray], cells: np.ndarray) -> np.ndarray
     lo, hi = verts.min(axis=0), verts.max(axis=0)
 
     def inside(window: np.ndarray) -> np.ndarray:
-        a = np.concatenate([p for p in polys])
-        b = np.concatenate([np.roll(p, -1, axis=0) for p in polys])
+        a = verts
+        b = np.concatenate([np.concatenate((p[1:], p[:1])) for p in polys])
         e = b - a
-        length = np.array([math.hypot(ex, ey) for ex, ey in e])
+        length = np.array([math.hypot(ex, ey) for ex, ey in e.tolist()])
         x, y = window[..., 0].reshape(1, -1), window[..., 1].reshape(1, -1)
         # The same arithmetic per edge and point as polygon_contains, for all edges at once.
         d = (e[:, :1] * (y - a[:, 1:]) - e[:, 1:] * (x - a[:, :1])) / length[:, None]
