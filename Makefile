@@ -26,11 +26,12 @@ $(STAMP): pyproject.toml
 demo: $(STAMP) system-deps
 	$(BIN)/tamp simulate configs/scenes/a.yaml
 
+# Two workers, one per core; a module's tests stay on one worker (they share its fixtures).
 test: $(STAMP) system-deps
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 test-fast: $(STAMP) system-deps
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not slow"
 
 bench: $(STAMP) system-deps
 	$(BIN)/python benchmarks/visibility.py

@@ -287,7 +287,8 @@ class CorridorReach:
             polys.append(palm)
         ws = self.workspace
         eps = BOARD_TOLERANCE_M
-        crosses = any((p[:, 1].min() < ws.min_m[1] - eps) or (p[:, 1].max() > ws.max_m[1] + eps) or (p[:, 0].max() > ws.max_m[0] + eps) for p in polys)
+        flat = [v for p in polys for v in p.tolist()]
+        crosses = min(v[1] for v in flat) < ws.min_m[1] - eps or max(v[1] for v in flat) > ws.max_m[1] + eps or max(v[0] for v in flat) > ws.max_m[0] + eps
         mask = None if crosses else grid_polygons_mask(polys, self._cells)
         self._corridors.put(key, mask)
         return mask

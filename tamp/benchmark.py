@@ -166,16 +166,18 @@ def summarise(rows: list[dict[str, Any]], planners: list[str]) -> str:
     for sc in scenes + ["all"]:
         sel = [r for r in rows if sc == "all" or r["scene"] == sc]
         lines.append(f"| {sc} | " + " | ".join(f"{sum(r['success'] for r in sel if r['planner'] == p)} / {sum(1 for r in sel if r['planner'] == p)}" for p in planners) + " |")
-    lines += ["", f"| scene | planner | median planning s | p95 planning s | median {time_label} | median branching |", "|---|---|---|---|---|---|"]
+    lines += ["", f"| scene | planner | median planning s | p95 planning s | median ms per generated node | median {time_label} | median branching |",
+              "|---|---|---|---|---|---|---|"]
     for sc in scenes + ["all"]:
         for p in planners:
             ok = [r for r in rows if (sc == "all" or r["scene"] == sc) and r["planner"] == p and r["success"]]
             if not ok:
-                lines.append(f"| {sc} | {p} | - | - | - | - |")
+                lines.append(f"| {sc} | {p} | - | - | - | - | - |")
                 continue
+            per_node = _median(1000.0 * r["planning_time_s"] / r["nodes_generated"] for r in ok if r.get("nodes_generated"))
             lines.append(
                 f"| {sc} | {p} | {_median(r['planning_time_s'] for r in ok):.2f} | {_p95(r['planning_time_s'] for r in ok):.2f} | "
-                f"{_median(r[time_key] for r in ok):.1f} | {_median(r['branching_factor'] for r in ok):.1f} |"
+                f"{'-' if per_node is None else f'{per_node:.2f}'} | {_median(r[time_key] for r in ok):.1f} | {_median(r['branching_factor'] for r in ok):.1f} |"
             )
     if "astar" in planners and "proposed" in planners:
         gaps = []

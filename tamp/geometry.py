@@ -210,11 +210,16 @@ def grid_footprint_mask(shape: Shape, pose: Pose2, cells: np.ndarray, margin_m: 
 
 
 def _grid_window(cells: np.ndarray, x_lo: float, x_hi: float, y_lo: float, y_hi: float, inside) -> np.ndarray:
-    out = np.zeros(cells.shape[:2], dtype=bool)
+    nx, ny = cells.shape[:2]
+    out = np.zeros((nx, ny), dtype=bool)
     slack = 1e-6  # beyond every tolerance of the containment tests
-    xs, ys = cells[:, 0, 0], cells[0, :, 1]
-    i0, i1 = int(np.searchsorted(xs, x_lo - slack, "left")), int(np.searchsorted(xs, x_hi + slack, "right"))
-    j0, j1 = int(np.searchsorted(ys, y_lo - slack, "left")), int(np.searchsorted(ys, y_hi + slack, "right"))
+    # The grid is uniform: the window from the spacing, a cell wider on each side than it needs
+    # (a cell evaluated in vain costs nothing but time; one left out would be wrong).
+    x0, y0 = float(cells[0, 0, 0]), float(cells[0, 0, 1])
+    vx = float(cells[1, 0, 0]) - x0 if nx > 1 else 1.0
+    vy = float(cells[0, 1, 1]) - y0 if ny > 1 else 1.0
+    i0, i1 = max(0, math.floor((x_lo - slack - x0) / vx)), min(nx, math.ceil((x_hi + slack - x0) / vx) + 1)
+    j0, j1 = max(0, math.floor((y_lo - slack - y0) / vy)), min(ny, math.ceil((y_hi + slack - y0) / vy) + 1)
     if i0 < i1 and j0 < j1:
         out[i0:i1, j0:j1] = inside(cells[i0:i1, j0:j1])
     return out

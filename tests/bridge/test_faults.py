@@ -55,6 +55,7 @@ def test_the_driver_stops_a_motion_when_the_runtime_vanishes():
         proc.wait(10)
 
 
+@pytest.mark.slow
 def test_a_lost_driver_ends_the_run_with_a_fault_after_the_bound():
     port = free_port()
     proc = _driver(port, speed=1.0)

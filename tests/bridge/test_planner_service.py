@@ -36,6 +36,7 @@ def test_a_bad_request_is_a_failed_plan_naming_the_problem():
     assert json.loads(plan_request(b"not json", "w"))["success"] is False
 
 
+@pytest.mark.slow
 def test_bench_via_zenoh_spreads_trials_over_two_worker_processes(tmp_path):
     port = free_port()
     procs = []

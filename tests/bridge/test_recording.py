@@ -252,6 +252,7 @@ def test_a_ros2_bag_is_planned_from(tmp_path, with_tf):
     assert any("head camera" in n for n in result.notes) != with_tf  # no tf: clouds are taken in the head camera's frame
 
 
+@pytest.mark.slow
 def test_bad_logs_get_one_clear_error(tmp_path):
     bag = tmp_path / "no-clouds.mcap"
     _bag(bag, [0], with_tf=False, clouds=False)

@@ -55,7 +55,7 @@ def test_lower_bound_never_exceeds_the_real_time(world, kind):
     assert timer.min_action_s() <= min(timer.lower_bound_s(0, Move(1), objects), timer.lower_bound_s(1, Move(0), objects))
 
 
-@pytest.mark.parametrize("kind", ["fixed", "motion"])
+@pytest.mark.parametrize("kind", ["fixed", pytest.param("motion", marks=pytest.mark.slow)])
 def test_timer_plans_scene_a_and_plan_is_consistent(kind):
     scene = load_scene(ROOT / "configs/scenes/a.yaml")
     problem = build_problem(scene)
@@ -73,6 +73,7 @@ def test_timer_plans_scene_a_and_plan_is_consistent(kind):
                 assert sum(m["time_s"] for m in a["motions"]) < a["time_s"]  # plus the overheads
 
 
+@pytest.mark.slow
 def test_motion_times_same_seed_same_plan_json():
     outs = []
     for _ in range(2):

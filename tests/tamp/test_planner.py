@@ -130,6 +130,7 @@ def test_greedy_plan_is_valid_and_not_better_than_proposed(scene_paths):
         assert greedy.expected_time_s >= proposed.expected_time_s - 1e-6
 
 
+@pytest.mark.slow
 def test_same_seed_same_json_bytes(tmp_path):
     outs = []
     for k in range(2):
@@ -207,6 +208,7 @@ def test_a_grasp_beyond_the_limits_reports_the_path_clearing_most_of_the_way(sce
     assert gs.progress(node) == best > gs.progress(gs.start())
 
 
+@pytest.mark.slow
 def test_the_grasp_heuristic_counts_what_stands_in_the_way_of_the_way_and_stays_admissible(scene_paths):
     from tamp.grasp_planner import GraspNode, GraspSearch
 
