@@ -36,6 +36,7 @@ test-fast: $(STAMP) system-deps
 bench: $(STAMP) system-deps
 	$(BIN)/python benchmarks/visibility.py
 	$(BIN)/python benchmarks/planner.py 60
+	$(BIN)/python benchmarks/node_cost.py --trials 10 --budget 300 --profile
 	$(BIN)/python benchmarks/motion.py 60
 	$(BIN)/tamp bench --trials 10 --time-limit 30 --jobs 2 --out bench-out
 

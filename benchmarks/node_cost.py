@@ -27,13 +27,13 @@ from tamp.planner import PlanOptions, plan_scene  # noqa: E402
 from tamp.world import load_scene  # noqa: E402
 
 PARTS = {
-    "placements (reach of every grid site)": "placements",
-    "sampling: accessibility classes": "_acs_moved",
-    "sampling: occlusion of each candidate": "occlusion",
-    "views and reveals": "reveal_bits",
+    "placements": "placements",  # reach of every placement grid site
+    "classes": "_acs_moved",  # accessibility class of each candidate
+    "occlusion": "occlusion",  # how much each candidate hides
+    "views": "reveal_bits",
     "heuristic": "heuristic",
-    "corridors rasterised": "corridor_mask",
-    "shadows computed": "_shadow_grid",
+    "corridors": "corridor_mask",  # approach corridors rasterised (cold)
+    "shadows": "_shadow_grid",  # object shadows computed (cold)
     "pushes": "pushes",
 }
 
@@ -62,7 +62,7 @@ def main() -> None:
               f"{statistics.median(r[2] for r in rows):16.0f}", flush=True)
     if args.profile:
         print("\nshare of the search's time (cProfile, cumulative, trial 0):")
-        print(f"{'scene':6} " + " ".join(f"{k.split(':')[-1].strip()[:14]:>14}" for k in PARTS))
+        print(f"{'scene':6} " + " ".join(f"{k:>11}" for k in PARTS))
         for path in sorted((ROOT / "configs" / "scenes").glob("*.yaml")):
             scene = trial_scene(load_scene(path), args.first, 0, "search")
             prof = cProfile.Profile()
@@ -75,7 +75,7 @@ def main() -> None:
             for fn in PARTS.values():
                 cum = sum(v[3] for (f, _, name), v in stats.items() if name == fn and "tamp" in f)
                 shares.append(100.0 * cum / total)
-            print(f"{scene.name:6} " + " ".join(f"{s:13.0f}%" for s in shares), flush=True)
+            print(f"{scene.name:6} " + " ".join(f"{s:10.0f}%" for s in shares), flush=True)
 
 
 if __name__ == "__main__":
