@@ -196,8 +196,8 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
     found_time = actions[after - 1].cumulative_time_s if after else 0.0
     found = {"after_action": after, "time_s": round(found_time, 6)}
     poses = (parent.poses if held >= 0 else node.poses) + (scene.target.pose,)
-    # Grasp planning places on the search's grid: a coarser one (tried until session 5) wastes the
-    # room a packed shelf has, and the five bottles of h could then not all be put aside.
+    # Grasp planning places on the search's grid: a coarser one wastes the room a packed shelf
+    # has, and the five bottles of h could then not all be put aside.
     gs = GraspSearch(search, scene.target.shape, timer, reach, arm, sampling).with_start(GraspNode(node.robot_pose, poses, held))
     if gs.graspable_somewhere(scene.target.pose):
         result = astar(gs, limits)
