@@ -90,7 +90,7 @@ class Relocalizer:
         coarse_map, coarse_scan = self._map(map_points, self.coarse_voxel_m), voxel_down_sample(scan, self.coarse_voxel_m)
         # ICP is local and a shelf aliases along its width: candidates are the guess itself and a
         # coarse alignment from it and from a few poses around it. The coarse point-to-point fits
-        # slide along the boards when the two views see different parts of them (h, session 7:
+        # slide along the boards when the two views see different parts of them (on h:
         # 12 cm from a guess 1 cm off), so every candidate is refined point-to-plane and the one
         # whose scan then lies best on the map wins (the guess on ties).
         candidates: list[Pose2] = [guess]

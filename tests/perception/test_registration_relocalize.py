@@ -79,7 +79,7 @@ def test_relocalisation_recovers_odometry_errors_of_10_cm_and_10_degrees(view, t
 
 @pytest.mark.parametrize("seed", [2, 3, 5])
 def test_relocalisation_from_a_guess_1_cm_off_does_not_slide_along_the_shelf(seed):
-    """h trial 3 (session 6): after a base correction the scan from candidate 0 was registered
+    """h trial 3: after a base correction the scan from candidate 0 was registered
     against the start view; the coarse point-to-point fits slid 12-17 cm along the boards from a
     guess 1 cm / 0.9 deg off (6 of 10 sensor seeds), and the base error left made the palm touch
     a board. Truth, guess and placement are that run's."""
