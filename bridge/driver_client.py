@@ -25,6 +25,9 @@ log = logging.getLogger("tamp.driver_client")
 REFUSED = "refused: no runtime is alive"
 """The driver's answer (spec/zenoh.md) before it sees the runtime's token; nothing moved."""
 REFUSAL_RETRY_S = 3.0
+MAX_CLOCK_STEP_S = 3600.0
+"""An odometry stamp this far past the robot's clock is refused: one bad stamp must not throw the
+run's time forward (s)."""
 
 
 class DriverClient:
@@ -109,9 +112,15 @@ class DriverClient:
         return msg
 
     def _on_odom(self, sample: zenoh.Sample) -> None:
-        msg = self._receive(sample, self.keys.odom, decode_odometry)
+        msg = self._receive(sample, self.keys.odom, self._decode_odometry)
         if msg is not None:
             self.robot_stamp_ns = max(self.robot_stamp_ns, msg[0])
+
+    def _decode_odometry(self, payload: bytes) -> tuple[int, float, float, float]:
+        msg = decode_odometry(payload)
+        if self.robot_stamp_ns and msg[0] - self.robot_stamp_ns > MAX_CLOCK_STEP_S * 1e9:
+            raise MessageError(f"header.stamp: {(msg[0] - self.robot_stamp_ns) / 1e9:.3g} s past the robot's clock, over {MAX_CLOCK_STEP_S:g} s")
+        return msg
 
     def _on_joints(self, sample: zenoh.Sample) -> None:
         msg = self._receive(sample, self.keys.joint_states, decode_joint_state)
@@ -154,7 +163,14 @@ class DriverClient:
                 error = f"{key}: error reply {reply.err.payload.to_string()}"
                 self.on_command(key, body, None, error, time.perf_counter() - t0)
                 raise DriverError(error)
-            data = json.loads(reply.ok.payload.to_bytes())
+            try:
+                data = json.loads(reply.ok.payload.to_bytes())
+            except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+                data = exc
+            if not isinstance(data, dict):
+                error = f"{key}: the reply is not a JSON object ({data})"[:300]
+                self.on_command(key, body, None, error, time.perf_counter() - t0)
+                raise DriverError(error)
             self.on_command(key, body, data, None, time.perf_counter() - t0)
             if not data.get("ok"):
                 raise DriverError(f"{key}: {data.get('error')}")

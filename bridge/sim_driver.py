@@ -3,8 +3,10 @@ publishes odometry, joint states, head clouds (on capture) and wrist clouds (at 
 arm motion), declares its liveliness token.
 
 It refuses commands while no runtime token is alive, answers a repeated command id with the
-first reply without moving again, stops all motion on `stop` or when the runtime vanishes,
-and rejects (and logs) malformed, oversized or ill-typed requests. Simulated time runs
+first reply without moving again, stops all motion on `stop` (any message on that key, even a
+malformed one) or when the runtime vanishes, and rejects (and logs) malformed, oversized,
+ill-typed or out-of-bounds requests (bridge.schema.CommandBounds) before anything moves; a
+fault inside a command is logged and answered, and the driver serves on. Simulated time runs
 `speed` times faster than the wall clock; every reported time is simulated.
 """
 
@@ -22,8 +24,8 @@ import numpy as np
 import zenoh
 
 from bridge.schema import (
-    ArmRequest, CaptureRequest, GotoRequest, GripperRequest, Keys, MessageError, StopRequest, dumps, encode_cloud,
-    encode_joint_state, encode_odometry, parse_request, request_id,
+    ArmRequest, CaptureRequest, CommandBounds, GotoRequest, GripperRequest, Keys, MessageError, StopRequest, dumps,
+    encode_cloud, encode_joint_state, encode_odometry, parse_request, request_id,
 )
 from bridge.sim_world import SimWorld
 
@@ -51,6 +53,10 @@ class SimDriver:
         self._stop = threading.Event()
         self._closed = threading.Event()
         self._runtime_alive = False
+        kin = world.robot.kinematics
+        self.bounds = CommandBounds(tuple(world.scene.robot.arm.joints), kin.lower_rad, kin.upper_rad,
+                                    world.scene.robot.gripper.spread_max_m)
+        """What a command may ask of this robot (the URDF's joint limits, the gripper's spread)."""
         self.rejected = 0
         self.moves = 0
         self._pub_odom = session.declare_publisher(keys.odom)
@@ -91,19 +97,28 @@ class SimDriver:
 
     def _serve(self, query: zenoh.Query, kind: str) -> None:
         payload = bytes(query.payload.to_bytes()) if query.payload is not None else b""
+        if kind == "stop":
+            self._stop.set()  # a stop stops, whatever else its message says
         try:
-            req = parse_request(kind, payload)
+            odom = self.world.odom  # the frame the runtime's goals are in
+            req = parse_request(kind, payload, self.bounds, (odom.x_m, odom.y_m))
         except MessageError as exc:
             self.rejected += 1
             log.warning("rejected %s", exc)
             query.reply(query.key_expr, dumps({"id": request_id(payload), "ok": False, "error": str(exc)}))
             return
+        try:
+            data = self._answer(req)
+        except Exception as exc:  # a fault of the simulator itself: reported, and the driver serves on
+            log.exception("%s %s failed", kind, req.id)
+            data = dumps({"id": req.id, "ok": False, "error": f"driver fault: {type(exc).__name__}: {exc}"})
+        query.reply(query.key_expr, data)
+
+    def _answer(self, req) -> bytes:
         cached = self._replies.get(req.id)
         if cached is not None:
-            query.reply(query.key_expr, cached)  # a repeated id: the first reply, no second motion
-            return
+            return cached  # a repeated id: the first reply, no second motion
         if isinstance(req, StopRequest):
-            self._stop.set()
             reply = {"id": req.id, "ok": True}
         elif not self._runtime_alive:
             reply = {"id": req.id, "ok": False, "error": "refused: no runtime is alive"}
@@ -113,7 +128,7 @@ class SimDriver:
         self._replies[req.id] = data
         if len(self._replies) > REPLY_CACHE:
             self._replies.popitem(last=False)
-        query.reply(query.key_expr, data)
+        return data
 
     def _save(self) -> None:
         if self.state_path is None:
@@ -138,8 +153,6 @@ class SimDriver:
             self.moves += 1
             return {"id": req.id, "ok": ok, "error": None if ok else "stopped", "odom": [w.odom.x_m, w.odom.y_m, w.odom.yaw_rad]}
         if isinstance(req, ArmRequest):
-            if list(req.joint_names) != list(w.scene.robot.arm.joints):
-                return {"id": req.id, "ok": False, "error": f"joint_names must be {list(w.scene.robot.arm.joints)}", "q": w.q.tolist()}
             duration = w.execute([(p.q, p.t) for p in req.points])
             ok = self._wait(duration)
             self.moves += 1

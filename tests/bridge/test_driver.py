@@ -12,7 +12,10 @@ import pytest
 import zenoh
 
 from bridge.config import free_port, loopback
-from bridge.schema import Keys, MessageError, decode_cloud, decode_odometry, dumps, encode_cloud, encode_odometry, parse_request
+from bridge.schema import (
+    Keys, MessageError, decode_cloud, decode_joint_state, decode_odometry, dumps, encode_cloud, encode_joint_state, encode_odometry,
+    parse_request,
+)
 from tests.conftest import ROOT
 
 KEYS = Keys()
@@ -103,3 +106,24 @@ def test_cdr_round_trip_and_truncation():
         decode_cloud(encode_cloud(7, "head", pts, rgb)[:60])
     with pytest.raises(MessageError):
         parse_request("gripper/command", dumps({"id": "g", "width_m": -1}))
+
+
+def test_a_cloud_loses_its_infinite_points_only():
+    pts = np.ones((2, 3, 3), np.float32)
+    pts[0, 1, 2] = np.inf
+    pts[1, 2] = np.nan  # no return: a normal depth pixel
+    _, _, got, _ = decode_cloud(encode_cloud(7, "head", pts, np.zeros((2, 3, 3), np.uint8)))
+    finite = np.isfinite(got).all(axis=-1)
+    assert finite.tolist() == [[True, False, True], [True, True, False]]
+    assert np.isnan(got[~finite]).all() and (got[finite] == 1.0).all()
+
+
+@pytest.mark.parametrize("decode,msg,field", [
+    (decode_odometry, encode_odometry(1, float("nan"), 0.0, 0.0), "pose"),
+    (decode_odometry, encode_odometry(1, 0.0, float("inf"), 0.0), "pose"),
+    (decode_joint_state, encode_joint_state(1, ["a", "b"], [0.0]), "position"),
+    (decode_joint_state, encode_joint_state(1, ["a"], [float("nan")]), "position"),
+], ids=["odom-nan", "odom-inf", "joints-short", "joints-nan"])
+def test_stream_messages_with_numbers_that_are_not_finite_are_refused(decode, msg, field):
+    with pytest.raises(MessageError, match=field):
+        decode(msg)
