@@ -55,7 +55,7 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
         d = plan.to_dict()
         d["stats"]["worker"] = worker_id
         return json.dumps(d, indent=2)
-    except (TampError, KeyError, TypeError, ValueError) as exc:
+    except (TampError, KeyError, TypeError, ValueError, RecursionError) as exc:
         log.warning("bad plan request: %s", exc)
         return json.dumps({"format": PLAN_FORMAT, "success": False, "reason": f"bad request: {type(exc).__name__}: {exc}", "stats": {"worker": worker_id}})
 
@@ -149,7 +149,12 @@ class PlannerWorker:
     def _serve(self, query: zenoh.Query) -> None:
         payload = bytes(query.payload.to_bytes()) if query.payload is not None else b""
         with self._lock:
-            text = plan_request(payload, self.id)
+            try:
+                text = plan_request(payload, self.id)
+            except Exception as exc:  # a fault of the planner itself: answered, and the worker serves on
+                log.exception("plan request failed")
+                text = json.dumps({"format": PLAN_FORMAT, "success": False, "reason": f"planner fault: {type(exc).__name__}: {exc}",
+                                   "stats": {"worker": self.id}})
             self.served += 1
         query.reply(query.key_expr, text.encode())
 

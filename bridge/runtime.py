@@ -40,7 +40,7 @@ from tamp.actions import GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.errors import DriverError, NoPlanFound, PerceptionError, TampError
 from tamp.geometry import Pose2
 from tamp.plan import Plan
-from tamp.planner import PlanOptions, fixed_times, plan_grasp, plan_scene
+from tamp.planner import PlanOptions, check_limits, fixed_times, plan_grasp, plan_scene
 from tamp.problem import SearchProblem, build_problem
 from tamp.visibility import T_world_base
 from tamp.world import RobotPoses, Scene, Workspace, scene_to_dict
@@ -99,6 +99,9 @@ class RuntimeOptions:
     of every approach: slower, and it admits grasps the corridor's straight sweep refuses)."""
     planner_via: str = "local"
     """Where plans are made: "local" (in this process) or "zenoh" (any `tamp plan-worker` on tamp/plan)."""
+
+    def __post_init__(self) -> None:
+        check_limits("runtime options", self.time_limit_s, self.max_actions, self.max_expansions)
 
 
 @dataclass

@@ -6,6 +6,7 @@ This is where the robot file is unpacked into the plain values the planner's par
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -13,6 +14,7 @@ import numpy as np
 
 from tamp.actions import ActionTimer, CorridorReach, FixedTimes, GraspPlace, Move, Place, PushAside, ReachChecker
 from tamp.baselines import greedy
+from tamp.errors import SceneError
 from tamp.grasp_planner import GraspNode, GraspSearch
 from tamp.manipulation import ArmGeometry
 from tamp.plan import Plan, PlannedAction, expected_time_s
@@ -40,6 +42,25 @@ class PlanOptions:
     placement_step_m: float = 0.03
     max_expansions: int | None = None
     """Node budget of each search (the object search, then the grasp search); None for none."""
+
+    def __post_init__(self) -> None:
+        if self.planner not in PLANNERS:
+            raise SceneError("plan options", "planner", f"must be one of {', '.join(PLANNERS)}, got {self.planner!r}")
+        if self.times not in ("fixed", "motion"):
+            raise SceneError("plan options", "times", f"must be fixed or motion, got {self.times!r}")
+        check_limits("plan options", self.time_limit_s, self.max_actions, self.max_expansions)
+        if not (math.isfinite(self.placement_step_m) and self.placement_step_m > 0):
+            raise SceneError("plan options", "placement_step_m", f"must be a positive length in metres, got {self.placement_step_m}")
+
+
+def check_limits(source: str, time_limit_s: float, max_actions: int, max_expansions: int | None) -> None:
+    """SceneError naming `source` and the field unless the time limit is positive and finite and
+    the action and node budgets are at least 1 (a request from the wire is checked the same way)."""
+    if not (isinstance(time_limit_s, (int, float)) and math.isfinite(time_limit_s) and time_limit_s > 0):
+        raise SceneError(source, "time_limit_s", f"must be a positive, finite number of seconds, got {time_limit_s}")
+    for field, value in (("max_actions", max_actions), ("max_expansions", max_expansions)):
+        if value is not None and not (isinstance(value, int) and value >= 1):
+            raise SceneError(source, field, f"must be a whole number, at least 1, got {value}")
 
 
 def share(limits: Limits, fraction: float) -> Limits:

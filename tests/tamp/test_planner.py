@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from tamp.actions import MANIPULABLE, CorridorReach, GraspPlace, Move
+from tamp.errors import SceneError
 from tamp.geometry import footprint_distance
 from tamp.manipulation import ArmGeometry
 from tamp.planner import PlanOptions, fixed_times, plan_scene
@@ -279,3 +280,12 @@ def test_a_grasp_the_model_proves_impossible_clears_all_else_from_the_target_s_w
     best = astar(UniformCost(search, scene.target.shape, timer, reach, arm, clear_only=True).with_start(start), Limits(SAFETY_S, max_expansions=BUDGET))
     assert best.success
     assert partial[-1]["cumulative_time_s"] == pytest.approx(sum(e.time_s for e in best.edges))
+
+
+@pytest.mark.parametrize("field,value", [
+    ("time_limit_s", -5.0), ("time_limit_s", float("nan")), ("time_limit_s", float("inf")), ("max_actions", 0),
+    ("max_expansions", 0), ("planner", "dijkstra"), ("times", "wall"), ("placement_step_m", 0.0),
+])
+def test_plan_options_refuse_limits_no_search_can_keep(field, value):
+    with pytest.raises(SceneError, match=f"plan options: {field}: must"):
+        PlanOptions(**{field: value})
