@@ -199,7 +199,10 @@ class RunLog:
     def decode(self, msg: LogMessage) -> Any:
         """JSON as Python data; CDR through mcap's ROS 2 decoder (message attributes as in ROS)."""
         if msg.encoding == "json":
-            return json.loads(msg.data)
+            try:
+                return json.loads(msg.data)
+            except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+                raise LogError(self.path, f"{msg.topic} at {msg.log_time_ns / 1e9:.3f} s: not JSON ({exc})") from None
         if msg.encoding == "cdr":
             decoder = self._decoders.decoder_for("cdr", self._schemas[msg.topic])
             if decoder is not None:

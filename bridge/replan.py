@@ -59,9 +59,14 @@ def replan(path: str | Path, at_s: float | None = None, template: Scene | None =
     `plan_index` (0-based). `overrides` replace recorded RuntimeOptions fields."""
     log = read_log(path)
     notes = (f"{log.path}: {log.truncated}",) if log.truncated else ()
-    if log.topic("/tamp/config"):
-        return _replan_run(log, at_s, plan_index, template, overrides or {}, on_expand, notes)
-    return _replan_bag(log, at_s, template, overrides or {}, topics, on_expand, notes)
+    try:
+        if log.topic("/tamp/config"):
+            return _replan_run(log, at_s, plan_index, template, overrides or {}, on_expand, notes)
+        return _replan_bag(log, at_s, template, overrides or {}, topics, on_expand, notes)
+    except (KeyError, IndexError, TypeError) as exc:
+        # A recording whose messages decode but lack what tamp-run/1 puts in them (written by
+        # something else, or edited): one line, not a traceback from deep inside.
+        raise LogError(log.path, f"a recorded message lacks a field of tamp-run/1 ({type(exc).__name__}: {exc})") from None
 
 
 def _options(base: RuntimeOptions, overrides: dict) -> RuntimeOptions:

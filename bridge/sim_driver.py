@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import threading
 import time
@@ -28,6 +29,7 @@ from bridge.schema import (
     encode_cloud, encode_joint_state, encode_odometry, parse_request, request_id,
 )
 from bridge.sim_world import SimWorld
+from tamp.errors import SceneError
 
 log = logging.getLogger("tamp.sim_driver")
 REPLY_CACHE = 1024
@@ -44,9 +46,7 @@ class SimDriver:
         """Where the world is kept between commands, so a driver killed and started again goes on
         from the last completed command (a real robot stays where it stands)."""
         if state_path is not None and state_path.is_file():
-            saved = json.loads(state_path.read_text())
-            world.restore(saved["world"])
-            self.sim_time_s = float(saved["sim_time_s"])
+            self.sim_time_s = restore_state(world, state_path)
             log.warning("restored the world of %s at %.1f s", state_path, self.sim_time_s)
         self._lock = threading.Lock()  # one motion at a time; the world is not thread-safe
         self._replies: OrderedDict[str, bytes] = OrderedDict()
@@ -198,6 +198,30 @@ class SimDriver:
                 self._pub_joints.put(encode_joint_state(stamp, list(w.scene.robot.arm.joints) + ["gripper"], w.q.tolist() + [w.width_m]))
             except zenoh.ZError:  # the session closed under us
                 return
+
+
+def restore_state(world: SimWorld, path: Path) -> float:
+    """Put `world` where a `--state` file left it; its simulated time, s. SceneError naming the
+    file when it is not a state this driver wrote (binary, cut short, or another scene's)."""
+    try:
+        saved = json.loads(path.read_bytes())
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise SceneError(path, "(file)", f"is not a driver state (JSON written by --state): {exc}") from None
+    except OSError as exc:
+        raise SceneError(path, "(file)", f"cannot be read: {exc.strerror}") from None
+    if not isinstance(saved, dict) or not isinstance(saved.get("world"), dict):
+        raise SceneError(path, "world", "is missing: the file is not a driver state")
+    unknown = set(saved["world"].get("objects", {})) - set(world.objects)
+    if unknown:
+        raise SceneError(path, "world.objects", f"names objects the scene does not have: {sorted(unknown)}")
+    try:
+        sim_time_s = float(saved["sim_time_s"])
+        world.restore(saved["world"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise SceneError(path, "world", f"is not a driver state ({type(exc).__name__}: {exc})") from None
+    if not math.isfinite(sim_time_s) or sim_time_s < 0:
+        raise SceneError(path, "sim_time_s", f"must be a finite time >= 0, got {sim_time_s}")
+    return sim_time_s
 
 
 def run_sim_driver(scene, config: zenoh.Config, robot_name: str, speed: float, seed: int, stop: threading.Event, state_path: Path | None = None) -> None:

@@ -34,6 +34,14 @@ def _check_limits(time_limit_s: float | None, max_actions: int | None = None, ma
             _fail(SceneError(name, "value", f"must be at least 1, got {value}"))
 
 
+def _check_speed(speed: float) -> None:
+    """A simulation speed must be a positive, finite factor: one clear line, exit 2."""
+    import math
+
+    if not (math.isfinite(speed) and speed > 0):
+        _fail(SceneError("--speed", "value", f"must be a positive number of simulated seconds per second, got {speed:g}"))
+
+
 def _fail(exc: TampError) -> None:
     err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
     raise typer.Exit(EXIT_BAD_INPUT if isinstance(exc, (SceneError, LogError)) else EXIT_RUNTIME)
@@ -285,6 +293,7 @@ def sim_driver(
     state: Path | None = typer.Option(None, "--state", help="keep the world here after every command, and start from it when it exists (a restarted driver goes on where the robot stands)"),
 ) -> None:
     """A simulated ARIO driver as a zenoh node, until interrupted."""
+    _check_speed(speed)
     import logging
     import signal
     import threading
@@ -311,7 +320,10 @@ def sim_driver(
             return
     else:
         config = loopback(listen_port=listen)
-    run_sim_driver(scene, config, robot_name, speed, seed, stop, state)
+    try:
+        run_sim_driver(scene, config, robot_name, speed, seed, stop, state)
+    except TampError as exc:
+        _fail(exc)
 
 
 @app.command()
@@ -338,6 +350,7 @@ def simulate(
     from bridge.runtime import Runtime, RuntimeOptions, sim_clock
     from bridge.schema import Keys
 
+    _check_speed(speed)
     _check_limits(time_limit, None, max_expansions)
     try:
         scene = _load_sim_scene(scene_path)
@@ -538,16 +551,15 @@ def _load_sim_scene(scene_path: Path):
 
 def _load_scene_arg(scene_path: Path):
     """A scene from a file, or from stdin for `-`."""
-    from tamp.world import load_scene, scene_from_dict
+    from tamp.world import load_scene, parse_yaml, scene_from_dict
 
     if str(scene_path) == "-":
-        import yaml
-
+        raw = sys.stdin.buffer.read()
         try:
-            data = yaml.safe_load(sys.stdin.read())
-        except yaml.YAMLError as exc:
-            raise SceneError("<stdin>", "(document)", f"is not valid YAML: {exc}") from None
-        return scene_from_dict(data, "<stdin>", base_dir=Path.cwd())
+            text = raw.decode()
+        except UnicodeDecodeError as exc:
+            raise SceneError("<stdin>", "(document)", f"is not UTF-8 text (byte {exc.start}): a YAML document is text") from None
+        return scene_from_dict(parse_yaml(text, "<stdin>"), "<stdin>", base_dir=Path.cwd())
     return load_scene(scene_path)
 
 

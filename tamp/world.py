@@ -183,6 +183,7 @@ def load_robot(path: str | Path) -> RobotSpec:
     """Load and validate a robot file (`configs/robots/*.yaml`)."""
     path = Path(path)
     data = _read_yaml(path)
+    _require_mapping(data, path)
     try:
         robot = RobotFile.model_validate(data)
     except ValidationError as exc:
@@ -405,6 +406,7 @@ def scene_from_dict(data: Any, source: str | Path, base_dir: Path | None = None,
     """Validate scene data (as parsed from YAML or JSON); `source` names it in errors. `robot`,
     when given, is the loaded robot file the data's `robot` names (it is not read again)."""
     source_path = Path(source)
+    _require_mapping(data, source_path)
     try:
         model = _SceneModel.model_validate(data)
     except ValidationError as exc:
@@ -555,12 +557,28 @@ def _read_yaml(path: Path) -> Any:
         raise SceneError(path, "(file)", "does not exist") from None
     except OSError as exc:
         raise SceneError(path, "(file)", f"cannot be read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(path, "(file)", f"is not UTF-8 text (byte {exc.start}): a YAML file is text") from None
+    return parse_yaml(text, path)
+
+
+def _require_mapping(data: Any, source: Path) -> None:
+    if data is None:
+        raise SceneError(source, "(document)", "is empty: a mapping of fields is expected")
+    if not isinstance(data, dict):
+        raise SceneError(source, "(document)", f"must be a mapping of fields, not a {type(data).__name__}")
+
+
+def parse_yaml(text: str, source: str | Path) -> Any:
+    """A YAML document; SceneError naming `source` and the line when it is not YAML."""
     try:
         return yaml.safe_load(text)
+    except RecursionError:
+        raise SceneError(source, "(document)", "nests deeper than a scene or robot file can") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "(file)"
-        raise SceneError(path, where, f"is not valid YAML: {getattr(exc, 'problem', exc)}") from None
+        raise SceneError(source, where, f"is not valid YAML: {getattr(exc, 'problem', exc)}") from None
 
 
 _SHAPE_TAGS = {"cylinder", "box", "prism"}
