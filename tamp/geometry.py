@@ -139,19 +139,24 @@ def footprint_polygon(shape: Shape, pose: Pose2) -> np.ndarray:
     return shape.local_polygon() @ rotation2(pose.yaw_rad).T + np.array([pose.x_m, pose.y_m])
 
 
-def footprint_contains(shape: Shape, pose: Pose2, xy: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
-    """Which of the points `xy` (..., 2) lie strictly inside the footprint grown by `margin_m`.
+EDGE_TOLERANCE_M = 1e-5
+"""A point counts as inside a footprint only when it lies inside by more than this, m: the one
+rule for grid cells on an edge, everywhere (objects' cells, the target's, clearances). A face on
+a voxel-centre plane, or micrometres either side of it, leaves that plane's centres outside, so
+a result does not change when an input moves by a micrometre there; a ray cast to such a centre
+finds it outside as well."""
 
-    Strictly (by more than a nanometre): a voxel centre on an object's face is not inside it,
-    which is also what a ray cast to that centre finds.
-    """
+
+def footprint_contains(shape: Shape, pose: Pose2, xy: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+    """Which of the points `xy` (..., 2) lie inside the footprint grown by `margin_m`, by more
+    than EDGE_TOLERANCE_M."""
     if isinstance(shape, Cylinder):
         # A disc does not turn: its yaw is left out, so equal discs give equal cells at any yaw.
         d = np.asarray(xy, dtype=float) - np.array([pose.x_m, pose.y_m])
         r = shape.radius_m + margin_m
-        return np.sqrt(np.einsum("...i,...i->...", d, d)) < r - 1e-9
+        return np.sqrt(np.einsum("...i,...i->...", d, d)) < r - EDGE_TOLERANCE_M
     local = (np.asarray(xy, dtype=float) - np.array([pose.x_m, pose.y_m])) @ rotation2(pose.yaw_rad)
-    return polygon_contains(shape.local_polygon(), local, margin_m - 2e-9)
+    return polygon_contains(shape.local_polygon(), local, margin_m - EDGE_TOLERANCE_M)
 
 
 def polygon_contains(poly: np.ndarray, xy: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
@@ -337,6 +342,35 @@ def footprint_distance(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Po
             return 0.0
         return max(0.0, point_polygon_distance(centre, poly) - circ.radius_m)
     return convex_polygon_distance(footprint_vertices(shape_a, pose_a), footprint_vertices(shape_b, pose_b))
+
+
+def footprint_overlap_m(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Pose2) -> float:
+    """How deep two footprints overlap: the shortest translation that separates them, m (0 when
+    they are apart or touch). Exact for discs and convex polygons (separating axes)."""
+    ca, cb = isinstance(shape_a, Cylinder), isinstance(shape_b, Cylinder)
+    if ca and cb:
+        d = math.hypot(pose_a.x_m - pose_b.x_m, pose_a.y_m - pose_b.y_m)
+        return max(0.0, shape_a.radius_m + shape_b.radius_m - d)
+    if ca or cb:
+        circ, cpose, poly_shape, ppose = (shape_a, pose_a, shape_b, pose_b) if ca else (shape_b, pose_b, shape_a, pose_a)
+        poly = footprint_vertices(poly_shape, ppose)
+        centre = (cpose.x_m, cpose.y_m)
+        d = point_polygon_distance(centre, poly)
+        signed = -d if point_in_convex(centre, poly) else d  # of the centre to the polygon's boundary
+        return max(0.0, circ.radius_m - signed)
+    pa, pb = footprint_vertices(shape_a, pose_a), footprint_vertices(shape_b, pose_b)
+    depth = math.inf
+    for poly in (pa, pb):
+        n = len(poly)
+        for i in range(n):
+            ex, ey = poly[(i + 1) % n][0] - poly[i][0], poly[(i + 1) % n][1] - poly[i][1]
+            length = math.hypot(ex, ey)
+            a = [(-ey * x + ex * y) / length for x, y in pa]
+            b = [(-ey * x + ex * y) / length for x, y in pb]
+            depth = min(depth, max(a) - min(b), max(b) - min(a))
+            if depth <= 0.0:
+                return 0.0
+    return depth
 
 
 def point_in_convex(p: tuple[float, float], poly: Vertices) -> bool:

@@ -1,8 +1,8 @@
 """Possible hidden-target poses HT, the reveal condition and the reveal state (thesis 4.2.3).
 
 2.5D (DESIGN.md): the target stands on the floor, so a pose is possible when every floor
-cell of its footprint is unknown in all layers below the target's height: an erosion of a
-2D map by the footprint. A pose is revealed when some voxel of it above half the target's
+cell of its footprint is unknown in all layers below the target's height (an erosion of a
+2D map by the footprint) and its footprint overlaps no object (checked exactly). A pose is revealed when some voxel of it above half the target's
 height is seen: a dilation of the 2D map "some voxel of the band is seen", evaluated as one
 gather over the poses' footprint cells.
 """
@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
-from tamp.geometry import Box, Cylinder, Pose2, Shape, distinct_yaws_deg, footprint_contains, footprint_polygon
+from tamp.geometry import Box, Cylinder, Pose2, Shape, distinct_yaws_deg, footprint_contains, footprint_overlap_m, footprint_polygon
 from tamp.world import Workspace
 
 
@@ -144,8 +145,16 @@ def reveal_band(workspace: Workspace, target: Shape) -> slice:
     return slice(max(0, first), workspace.layers_below(target.height_m))
 
 
-def possible_target_poses(workspace: Workspace, target: Shape, unknown: np.ndarray, yaw_step_deg: float) -> HiddenPoses:
-    """HT from an (nx, ny, nl) unknown-voxel map whose layers start at the floor (4.2.3)."""
+OVERLAP_TOLERANCE_M = 0.001
+"""A pose of HT overlaps no object's footprint by more than this, m (perception's millimetres)."""
+
+
+def possible_target_poses(workspace: Workspace, target: Shape, unknown: np.ndarray, yaw_step_deg: float,
+                          obstacles: Sequence[tuple[Shape, Pose2]] = (), overlap_tolerance_m: float = OVERLAP_TOLERANCE_M) -> HiddenPoses:
+    """HT from an (nx, ny, nl) unknown-voxel map whose layers start at the floor (4.2.3): the poses
+    whose footprint cells are all unknown (the fast filter) and whose footprint, checked exactly,
+    overlaps none of `obstacles` by more than `overlap_tolerance_m`. The voxel map alone lets a
+    disc reach up to half a voxel into an object whose face passes just beside a cell centre."""
     nx, ny = unknown.shape[:2]
     nl = workspace.layers_below(target.height_m)
     if unknown.shape[2] < nl:
@@ -169,6 +178,8 @@ def possible_target_poses(workspace: Workspace, target: Shape, unknown: np.ndarr
         for dx, dy in offsets:
             possible &= _shifted(free, int(dx), int(dy))
         pix, piy = np.nonzero(possible)
+        keep = _clear_of(target, yaw, xs[pix], ys[piy], obstacles, overlap_tolerance_m)
+        pix, piy = pix[keep], piy[keep]
         if len(pix) == 0:
             continue
         cells = ((pix[:, None] + offsets[None, :, 0]) * ny + (piy[:, None] + offsets[None, :, 1])).ravel()
@@ -186,6 +197,20 @@ def possible_target_poses(workspace: Workspace, target: Shape, unknown: np.ndarr
     start = np.concatenate([[0], np.cumsum(lengths_arr)[:-1]]).astype(np.int64)
     xy = np.column_stack([np.round(xs[ix], 6), np.round(ys[iy], 6)])
     return HiddenPoses(ix, iy, np.concatenate(yaw_all), xy, np.concatenate(cells_all), start, (nx, ny), reveal_band(workspace, target))
+
+
+def _clear_of(target: Shape, yaw_deg: float, x_m: np.ndarray, y_m: np.ndarray, obstacles: Sequence[tuple[Shape, Pose2]],
+              tolerance_m: float) -> np.ndarray:
+    """Which target poses overlap no obstacle by more than `tolerance_m`; only the poses within
+    reach of an obstacle's bounding circle are checked exactly."""
+    keep = np.ones(len(x_m), dtype=bool)
+    for shape, pose in obstacles:
+        reach = target.bounding_radius_m + shape.bounding_radius_m - tolerance_m
+        near = np.flatnonzero(np.hypot(x_m - pose.x_m, y_m - pose.y_m) < reach)
+        for i in near.tolist():
+            if keep[i] and footprint_overlap_m(target, Pose2(float(x_m[i]), float(y_m[i]), yaw_deg), shape, pose) > tolerance_m:
+                keep[i] = False
+    return keep
 
 
 def _shifted(grid: np.ndarray, dx: int, dy: int) -> np.ndarray:

@@ -59,7 +59,8 @@ def build_problem(scene: Scene, robot_poses: RobotPoses | None = None, seen_empt
     vis = visibility_model(scene, poses)
     view = vis.view(poses.start, [(o.shape, o.pose) for o in scene.objects])
     unknown = view.unknown if seen_empty is None else ~seen_empty[:, :, : view.unknown.shape[2]] & ~view.occupied
-    hidden = possible_target_poses(scene.workspace, scene.target.shape, unknown, planning.yaw_step_deg)
+    hidden = possible_target_poses(scene.workspace, scene.target.shape, unknown, planning.yaw_step_deg,
+                                   [(o.shape, o.pose) for o in scene.objects])
     observable = np.zeros(hidden.n, dtype=bool)
     for r in range(len(poses.poses)):
         observable |= hidden.revealed(vis.static_visible(r))

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
-from tamp.geometry import Box, Cylinder, Pose2, footprint_contains
+from tamp.geometry import Box, Cylinder, Pose2, footprint_contains, footprint_polygon
 from tamp.hidden import RevealState, bits_from_mask, cell_boxes, footprint_offsets, possible_target_poses, reveal_band
 from tamp.world import Workspace
 
@@ -71,6 +74,7 @@ def test_hidden_poses_match_brute_force(problems, name):
         pose = ht.pose(i)
         covered = footprint_contains(target, pose, cells)
         assert covered.any() and free[covered].all()
+        assert not _overlaps(target, pose, problem.scene.objects, 1e-3 + 1e-6)
         in_ht.add((ht.ix[i], ht.iy[i], ht.yaw_deg[i]))
     rng = np.random.default_rng(0)
     r = target.bounding_radius_m
@@ -81,7 +85,9 @@ def test_hidden_poses_match_brute_force(problems, name):
             continue
         inside = ws.min_m[0] + r <= x <= ws.max_m[0] - r and ws.min_m[1] + r <= y <= ws.max_m[1] - r
         covered = footprint_contains(target, Pose2(x, y, 0.0), cells)
-        assert not (inside and free[covered].all())
+        # Left out of HT: outside the walls, a cell not unknown, or (sampled 0.2 mm short of the
+        # 1 mm tolerance, so that a tie at the tolerance is no failure) in an object.
+        assert not (inside and free[covered].all() and not _overlaps(target, Pose2(x, y, 0.0), problem.scene.objects, 0.8e-3))
 
 
 def test_target_is_hidden_at_the_start_in_every_shipped_scene(problems):
@@ -120,3 +126,109 @@ def test_cell_boxes_cover_exactly_the_hidden_cells(problems, seed):
         covered += footprint_contains(box, pose, ws.cell_xy())  # cell centres inside the box
     assert np.array_equal(covered, cells.astype(int))  # every hidden cell once, nothing else
     assert len(boxes) < cells.sum() / 4  # merged, not one box per cell
+
+
+# -- HT is where the target could really stand ------------------------------------------------------
+
+def _boundary(shape, pose: Pose2, step_m: float = 1e-4) -> np.ndarray:
+    """Points along a footprint's outline, `step_m` apart."""
+    if isinstance(shape, Cylinder):
+        a = np.linspace(0.0, 2 * np.pi, int(2 * np.pi * shape.radius_m / step_m), endpoint=False)
+        return np.column_stack([pose.x_m + shape.radius_m * np.cos(a), pose.y_m + shape.radius_m * np.sin(a)])
+    poly = footprint_polygon(shape, pose)
+    edges = [np.linspace(a, b, max(2, int(np.hypot(*(b - a)) / step_m)), endpoint=False) for a, b in zip(poly, np.roll(poly, -1, axis=0))]
+    return np.concatenate(edges)
+
+
+def _overlaps(target, pose: Pose2, objects, tolerance_m: float = 1e-3) -> bool:
+    """By brute force: whether the target's footprint eroded by the tolerance meets an object (an
+    overlap deeper than the tolerance). Two convex footprints meet when a point of one's outline,
+    sampled every 0.1 mm, lies in the other, or one holds the other's centre (or a corner)."""
+    if isinstance(target, Cylinder):
+        eroded = Cylinder(target.radius_m - tolerance_m, target.height_m)
+    else:
+        eroded = Box((target.size_m[0] - 2 * tolerance_m, target.size_m[1] - 2 * tolerance_m, target.size_m[2]))
+    outline = _boundary(eroded, pose)
+    for o in objects:
+        if footprint_contains(o.shape, o.pose, outline).any() or footprint_contains(o.shape, o.pose, np.array([[pose.x_m, pose.y_m]]))[0]:
+            return True
+        corners = np.array([[o.pose.x_m, o.pose.y_m]]) if isinstance(o.shape, Cylinder) else footprint_polygon(o.shape, o.pose)
+        if footprint_contains(eroded, pose, np.vstack([corners, [[o.pose.x_m, o.pose.y_m]]])).any():
+            return True
+    return False
+
+
+def _g_with_box_at(x_m: float):
+    from tamp.world import load_scene
+    from tests.conftest import ROOT
+
+    scene = load_scene(ROOT / "configs/scenes/g.yaml")
+    objects = tuple(dataclasses.replace(o, pose=Pose2(x_m, o.pose.y_m, o.pose.yaw_deg)) if o.id == "box" else o for o in scene.objects)
+    return dataclasses.replace(scene, objects=objects)
+
+
+def test_a_face_on_a_voxel_centre_plane_gives_the_same_ht_a_micrometre_either_side():
+    from tamp.geometry import footprint_overlap_m
+    from tamp.problem import build_problem
+
+    # g's box is 8 cm deep at x = 0.82: its back face lies on the plane of voxel centres x = 0.86.
+    # The target (r 3.3 cm) centred 3 cm behind it would reach 3 mm into the box: never possible,
+    # on whichever side of the plane the face lies; 5 mm either side is no tie at all.
+    counts = {}
+    for dx in (-5e-3, -1e-6, 0.0, 1e-6, 5e-3):
+        problem = build_problem(_g_with_box_at(0.82 + dx))
+        box = next(o for o in problem.scene.objects if o.id == "box")
+        shape = problem.scene.target.shape
+        assert all(footprint_overlap_m(shape, problem.hidden.pose(i), box.shape, box.pose) <= 1e-3 for i in range(problem.hidden.n))
+        counts[dx] = problem.hidden.n + problem.unobservable
+    assert counts[-1e-6] == counts[0.0] == counts[1e-6], counts
+    # Behind the box the possible centres start 3.3 cm + 1 mm from its back face: x >= 0.894 (a
+    # cell centre: 0.90), whatever the face's micrometres.
+    problem = build_problem(_g_with_box_at(0.82))
+    behind = problem.hidden.xy_m[np.abs(problem.hidden.xy_m[:, 1]) < 0.11 - 1e-9]
+    assert behind[:, 0].min() == pytest.approx(0.90)
+
+
+def test_a_3cm_target_next_to_a_bottle_never_overlaps_it_by_more_than_1mm():
+    ws = Workspace((0.0, 0.0, 0.0), (0.3, 0.3, 0.2), 0.01)
+    target = Cylinder(0.03, 0.1)  # a whole number of voxels: its rim passes through four cell centres
+    bottle = (Cylinder(0.033, 0.2), Pose2(0.15, 0.15, 0.0))
+    cells = np.stack(np.meshgrid(ws.centres(0), ws.centres(1), indexing="ij"), axis=-1)
+    unknown = np.ones(ws.shape, dtype=bool)
+    unknown[footprint_contains(*bottle, cells)] = False  # the bottle's cells are occupied
+    voxels_only = possible_target_poses(ws, target, unknown, 5.0)
+    exact = possible_target_poses(ws, target, unknown, 5.0, [bottle])
+    # By hand: two discs overlap by r1 + r2 - d; at most 1 mm means d >= 6.2 cm.
+    d_voxels = np.hypot(voxels_only.xy_m[:, 0] - 0.15, voxels_only.xy_m[:, 1] - 0.15)
+    d_exact = np.hypot(exact.xy_m[:, 0] - 0.15, exact.xy_m[:, 1] - 0.15)
+    assert d_voxels.min() < 0.062 - 1e-9  # the voxel map alone lets the disc into the bottle
+    assert d_exact.min() >= 0.062 - 1e-9
+    assert exact.n == int((d_voxels >= 0.062 - 1e-9).sum())  # and drops nothing else
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_no_pose_of_ht_overlaps_an_object_or_leaves_the_workspace(seed):
+    """Random arrangements of discs and boxes in a cell whose every voxel is unknown but the
+    objects', checked by brute force: no pose of HT overlaps an object by more than 1 mm, and
+    every footprint lies inside the walls."""
+    rng = np.random.default_rng(seed)
+    ws = Workspace((0.6, -0.2, 0.9), (0.95, 0.2, 1.2), 0.01)
+    objects = []
+    for k in range(int(rng.integers(1, 5))):
+        shape = Cylinder(float(rng.uniform(0.02, 0.05)), 0.2) if rng.random() < 0.5 else Box((float(rng.uniform(0.03, 0.1)), float(rng.uniform(0.03, 0.2)), 0.22))
+        pose = Pose2(float(rng.uniform(0.62, 0.93)), float(rng.uniform(-0.18, 0.18)), float(rng.uniform(-90, 90)))
+        objects.append(SimpleNamespace(shape=shape, pose=pose))
+    target = Cylinder(0.03, 0.1) if seed % 2 else Box((0.05, 0.03, 0.1))
+    cells = np.stack(np.meshgrid(ws.centres(0), ws.centres(1), indexing="ij"), axis=-1)
+    unknown = np.ones(ws.shape, dtype=bool)
+    for o in objects:
+        unknown[footprint_contains(o.shape, o.pose, cells)] = False
+    ht = possible_target_poses(ws, target, unknown, 15.0, [(o.shape, o.pose) for o in objects])
+    assert ht.n > 0
+    reach = max(o.shape.bounding_radius_m for o in objects) + target.bounding_radius_m
+    for i in range(ht.n):
+        pose = ht.pose(i)
+        near = [o for o in objects if np.hypot(o.pose.x_m - pose.x_m, o.pose.y_m - pose.y_m) < reach]
+        assert not (near and _overlaps(target, pose, near, 1e-3 + 1e-6)), (seed, pose)
+        outline = _boundary(target, pose, 1e-3) if isinstance(target, Cylinder) else footprint_polygon(target, pose)
+        assert (outline >= np.array(ws.min_m[:2]) - 1e-6).all() and (outline <= np.array(ws.max_m[:2]) + 1e-6).all(), (seed, pose)

@@ -114,7 +114,7 @@ def test_plans_on_shipped_scenes_replay_and_sum_up(scene_paths, name):
     assert plan.success, plan.reason
     d = plan.to_dict()
     acts = d["search"]["actions"]
-    assert sum(a["revealed"] for a in acts) == pytest.approx(1.0)
+    assert sum(a["revealed"] for a in acts) == pytest.approx(1.0, abs=len(acts) * 5e-7)  # each rounded to 6 decimals
     assert d["search"]["expected_time_s"] == pytest.approx(sum(a["revealed"] * a["cumulative_time_s"] for a in acts), abs=1e-3)  # fractions are rounded to 6 decimals
     assert all(b["cumulative_time_s"] == pytest.approx(a["cumulative_time_s"] + b["time_s"]) for a, b in zip(acts, acts[1:]))
     _replay(scene, d)
