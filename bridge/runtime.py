@@ -201,7 +201,7 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
     actions found infeasible. A pure function of its inputs: `tamp replan` calls it too.
     With the corridor model, a call that leaves nothing to act on is made again with coal's
     exact approach: the corridor's straight sweep refuses grasps the arm can make (f trials 3
-    and 8, session 7: the only objects left to move were "blocked")."""
+    and 8 in the closed-loop benchmark: the only objects left to move were "blocked")."""
     problem, plan = _plan_view(scene, poses, seen, grasping, banned, options, workspace, on_expand)
     if options.reach == "corridor" and not _actionable(plan, grasping):
         problem, plan = _plan_view(scene, poses, seen, grasping, banned, dataclasses.replace(options, reach="coal"), workspace, on_expand)
@@ -232,7 +232,7 @@ def _plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool
             # (execution bans what the arm cannot make and plans again). A motion-checked search
             # that ends without a plan is the answer (the geometric one would only hold steps
             # the arm cannot make), once it is made without the planning margin too: what
-            # clears by less than the margin is better than nothing (d trial 7, session 7).
+            # clears by less than the margin is better than nothing (d trial 7 of the closed-loop benchmark).
             half = dataclasses.replace(po, time_limit_s=po.time_limit_s / 2,
                                        max_expansions=None if po.max_expansions is None else max(1, po.max_expansions // 2))
             for extra_m in dict.fromkeys((options.plan_clearance_m, 0.0)):
@@ -497,7 +497,7 @@ class Runtime:
         prediction and the camera disagree there). Banned while searching, not while grasping.
         As they stand: estimated alike (within REVISIT_TOLERANCE_M), or, in `scene` (the world
         the next plan starts from), seen since the last arm action: an object seen in part is
-        estimated centimetres apart from two poses (f, session 6: 20 moves to and fro)."""
+        estimated centimetres apart from two poses (f in the closed-loop benchmark: 20 moves to and fro)."""
         n = len(self.poses.poses)
         out = {(r, ("move", to), world) for to, world in self._viewed for r in range(n) if r != to}
         if scene is not None:
@@ -567,7 +567,7 @@ class Runtime:
         whole = failed == "grasp" and isinstance(action, GraspPlace)
         if isinstance(action, GraspPlace) and not whole:
             # The grasp holds, but wherever it is put the arm cannot make the rest (a long box
-            # turned in the hand, g trials 2 and 9, session 7: 15 placements refused one by one):
+            # turned in the hand, g trials 2 and 9 in the closed-loop benchmark: 15 placements refused one by one):
             # after PLACEMENTS_BEFORE_GRASP_BAN of them, the grasp from here is given up.
             same = {key for r, obj, seen, key in self._place_failures if r == robot_pose and obj == action.obj and _close(world, seen)}
             self._place_failures.append((robot_pose, action.obj, world, _key(action)))
@@ -619,7 +619,7 @@ class Runtime:
                 holding = self._gripper(closed_w)
                 if not holding:
                     # The same grasp would close on nothing again, whatever stands around the
-                    # object (g trial 9, session 8: a box the contact rotation cannot turn, tried
+                    # object (g trial 9 in the closed-loop benchmark: a box the contact rotation cannot turn, tried
                     # from every pose): not from here while it stands where it stands.
                     self._ban(robot_pose, action, objects, "closed")
                     self._event(f"{_describe(action)}: the grasp closed on nothing; re-planning without it")

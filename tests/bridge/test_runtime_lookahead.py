@@ -107,7 +107,7 @@ def test_a_pose_that_has_seen_the_objects_as_they_stand_is_not_driven_back_to(at
 
 
 def test_a_pose_looked_from_since_the_last_arm_action_is_not_driven_back_to(at_pose_0):
-    # Seen in part from two poses, objects are estimated centimetres apart (f, session 6: the
+    # Seen in part from two poses, objects are estimated centimetres apart (f in the closed-loop benchmark: the
     # robot drove between two poses for 20 actions): a pose whose view came after the last arm
     # action saw the objects as they stand, whatever their estimates now. The plan starts from
     # the current estimate, so its first move there is banned; after an arm action it is not.
@@ -152,7 +152,7 @@ def test_a_planning_margin_leaves_out_what_clears_a_neighbour_by_less_than_it(at
 
 
 def test_a_grasp_plan_the_margin_leaves_out_is_made_without_it():
-    """When the margin is what leaves no grasp plan (d trial 7, session 7: a motion-checked grasp
+    """When the margin is what leaves no grasp plan (d trial 7 in the closed-loop benchmark: a motion-checked grasp
     search proved none with 3 mm more, one existed with execution's clearance), the planning call
     plans again without it. A 5 cm margin leaves scene a no grasp plan at all."""
     import numpy as np
@@ -174,7 +174,7 @@ def test_a_grasp_plan_the_margin_leaves_out_is_made_without_it():
 
 
 def test_an_object_no_placement_of_which_the_arm_can_make_is_not_grasped_from_there_again(at_pose_0):
-    """g trials 2 and 9 (session 7): the box turned in the hand, every placement refused one by
+    """g trials 2 and 9 of the closed-loop benchmark: the box turned in the hand, every placement refused one by
     one until the run gave up. After PLACEMENTS_BEFORE_GRASP_BAN placements of one object fail
     from one pose in one world, no placement of it from there is proposed (in that world as the
     next view re-estimates it by millimetres); elsewhere, or with the shelf changed, it is."""
@@ -201,7 +201,7 @@ def test_an_object_no_placement_of_which_the_arm_can_make_is_not_grasped_from_th
 
 
 def test_an_object_the_fingers_closed_on_nothing_is_not_grasped_from_there_whatever_stands_around_it(at_pose_0):
-    """g trial 9 (session 8): the box's grasp closed on nothing from pose 0, again after another
+    """g trial 9 of the closed-loop benchmark: the box's grasp closed on nothing from pose 0, again after another
     object was moved, and from pose 1. Closing on nothing depends on the object and the approach:
     once it happened, that object standing there is not grasped from that pose again, whatever
     else moves; from another pose, or once it stands elsewhere, it is. The target's grasp is

@@ -34,7 +34,7 @@ class _Relocalizer:
 
 
 def test_after_a_correction_whose_check_fails_the_base_is_taken_to_stand_at_its_candidate():
-    """h trial 3 (session 6): the corrected base was taken to stand where the correction's goal
+    """h trial 3 of the closed-loop benchmark: the corrected base was taken to stand where the correction's goal
     was in odometry, off the candidate by the whole correction (3 mm, 0.37 deg); with the check
     after it failing, that error stayed and the palm touched a board."""
     scene = load_scene(ROOT / "configs/scenes/h.yaml")

@@ -91,7 +91,7 @@ def test_a_push_carries_the_object_along_the_arc():
 
 
 def test_a_box_near_a_side_board_is_pushed_away_from_it_with_the_hand_upright():
-    """g trial 1 (session 6): the box's right face 13.5 cm from the right board. With the palm
+    """g trial 1 of the closed-loop benchmark: the box's right face 13.5 cm from the right board. With the palm
     flat the closed hand is 14 cm across the push and cannot get in beside it, and a push the
     other way runs into the board at once; with the wrist rolled upright it is 5 cm across: the
     corridor admits the push away from the board, the motion layer plans it (the real hand

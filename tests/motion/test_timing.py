@@ -106,8 +106,8 @@ def test_motion_times_keep_the_arm_out_of_possible_target_poses(world):
 
 def test_a_base_move_is_planned_once_whatever_stands_in_the_shelf(world):
     """The geometric question of a move between candidates is the two poses: the footprint stays
-    outside the shelf, so the objects' poses cannot change its plan (it was planned again for
-    every arrangement: more than half of scene g's 2003 motion plans in session 6)."""
+    outside the shelf, so the objects' poses cannot change its plan (planned again for every
+    arrangement, base moves would be more than half of scene g's 2003 motion plans)."""
     scene, problem, search = world
     timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, seed=0)
     objects = tuple(search.objects(search.start().poses))
