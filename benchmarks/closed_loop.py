@@ -37,19 +37,22 @@ from tamp.world import load_scene, scene_to_dict  # noqa: E402
 KEYS = Keys()
 
 
-def _start_driver(scene_path: Path, port: int, speed: float, seed: int) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--listen", str(port), "--speed", str(speed), "--seed", str(seed)],
-                            stderr=subprocess.DEVNULL)
+def _start_driver(scene_path: Path, port: int, speed: float, seed: int, physics: str = "kinematic") -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--listen", str(port), "--speed", str(speed), "--seed", str(seed),
+                             "--physics", physics], stderr=subprocess.DEVNULL)
 
 
-def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int = 30, record_dir: Path | None = None) -> dict:
+def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int = 30, record_dir: Path | None = None,
+              physics: str = "kinematic") -> dict:
+    """One draw, closed loop; with `physics="mujoco"` a run succeeds only when MuJoCo's fingers
+    hold the target off the floor at the end, nothing toppled and nothing collided."""
     placed = redraw_until(scene, trial, 0, graspable_when_cleared)
     path = tmp / f"{scene.name}-{trial}.yaml"
     data = scene_to_dict(placed)
     data["robot"] = str(scene.robot.source)
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     port = free_port()
-    proc = _start_driver(path, port, 50.0, trial)
+    proc = _start_driver(path, port, 50.0, trial, physics)
     start = time.perf_counter()
     recording = RunRecording(record_dir / f"{scene.name}-{trial}.mcap") if record_dir is not None else None
     try:
@@ -67,9 +70,14 @@ def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int 
             proc.wait(10)
         if recording is not None:
             recording.close()
-    return {"scene": scene.name, "trial": trial, "success": r.success, "reason": r.reason, "found_s": r.found_s, "grasped_s": r.grasped_s,
-            "expected_found_s": r.expected_found_s, "replans": r.replans, "wall_s": time.perf_counter() - start,
-            "collisions": truth.get("collisions", []) if truth else None}
+    held = truth is not None and truth.get("held") == "target" and (truth.get("held_height_m") or 0.0) > 0.005
+    clean = truth is not None and not truth.get("toppled") and not truth.get("collisions")
+    success = r.success and (physics == "kinematic" or (held and clean))
+    reason = r.reason if not r.success or success else f"the runtime reports the target held; the truth: held {truth and truth.get('held')}, " \
+        f"toppled {truth and truth.get('toppled')}, collisions {truth and truth.get('collisions')}"
+    return {"scene": scene.name, "trial": trial, "physics": physics, "success": success, "reason": reason, "found_s": r.found_s,
+            "grasped_s": r.grasped_s, "expected_found_s": r.expected_found_s, "replans": r.replans, "wall_s": time.perf_counter() - start,
+            "collisions": truth.get("collisions", []) if truth else None, "toppled": truth.get("toppled", []) if truth else None}
 
 
 def _truth(session) -> dict | None:
@@ -123,6 +131,8 @@ def cloud_stream(seconds: float = 10.0, rate_hz: float = 10.0) -> tuple[int, int
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--first", type=int, default=0, help="the first draw: 10 runs draws 10-19, which no rule was tuned on")
+    ap.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic", help="the simulated driver's world")
     ap.add_argument("--scenes", default="a,b,c,d,e,f,g,h,i")
     ap.add_argument("--time-limit", type=float, default=30.0, help="per planning call, s")
     ap.add_argument("--max-steps", type=int, default=20, help="actions per run before it gives up")
@@ -133,8 +143,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         for name in args.scenes.split(","):
             scene = load_scene(ROOT / "configs/scenes" / f"{name}.yaml")
-            for trial in range(args.trials):
-                row = run_trial(scene, trial, Path(d), args.time_limit, args.max_steps, args.record)
+            for trial in range(args.first, args.first + args.trials):
+                row = run_trial(scene, trial, Path(d), args.time_limit, args.max_steps, args.record, args.physics)
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
     ok = [r for r in rows if r["success"]]
@@ -147,6 +157,9 @@ def main() -> None:
         med = lambda k: f"{np.median([r[k] for r in good if r[k] is not None]):.1f}" if good else "-"  # noqa: E731
         lines.append(f"| {name} | {len(good)}/{len(rs)} | {med('found_s')} | {med('expected_found_s')} | {med('grasped_s')} | {med('replans')} |")
     lines.append(f"| all | {len(ok)}/{len(rows)} ({100 * len(ok) / max(1, len(rows)):.0f}%) | | | | |")
+    walls = [r["wall_s"] for r in rows]
+    lines.append(f"\nWorld: {args.physics}; draws {args.first}-{args.first + args.trials - 1}; wall clock per run median {np.median(walls):.0f} s, "
+                 f"longest {max(walls):.0f} s. Objects toppled: {sum(len(r['toppled'] or []) for r in rows)}.")
     hits = [(r["scene"], r["trial"], c) for r in rows for c in (r["collisions"] or [])]
     unknown = sum(r["collisions"] is None for r in rows)
     text = "\n".join(lines) + f"\n\nCommand round trip on loopback (stop, 200 queries): p50 {p50:.2f} ms, p99 {p99:.2f} ms.\n"

@@ -186,7 +186,8 @@ class SimDriver:
         query.reply(query.key_expr, dumps({
             "base": [w.base.x_m, w.base.y_m, w.base.yaw_deg], "held": w.held, "sim_time_s": self.sim_time_s, "moves": self.moves,
             "objects": {oid: p.as_list() for oid, (_, p) in w.objects.items()}, "rejected": self.rejected,
-            "collisions": w.collisions,
+            "collisions": w.collisions, "toppled": w.toppled, "physics": type(w).__name__,
+            "held_height_m": None if w.held is None else w.height_m(w.held),
         }))
 
     def _publish_state(self, period_s: float) -> None:
@@ -224,11 +225,26 @@ def restore_state(world: SimWorld, path: Path) -> float:
     return sim_time_s
 
 
-def run_sim_driver(scene, config: zenoh.Config, robot_name: str, speed: float, seed: int, stop: threading.Event, state_path: Path | None = None) -> None:
-    """Serve until `stop` is set (the CLI sets it on a signal)."""
+PHYSICS = ("kinematic", "mujoco")
+"""The simulated worlds a driver can serve: the fast 2.5D one, or MuJoCo (the judge)."""
+
+
+def make_world(scene, physics: str, seed: int):
+    """The true world of a simulated driver: `SimWorld` (kinematic) or `PhysicsWorld` (MuJoCo)."""
     from motion.robot import RobotModel
 
-    world = SimWorld(scene, RobotModel(scene.robot.urdf_path, scene.robot.arm.joints), np.random.default_rng(seed))
+    robot = RobotModel(scene.robot.urdf_path, scene.robot.arm.joints)
+    if physics == "mujoco":
+        from bridge.physics_world import PhysicsWorld
+
+        return PhysicsWorld(scene, robot, np.random.default_rng(seed))
+    return SimWorld(scene, robot, np.random.default_rng(seed))
+
+
+def run_sim_driver(scene, config: zenoh.Config, robot_name: str, speed: float, seed: int, stop: threading.Event, state_path: Path | None = None,
+                   physics: str = "kinematic") -> None:
+    """Serve until `stop` is set (the CLI sets it on a signal)."""
+    world = make_world(scene, physics, seed)
     with zenoh.open(config) as session:
         driver = SimDriver(session, Keys(robot_name), world, speed, state_path=state_path)
         try:

@@ -77,6 +77,15 @@ class SimWorld:
         self.base_speed = scene.robot.base.max_linear_speed_m_s
         self.turn_speed = math.radians(scene.robot.base.max_angular_speed_deg_s)
 
+    @property
+    def toppled(self) -> list[str]:
+        """Objects lying over: none, in a world without physics."""
+        return []
+
+    def height_m(self, oid: str) -> float:
+        """How far an object's bottom is above the floor, m: a held object is lifted by HELD_LIFT_M."""
+        return HELD_LIFT_M if oid == self.held else 0.0
+
     # -- state (a driver restarting where the robot stands) ----------------------------------------
 
     def state(self) -> dict:
@@ -176,18 +185,11 @@ class SimWorld:
 
     def wrist_cloud(self) -> tuple[Cloud, np.ndarray]:
         """A wrist camera frame of the true world at the arm's configuration, and the camera's optical pose."""
-        cam = self.scene.robot.wrist_camera
-        items = render_items([(oid, s, p) for oid, (s, p) in self.objects.items() if oid != "target"], self.objects["target"])
-        T = T_world_base(self.base) @ self.robot.frame_pose(self.q, cam.parent_link) @ transform_from_xyz_rpy(cam.xyz_m, cam.rpy_deg) @ T_BODY_OPTICAL
-        return camera_for(cam, self.scene.workspace, items).render(T, self.rng, self.noise.sensor), T
+        return wrist_cloud(self.scene, self.robot, self.base, self.q, self.objects, self.rng, self.noise.sensor)
 
     def head_cloud(self) -> tuple[Cloud, np.ndarray]:
         """A head frame of the true world and the camera's true optical pose."""
-        cam = self.scene.robot.head_camera
-        items = render_items([(oid, s, p) for oid, (s, p) in self.objects.items() if oid != "target" and oid != self.held],
-                             None if self.held == "target" else self.objects["target"])
-        T = T_world_optical(cam, self.base)
-        return camera_for(cam, self.scene.workspace, items).render(T, self.rng, self.noise.sensor), T
+        return head_cloud(self.scene, self.base, self.objects, self.held, self.rng, self.noise.sensor)
 
     # -- physics ----------------------------------------------------------------------------------
 
@@ -220,6 +222,25 @@ class SimWorld:
                 # along its arc); its yaw stays, as the thesis's push model has it.
                 rx, ry = pose.x_m - a[0], pose.y_m - a[1]
                 self.objects[oid] = (shape, canonical_pose(b[0] + c * rx - s * ry, b[1] + s * rx + c * ry, pose.yaw_deg))
+
+
+def wrist_cloud(scene: Scene, robot: RobotModel, base: Pose2, q: np.ndarray, objects: dict[str, tuple[Shape, Pose2]],
+                rng: np.random.Generator, noise: SensorNoise | None) -> tuple[Cloud, np.ndarray]:
+    """A wrist camera frame of `objects` (the target among them) with the arm at `q`, and the camera's optical pose."""
+    cam = scene.robot.wrist_camera
+    items = render_items([(oid, s, p) for oid, (s, p) in objects.items() if oid != "target"], objects["target"])
+    T = T_world_base(base) @ robot.frame_pose(q, cam.parent_link) @ transform_from_xyz_rpy(cam.xyz_m, cam.rpy_deg) @ T_BODY_OPTICAL
+    return camera_for(cam, scene.workspace, items).render(T, rng, noise), T
+
+
+def head_cloud(scene: Scene, base: Pose2, objects: dict[str, tuple[Shape, Pose2]], held: str | None, rng: np.random.Generator,
+               noise: SensorNoise | None) -> tuple[Cloud, np.ndarray]:
+    """A head frame of `objects` (what is held is above the cell, out of view) and the camera's optical pose."""
+    cam = scene.robot.head_camera
+    items = render_items([(oid, s, p) for oid, (s, p) in objects.items() if oid != "target" and oid != held],
+                         None if held == "target" else objects["target"])
+    T = T_world_optical(cam, base)
+    return camera_for(cam, scene.workspace, items).render(T, rng, noise), T
 
 
 def _unintended(moving: str, obstacle: str) -> bool:

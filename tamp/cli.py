@@ -34,6 +34,11 @@ def _check_limits(time_limit_s: float | None, max_actions: int | None = None, ma
             _fail(SceneError(name, "value", f"must be at least 1, got {value}"))
 
 
+def _check_physics(physics: str) -> None:
+    if physics not in ("kinematic", "mujoco"):
+        _fail(SceneError("--physics", "value", f"must be kinematic or mujoco, got {physics!r}"))
+
+
 def _check_speed(speed: float) -> None:
     """A simulation speed must be a positive, finite factor: one clear line, exit 2."""
     import math
@@ -286,6 +291,7 @@ def plan_worker(
 def sim_driver(
     scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="the true world, the target's pose included"),
     listen: int = typer.Option(7447, "--listen", help="TCP port on 127.0.0.1 to listen on"),
+    physics: str = typer.Option("kinematic", "--physics", help="kinematic (fast, 2.5D) or mujoco (MuJoCo contacts: the judge of grasps and pushes)"),
     speed: float = typer.Option(20.0, "--speed", help="simulated seconds per wall-clock second"),
     seed: int = typer.Option(0, "--seed", help="seed of the execution and sensor noise"),
     robot_name: str = typer.Option("ario", "--robot", help="the <robot> of the key space"),
@@ -294,6 +300,7 @@ def sim_driver(
 ) -> None:
     """A simulated ARIO driver as a zenoh node, until interrupted."""
     _check_speed(speed)
+    _check_physics(physics)
     import logging
     import signal
     import threading
@@ -321,7 +328,7 @@ def sim_driver(
     else:
         config = loopback(listen_port=listen)
     try:
-        run_sim_driver(scene, config, robot_name, speed, seed, stop, state)
+        run_sim_driver(scene, config, robot_name, speed, seed, stop, state, physics)
     except TampError as exc:
         _fail(exc)
 
@@ -329,6 +336,7 @@ def sim_driver(
 @app.command()
 def simulate(
     scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="the true world, the target's pose included"),
+    physics: str = typer.Option("kinematic", "--physics", help="the simulated driver's world: kinematic (fast, 2.5D) or mujoco (MuJoCo contacts)"),
     speed: float = typer.Option(50.0, "--speed", help="simulated seconds per wall-clock second"),
     seed: int = typer.Option(0, "--seed", help="seed of noise and planning"),
     planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
@@ -351,6 +359,7 @@ def simulate(
     from bridge.schema import Keys
 
     _check_speed(speed)
+    _check_physics(physics)
     _check_limits(time_limit, None, max_expansions)
     try:
         scene = _load_sim_scene(scene_path)
@@ -358,7 +367,8 @@ def simulate(
         _fail(exc)
         return
     port = free_port()
-    driver = subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--listen", str(port), "--speed", str(speed), "--seed", str(seed)])
+    driver = subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--listen", str(port), "--speed", str(speed), "--seed", str(seed),
+                               "--physics", physics])
     # zenoh peers do not route for each other: the worker connects to the runtime's own port.
     runtime_port = free_port() if remote_planner else None
     worker = subprocess.Popen([sys.executable, "-m", "tamp.cli", "plan-worker", "--connect", str(runtime_port)]) if remote_planner else None
