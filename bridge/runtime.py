@@ -27,7 +27,7 @@ from bridge import foxglove
 from bridge.driver_client import DriverClient
 from bridge.planner_service import plan_from_reply, remote_plan, view_request
 from bridge.recording import NoRecording, RunRecording
-from bridge.schema import Keys, dumps
+from bridge.schema import Keys, dumps, waypoint
 from motion.arm import segment_time_s
 from motion.base import plan_base_path
 from motion.reach import CoalReach
@@ -669,7 +669,7 @@ class Runtime:
         # Drive the difference out (in odometry's frame), then look again and place that view.
         odom = self.believed
         goal = Pose2(target.x_m + odom.x_m - r.pose.x_m, target.y_m + odom.y_m - r.pose.y_m, target.yaw_deg + odom.yaw_deg - r.pose.yaw_deg)
-        self.client.command(self.keys.base_goto, {"path": [[goal.x_m, goal.y_m, goal.yaw_rad]], "timeout_s": 30.0})
+        self.client.command(self.keys.base_goto, {"path": [waypoint(goal.x_m, goal.y_m, goal.yaw_deg)], "timeout_s": 30.0})
         self.believed = goal
         # It stood at r.pose and drove the difference out: it stands at the candidate, up to this
         # motion's own error, which the next relocalisation measures (when that one fails, this is
@@ -703,7 +703,7 @@ class Runtime:
         path = plan_base_path(self.believed, target, self.workspace, self.timer.base_limits, self.options.seed)
         if path is None:
             raise NoPlanFound(f"no base path to {target}")
-        self.client.command(self.keys.base_goto, {"path": [[p.x_m, p.y_m, p.yaw_rad] for p in path[1:] or path], "timeout_s": 60.0})
+        self.client.command(self.keys.base_goto, {"path": [waypoint(p.x_m, p.y_m, p.yaw_deg) for p in path[1:] or path], "timeout_s": 60.0})
         self.believed = self.located = target
 
     def _arm(self, path: list[np.ndarray]) -> None:

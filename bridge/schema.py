@@ -164,6 +164,13 @@ class CommandBounds:
     """A joint target may pass its URDF limit by this much (rounding of a planned path), rad."""
 
 
+def waypoint(x_m: float, y_m: float, yaw_deg: float) -> list[float]:
+    """A base/goto waypoint [x m, y m, yaw rad] with the heading wrapped to [-pi, pi): a pose
+    composed of others (a correction: target + odometry - measured) may carry any number of
+    turns, and a driver refuses a heading that is not an angle."""
+    return [x_m, y_m, math.radians((yaw_deg + 180.0) % 360.0 - 180.0)]
+
+
 def check_bounds(kind: str, req: _Command, bounds: CommandBounds, base_xy_m: tuple[float, float]) -> None:
     """MessageError naming the field and the rule when a well-formed command asks for what this
     robot cannot do (a goal out of reach, a joint past its limit, a width past the spread)."""

@@ -127,3 +127,16 @@ def test_a_cloud_loses_its_infinite_points_only():
 def test_stream_messages_with_numbers_that_are_not_finite_are_refused(decode, msg, field):
     with pytest.raises(MessageError, match=field):
         decode(msg)
+
+
+def test_a_composed_heading_goes_on_the_wire_as_an_angle():
+    from bridge.schema import CommandBounds, waypoint
+
+    # A base correction composes target + odometry - measured: 362.1 deg is a turn of 2.1 deg.
+    x, y, yaw = waypoint(0.1, -0.2, 362.1)
+    assert (x, y) == (0.1, -0.2) and yaw == pytest.approx(np.radians(2.1))
+    assert waypoint(0.0, 0.0, -190.0)[2] == pytest.approx(np.radians(170.0))
+    bounds = CommandBounds(("j",), (-1.0,), (1.0,), 0.11)
+    parse_request("base/goto", dumps({"id": "turned", "path": [waypoint(0.0, 0.0, 362.1)]}), bounds)
+    with pytest.raises(MessageError, match="path.0.2"):
+        parse_request("base/goto", dumps({"id": "unwrapped", "path": [[0.0, 0.0, np.radians(362.1)]]}), bounds)
