@@ -62,7 +62,9 @@ def test_after_a_correction_whose_check_fails_the_base_is_taken_to_stand_at_its_
     (goal,) = sent[0]["path"]
     assert goal[0] == odometry.x_m and abs(goal[1] - (odometry.y_m - 0.0032)) < 1e-9
     assert abs(math.degrees(goal[2]) % 360 - (odometry.yaw_deg - 0.37) % 360) < 1e-9
-    assert runtime.believed == Pose2(goal[0], goal[1], math.degrees(goal[2]))
+    # Odometry is believed to stand at the goal sent (the wire's heading is wrapped to [-pi, pi)).
+    assert (runtime.believed.x_m, runtime.believed.y_m) == (goal[0], goal[1])
+    assert abs((runtime.believed.yaw_deg - math.degrees(goal[2]) + 180) % 360 - 180) < 1e-9
     # In the world it stands at the candidate.
     assert math.hypot(runtime.located.x_m - candidate.x_m, runtime.located.y_m - candidate.y_m) < 1e-9
     assert abs((runtime.located.yaw_deg - candidate.yaw_deg + 180) % 360 - 180) < 1e-9
