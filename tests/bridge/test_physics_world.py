@@ -15,7 +15,7 @@ from bridge.physics_world import PhysicsWorld  # noqa: E402
 from bridge.sim_world import NO_NOISE  # noqa: E402
 from motion.robot import RobotModel, horizontal_ik  # noqa: E402
 from tamp.geometry import Box, Cylinder, Pose2  # noqa: E402
-from tamp.world import SceneObject, load_scene  # noqa: E402
+from tamp.world import load_scene  # noqa: E402
 from tests.conftest import ROOT  # noqa: E402
 
 SHOULDER_X_M = 0.15
