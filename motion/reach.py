@@ -94,8 +94,17 @@ class CoalReach:
                 return BLOCKED
         return MANIPULABLE
 
+    def access_all(self, robot_pose: int, shape: Shape, poses: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> list[int]:
+        return [self.access(robot_pose, shape, pose, others, hidden_cells) for pose in poses]
+
     def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
         return self.corridor.push_blocks(robot_pose, shape, pose, direction, other, other_pose)
+
+    def push_blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+        return self.corridor.push_blocks_all(robot_pose, shape, pose, direction, other, other_poses)
+
+    def blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+        return [self.blocks(robot_pose, shape, pose, other, p) for p in other_poses]
 
     def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
         sweep = self._sweep(robot_pose, shape, pose)

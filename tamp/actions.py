@@ -192,6 +192,19 @@ class ReachChecker(Protocol):
         hand's way in beside it, its sweep along the arc, or the object's own way."""
         ...
 
+    def access_all(self, robot_pose: int, shape: Shape, poses: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> list[int]:
+        """`access` of the object at each of `poses` among the same others: what the search asks
+        of every placement of one object."""
+        ...
+
+    def blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+        """`blocks` with `other` at each of `other_poses`."""
+        ...
+
+    def push_blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+        """`push_blocks` with `other` at each of `other_poses`."""
+        ...
+
 
 _UNSET = object()
 """A cache's "not computed yet" (None is an answer: a corridor across a board)."""
@@ -231,6 +244,7 @@ class CorridorReach:
         self._last_object: tuple = (None, None, 0)
         self._hands: BoundedCache = BoundedCache(cache_entries)
         self._push_ways: BoundedCache = BoundedCache(cache_entries)
+        self._push_way_bits_cache: BoundedCache = BoundedCache(cache_entries)
 
     def object_mask(self, shape: Shape, pose: Pose2) -> np.ndarray:
         """Floor cells within `clearance_m` (and half a cell: the corridor is sampled at cell
@@ -342,20 +356,30 @@ class CorridorReach:
         return approach[1]
 
     def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
+        return self._access(robot_pose, shape, pose, self._obstacle_bits(others), self.hidden_bits(hidden_cells))
+
+    def access_all(self, robot_pose: int, shape: Shape, poses: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> list[int]:
+        obstacles, hidden = self._obstacle_bits(others), self.hidden_bits(hidden_cells)
+        return [self._access(robot_pose, shape, pose, obstacles, hidden) for pose in poses]
+
+    def _obstacle_bits(self, others: Sequence[tuple[Shape, Pose2]]) -> int:
+        """The union of the others' grown floor cells: a corridor is blocked when it meets any."""
+        bits = 0
+        for s, p in others:
+            bits |= self.object_bits(s, p)
+        return bits
+
+    def _access(self, robot_pose: int, shape: Shape, pose: Pose2, obstacles: int, hidden: int) -> int:
         approach = self._approach(robot_pose, shape, pose)
         if not approach[0]:
             return OUT_OF_REACH
         corridor = self._corridor_of(approach, robot_pose, shape, pose)
-        if corridor is None:
+        if corridor is None or corridor & obstacles:
             return BLOCKED
-        hidden = self.hidden_bits(hidden_cells)
         if hidden:
             if approach[2] is _UNSET:
                 approach[2] = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape), past_far_side=False)
             if approach[2] & hidden:
-                return BLOCKED
-        for s, p in others:
-            if corridor & self.object_bits(s, p):
                 return BLOCKED
         return MANIPULABLE
 
@@ -374,8 +398,22 @@ class CorridorReach:
         return hit[0]
 
     def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
-        way = self._push_way(robot_pose, shape, pose, direction)
-        return way is not None and bool(np.any(way & self.object_mask(other, other_pose)))
+        way = self._push_way_bits(robot_pose, shape, pose, direction)
+        return way is not None and bool(way & self.object_bits(other, other_pose))
+
+    def push_blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+        way = self._push_way_bits(robot_pose, shape, pose, direction)
+        if way is None:
+            return [False] * len(other_poses)
+        return [bool(way & self.object_bits(other, p)) for p in other_poses]
+
+    def _push_way_bits(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int) -> int | None:
+        key = (robot_pose, shape, pose, direction)
+        hit = self._push_way_bits_cache.get(key, _UNSET)
+        if hit is _UNSET:
+            way = self._push_way(robot_pose, shape, pose, direction)
+            hit = self._push_way_bits_cache.put(key, None if way is None else mask_bits(way))
+        return hit
 
     def _push_way(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int) -> np.ndarray | None:
         """The floor cells the farthest push in `direction` (`farthest_push_deg`, else the
@@ -411,6 +449,12 @@ class CorridorReach:
     def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
         corridor = self._corridor_of(self._approach(robot_pose, shape, pose), robot_pose, shape, pose)
         return corridor is not None and bool(corridor & self.object_bits(other, other_pose))
+
+    def blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+        corridor = self._corridor_of(self._approach(robot_pose, shape, pose), robot_pose, shape, pose)
+        if corridor is None:
+            return [False] * len(other_poses)
+        return [bool(corridor & self.object_bits(other, p)) for p in other_poses]
 
     def push_clear(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2],
                    others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:

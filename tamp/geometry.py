@@ -410,11 +410,27 @@ def convex_polygon_distance(pa, pb) -> float:
     pb = [(float(x), float(y)) for x, y in pb]
     if _polygons_intersect(pa, pb):
         return 0.0
+    return math.sqrt(min(_vertices_to_edges_sq(pa, pb), _vertices_to_edges_sq(pb, pa)))
+
+
+def _vertices_to_edges_sq(points: list[tuple[float, float]], poly: list[tuple[float, float]]) -> float:
+    """The least squared distance from any of `points` to any edge of `poly`: the arithmetic of
+    `point_segment_distance`, with each edge's vector computed once (the hot loop of pushes)."""
+    n = len(poly)
+    edges = []
+    for i in range(n):
+        ax, ay = poly[i]
+        bx, by = poly[(i + 1) % n]
+        abx, aby = bx - ax, by - ay
+        edges.append((ax, ay, abx, aby, abx * abx + aby * aby))
     best = math.inf
-    for p in pa:
-        best = min(best, point_polygon_distance(p, pb))
-    for p in pb:
-        best = min(best, point_polygon_distance(p, pa))
+    for px, py in points:
+        for ax, ay, abx, aby, denom in edges:
+            t = 0.0 if denom == 0 else min(1.0, max(0.0, ((px - ax) * abx + (py - ay) * aby) / denom))
+            dx, dy = px - (ax + t * abx), py - (ay + t * aby)
+            d = dx * dx + dy * dy
+            if d < best:
+                best = d
     return best
 
 

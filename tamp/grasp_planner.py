@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Iterator
+from typing import Iterator, Sequence
 
 import numpy as np
 
@@ -287,8 +287,8 @@ class GraspSearch:
         blocked = [tuple(bool(self._footprint_bits(self.shapes[j], child.poses[j], 0.01) & c) for c in corridor_bits) for _, child in children]
         classes: dict[object, list] = {}
         base = self._access_without(children[0][1].poses, j)
-        for i, ac in enumerate(children):
-            classes.setdefault(self._access_moved(base, ac[1].poses, j), []).append(i)
+        for i, acs in enumerate(self._access_moved(base, children[0][1].poses, j, [child.poses[j] for _, child in children])):
+            classes.setdefault(acs, []).append(i)
         # Within a class only the members blocking the fewest corridors compete, by distance.
         contenders = []
         for members in classes.values():
@@ -328,22 +328,22 @@ class GraspSearch:
                     out[(r, k)] = self.reach.access(r, self.shapes[k], poses[k], others, self._none)
         return out
 
-    def _access_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int) -> tuple[int, ...]:
-        """The accessibility class (every object from every robot pose) once j stands at poses[j]:
-        the same as checking each against all the others, with only j's new pose checked."""
-        shapes, shape, pose = self.shapes, self.shapes[j], poses[j]
-        n, blocks = len(shapes), self.reach.blocks
-        acs = [0] * (self.n_poses * n)
-        # Every other object against j's new pose first, then j against all the others.
-        for r in range(self.n_poses):
-            for k in range(n):
-                if k != j:
-                    a = base[(r, k)]
-                    acs[r * n + k] = BLOCKED if a == MANIPULABLE and blocks(r, shapes[k], poses[k], shape, pose) else a
+    def _access_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, placed: Sequence[Pose2]) -> list[tuple[int, ...]]:
+        """The accessibility class (every object from every robot pose) once j stands at each of
+        `placed`: the same as checking each against all the others, with only j's new pose
+        checked, one batched question per robot pose and object."""
+        shapes, shape = self.shapes, self.shapes[j]
         others = self.objects(poses, j)
+        columns: list[list[int]] = []
         for r in range(self.n_poses):
-            acs[r * n + j] = self.reach.access(r, shape, pose, others, self._none)
-        return tuple(acs)
+            for k in range(len(shapes)):
+                if k == j:
+                    columns.append(self.reach.access_all(r, shape, placed, others, self._none))
+                elif base[(r, k)] == MANIPULABLE:
+                    columns.append([BLOCKED if b else MANIPULABLE for b in self.reach.blocks_all(r, shapes[k], poses[k], shape, placed)])
+                else:
+                    columns.append([base[(r, k)]] * len(placed))
+        return list(zip(*columns))
 
 
 def _mean(values: list) -> float:

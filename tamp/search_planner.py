@@ -245,21 +245,33 @@ class ObjectSearch:
         out["push_entries"] = self._entries_without(poses, j)
         return out
 
-    def _acs_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, revealed: int) -> tuple[int, ...]:
-        """ACS (4.6) after object j moved to poses[j], from the ACS without j (same as the full check)."""
-        acs = []
-        shapes, shape, pose = self.shapes, self.shapes[j], poses[j]
-        others, hidden, blocks = self.objects(poses, j), self.hidden_cells(revealed), self.reach.blocks
+    def _acs_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, placed: Sequence[Pose2], revealed: int) -> list[tuple[int, ...]]:
+        """ACS (4.6) after object j moved to each of `placed`, from the ACS without j (the same as
+        the full check): per robot pose and object, one batched question over all placements."""
+        shapes, shape = self.shapes, self.shapes[j]
+        others, hidden = self.objects(poses, j), self.hidden_cells(revealed)
+        columns: list[list[int]] = []
         for r in range(self.n_poses):
             for k in range(len(poses)):
                 if k == j:
-                    acs.append(self.reach.access(r, shape, pose, others, hidden))
+                    columns.append(self.reach.access_all(r, shape, placed, others, hidden))
+                elif base[(r, k)] == MANIPULABLE:
+                    columns.append([BLOCKED if b else MANIPULABLE for b in self.reach.blocks_all(r, shapes[k], poses[k], shape, placed)])
                 else:
-                    a = base[(r, k)]
-                    if a == MANIPULABLE and blocks(r, shapes[k], poses[k], shape, pose):
-                        a = BLOCKED
-                    acs.append(a)
-        return tuple(acs) + self._push_entries(poses, j, base["push_entries"])
+                    columns.append([base[(r, k)]] * len(placed))
+        columns += self._push_columns(poses, j, placed, base["push_entries"])
+        return list(zip(*columns)) if columns else [() for _ in placed]
+
+    def _push_columns(self, poses: tuple[Pose2, ...], j: int, placed: Sequence[Pose2], base: dict) -> list[list[bool]]:
+        """`_push_entries` after j moved to each of `placed`, one list over the placements per entry."""
+        out = []
+        for r, k, d in self._entry_keys():
+            if k != j:
+                clear = base[(r, k, d)]
+                out.append([not b for b in self.reach.push_blocks_all(r, self.shapes[k], poses[k], d, self.shapes[j], placed)] if clear else [False] * len(placed))
+            else:
+                out.append([self._entry_clear(r, k, d, _replace(poses, j, p)) for p in placed])
+        return out
 
     def actions(self, node: Node) -> list[tuple[Action, Node]]:
         """Every action the search considers at `node`, with the node it leads to."""
@@ -286,14 +298,9 @@ class ObjectSearch:
         blocked = mask_bits(hidden)
         for s, p in others:
             blocked |= self._footprint_bits(s, p)
-        out = []
-        for pose, cells in self._placement_sites(robot_pose, shape, rel_yaw_deg):
-            if cells & blocked:
-                continue
-            if self.reach.access(robot_pose, shape, pose, others, hidden) != MANIPULABLE:
-                continue
-            out.append(pose)
-        return out
+        free = [pose for pose, cells in self._placement_sites(robot_pose, shape, rel_yaw_deg) if not cells & blocked]
+        access = self.reach.access_all(robot_pose, shape, free, others, hidden)
+        return [pose for pose, a in zip(free, access) if a == MANIPULABLE]
 
     def _placement_sites(self, robot_pose: int, shape: Shape, rel_yaw_deg: float) -> list[tuple[Pose2, int]]:
         """Grid placements in reach and inside the shelf, each with the floor cells within the
@@ -377,8 +384,12 @@ class ObjectSearch:
         for pose in self.placements(node.robot_pose, self.shapes, node.poses, j, rel, self.hidden_cells(held_bits)):
             poses = _replace(node.poses, j, pose)
             children.append((GraspPlace(j, pose), Node(node.robot_pose, poses, held_bits)))
-        base = self._acs_without(node.poses, j, held_bits)
-        return self._sample(children, j, lambda child: ((), self._acs_moved(base, child.poses, j, held_bits)))
+
+        def classes() -> list:
+            base = self._acs_without(node.poses, j, held_bits)
+            return [((), acs) for acs in self._acs_moved(base, node.poses, j, [child.poses[j] for _, child in children], held_bits)]
+
+        return self._sample(children, j, classes)
 
     def pushes(self, robot_pose: int, shapes: Sequence[Shape], poses: Sequence[Pose2], j: int, hidden: np.ndarray) -> list[PushAside]:
         """Feasible push-asides of object j (3.4.3): inside the shelf all along the arc, and clear."""
@@ -403,28 +414,33 @@ class ObjectSearch:
         for push in self.pushes(node.robot_pose, self.shapes, node.poses, j, self.hidden_cells(node.revealed)):
             poses = _replace(node.poses, j, push.to)
             children.append((push, Node(node.robot_pose, poses, node.revealed | self.reveal_bits(node.robot_pose, poses))))
-        base = self._acs_without(node.poses, j, node.revealed)
-        return self._sample(children, j, lambda child: (child.revealed, self._acs_moved(base, child.poses, j, child.revealed)))
 
-    def _sample(self, children: list[tuple[Action, Node]], j: int, key) -> list[tuple[Action, Node]]:
+        def classes() -> list:
+            base = self._acs_without(node.poses, j, node.revealed)
+            return [(child.revealed, self._acs_moved(base, node.poses, j, [child.poses[j]], child.revealed)[0]) for _, child in children]
+
+        return self._sample(children, j, classes)
+
+    def _sample(self, children: list[tuple[Action, Node]], j: int, classes_of) -> list[tuple[Action, Node]]:
         """One representative per class: the placement hiding the fewest remaining poses (4.2.7).
 
-        `key(child)` is the class, a pair (extra, ACS): extra is () for grasp-and-place and the
-        reveal state for pushes (4.2.7).
+        `classes_of()` gives each child's class, a pair (extra, ACS): extra is () for
+        grasp-and-place and the reveal state for pushes (4.2.7).
         Beyond the thesis (its Figure 5.2 failures), when every representative leaves some object
         inaccessible from every pose, the child that leaves the fewest such objects is kept too.
         """
         if not self.options.sampling or len(children) <= 1:
             return children
-        keys = [key(child) for _, child in children]
+        keys = classes_of()
         classes: dict[object, list[int]] = {}
         for i, k in enumerate(keys):
             classes.setdefault(k, []).append(i)
         occlusion: dict[int, int] = {}
+        views = self.views_without(children[0][1].poses, j)
 
         def occ(i: int) -> int:
             if i not in occlusion:
-                occlusion[i] = self.occlusion(children[i][1], j)
+                occlusion[i] = self.occlusion(children[i][1], j, views)
             return occlusion[i]
 
         def order(i: int) -> tuple:
@@ -457,23 +473,27 @@ class ObjectSearch:
                 kept.append(min(freeing, key=lambda i: (stuck(i), order(i))))
         return [children[i] for i in kept]
 
-    def occlusion(self, child: Node, j: int) -> int:
-        """How many remaining HT poses object j hides at its new pose, summed over robot poses."""
+    def occlusion(self, child: Node, j: int, views: Sequence[tuple[int, int]] | None = None) -> int:
+        """How many remaining HT poses object j hides at its new pose, summed over robot poses.
+
+        `views` (`views_without(child.poses, j)`) is shared by all of j's placements: only j's
+        own mask changes between them."""
         remaining = self.all_bits & ~child.revealed
         if not remaining:
             return 0
         total = 0
-        present = child.poses[:j] + (None,) + child.poses[j + 1 :]
-        for r in range(self.n_poses):
-            without = self.reveal_bits(r, child.poses, skip=j)
+        for r, (without, visible) in enumerate(views or self.views_without(child.poses, j)):
             key = (r, child.poses)
             with_obj = self._reveal_cache.get(key)
             if with_obj is None:
-                # The view without j is shared by all of j's placements: only j's own mask changes.
-                visible = self._visible(r, present) & ~self.reveal.blocked(r, self.shapes[j], child.poses[j])
-                with_obj = self._reveal_cache.put(key, self.reveal.revealed(visible))
+                with_obj = self._reveal_cache.put(key, self.reveal.revealed(visible & ~self.reveal.blocked(r, self.shapes[j], child.poses[j])))
             total += (without & ~with_obj & remaining).bit_count()
         return total
+
+    def views_without(self, poses: tuple[Pose2, ...], j: int) -> list[tuple[int, int]]:
+        """Per robot pose, the HT poses revealed and the band voxels seen with object j out of the shelf."""
+        present = poses[:j] + (None,) + poses[j + 1 :]
+        return [(self.reveal_bits(r, poses, skip=j), self._visible(r, present)) for r in range(self.n_poses)]
 
     # -- heuristic ---------------------------------------------------------------------------
 

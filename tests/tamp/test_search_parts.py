@@ -39,9 +39,13 @@ def test_acs_from_the_parent_equals_the_full_check(scene_paths, name):
             if rel is None:
                 continue
             base = search._acs_without(node.poses, j, node.revealed)
-            for pose in search.placements(r, search.shapes, node.poses, j, rel, search.hidden_cells(node.revealed))[:40]:
+            placed = search.placements(r, search.shapes, node.poses, j, rel, search.hidden_cells(node.revealed))[:40]
+            # All placements in one batched question, each against the full check of its own.
+            batched = search._acs_moved(base, node.poses, j, placed, node.revealed)
+            assert len(batched) == len(placed)
+            for pose, acs in zip(placed, batched):
                 poses = node.poses[:j] + (pose,) + node.poses[j + 1 :]
-                assert search._acs_moved(base, poses, j, node.revealed) == search.accessibility_state(poses, node.revealed)
+                assert acs == search.accessibility_state(poses, node.revealed)
                 checked += 1
     assert checked > 20
 
