@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 SCENE ?= configs/scenes/g.yaml
 
-.PHONY: demo test test-fast bench clean system-deps
+.PHONY: demo test test-fast bench clean system-deps bytecode
 
 # open3d's wheel links against libusb-1.0; Debian does not always ship it.
 system-deps:
@@ -23,17 +23,23 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q -e '.[test]'
 	touch $(STAMP)
 
-demo: $(STAMP) system-deps
+# The package is installed editable, so its modules are compiled here rather than by pip: the
+# `tamp` command then starts without compiling them (PYTHONDONTWRITEBYTECODE stops Python from
+# caching them itself). Up-to-date files are skipped; a changed source is recompiled.
+bytecode: $(STAMP)
+	$(BIN)/python -m compileall -q tamp motion bridge >/dev/null
+
+demo: $(STAMP) system-deps bytecode
 	$(BIN)/tamp simulate configs/scenes/a.yaml
 
 # Two workers, one per core; a module's tests stay on one worker (they share its fixtures).
-test: $(STAMP) system-deps
+test: $(STAMP) system-deps bytecode
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
-test-fast: $(STAMP) system-deps
+test-fast: $(STAMP) system-deps bytecode
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not slow"
 
-bench: $(STAMP) system-deps
+bench: $(STAMP) system-deps bytecode
 	$(BIN)/python benchmarks/visibility.py
 	$(BIN)/python benchmarks/planner.py 60
 	$(BIN)/python benchmarks/node_cost.py --trials 10 --budget 300 --profile
