@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 SCENE ?= configs/scenes/g.yaml
 
-.PHONY: demo test test-fast bench clean system-deps bytecode
+.PHONY: demo test test-fast lint bench clean system-deps bytecode
 
 # open3d's wheel links against libusb-1.0; Debian does not always ship it.
 system-deps:
@@ -32,8 +32,14 @@ bytecode: $(STAMP)
 demo: $(STAMP) system-deps bytecode
 	$(BIN)/tamp simulate configs/scenes/a.yaml
 
+# Formatting and lint rules are in pyproject.toml ([tool.ruff]; ruff pinned, since its format
+# changes between releases); `.venv/bin/ruff format .` fixes the first.
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
 # Two workers, one per core; a module's tests stay on one worker (they share its fixtures).
-test: $(STAMP) system-deps bytecode
+test: $(STAMP) system-deps bytecode lint
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 test-fast: $(STAMP) system-deps bytecode

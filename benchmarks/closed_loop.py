@@ -38,12 +38,35 @@ KEYS = Keys()
 
 
 def _start_driver(scene_path: Path, port: int, speed: float, seed: int, physics: str = "kinematic") -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--listen", str(port), "--speed", str(speed), "--seed", str(seed),
-                             "--physics", physics], stderr=subprocess.DEVNULL)
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "sim-driver",
+            str(scene_path),
+            "--listen",
+            str(port),
+            "--speed",
+            str(speed),
+            "--seed",
+            str(seed),
+            "--physics",
+            physics,
+        ],
+        stderr=subprocess.DEVNULL,
+    )
 
 
-def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int = 30, record_dir: Path | None = None,
-              physics: str = "kinematic") -> dict:
+def run_trial(
+    scene,
+    trial: int,
+    tmp: Path,
+    time_limit_s: float,
+    max_steps: int = 30,
+    record_dir: Path | None = None,
+    physics: str = "kinematic",
+) -> dict:
     """One draw, closed loop; with `physics="mujoco"` a run succeeds only when MuJoCo's fingers
     hold the target off the floor at the end, nothing toppled and nothing collided."""
     placed = redraw_until(scene, trial, 0, graspable_when_cleared)
@@ -57,8 +80,14 @@ def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int 
     recording = RunRecording(record_dir / f"{scene.name}-{trial}.mcap") if record_dir is not None else None
     try:
         with zenoh.open(loopback(connect_port=port)) as session:
-            rt = Runtime(session, KEYS, placed, RuntimeOptions(seed=trial, time_limit_s=time_limit_s, max_steps=max_steps), clock=sim_clock(session, KEYS),
-                         recording=recording)
+            rt = Runtime(
+                session,
+                KEYS,
+                placed,
+                RuntimeOptions(seed=trial, time_limit_s=time_limit_s, max_steps=max_steps),
+                clock=sim_clock(session, KEYS),
+                recording=recording,
+            )
             r = rt.run()
             truth = _truth(session)
     finally:
@@ -73,11 +102,26 @@ def run_trial(scene, trial: int, tmp: Path, time_limit_s: float, max_steps: int 
     held = truth is not None and truth.get("held") == "target" and (truth.get("held_height_m") or 0.0) > 0.005
     clean = truth is not None and not truth.get("toppled") and not truth.get("collisions")
     success = r.success and (physics == "kinematic" or (held and clean))
-    reason = r.reason if not r.success or success else f"the runtime reports the target held; the truth: held {truth and truth.get('held')}, " \
+    reason = (
+        r.reason
+        if not r.success or success
+        else f"the runtime reports the target held; the truth: held {truth and truth.get('held')}, "
         f"toppled {truth and truth.get('toppled')}, collisions {truth and truth.get('collisions')}"
-    return {"scene": scene.name, "trial": trial, "physics": physics, "success": success, "reason": reason, "found_s": r.found_s,
-            "grasped_s": r.grasped_s, "expected_found_s": r.expected_found_s, "replans": r.replans, "wall_s": time.perf_counter() - start,
-            "collisions": truth.get("collisions", []) if truth else None, "toppled": truth.get("toppled", []) if truth else None}
+    )
+    return {
+        "scene": scene.name,
+        "trial": trial,
+        "physics": physics,
+        "success": success,
+        "reason": reason,
+        "found_s": r.found_s,
+        "grasped_s": r.grasped_s,
+        "expected_found_s": r.expected_found_s,
+        "replans": r.replans,
+        "wall_s": time.perf_counter() - start,
+        "collisions": truth.get("collisions", []) if truth else None,
+        "toppled": truth.get("toppled", []) if truth else None,
+    }
 
 
 def _truth(session) -> dict | None:
@@ -115,7 +159,9 @@ def cloud_stream(seconds: float = 10.0, rate_hz: float = 10.0) -> tuple[int, int
     rgb = np.zeros((480, 640, 3), dtype=np.uint8)
     received: list[int] = []
     with zenoh.open(loopback(listen_port=port)) as pub_s, zenoh.open(loopback(connect_port=port)) as sub_s:
-        sub = sub_s.declare_subscriber(KEYS.head_points, lambda smp: received.append(decode_cloud(bytes(smp.payload.to_bytes()))[0]))
+        sub = sub_s.declare_subscriber(
+            KEYS.head_points, lambda smp: received.append(decode_cloud(bytes(smp.payload.to_bytes()))[0])
+        )
         pub = pub_s.declare_publisher(KEYS.head_points)
         time.sleep(1.0)
         n = int(seconds * rate_hz)
@@ -131,13 +177,22 @@ def cloud_stream(seconds: float = 10.0, rate_hz: float = 10.0) -> tuple[int, int
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=10)
-    ap.add_argument("--first", type=int, default=0, help="the first draw: 10 runs draws 10-19, which no rule was tuned on")
-    ap.add_argument("--physics", choices=("kinematic", "mujoco"), default="kinematic", help="the simulated driver's world")
+    ap.add_argument(
+        "--first", type=int, default=0, help="the first draw: 10 runs draws 10-19, which no rule was tuned on"
+    )
+    ap.add_argument(
+        "--physics", choices=("kinematic", "mujoco"), default="kinematic", help="the simulated driver's world"
+    )
     ap.add_argument("--scenes", default="a,b,c,d,e,f,g,h,i")
     ap.add_argument("--time-limit", type=float, default=30.0, help="per planning call, s")
     ap.add_argument("--max-steps", type=int, default=20, help="actions per run before it gives up")
     ap.add_argument("--out", default=None)
-    ap.add_argument("--record", type=Path, default=None, help="keep each trial's MCAP recording in this folder (tamp replan reads them)")
+    ap.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        help="keep each trial's MCAP recording in this folder (tamp replan reads them)",
+    )
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as d:
@@ -150,22 +205,39 @@ def main() -> None:
     ok = [r for r in rows if r["success"]]
     p50, p99 = latency()
     sent, got, ordered = cloud_stream()
-    lines = ["| scene | grasped | found, robot s (median) | first plan expected, s (median) | held, robot s (median) | re-plans (median) |", "|---|---|---|---|---|---|"]
+    lines = [
+        "| scene | grasped | found, robot s (median) | first plan expected, s (median) | held, robot s (median) | "
+        "re-plans (median) |",
+        "|---|---|---|---|---|---|",
+    ]
     for name in args.scenes.split(","):
         rs = [r for r in rows if r["scene"] == name]
         good = [r for r in rs if r["success"]]
         med = lambda k: f"{np.median([r[k] for r in good if r[k] is not None]):.1f}" if good else "-"  # noqa: E731
-        lines.append(f"| {name} | {len(good)}/{len(rs)} | {med('found_s')} | {med('expected_found_s')} | {med('grasped_s')} | {med('replans')} |")
+        lines.append(
+            f"| {name} | {len(good)}/{len(rs)} | {med('found_s')} | {med('expected_found_s')} | {med('grasped_s')} | "
+            f"{med('replans')} |"
+        )
     lines.append(f"| all | {len(ok)}/{len(rows)} ({100 * len(ok) / max(1, len(rows)):.0f}%) | | | | |")
     walls = [r["wall_s"] for r in rows]
-    lines.append(f"\nWorld: {args.physics}; draws {args.first}-{args.first + args.trials - 1}; wall clock per run median {np.median(walls):.0f} s, "
-                 f"longest {max(walls):.0f} s. Objects toppled: {sum(len(r['toppled'] or []) for r in rows)}.")
+    lines.append(
+        f"\nWorld: {args.physics}; draws {args.first}-{args.first + args.trials - 1}; wall clock per run median "
+        f"{np.median(walls):.0f} s, "
+        f"longest {max(walls):.0f} s. Objects toppled: {sum(len(r['toppled'] or []) for r in rows)}."
+    )
     hits = [(r["scene"], r["trial"], c) for r in rows for c in (r["collisions"] or [])]
     unknown = sum(r["collisions"] is None for r in rows)
-    text = "\n".join(lines) + f"\n\nCommand round trip on loopback (stop, 200 queries): p50 {p50:.2f} ms, p99 {p99:.2f} ms.\n"
-    text += f"640x480 XYZRGB clouds (4.9 MB each) at 10 Hz for 10 s: {got}/{sent} received, {'in order' if ordered else 'OUT OF ORDER'}.\n"
-    text += (f"\nArm commands that collided in the simulator's true world (coal, no clearance; the hand on an object is manipulation): "
-             f"{len(hits)} in {len(rows)} runs" + (f" ({unknown} runs not reported)" if unknown else "") + ".\n")
+    text = (
+        "\n".join(lines)
+        + f"\n\nCommand round trip on loopback (stop, 200 queries): p50 {p50:.2f} ms, p99 {p99:.2f} ms.\n"
+    )
+    order = "in order" if ordered else "OUT OF ORDER"
+    text += f"640x480 XYZRGB clouds (4.9 MB each) at 10 Hz for 10 s: {got}/{sent} received, {order}.\n"
+    text += (
+        "\nArm commands that collided in the simulator's true world (coal, no clearance; the hand on an object is "
+        "manipulation): "
+        f"{len(hits)} in {len(rows)} runs" + (f" ({unknown} runs not reported)" if unknown else "") + ".\n"
+    )
     text += "".join(f"- {s} trial {t}: {c}\n" for s, t, c in hits)
     fails = [f"- {r['scene']} trial {r['trial']}: {r['reason']}" for r in rows if not r["success"]]
     if fails:

@@ -41,7 +41,10 @@ def main() -> None:
     t0 = time.perf_counter()
     hits = sum(world.check(q) for q in qs)
     dt = time.perf_counter() - t0
-    print(f"collision checks: {len(qs) / dt:,.0f} per second ({dt / len(qs) * 1e6:.1f} us each, {len(world.geom_model.collisionPairs)} pairs, {hits / len(qs):.0%} in collision)")
+    print(
+        f"collision checks: {len(qs) / dt:,.0f} per second ({dt / len(qs) * 1e6:.1f} us each, "
+        f"{len(world.geom_model.collisionPairs)} pairs, {hits / len(qs):.0%} in collision)"
+    )
 
     arm_times, straight = [], 0
     home = timer.home
@@ -54,7 +57,10 @@ def main() -> None:
         path = plan_joint_path(world.check, home, goal, timer.arm_limits, seed=k)
         arm_times.append(time.perf_counter() - t0)
         straight += path is not None and len(path) == 2
-    print(f"arm planning home -> pre-grasp: median {statistics.median(arm_times) * 1e3:.1f} ms over {len(arm_times)} queries ({straight} straight, the rest OMPL RRTConnect)")
+    print(
+        f"arm planning home -> pre-grasp: median {statistics.median(arm_times) * 1e3:.1f} ms over {len(arm_times)} "
+        f"queries ({straight} straight, the rest OMPL RRTConnect)"
+    )
     base_times = []
     poses = problem.robot_poses.poses
     for k in range(30):
@@ -65,7 +71,10 @@ def main() -> None:
     print(f"base planning between candidates: median {statistics.median(base_times) * 1e3:.2f} ms")
 
     print(f"\nplanner, proposed, time limit {limit:g} s: motion-planned times against the thesis's fixed times")
-    print(f"{'scene':6} {'ok':3} {'plan s':>7} {'E[T] s':>8} {'generated':>9} {'motion plans':>12} {'share':>6} | {'fixed: ok':9} {'plan s':>7} {'E[T] s':>8} same actions")
+    print(
+        f"{'scene':6} {'ok':3} {'plan s':>7} {'E[T] s':>8} {'generated':>9} {'motion plans':>12} {'share':>6} | "
+        f"{'fixed: ok':9} {'plan s':>7} {'E[T] s':>8} same actions"
+    )
     shares, times = [], []
     for path in sorted((ROOT / "configs/scenes").glob("*.yaml")):
         scene = load_scene(path)
@@ -80,8 +89,16 @@ def main() -> None:
         same = [(a.type, a.object) for a in m.actions] == [(a.type, a.object) for a in f.actions]
         em = f"{m.expected_time_s:8.1f}" if m.success else f"{'-':>8}"
         ef = f"{f.expected_time_s:8.1f}" if f.success else f"{'-':>8}"
-        print(f"{scene.name:6} {'yes' if m.success else 'no':3} {s['planning_time_s']:7.2f} {em} {s['nodes_generated']:9d} {s['motion_plans']:12d} {share:6.1%} | {'yes' if f.success else 'no':9} {f.stats['planning_time_s']:7.2f} {ef} {'yes' if same else 'no'}", flush=True)
-    print(f"median planning time with motion times {statistics.median(times):.2f} s; median share of generated edges motion-planned {statistics.median(shares):.1%}")
+        print(
+            f"{scene.name:6} {'yes' if m.success else 'no':3} {s['planning_time_s']:7.2f} {em} "
+            f"{s['nodes_generated']:9d} {s['motion_plans']:12d} {share:6.1%} | {'yes' if f.success else 'no':9} "
+            f"{f.stats['planning_time_s']:7.2f} {ef} {'yes' if same else 'no'}",
+            flush=True,
+        )
+    print(
+        f"median planning time with motion times {statistics.median(times):.2f} s; median share of generated edges "
+        f"motion-planned {statistics.median(shares):.1%}"
+    )
 
 
 if __name__ == "__main__":

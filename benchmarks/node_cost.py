@@ -45,8 +45,13 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=300, help="node budget of each search")
     ap.add_argument("--profile", action="store_true")
     args = ap.parse_args()
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    print(f"commit {commit}, trials {args.first}-{args.first + args.trials - 1}, budget {args.budget} expansions, fixed times")
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.strip()
+    print(
+        f"commit {commit}, trials {args.first}-{args.first + args.trials - 1}, budget {args.budget} expansions, fixed "
+        "times"
+    )
     print(f"{'scene':6} {'ms/generated':>12} {'median plan s':>13} {'median generated':>16}")
     for path in sorted((ROOT / "configs" / "scenes").glob("*.yaml")):
         base = load_scene(path)
@@ -57,9 +62,15 @@ def main() -> None:
             except Exception:  # a draw the placement rules refuse: not a planner's trial
                 continue
             s = plan_scene(scene, PlanOptions(time_limit_s=3600.0, max_expansions=args.budget)).stats
-            rows.append((1000.0 * s["planning_time_s"] / s["nodes_generated"], s["planning_time_s"], s["nodes_generated"]))
-        print(f"{base.name:6} {statistics.median(r[0] for r in rows):12.2f} {statistics.median(r[1] for r in rows):13.2f} "
-              f"{statistics.median(r[2] for r in rows):16.0f}", flush=True)
+            rows.append(
+                (1000.0 * s["planning_time_s"] / s["nodes_generated"], s["planning_time_s"], s["nodes_generated"])
+            )
+        print(
+            f"{base.name:6} {statistics.median(r[0] for r in rows):12.2f} "
+            f"{statistics.median(r[1] for r in rows):13.2f} "
+            f"{statistics.median(r[2] for r in rows):16.0f}",
+            flush=True,
+        )
     if args.profile:
         print("\nshare of the search's time (cProfile, cumulative, trial 0):")
         print(f"{'scene':6} " + " ".join(f"{k:>11}" for k in PARTS))

@@ -45,14 +45,32 @@ def main() -> None:
     for name in names:
         views = [render_view(name, k) for k in range(3)]
         for v in views:
-            model = target_model(v.scene.workspace, v.scene.target.shape, TARGET_RGB, camera_for(v.scene.robot.head_camera, v.scene.workspace, []), v.T_world_optical)
+            model = target_model(
+                v.scene.workspace,
+                v.scene.target.shape,
+                TARGET_RGB,
+                camera_for(v.scene.robot.head_camera, v.scene.workspace, []),
+                v.T_world_optical,
+            )
             t = time.perf_counter()
-            obs = observe(v.points, v.rgb, v.T_world_optical[:3, 3], WorkspacePrior.around(v.scene.workspace, 0.08), 0.01, model,
-                          v.scene.target.shape, np.random.default_rng(0))
+            obs = observe(
+                v.points,
+                v.rgb,
+                v.T_world_optical[:3, 3],
+                WorkspacePrior.around(v.scene.workspace, 0.08),
+                0.01,
+                model,
+                v.scene.target.shape,
+                np.random.default_rng(0),
+            )
             times.append(time.perf_counter() - t)
             scene = scene_from_observation(obs, v.scene)
-            ws_err.append(max(np.abs(np.subtract(scene.workspace.min_m, v.scene.workspace.min_m)).max(),
-                              np.abs(np.subtract(scene.workspace.max_m, v.scene.workspace.max_m)).max()))
+            ws_err.append(
+                max(
+                    np.abs(np.subtract(scene.workspace.min_m, v.scene.workspace.min_m)).max(),
+                    np.abs(np.subtract(scene.workspace.max_m, v.scene.workspace.max_m)).max(),
+                )
+            )
             for r in match_objects(v.scene, scene):
                 if r.true_id == "target" or r.position_m is None:
                     continue
@@ -70,7 +88,10 @@ def main() -> None:
                     continue
                 db = [DatabaseObject(oid, (c,)) for oid, c in objs[a]]
                 m = register([c for _, c in objs[b]], db)
-                ok = all((db[i].id if i is not None else None) == (oid if oid in [d.id for d in db] else None) for (oid, _), i in zip(objs[b], m))
+                ok = all(
+                    (db[i].id if i is not None else None) == (oid if oid in [d.id for d in db] else None)
+                    for (oid, _), i in zip(objs[b], m)
+                )
                 pairs_total += 1
                 pairs_right += int(ok)
         rng = np.random.default_rng(len(name))
@@ -103,7 +124,8 @@ def main() -> None:
         f"| workspace bounds error, mm | {mm(ws_err)} | < 10 |",
         f"| registration: right one-to-one mapping | {pairs_right}/{pairs_total} view pairs | >= 99% |",
         f"| target detected exactly when in view | {target_right}/{target_total} views | all |",
-        f"| relocalisation error, mm (odometry 5-10 cm, up to 10 deg off; {len(reloc_m)} trials) | {mm(reloc_m)} | < 10 |",
+        f"| relocalisation error, mm (odometry 5-10 cm, up to 10 deg off; {len(reloc_m)} trials) | {mm(reloc_m)} | < "
+        "10 |",
         f"| relocalisation error, deg | {np.median(reloc_deg):.2f} / {np.max(reloc_deg):.2f} | < 0.5 |",
         f"| relocalisation time, s | {np.median(reloc_s):.2f} / {np.max(reloc_s):.2f} | |",
         f"| perceive one 640x480 frame, s | {np.median(times):.3f} / {np.max(times):.3f} | < 0.5 |",

@@ -43,13 +43,34 @@ def main(scene_path: str, out: str) -> None:
     for nid, p, *_ in tree.nodes:
         if p >= 0 and p in pos:
             on = nid in path and p in path
-            ax.plot([pos[p][0], pos[nid][0]], [pos[p][1], pos[nid][1]], color="#d01f2a" if on else "#b0b0b0", lw=2.0 if on else 0.6, zorder=2 if on else 1)
-    for nid, p, label, g, h, revealed in tree.nodes:
+            ax.plot(
+                [pos[p][0], pos[nid][0]],
+                [pos[p][1], pos[nid][1]],
+                color="#d01f2a" if on else "#b0b0b0",
+                lw=2.0 if on else 0.6,
+                zorder=2 if on else 1,
+            )
+    for nid, _p, label, g, h, revealed in tree.nodes:
         frac = revealed / problem.hidden.n
-        ax.scatter(*pos[nid], s=40 if nid in path else 10, color=plt.cm.viridis(frac), zorder=3, edgecolors="#d01f2a" if nid in path else "none")
+        ax.scatter(
+            *pos[nid],
+            s=40 if nid in path else 10,
+            color=plt.cm.viridis(frac),
+            zorder=3,
+            edgecolors="#d01f2a" if nid in path else "none",
+        )
         if nid in path:
-            ax.annotate(f"{label}\ng {g:.0f} h {h:.0f} r {frac:.0%}", pos[nid], fontsize=7, xytext=(6, 0), textcoords="offset points")
-    ax.set_title(f"scene {scene.name}: {len(tree.nodes)} nodes (colour: revealed fraction), the plan in red; expected time {plan.expected_time_s:.0f} s")
+            ax.annotate(
+                f"{label}\ng {g:.0f} h {h:.0f} r {frac:.0%}",
+                pos[nid],
+                fontsize=7,
+                xytext=(6, 0),
+                textcoords="offset points",
+            )
+    ax.set_title(
+        f"scene {scene.name}: {len(tree.nodes)} nodes (colour: revealed fraction), the plan in red; expected time "
+        f"{plan.expected_time_s:.0f} s"
+    )
     ax.axis("off")
     fig.tight_layout()
     fig.savefig(out, dpi=110)

@@ -63,9 +63,14 @@ def main() -> None:
 
         warm_bits()
         t_bits = _median_time(warm_bits, 200) / n_poses
-        t_ht = _median_time(lambda: possible_target_poses(scene.workspace, scene.target.shape, problem.start_view.unknown, 5.0), 50)
+        t_ht = _median_time(
+            lambda: possible_target_poses(scene.workspace, scene.target.shape, problem.start_view.unknown, 5.0), 50
+        )
         rows.append((scene.name, ht.n, t_warm, t_bits, t_cold, t_ht))
-    print(f"{'scene':6} {'N_HT':>5} {'view+reveal (cached) ms':>24} {'bitset view+reveal ms':>22} {'view+reveal (cold) ms':>22} {'build HT ms':>12}")
+    print(
+        f"{'scene':6} {'N_HT':>5} {'view+reveal (cached) ms':>24} {'bitset view+reveal ms':>22} "
+        f"{'view+reveal (cold) ms':>22} {'build HT ms':>12}"
+    )
     for name, n, w, b, c, h in rows:
         print(f"{name:6} {n:5d} {w * 1e3:24.3f} {b * 1e3:22.3f} {c * 1e3:22.2f} {h * 1e3:12.3f}")
     med = lambda i: statistics.median(r[i] for r in rows) * 1e3  # noqa: E731

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import queue
 import threading
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import zenoh
 
@@ -18,27 +19,64 @@ from tamp.world import load_scene, scene_to_dict
 def remote_row(session: zenoh.Session, worker: str, spec: TrialSpec) -> dict[str, Any]:
     """One trial planned by one worker; the same row as a local `run_trial`."""
     base = load_scene(spec.scene_path)
-    row: dict[str, Any] = {"scene": base.name, "trial": spec.trial, "planner": spec.planner, "mode": spec.mode, "seed": spec.seed, "worker": worker}
+    row: dict[str, Any] = {
+        "scene": base.name,
+        "trial": spec.trial,
+        "planner": spec.planner,
+        "mode": spec.mode,
+        "seed": spec.seed,
+        "worker": worker,
+    }
     try:
         scene = trial_scene(base, spec.trial, spec.seed, spec.mode)
     except TampError as exc:
-        row.update(success=False, reason=f"placement: {exc}", planning_time_s=0.0, branching_factor=0.0, expected_time_s=None, grasp_time_s=None)
+        row.update(
+            success=False,
+            reason=f"placement: {exc}",
+            planning_time_s=0.0,
+            branching_factor=0.0,
+            expected_time_s=None,
+            grasp_time_s=None,
+        )
         return row
     data = scene_to_dict(scene)
     data["robot"] = str(scene.robot.source)
-    plan = remote_plan(session, data, {"planner": spec.planner, "times": "fixed", "time_limit_s": spec.time_limit_s, "max_actions": spec.max_actions, "seed": spec.seed,
-                        "max_expansions": spec.max_expansions},
-                       worker, spec.time_limit_s + 60.0)
+    plan = remote_plan(
+        session,
+        data,
+        {
+            "planner": spec.planner,
+            "times": "fixed",
+            "time_limit_s": spec.time_limit_s,
+            "max_actions": spec.max_actions,
+            "seed": spec.seed,
+            "max_expansions": spec.max_expansions,
+        },
+        worker,
+        spec.time_limit_s + 60.0,
+    )
     s = plan.get("stats", {})
-    row.update(success=plan["success"], reason=plan.get("reason"), expected_time_s=plan.get("search", {}).get("expected_time_s"),
-               actions=len(plan.get("search", {}).get("actions", [])), planning_time_s=s.get("planning_time_s", 0.0),
-               nodes_expanded=s.get("nodes_expanded"), nodes_generated=s.get("nodes_generated"), branching_factor=s.get("branching_factor", 0.0),
-               hidden_poses=s.get("hidden_poses"))
+    row.update(
+        success=plan["success"],
+        reason=plan.get("reason"),
+        expected_time_s=plan.get("search", {}).get("expected_time_s"),
+        actions=len(plan.get("search", {}).get("actions", [])),
+        planning_time_s=s.get("planning_time_s", 0.0),
+        nodes_expanded=s.get("nodes_expanded"),
+        nodes_generated=s.get("nodes_generated"),
+        branching_factor=s.get("branching_factor", 0.0),
+        hidden_poses=s.get("hidden_poses"),
+    )
     return row
 
 
-def run_remote(specs: list[TrialSpec], listen_port: int | None, connect_port: int | None, on_row: Callable[[], None],
-               wait_s: float = 10.0) -> list[dict[str, Any]]:
+def run_remote(
+    specs: list[TrialSpec],
+    listen_port: int | None,
+    connect_port: int | None,
+    on_row: Callable[[], None],
+    wait_s: float = 10.0,
+) -> list[dict[str, Any]]:
     """Every trial, one thread per worker pulling from a shared queue; rows in spec order."""
     import time
 

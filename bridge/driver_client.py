@@ -13,7 +13,7 @@ import logging
 import threading
 import time
 import uuid
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import zenoh
@@ -33,9 +33,14 @@ run's time forward (s)."""
 class DriverClient:
     """One runtime's view of one driver."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys, timeout_s: float = 30.0,
-                 on_stream: Callable[[str, bytes, int], None] | None = None,
-                 on_command: Callable[[str, dict, dict | None, str | None, float], None] | None = None) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: Keys,
+        timeout_s: float = 30.0,
+        on_stream: Callable[[str, bytes, int], None] | None = None,
+        on_command: Callable[[str, dict, dict | None, str | None, float], None] | None = None,
+    ) -> None:
         self.session, self.keys, self.timeout_s = session, keys, timeout_s
         self.on_stream = on_stream or (lambda key, payload, stamp_ns: None)
         """(key, CDR bytes, header stamp ns) of every stream message that decoded."""
@@ -52,10 +57,12 @@ class DriverClient:
         """The latest joint state: name -> position."""
         self.joint_states = 0
         """Joint states received so far."""
-        self._subs = [session.declare_subscriber(keys.head_points, self._on_cloud),
-                      session.declare_subscriber(keys.wrist_points, self._on_wrist),
-                      session.declare_subscriber(keys.odom, self._on_odom),
-                      session.declare_subscriber(keys.joint_states, self._on_joints)]
+        self._subs = [
+            session.declare_subscriber(keys.head_points, self._on_cloud),
+            session.declare_subscriber(keys.wrist_points, self._on_wrist),
+            session.declare_subscriber(keys.odom, self._on_odom),
+            session.declare_subscriber(keys.joint_states, self._on_joints),
+        ]
         self._driver_alive = threading.Event()
         self._presence = session.liveliness().declare_subscriber(keys.driver_token, self._on_driver, history=True)
 
@@ -119,7 +126,10 @@ class DriverClient:
     def _decode_odometry(self, payload: bytes) -> tuple[int, float, float, float]:
         msg = decode_odometry(payload)
         if self.robot_stamp_ns and msg[0] - self.robot_stamp_ns > MAX_CLOCK_STEP_S * 1e9:
-            raise MessageError(f"header.stamp: {(msg[0] - self.robot_stamp_ns) / 1e9:.3g} s past the robot's clock, over {MAX_CLOCK_STEP_S:g} s")
+            raise MessageError(
+                f"header.stamp: {(msg[0] - self.robot_stamp_ns) / 1e9:.3g} s past the robot's clock, over "
+                f"{MAX_CLOCK_STEP_S:g} s"
+            )
         return msg
 
     def _on_joints(self, sample: zenoh.Sample) -> None:
@@ -184,11 +194,11 @@ class DriverClient:
 
         A cloud published before the driver learnt of our subscription is lost (zenoh drops
         what no subscriber is matched to yet): the capture is asked again, a few times."""
-        for attempt in range(attempts):
+        for _ in range(attempts):
             reply = self.command(self.keys.head_capture, {}, timeout_s)
             stamp = reply["stamp_ns"]
             with self._cloud_cv:
-                if self._cloud_cv.wait_for(lambda: stamp in self._clouds, timeout_s / attempts):
+                if self._cloud_cv.wait_for(lambda: stamp in self._clouds, timeout_s / attempts):  # noqa: B023 - called here
                     return (stamp, *self._clouds[stamp])
             log.warning("the cloud of capture %s did not arrive; asking again", reply["id"])
         raise DriverError(f"{self.keys.head_points}: no cloud arrived for {attempts} captures in {timeout_s:.0f} s")

@@ -52,7 +52,9 @@ def _urdf_without_fingers(urdf_text: str) -> str:
     root = ET.fromstring(urdf_text)
     for el in list(root):
         child = el.find("child")
-        if (el.tag == "link" and el.get("name") in _FINGERS) or (el.tag == "joint" and child is not None and child.get("link") in _FINGERS):
+        if (el.tag == "link" and el.get("name") in _FINGERS) or (
+            el.tag == "joint" and child is not None and child.get("link") in _FINGERS
+        ):
             root.remove(el)
     return ET.tostring(root, encoding="unicode")
 
@@ -66,7 +68,9 @@ FINGER_KP, FINGER_KV = 2000.0, 50.0
 """Position gains of a finger (N / m, N s / m): it presses with FINGER_FORCE_N once 1 cm short of its target."""
 
 
-def _position_actuator(spec: mujoco.MjSpec, joint: str, kp: float, kv: float, force_limit: float, name: str | None = None) -> None:
+def _position_actuator(
+    spec: mujoco.MjSpec, joint: str, kp: float, kv: float, force_limit: float, name: str | None = None
+) -> None:
     a = spec.add_actuator(name=name or f"act_{joint}", target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
     a.set_to_position(kp=kp, kv=kv)
     a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -76,8 +80,14 @@ def _position_actuator(spec: mujoco.MjSpec, joint: str, kp: float, kv: float, fo
 class PhysicsWorld:
     """The true world in MuJoCo; every command method returns how long it took (s)."""
 
-    def __init__(self, scene: Scene, robot: RobotModel, rng: np.random.Generator, noise: ExecutionNoise = ExecutionNoise(),
-                 start: Pose2 = Pose2(0.0, 0.0, 0.0)) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        robot: RobotModel,
+        rng: np.random.Generator,
+        noise: ExecutionNoise = ExecutionNoise(),
+        start: Pose2 = Pose2(0.0, 0.0, 0.0),
+    ) -> None:
         if scene.target.pose is None:
             raise ValueError(f"{scene.source}: the simulator needs the target's true pose")
         self.scene, self.robot, self.rng, self.noise = scene, robot, rng, noise
@@ -102,7 +112,9 @@ class PhysicsWorld:
         self._object_body = {oid: self.model.body(f"object_{oid}").id for oid in self._shapes}
         self._body_object = {b: oid for oid, b in self._object_body.items()}
         self._hand_bodies = {self.model.body(n).id for n in _HAND}
-        self._arm_bodies = {self.model.body(n).id for n in ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_link", *_HAND)}
+        self._arm_bodies = {
+            self.model.body(n).id for n in ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_link", *_HAND)
+        }
         self._spread_max = scene.robot.gripper.spread_max_m
         home = np.radians(np.asarray(scene.robot.arm.home_deg, dtype=float))
         self.data.qpos[self._arm_qadr] = home
@@ -122,21 +134,34 @@ class PhysicsWorld:
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.impratio = 10.0
         spec.option.noslip_iterations = 3
-        spec.worldbody.add_geom(name="room_floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[5.0, 5.0, 0.1], friction=[FRICTION, 0.01, 0.001],
-                                contype=2, conaffinity=2)
+        spec.worldbody.add_geom(
+            name="room_floor",
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[5.0, 5.0, 0.1],
+            friction=[FRICTION, 0.01, 0.001],
+            contype=2,
+            conaffinity=2,
+        )
         # The base slides and turns on the room's floor through three joints held by stiff
         # position servos: a moving body with real velocities (a kinematic mocap body would
         # teleport the hand out of its friction grip). The robot does not touch the room floor
         # (contype 1), the objects do (contype 1 | 2).
         base = spec.body("base_link")
-        for name, kind, axis in (("base_x", mujoco.mjtJoint.mjJNT_SLIDE, [1, 0, 0]), ("base_y", mujoco.mjtJoint.mjJNT_SLIDE, [0, 1, 0]),
-                                 ("base_yaw", mujoco.mjtJoint.mjJNT_HINGE, [0, 0, 1])):
+        for name, kind, axis in (
+            ("base_x", mujoco.mjtJoint.mjJNT_SLIDE, [1, 0, 0]),
+            ("base_y", mujoco.mjtJoint.mjJNT_SLIDE, [0, 1, 0]),
+            ("base_yaw", mujoco.mjtJoint.mjJNT_HINGE, [0, 0, 1]),
+        ):
             base.add_joint(name=name, type=kind, axis=axis)
         _position_actuator(spec, "base_x", BASE_KP, BASE_KV, 1e4)
         _position_actuator(spec, "base_y", BASE_KP, BASE_KV, 1e4)
         _position_actuator(spec, "base_yaw", BASE_YAW_KP, BASE_YAW_KV, 1e4)
         urdf = ET.fromstring(self.robot.urdf_text)
-        effort = {j.get("name"): float(j.find("limit").get("effort")) for j in urdf.iter("joint") if j.find("limit") is not None}
+        effort = {
+            j.get("name"): float(j.find("limit").get("effort"))
+            for j in urdf.iter("joint")
+            if j.find("limit") is not None
+        }
         for name in ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_link", "gripper_link"):
             spec.body(name).gravcomp = 1.0
         for joint in self.scene.robot.arm.joints:
@@ -146,23 +171,50 @@ class PhysicsWorld:
         hand = spec.body("gripper_link")
         g = self.scene.robot.gripper
         for name, side in zip(_FINGERS, (1.0, -1.0)):
-            finger = hand.add_body(name=name, pos=[0.06, side * (g.spread_max_m / 2 + g.finger_thickness_m / 2), 0.0], gravcomp=1.0)
-            finger.add_joint(name=f"{name}_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, -side, 0.0],
-                             range=[0.0, g.spread_max_m / 2], damping=[5.0, 0.0, 0.0], armature=0.01)
-            finger.add_geom(name=f"{name}_pad", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[g.finger_length_m / 2, 0.0, 0.0],
-                            size=[g.finger_length_m / 2, g.finger_thickness_m / 2, 0.02], mass=0.05, friction=[FRICTION * 1.5, 0.01, 0.001])
+            finger = hand.add_body(
+                name=name, pos=[0.06, side * (g.spread_max_m / 2 + g.finger_thickness_m / 2), 0.0], gravcomp=1.0
+            )
+            finger.add_joint(
+                name=f"{name}_slide",
+                type=mujoco.mjtJoint.mjJNT_SLIDE,
+                axis=[0.0, -side, 0.0],
+                range=[0.0, g.spread_max_m / 2],
+                damping=[5.0, 0.0, 0.0],
+                armature=0.01,
+            )
+            finger.add_geom(
+                name=f"{name}_pad",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                pos=[g.finger_length_m / 2, 0.0, 0.0],
+                size=[g.finger_length_m / 2, g.finger_thickness_m / 2, 0.02],
+                mass=0.05,
+                friction=[FRICTION * 1.5, 0.01, 0.001],
+            )
             _position_actuator(spec, f"{name}_slide", FINGER_KP, FINGER_KV, FINGER_FORCE_N, name=f"act_{name}")
         for k, (size, centre) in enumerate(board_boxes(self.scene.workspace)):
-            spec.worldbody.add_geom(name=f"board_{k}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=centre.tolist(), size=(np.asarray(size) / 2).tolist(),
-                                    friction=[FRICTION, 0.01, 0.001])
+            spec.worldbody.add_geom(
+                name=f"board_{k}",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                pos=centre.tolist(),
+                size=(np.asarray(size) / 2).tolist(),
+                friction=[FRICTION, 0.01, 0.001],
+            )
         for oid, pose in poses.items():
             shape = self._shapes[oid]
-            body = spec.worldbody.add_body(name=f"object_{oid}", pos=[pose.x_m, pose.y_m, self._floor_z + shape.height_m / 2 + 1e-4],
-                                           quat=[math.cos(pose.yaw_rad / 2), 0.0, 0.0, math.sin(pose.yaw_rad / 2)])
+            body = spec.worldbody.add_body(
+                name=f"object_{oid}",
+                pos=[pose.x_m, pose.y_m, self._floor_z + shape.height_m / 2 + 1e-4],
+                quat=[math.cos(pose.yaw_rad / 2), 0.0, 0.0, math.sin(pose.yaw_rad / 2)],
+            )
             body.add_freejoint()
             density = DENSITY_KG_M3.get(type(shape), DEFAULT_DENSITY_KG_M3)
             friction = [FRICTION, 0.01, 0.001]
-            kw = {"density": density, "friction": friction, "contype": 3, "conaffinity": 3}  # the robot, the boards and the room floor
+            kw = {
+                "density": density,
+                "friction": friction,
+                "contype": 3,
+                "conaffinity": 3,
+            }  # the robot, the boards and the room floor
             if isinstance(shape, Cylinder):
                 body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[shape.radius_m, shape.height_m / 2, 0.0], **kw)
             elif isinstance(shape, Box):
@@ -192,13 +244,20 @@ class PhysicsWorld:
         for oid, b in self._object_body.items():
             x, y = self.data.xpos[b][:2]
             R = self.data.xmat[b].reshape(3, 3)
-            out[oid] = (self._shapes[oid], canonical_pose(float(x), float(y), math.degrees(math.atan2(R[1, 0], R[0, 0]))))
+            out[oid] = (
+                self._shapes[oid],
+                canonical_pose(float(x), float(y), math.degrees(math.atan2(R[1, 0], R[0, 0]))),
+            )
         return out
 
     @property
     def toppled(self) -> list[str]:
         """The objects lying over: their axis leans more than TOPPLED_DEG."""
-        return [oid for oid, b in self._object_body.items() if self.data.xmat[b].reshape(3, 3)[2, 2] < math.cos(math.radians(TOPPLED_DEG))]
+        return [
+            oid
+            for oid, b in self._object_body.items()
+            if self.data.xmat[b].reshape(3, 3)[2, 2] < math.cos(math.radians(TOPPLED_DEG))
+        ]
 
     def height_m(self, oid: str) -> float:
         """How far an object's bottom is above the floor, m (a lifted object's is above 0)."""
@@ -266,7 +325,12 @@ class PhysicsWorld:
             for k in (0, 1):
                 me, other, other_name = b[k], b[1 - k], names[1 - k]
                 arm = me in self._arm_bodies and other not in self._arm_bodies
-                held = self.held is not None and me == self._object_body[self.held] and other not in self._hand_bodies and other_name not in ("board_0", "room_floor")
+                held = (
+                    self.held is not None
+                    and me == self._object_body[self.held]
+                    and other not in self._hand_bodies
+                    and other_name not in ("board_0", "room_floor")
+                )
                 if not (arm or held):
                     continue
                 if arm and me in self._hand_bodies and other in self._body_object:
@@ -284,12 +348,22 @@ class PhysicsWorld:
     def goto(self, path: list[tuple[float, float, float]]) -> float:
         """Drive the base through the waypoints (world frame) at its speed limits; the end pose
         errs by the base noise, which odometry does not see."""
-        speed, turn_speed = self.scene.robot.base.max_linear_speed_m_s, math.radians(self.scene.robot.base.max_angular_speed_deg_s)
+        speed, turn_speed = (
+            self.scene.robot.base.max_linear_speed_m_s,
+            math.radians(self.scene.robot.base.max_angular_speed_deg_s),
+        )
         x, y, yaw = path[-1]
-        ex, ey, eyaw = self.base.x_m - self.odom.x_m, self.base.y_m - self.odom.y_m, self.base.yaw_deg - self.odom.yaw_deg
+        ex, ey, eyaw = (
+            self.base.x_m - self.odom.x_m,
+            self.base.y_m - self.odom.y_m,
+            self.base.yaw_deg - self.odom.yaw_deg,
+        )
         n = self.noise
-        goal = canonical_pose(x + ex + self.rng.normal(0, n.base_sigma_m), y + ey + self.rng.normal(0, n.base_sigma_m),
-                              math.degrees(yaw) + eyaw + self.rng.normal(0, n.base_sigma_deg))
+        goal = canonical_pose(
+            x + ex + self.rng.normal(0, n.base_sigma_m),
+            y + ey + self.rng.normal(0, n.base_sigma_m),
+            math.degrees(yaw) + eyaw + self.rng.normal(0, n.base_sigma_deg),
+        )
         a = self.base
         d = math.hypot(goal.x_m - a.x_m, goal.y_m - a.y_m)
         turn = math.radians(abs((goal.yaw_deg - a.yaw_deg + 180) % 360 - 180))
@@ -302,7 +376,11 @@ class PhysicsWorld:
 
         def each(t: float) -> None:
             s = (1.0 - math.cos(math.pi * min(1.0, t / duration))) / 2
-            self.data.ctrl[self._base_act] = [a.x_m + s * (goal.x_m - a.x_m), a.y_m + s * (goal.y_m - a.y_m), yaw0 + s * math.radians(dyaw)]
+            self.data.ctrl[self._base_act] = [
+                a.x_m + s * (goal.x_m - a.x_m),
+                a.y_m + s * (goal.y_m - a.y_m),
+                yaw0 + s * math.radians(dyaw),
+            ]
 
         hits: list[str] = []
         self._run(duration, hits, each)
@@ -359,10 +437,18 @@ class PhysicsWorld:
     # -- state (a driver restarting where the robot stands) ------------------------------------------
 
     def state(self) -> dict:
-        return {"physics": True, "qpos": self.data.qpos.tolist(), "qvel": self.data.qvel.tolist(), "ctrl": self.data.ctrl.tolist(),
-                "base": [self.base.x_m, self.base.y_m, self.base.yaw_deg], "odom": [self.odom.x_m, self.odom.y_m, self.odom.yaw_deg],
-                "held": self.held, "collisions": self.collisions, "rng": self.rng.bit_generator.state,
-                "objects": {oid: p.as_list() for oid, (_, p) in self.objects.items()}}
+        return {
+            "physics": True,
+            "qpos": self.data.qpos.tolist(),
+            "qvel": self.data.qvel.tolist(),
+            "ctrl": self.data.ctrl.tolist(),
+            "base": [self.base.x_m, self.base.y_m, self.base.yaw_deg],
+            "odom": [self.odom.x_m, self.odom.y_m, self.odom.yaw_deg],
+            "held": self.held,
+            "collisions": self.collisions,
+            "rng": self.rng.bit_generator.state,
+            "objects": {oid: p.as_list() for oid, (_, p) in self.objects.items()},
+        }
 
     def restore(self, state: dict) -> None:
         self.data.qpos[:] = state["qpos"]

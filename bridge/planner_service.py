@@ -43,21 +43,36 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
             return _view_request(data, worker_id)
         scene = scene_from_dict(data["scene"], "<tamp/plan request>")
         o = data.get("options", {})
-        options = PlanOptions(o.get("planner", "proposed"), o.get("times", "fixed"), float(o.get("time_limit_s", 60.0)), int(o.get("max_actions", 20)), int(o.get("seed", 0)),
-                              max_expansions=None if o.get("max_expansions") is None else int(o["max_expansions"]))
+        options = PlanOptions(
+            o.get("planner", "proposed"),
+            o.get("times", "fixed"),
+            float(o.get("time_limit_s", 60.0)),
+            int(o.get("max_actions", 20)),
+            int(o.get("seed", 0)),
+            max_expansions=None if o.get("max_expansions") is None else int(o["max_expansions"]),
+        )
         timer = None
         if options.times == "motion":
             from motion.timing import MotionTimes
             from tamp.problem import build_problem
 
-            timer = MotionTimes.from_spec(scene.robot, build_problem(scene).robot_poses.poses, scene.workspace, options.seed)
+            timer = MotionTimes.from_spec(
+                scene.robot, build_problem(scene).robot_poses.poses, scene.workspace, options.seed
+            )
         plan = plan_scene(scene, options, timer=timer)
         d = plan.to_dict()
         d["stats"]["worker"] = worker_id
         return json.dumps(d, indent=2)
     except (TampError, KeyError, TypeError, ValueError, RecursionError) as exc:
         log.warning("bad plan request: %s", exc)
-        return json.dumps({"format": PLAN_FORMAT, "success": False, "reason": f"bad request: {type(exc).__name__}: {exc}", "stats": {"worker": worker_id}})
+        return json.dumps(
+            {
+                "format": PLAN_FORMAT,
+                "success": False,
+                "reason": f"bad request: {type(exc).__name__}: {exc}",
+                "stats": {"worker": worker_id},
+            }
+        )
 
 
 def view_from_request(data: dict, source: str = "<tamp/plan request>") -> tuple:
@@ -72,7 +87,15 @@ def view_from_request(data: dict, source: str = "<tamp/plan request>") -> tuple:
     seen = unpack_bools(v["seen_empty"])
     ws = data["workspace"]
     workspace = Workspace(tuple(ws["min"]), tuple(ws["max"]), ws["voxel"])
-    return scene, poses, seen, bool(v["grasping"]), banned_from_json(v["banned"]), RuntimeOptions(**data["options"]), workspace
+    return (
+        scene,
+        poses,
+        seen,
+        bool(v["grasping"]),
+        banned_from_json(v["banned"]),
+        RuntimeOptions(**data["options"]),
+        workspace,
+    )
 
 
 def _view_request(data: dict, worker_id: str) -> str:
@@ -93,10 +116,18 @@ def view_request(scene, poses, seen: np.ndarray, grasping: bool, banned: set, op
     from bridge.runtime import banned_to_json
     from tamp.world import scene_to_dict
 
-    return {"scene": scene_to_dict(scene), "options": asdict(options),
-            "workspace": {"min": list(workspace.min_m), "max": list(workspace.max_m), "voxel": workspace.voxel_m},
-            "view": {"robot_poses": [[p.x_m, p.y_m, p.yaw_deg] for p in poses.poses], "start": poses.start, "seen_empty": pack_bools(seen),
-                     "grasping": grasping, "banned": banned_to_json(banned)}}
+    return {
+        "scene": scene_to_dict(scene),
+        "options": asdict(options),
+        "workspace": {"min": list(workspace.min_m), "max": list(workspace.max_m), "voxel": workspace.voxel_m},
+        "view": {
+            "robot_poses": [[p.x_m, p.y_m, p.yaw_deg] for p in poses.poses],
+            "start": poses.start,
+            "seen_empty": pack_bools(seen),
+            "grasping": grasping,
+            "banned": banned_to_json(banned),
+        },
+    }
 
 
 def plan_from_reply(reply: dict[str, Any], scene, grasping: bool):
@@ -107,7 +138,10 @@ def plan_from_reply(reply: dict[str, Any], scene, grasping: bool):
         raise TampError(f"planner worker {reply.get('stats', {}).get('worker', '?')}: {reply.get('reason')}")
     shapes = [o.shape for o in scene.objects] + [scene.target.shape]
     steps = tuple(step_from_dict(s, shapes) for s in reply.get("steps", []))
-    reply = {**reply, "stats": {k: v for k, v in reply["stats"].items() if k != "worker"}}  # the plan as a local one would be
+    reply = {
+        **reply,
+        "stats": {k: v for k, v in reply["stats"].items() if k != "worker"},
+    }  # the plan as a local one would be
     return Plan.from_dict(reply, steps=() if grasping else steps, grasp_steps=steps if grasping else ())
 
 
@@ -115,8 +149,12 @@ def step_to_dict(step) -> dict[str, Any]:
     from tamp.actions import action_to_dict
 
     robot_pose, action, objects, hidden = step
-    return {"robot_pose": robot_pose, "action": action_to_dict(action), "objects": [[p.x_m, p.y_m, p.yaw_deg] for _, p in objects],
-            "hidden": [[p.x_m, p.y_m, *box.size_m] for box, p in hidden]}
+    return {
+        "robot_pose": robot_pose,
+        "action": action_to_dict(action),
+        "objects": [[p.x_m, p.y_m, p.yaw_deg] for _, p in objects],
+        "hidden": [[p.x_m, p.y_m, *box.size_m] for box, p in hidden],
+    }
 
 
 def step_from_dict(d: dict[str, Any], shapes: list) -> tuple:
@@ -124,7 +162,12 @@ def step_from_dict(d: dict[str, Any], shapes: list) -> tuple:
     from tamp.geometry import Box, Pose2
 
     hidden = tuple((Box((dx, dy, h)), Pose2(x, y, 0.0)) for x, y, dx, dy, h in d.get("hidden", []))
-    return (d["robot_pose"], action_from_dict(d["action"]), tuple((shapes[k], Pose2(*p)) for k, p in enumerate(d["objects"])), hidden)
+    return (
+        d["robot_pose"],
+        action_from_dict(d["action"]),
+        tuple((shapes[k], Pose2(*p)) for k, p in enumerate(d["objects"])),
+        hidden,
+    )
 
 
 def pack_bools(a: np.ndarray) -> dict[str, Any]:
@@ -133,7 +176,9 @@ def pack_bools(a: np.ndarray) -> dict[str, Any]:
 
 def unpack_bools(d: dict[str, Any]) -> np.ndarray:
     n = int(np.prod(d["shape"]))
-    return np.unpackbits(np.frombuffer(base64.b64decode(d["bits"]), dtype=np.uint8))[:n].astype(bool).reshape(d["shape"])
+    return (
+        np.unpackbits(np.frombuffer(base64.b64decode(d["bits"]), dtype=np.uint8))[:n].astype(bool).reshape(d["shape"])
+    )
 
 
 class PlannerWorker:
@@ -143,7 +188,10 @@ class PlannerWorker:
         self.id = uuid.uuid4().hex[:8]
         self._lock = threading.Lock()
         self.served = 0
-        self._queryables = [session.declare_queryable(PLAN_KEY, self._serve), session.declare_queryable(f"{PLAN_KEY}/{self.id}", self._serve)]
+        self._queryables = [
+            session.declare_queryable(PLAN_KEY, self._serve),
+            session.declare_queryable(f"{PLAN_KEY}/{self.id}", self._serve),
+        ]
         self._token = session.liveliness().declare_token(f"{WORKER_TOKENS}/{self.id}")
 
     def _serve(self, query: zenoh.Query) -> None:
@@ -153,8 +201,14 @@ class PlannerWorker:
                 text = plan_request(payload, self.id)
             except Exception as exc:  # a fault of the planner itself: answered, and the worker serves on
                 log.exception("plan request failed")
-                text = json.dumps({"format": PLAN_FORMAT, "success": False, "reason": f"planner fault: {type(exc).__name__}: {exc}",
-                                   "stats": {"worker": self.id}})
+                text = json.dumps(
+                    {
+                        "format": PLAN_FORMAT,
+                        "success": False,
+                        "reason": f"planner fault: {type(exc).__name__}: {exc}",
+                        "stats": {"worker": self.id},
+                    }
+                )
             self.served += 1
         query.reply(query.key_expr, text.encode())
 
@@ -166,12 +220,22 @@ class PlannerWorker:
 
 def workers(session: zenoh.Session, timeout_s: float = 2.0) -> list[str]:
     """The ids of the workers alive now."""
-    ids = [str(r.ok.key_expr).rsplit("/", 1)[1] for r in session.liveliness().get(f"{WORKER_TOKENS}/*", timeout=timeout_s) if r.ok is not None]
+    ids = [
+        str(r.ok.key_expr).rsplit("/", 1)[1]
+        for r in session.liveliness().get(f"{WORKER_TOKENS}/*", timeout=timeout_s)
+        if r.ok is not None
+    ]
     return sorted(set(ids))
 
 
-def remote_plan(session: zenoh.Session, scene_data: dict[str, Any], options: dict[str, Any], worker: str | None = None, timeout_s: float = 600.0,
-                extra: dict[str, Any] | None = None) -> dict[str, Any]:
+def remote_plan(
+    session: zenoh.Session,
+    scene_data: dict[str, Any],
+    options: dict[str, Any],
+    worker: str | None = None,
+    timeout_s: float = 600.0,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """Ask a worker (any, or the named one) for a plan; TampError when none answers."""
     key = PLAN_KEY if worker is None else f"{PLAN_KEY}/{worker}"
     request = {"scene": scene_data, "options": options, **(extra or {})}

@@ -23,8 +23,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Footer, Message, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.typesys import Stores, get_typestore
@@ -60,6 +60,7 @@ class Topics:
 
 # -- writing ----------------------------------------------------------------------------------------
 
+
 class RunRecording:
     """One run's MCAP file. Thread-safe: stream callbacks and the runtime both write."""
 
@@ -84,7 +85,9 @@ class RunRecording:
     def ros(self, topic: str, msgtype: str, cdr: bytes, log_time_ns: int) -> None:
         """A ROS 2 message as received (CDR with its 4-byte encapsulation header)."""
         with self._lock:
-            cid = self._channel(topic, msgtype, "cdr", "ros2msg", _TS.generate_msgdef(msgtype, ros_version=2)[0].encode())
+            cid = self._channel(
+                topic, msgtype, "cdr", "ros2msg", _TS.generate_msgdef(msgtype, ros_version=2)[0].encode()
+            )
             self._add(cid, cdr, log_time_ns)
 
     def json(self, topic: str, schema: str, data: dict | str, log_time_ns: int) -> None:
@@ -111,13 +114,30 @@ class RunRecording:
         items = []
         for parent, child, T in transforms:
             q = _quaternion(T[:3, :3])
-            items.append(_T["geometry_msgs/msg/TransformStamped"](
-                header=_T["std_msgs/msg/Header"](stamp=_T["builtin_interfaces/msg/Time"](sec=int(stamp_ns // 10**9), nanosec=int(stamp_ns % 10**9)), frame_id=parent),
-                child_frame_id=child,
-                transform=_T["geometry_msgs/msg/Transform"](translation=_T["geometry_msgs/msg/Vector3"](x=float(T[0, 3]), y=float(T[1, 3]), z=float(T[2, 3])),
-                                                            rotation=_T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]))))
+            items.append(
+                _T["geometry_msgs/msg/TransformStamped"](
+                    header=_T["std_msgs/msg/Header"](
+                        stamp=_T["builtin_interfaces/msg/Time"](
+                            sec=int(stamp_ns // 10**9), nanosec=int(stamp_ns % 10**9)
+                        ),
+                        frame_id=parent,
+                    ),
+                    child_frame_id=child,
+                    transform=_T["geometry_msgs/msg/Transform"](
+                        translation=_T["geometry_msgs/msg/Vector3"](
+                            x=float(T[0, 3]), y=float(T[1, 3]), z=float(T[2, 3])
+                        ),
+                        rotation=_T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
+                    ),
+                )
+            )
         msg = _T["tf2_msgs/msg/TFMessage"](transforms=items)
-        self.ros(self.topics.tf_static if static else self.topics.tf, "tf2_msgs/msg/TFMessage", bytes(_TS.serialize_cdr(msg, "tf2_msgs/msg/TFMessage")), stamp_ns)
+        self.ros(
+            self.topics.tf_static if static else self.topics.tf,
+            "tf2_msgs/msg/TFMessage",
+            bytes(_TS.serialize_cdr(msg, "tf2_msgs/msg/TFMessage")),
+            stamp_ns,
+        )
 
     def close(self) -> None:
         with self._lock:
@@ -159,9 +179,11 @@ def matrix(translation, rotation_xyzw) -> np.ndarray:
     n = np.sqrt(x * x + y * y + z * z + w * w) or 1.0
     x, y, z, w = x / n, y / n, z / n, w / n
     T = np.eye(4)
-    T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    T[:3, :3] = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
     T[:3, 3] = translation
     return T
 
@@ -172,6 +194,7 @@ def planar(T: np.ndarray) -> Pose2:
 
 
 # -- reading ----------------------------------------------------------------------------------------
+
 
 @dataclass
 class LogMessage:
@@ -209,7 +232,11 @@ class RunLog:
                 try:
                     return decoder(msg.data)
                 except Exception as exc:  # the decoder raises assorted errors on garbled bytes
-                    raise LogError(self.path, f"{msg.topic} at {msg.log_time_ns / 1e9:.3f} s: malformed {msg.schema} ({type(exc).__name__}: {exc})") from None
+                    raise LogError(
+                        self.path,
+                        f"{msg.topic} at {msg.log_time_ns / 1e9:.3f} s: malformed {msg.schema} ({type(exc).__name__}: "
+                        f"{exc})",
+                    ) from None
         raise LogError(self.path, f"{msg.topic}: cannot decode {msg.encoding} messages of schema {msg.schema}")
 
     def summary(self) -> str:
@@ -237,7 +264,9 @@ def read_log(path: str | Path) -> RunLog:
             except Exception as exc:  # McapError, struct.error, or the decompressor on a chunk cut short
                 if n == 0:
                     raise LogError(path, f"is not a readable MCAP file ({type(exc).__name__}: {exc})") from None
-                out.truncated = f"the file ends inside a record after byte {f.tell()} ({type(exc).__name__}); read what came before"
+                out.truncated = (
+                    f"the file ends inside a record after byte {f.tell()} ({type(exc).__name__}); read what came before"
+                )
                 log.warning("%s: %s", path, out.truncated)
                 break
             n += 1
@@ -254,7 +283,8 @@ def read_log(path: str | Path) -> RunLog:
                 sc = schemas.get(ch.schema_id)
                 out._schemas.setdefault(ch.topic, sc)
                 out.messages.setdefault(ch.topic, []).append(
-                    LogMessage(ch.topic, rec.log_time, sc.name if sc else "", ch.message_encoding, bytes(rec.data)))
+                    LogMessage(ch.topic, rec.log_time, sc.name if sc else "", ch.message_encoding, bytes(rec.data))
+                )
     if not footer and out.truncated is None:
         out.truncated = "the file has no footer (its writer did not finish: killed?); read every complete chunk"
         log.warning("%s: %s", path, out.truncated)
@@ -281,6 +311,7 @@ def view_clouds(log: RunLog, views: list[dict]) -> list[LogMessage | None]:
 
 # -- decoded messages -------------------------------------------------------------------------------
 
+
 def stamp_ns(msg) -> int:
     """The header stamp of a decoded ROS 2 message."""
     return int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
@@ -299,19 +330,23 @@ def cloud_arrays(msg) -> tuple[np.ndarray, np.ndarray]:
     h, w, step = int(msg.height), int(msg.width), int(msg.point_step)
     raw = np.frombuffer(bytes(msg.data), dtype=np.uint8)
     if len(raw) < h * w * step:
-        raise ValueError(f"PointCloud2 data holds {len(raw)} bytes, {h} x {w} points of {step} bytes need {h * w * step}")
+        raise ValueError(
+            f"PointCloud2 data holds {len(raw)} bytes, {h} x {w} points of {step} bytes need {h * w * step}"
+        )
     rows = raw[: h * int(msg.row_step)].reshape(h, int(msg.row_step))[:, : w * step].reshape(h, w, step)
     order = ">" if msg.is_bigendian else "<"
 
     def column(f) -> np.ndarray:
         dt = np.dtype(order + _PF_DTYPES[int(f.datatype)])
-        return np.ascontiguousarray(rows[:, :, int(f.offset): int(f.offset) + dt.itemsize]).view(dt)[..., 0]
+        return np.ascontiguousarray(rows[:, :, int(f.offset) : int(f.offset) + dt.itemsize]).view(dt)[..., 0]
 
     points = np.stack([column(fields[n]).astype(np.float32) for n in "xyz"], axis=-1)
     rgb = np.zeros((h, w, 3), dtype=np.uint8)
     colour = fields.get("rgb") or fields.get("rgba")
     if colour is not None:
-        packed = np.ascontiguousarray(rows[:, :, int(colour.offset): int(colour.offset) + 4]).view(order + "u4")[..., 0]
+        packed = np.ascontiguousarray(rows[:, :, int(colour.offset) : int(colour.offset) + 4]).view(order + "u4")[
+            ..., 0
+        ]
         rgb = np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=-1).astype(np.uint8)
     return points, rgb
 

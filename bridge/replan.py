@@ -14,14 +14,25 @@ from __future__ import annotations
 
 import dataclasses
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import yaml
 
-from bridge.recording import LogMessage, RunLog, TfTree, Topics, cloud_arrays, matrix, planar, read_log, stamp_ns, view_clouds
+from bridge.recording import (
+    LogMessage,
+    RunLog,
+    TfTree,
+    Topics,
+    cloud_arrays,
+    matrix,
+    planar,
+    read_log,
+    stamp_ns,
+    view_clouds,
+)
 from bridge.runtime import RuntimeOptions, banned_from_json, plan_view
 from perception.render import T_world_optical
 from perception.tracker import WorldTracker
@@ -52,8 +63,15 @@ class Replanned:
         return None if self.recorded is None else self.plan.to_json(timing=False) == self.recorded
 
 
-def replan(path: str | Path, at_s: float | None = None, template: Scene | None = None, overrides: dict | None = None,
-           topics: Topics = Topics(), on_expand: Callable | None = None, plan_index: int | None = None) -> Replanned:
+def replan(
+    path: str | Path,
+    at_s: float | None = None,
+    template: Scene | None = None,
+    overrides: dict | None = None,
+    topics: Topics = Topics(),
+    on_expand: Callable | None = None,
+    plan_index: int | None = None,
+) -> Replanned:
     """Plan from the state a log shows at `at_s` (log time, s; default: our recordings' first
     plan, a bag's last cloud), or, on our recordings, as the runtime's planning call number
     `plan_index` (0-based). `overrides` replace recorded RuntimeOptions fields."""
@@ -66,12 +84,16 @@ def replan(path: str | Path, at_s: float | None = None, template: Scene | None =
     except (KeyError, IndexError, TypeError) as exc:
         # A recording whose messages decode but lack what tamp-run/1 puts in them (written by
         # something else, or edited): one line, not a traceback from deep inside.
-        raise LogError(log.path, f"a recorded message lacks a field of tamp-run/1 ({type(exc).__name__}: {exc})") from None
+        raise LogError(
+            log.path, f"a recorded message lacks a field of tamp-run/1 ({type(exc).__name__}: {exc})"
+        ) from None
 
 
 def _options(base: RuntimeOptions, overrides: dict) -> RuntimeOptions:
     known = {f.name for f in fields(RuntimeOptions)}
-    return RuntimeOptions(**{**{k: getattr(base, k) for k in known}, **{k: v for k, v in overrides.items() if v is not None}})
+    return RuntimeOptions(
+        **{**{k: getattr(base, k) for k in known}, **{k: v for k, v in overrides.items() if v is not None}}
+    )
 
 
 def _cloud(log: RunLog, msg: LogMessage):
@@ -98,8 +120,11 @@ def _recorded_template(log: RunLog, config: dict) -> tuple[Scene, tuple[str, ...
     if not urdf.is_file():
         urdf = CONFIG_DIR / "robots" / Path(robot["urdf"]).name
     if not urdf.is_file():
-        raise LogError(log.path, f"the run's robot file {path} is not as recorded and its URDF {robot['urdf']} is nowhere here; "
-                                 "give the scene with --scene")
+        raise LogError(
+            log.path,
+            f"the run's robot file {path} is not as recorded and its URDF {robot['urdf']} is nowhere here; "
+            "give the scene with --scene",
+        )
     robot["urdf"] = str(urdf.resolve())
     with tempfile.TemporaryDirectory() as tmp:
         robot_path = Path(tmp) / path.name
@@ -120,14 +145,19 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
         raise LogError(log.path, "the run made no plan (no /tamp/plan_request messages)")
     if plan_index is not None:
         if not 0 <= plan_index < len(requests):
-            raise LogError(log.path, f"the run made {len(requests)} plans (0 to {len(requests) - 1}); there is no plan {plan_index}")
+            raise LogError(
+                log.path,
+                f"the run made {len(requests)} plans (0 to {len(requests) - 1}); there is no plan {plan_index}",
+            )
         chosen = plan_index
     elif at_s is None:
         chosen = 0
     else:
         before = [i for i, (t, _) in enumerate(requests) if t <= at_s * 1e9]
         if not before:
-            raise LogError(log.path, f"no plan at or before {at_s:.3f} s (the first is at {requests[0][0] / 1e9:.3f} s)")
+            raise LogError(
+                log.path, f"no plan at or before {at_s:.3f} s (the first is at {requests[0][0] / 1e9:.3f} s)"
+            )
         chosen = before[-1]
     request = requests[chosen][1]
     views = [log.decode(m) for m in log.topic("/tamp/view")][: request["view"] + 1]
@@ -143,7 +173,10 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
         if v["view"] == 0:
             tracker.pose_index(base)  # the start, as the runtime places it
         if not 0 <= v["robot_pose"] < len(tracker.poses.poses):
-            raise LogError(log.path, f"view {v['view']}: candidate {v['robot_pose']} does not exist (there are {len(tracker.poses.poses)})")
+            raise LogError(
+                log.path,
+                f"view {v['view']}: candidate {v['robot_pose']} does not exist (there are {len(tracker.poses.poses)})",
+            )
         if v["view"] == request.get("seen_since_view", 0):
             tracker.forget()  # the run searched again from this view (what earlier views saw empty forgotten)
         if v["view"] >= request.get("seen_since_view", 0):
@@ -153,18 +186,31 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
     if request.get("target") is not None and scene.target.pose is None:
         # The runtime planned with the target where it was last seen (it is hidden now).
         scene = dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=Pose2(*request["target"])))
-    problem, plan = plan_view(scene, RobotPoses(tracker.poses.poses, request["robot_pose"]), tracker.seen, request["grasping"],
-                              banned_from_json(request["banned"]), options, tracker.workspace, on_expand)
+    problem, plan = plan_view(
+        scene,
+        RobotPoses(tracker.poses.poses, request["robot_pose"]),
+        tracker.seen,
+        request["grasping"],
+        banned_from_json(request["banned"]),
+        options,
+        tracker.workspace,
+        on_expand,
+    )
     recorded = plans[chosen] if chosen < len(plans) else None
     return Replanned(problem, plan, requests[chosen][0] / 1e9, len(views), recorded, notes)
 
 
 def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expand, notes) -> Replanned:
     if template is None:
-        raise LogError(log.path, "a ROS 2 bag says nothing of the robot, the shelf or the target: pass --scene SCENE.yaml")
+        raise LogError(
+            log.path, "a ROS 2 bag says nothing of the robot, the shelf or the target: pass --scene SCENE.yaml"
+        )
     clouds = log.topic(topics.cloud)
     if not clouds:
-        raise LogError(log.path, f"no point clouds on {topics.cloud} (the log has: {log.summary()}); name the topic with --cloud-topic")
+        raise LogError(
+            log.path,
+            f"no point clouds on {topics.cloud} (the log has: {log.summary()}); name the topic with --cloud-topic",
+        )
     if at_s is not None:
         clouds = [m for m in clouds if m.log_time_ns <= at_s * 1e9]
         if not clouds:
@@ -183,8 +229,11 @@ def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expan
         if T is not None:
             return T
         if not odom:
-            raise LogError(log.path, f"no base pose at {t_ns / 1e9:.3f} s: /tf has no {topics.world_frame} -> {topics.base_frame} "
-                           f"and there is no odometry on {topics.odom} (the log has: {log.summary()})")
+            raise LogError(
+                log.path,
+                f"no base pose at {t_ns / 1e9:.3f} s: /tf has no {topics.world_frame} -> {topics.base_frame} "
+                f"and there is no odometry on {topics.odom} (the log has: {log.summary()})",
+            )
         before = [d for s, d in odom if s <= t_ns] or [odom[0][1]]
         p, q = before[-1].pose.pose.position, before[-1].pose.pose.orientation
         return matrix((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
@@ -205,13 +254,24 @@ def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expan
         T_base_cloud = tf.lookup(topics.base_frame, frame, t) if tf else None
         if T_base_cloud is None:
             T_base_cloud = T_base_head
-            note = f"the cloud frame {frame!r} is not connected to {topics.base_frame} in /tf: taken as the head camera's optical frame"
+            note = (
+                f"the cloud frame {frame!r} is not connected to {topics.base_frame} in /tf: "
+                "taken as the head camera's optical frame"
+            )
             if note not in notes:
                 notes.append(note)
         T = T_world_base(base) @ T_base_cloud
         obs, scene, _, _ = tracker.perceive(points, rgb, T)
         current = tracker.pose_index(base)
         tracker.look(scene, base, points, T)
-    problem, plan = plan_view(scene, RobotPoses(tracker.poses.poses, current), tracker.seen, obs.target_pose is not None, set(), options,
-                              tracker.workspace, on_expand)
+    problem, plan = plan_view(
+        scene,
+        RobotPoses(tracker.poses.poses, current),
+        tracker.seen,
+        obs.target_pose is not None,
+        set(),
+        options,
+        tracker.workspace,
+        on_expand,
+    )
     return Replanned(problem, plan, clouds[-1].log_time_ns / 1e9, len(clouds), None, tuple(notes))

@@ -12,13 +12,13 @@ on any fault.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
 import time
-import dataclasses
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Callable
 
 import numpy as np
 import zenoh
@@ -165,7 +165,9 @@ REVISIT_TOLERANCE_M = 0.02
 
 
 def _close(world: tuple, other: tuple) -> bool:
-    return len(world) == len(other) and all(abs(a - b) <= REVISIT_TOLERANCE_M + 1e-9 for p, q in zip(world, other) for a, b in zip(p, q))
+    return len(world) == len(other) and all(
+        abs(a - b) <= REVISIT_TOLERANCE_M + 1e-9 for p, q in zip(world, other) for a, b in zip(p, q)
+    )
 
 
 def _key(action):
@@ -194,8 +196,16 @@ def _rounded(objects) -> tuple:
     return tuple((round(p.x_m, 2), round(p.y_m, 2)) for _, p in objects)
 
 
-def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool, banned: set, options: RuntimeOptions, workspace: Workspace,
-              on_expand: Callable | None = None) -> tuple[SearchProblem, Plan]:
+def plan_view(
+    scene: Scene,
+    poses: RobotPoses,
+    seen: np.ndarray,
+    grasping: bool,
+    banned: set,
+    options: RuntimeOptions,
+    workspace: Workspace,
+    on_expand: Callable | None = None,
+) -> tuple[SearchProblem, Plan]:
     """The runtime's planning call from one view: the search (or, with the target in view, the
     grasp planner alone) from candidate `poses.start`, without the space seen empty and the
     actions found infeasible. A pure function of its inputs: `tamp replan` calls it too.
@@ -204,7 +214,9 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
     and 8 in the closed-loop benchmark: the only objects left to move were "blocked")."""
     problem, plan = _plan_view(scene, poses, seen, grasping, banned, options, workspace, on_expand)
     if options.reach == "corridor" and not _actionable(plan, grasping):
-        problem, plan = _plan_view(scene, poses, seen, grasping, banned, dataclasses.replace(options, reach="coal"), workspace, on_expand)
+        problem, plan = _plan_view(
+            scene, poses, seen, grasping, banned, dataclasses.replace(options, reach="coal"), workspace, on_expand
+        )
         plan = dataclasses.replace(plan, stats={**plan.stats, "reach": "coal"})
     return problem, plan
 
@@ -212,12 +224,22 @@ def plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool,
 def _actionable(plan: Plan, grasping: bool) -> bool:
     """Whether the runtime has something to do with a plan: a complete one, or a partial path."""
     if grasping:
-        return plan.grasp is not None and (plan.grasp["success"] or bool(plan.grasp.get("best_partial") and plan.grasp_steps))
+        return plan.grasp is not None and (
+            plan.grasp["success"] or bool(plan.grasp.get("best_partial") and plan.grasp_steps)
+        )
     return plan.success or bool(plan.partial)
 
 
-def _plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool, banned: set, options: RuntimeOptions, workspace: Workspace,
-               on_expand: Callable | None) -> tuple[SearchProblem, Plan]:
+def _plan_view(
+    scene: Scene,
+    poses: RobotPoses,
+    seen: np.ndarray,
+    grasping: bool,
+    banned: set,
+    options: RuntimeOptions,
+    workspace: Workspace,
+    on_expand: Callable | None,
+) -> tuple[SearchProblem, Plan]:
     problem = build_problem(scene, poses, seen)
     if options.times == "motion":
         inner = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, options.plan_clearance_m)
@@ -225,7 +247,14 @@ def _plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool
         inner = fixed_times(scene.robot)
     timer = _Excluding(inner, banned)
     reach = CoalReach.from_spec(scene.robot, poses.poses, workspace) if options.reach == "coal" else None
-    po = PlanOptions(options.planner, options.times, options.time_limit_s, options.max_actions, options.seed, max_expansions=options.max_expansions)
+    po = PlanOptions(
+        options.planner,
+        options.times,
+        options.time_limit_s,
+        options.max_actions,
+        options.seed,
+        max_expansions=options.max_expansions,
+    )
     if grasping:
         if options.times == "fixed" and options.grasp_feasible:
             # Motion-checked first, in half the time; if that runs out, the geometric grasp plan
@@ -233,10 +262,18 @@ def _plan_view(scene: Scene, poses: RobotPoses, seen: np.ndarray, grasping: bool
             # that ends without a plan is the answer (the geometric one would only hold steps
             # the arm cannot make), once it is made without the planning margin too: what
             # clears by less than the margin is better than nothing (d trial 7 of the closed-loop benchmark).
-            half = dataclasses.replace(po, time_limit_s=po.time_limit_s / 2,
-                                       max_expansions=None if po.max_expansions is None else max(1, po.max_expansions // 2))
+            half = dataclasses.replace(
+                po,
+                time_limit_s=po.time_limit_s / 2,
+                max_expansions=None if po.max_expansions is None else max(1, po.max_expansions // 2),
+            )
             for extra_m in dict.fromkeys((options.plan_clearance_m, 0.0)):
-                feasible = _Excluding(FeasibleFixedTimes(inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, extra_m)), banned)
+                feasible = _Excluding(
+                    FeasibleFixedTimes(
+                        inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, extra_m)
+                    ),
+                    banned,
+                )
                 plan = plan_grasp(scene, half, timer=feasible, reach=reach, problem=problem)
                 if plan.grasp is None or plan.grasp["success"] or plan.grasp.get("limit") is not None:
                     break
@@ -254,6 +291,7 @@ def banned_to_json(banned: set) -> list:
 def banned_from_json(items: list) -> set:
     def tup(x):
         return tuple(tup(v) for v in x) if isinstance(x, list) else x
+
     return {tup(b) for b in items}
 
 
@@ -277,14 +315,24 @@ class _Look:
 class Runtime:
     """Find and grasp the target with one robot."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys, template: Scene, options: RuntimeOptions = RuntimeOptions(),
-                 clock: Callable[[], float] | None = None, on_event: Callable[[str], None] | None = None,
-                 recording: RunRecording | None = None) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: Keys,
+        template: Scene,
+        options: RuntimeOptions = RuntimeOptions(),
+        clock: Callable[[], float] | None = None,
+        on_event: Callable[[str], None] | None = None,
+        recording: RunRecording | None = None,
+    ) -> None:
         self.session, self.keys, self.template, self.options = session, keys, template, options
         self.recording = recording or NoRecording()
-        self._streams = {keys.odom: ("/odom", "nav_msgs/msg/Odometry"), keys.joint_states: ("/joint_states", "sensor_msgs/msg/JointState"),
-                         keys.head_points: ("/head/points", "sensor_msgs/msg/PointCloud2"),
-                         keys.wrist_points: ("/wrist/points", "sensor_msgs/msg/PointCloud2")}
+        self._streams = {
+            keys.odom: ("/odom", "nav_msgs/msg/Odometry"),
+            keys.joint_states: ("/joint_states", "sensor_msgs/msg/JointState"),
+            keys.head_points: ("/head/points", "sensor_msgs/msg/PointCloud2"),
+            keys.wrist_points: ("/wrist/points", "sensor_msgs/msg/PointCloud2"),
+        }
         self.client = DriverClient(session, keys, on_stream=self._on_stream, on_command=self._on_command)
         self.robot = template.robot
         self.clock = clock or (lambda: self.client.robot_time_s)
@@ -333,7 +381,9 @@ class Runtime:
                     self._status("fault", "driver lost")
                     lost_at = self.client.joint_states
                     if not self.client.wait_for_driver(self.options.driver_wait_s):
-                        raise DriverError(f"the driver was lost and did not come back within {self.options.driver_wait_s:.0f} s") from None
+                        raise DriverError(
+                            f"the driver was lost and did not come back within {self.options.driver_wait_s:.0f} s"
+                        ) from None
                     self._check_arm_home(lost_at)
                     self._event("driver back: resuming from a fresh observation")
         except TampError as exc:
@@ -360,7 +410,10 @@ class Runtime:
         home = dict(zip(self.robot.arm.joints, np.radians(self.robot.arm.home_deg)))
         off = max(abs(q.get(j, np.inf) - v) for j, v in home.items())
         if off > math.radians(2.0):
-            raise DriverError(f"the driver is back with the arm {math.degrees(off):.0f} deg from home: bring it home, then start again")
+            raise DriverError(
+                f"the driver is back with the arm {math.degrees(off):.0f} deg from home: bring it home, then start "
+                "again"
+            )
 
     def _run(self) -> None:
         opts = self.options
@@ -381,7 +434,10 @@ class Runtime:
         self.poses = self.tracker.poses
         self.timer = MotionTimes.from_spec(self.robot, self.poses.poses, self.workspace, opts.seed)
         self._look(look)
-        self._event(f"observed {len(look.scene.objects)} objects from pose {self.current}" + ("; the target is in view" if look.obs.target_pose else ""))
+        self._event(
+            f"observed {len(look.scene.objects)} objects from pose {self.current}"
+            + ("; the target is in view" if look.obs.target_pose else "")
+        )
         self._loop(look)
 
     def _loop(self, look: _Look) -> None:
@@ -393,7 +449,10 @@ class Runtime:
             grasping = scene.target.pose is not None
             if grasping and self.report.found_s is None:
                 self.report.found_s = self.clock()
-                self._event(f"target found at ({obs.target_pose.x_m:.3f}, {obs.target_pose.y_m:.3f}) after {self.report.found_s:.1f} s")
+                self._event(
+                    f"target found at ({obs.target_pose.x_m:.3f}, {obs.target_pose.y_m:.3f}) after "
+                    f"{self.report.found_s:.1f} s"
+                )
             if not queue or grasping != grasping_plan:
                 self._status("plan")
                 plan = self._plan(scene, grasping)
@@ -408,8 +467,11 @@ class Runtime:
                 if grasping and (plan.grasp is None or not plan.grasp["success"]):
                     if not _actionable(plan, grasping):
                         raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
-                    self._event(f"no grasp plan ({plan.grasp['reason']}); following the grasp search's path that clears most of "
-                                f"the target's way ({len(plan.grasp_steps)} actions), then planning again")
+                    self._event(
+                        f"no grasp plan ({plan.grasp['reason']}); following the grasp search's path that clears most "
+                        "of "
+                        f"the target's way ({len(plan.grasp_steps)} actions), then planning again"
+                    )
                 queue = list(plan.grasp_steps if grasping else plan.steps)
                 grasping_plan = grasping
                 if not queue and not grasping and self._restarts < SEARCH_RESTARTS:
@@ -421,8 +483,10 @@ class Runtime:
                     self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)
                     self._viewed = {(self.current, _rounded([(o.shape, o.pose) for o in look.scene.objects]))}
                     self._looked_since_arm = {self.current}
-                    self._event("every possible target pose is revealed but the target is not in view: "
-                                "forgetting what earlier views saw empty and searching again")
+                    self._event(
+                        "every possible target pose is revealed but the target is not in view: "
+                        "forgetting what earlier views saw empty and searching again"
+                    )
                     continue
                 if not queue:
                     raise NoPlanFound("the plan has no action left but the target is not in view")
@@ -442,7 +506,10 @@ class Runtime:
                 look = self._relocalise(previous, look)
             self._look(look)
             obs, scene = look.obs, self._with_known_target(look.scene)
-            log.info("observed %s", [(o.id, type(o.shape).__name__, round(o.pose.x_m, 3), round(o.pose.y_m, 3)) for o in scene.objects])
+            log.info(
+                "observed %s",
+                [(o.id, type(o.shape).__name__, round(o.pose.x_m, 3), round(o.pose.y_m, 3)) for o in scene.objects],
+            )
             if outcome is None and not isinstance(action, Move):
                 queue = []  # the action did not happen as planned: re-plan
             elif queue:
@@ -485,7 +552,9 @@ class Runtime:
     def _look(self, look: _Look) -> None:
         """A view enters the world model: its empty space is kept, and it is recorded."""
         # The candidate the robot drove to is where it stands (relocalisation moves it by millimetres).
-        self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)  # from where it stood: it may face away from its candidate
+        self.tracker.look(
+            look.scene, look.base, look.points_optical, look.T_world_camera
+        )  # from where it stood: it may face away from its candidate
         self._previous_points = look.points_world  # a resumed run relocalises against it
         self._viewed.add((self.current, _rounded([(o.shape, o.pose) for o in look.scene.objects])))
         self._looked_since_arm.add(self.current)
@@ -509,14 +578,27 @@ class Runtime:
         t0 = time.perf_counter()
         target = scene.target.pose
         banned = self._banned if grasping else self._banned | self._revisits(scene)
-        request = {"plan": self.report.plans, "view": self._views - 1, "seen_since_view": self._seen_since, "robot_pose": self.current, "grasping": grasping,
-                   "banned": banned_to_json(banned), "target": None if target is None else [target.x_m, target.y_m, target.yaw_deg]}
+        request = {
+            "plan": self.report.plans,
+            "view": self._views - 1,
+            "seen_since_view": self._seen_since,
+            "robot_pose": self.current,
+            "grasping": grasping,
+            "banned": banned_to_json(banned),
+            "target": None if target is None else [target.x_m, target.y_m, target.yaw_deg],
+        }
         self._record("/tamp/plan_request", "tamp.PlanRequest", request)  # first: a call that fails can be replayed
         poses = RobotPoses(self.poses.poses, self.current)
         where = ""
         if self.options.planner_via == "zenoh":
             req = view_request(scene, poses, self.tracker.seen, grasping, banned, self.options, self.workspace)
-            reply = remote_plan(self.session, req.pop("scene"), req.pop("options"), timeout_s=2 * self.options.time_limit_s + 30.0, extra=req)
+            reply = remote_plan(
+                self.session,
+                req.pop("scene"),
+                req.pop("options"),
+                timeout_s=2 * self.options.time_limit_s + 30.0,
+                extra=req,
+            )
             where = f" by worker {reply.get('stats', {}).get('worker', '?')}"
             plan = plan_from_reply(reply, scene, grasping)
         else:
@@ -526,13 +608,22 @@ class Runtime:
         self._record("/tamp/plan", "tamp.Plan", text)
         if plan.stats.get("reach") == "coal":
             where += " with coal's exact reach (the corridor's left nothing to do)"
-        self._event(f"planned{where} in {time.perf_counter() - t0:.2f} s: " + (", ".join(_describe(step[1]) for step in (plan.grasp_steps or plan.steps)) or "nothing to do")
-                    + (f" (expected time to find {plan.expected_time_s:.0f} s)" if plan.expected_time_s and not plan.grasp_steps else ""))
+        self._event(
+            f"planned{where} in {time.perf_counter() - t0:.2f} s: "
+            + (", ".join(_describe(step[1]) for step in (plan.grasp_steps or plan.steps)) or "nothing to do")
+            + (
+                f" (expected time to find {plan.expected_time_s:.0f} s)"
+                if plan.expected_time_s and not plan.grasp_steps
+                else ""
+            )
+        )
         if not plan.success and not grasping and plan.partial:
             # No plan reveals all of HT within the limits; the most revealing part of the search
             # still beats stopping: act, look, re-plan from what is then seen.
-            self._event(f"no complete plan ({plan.reason}); following the search's most revealing path "
-                        f"({len(plan.partial)} actions, {plan.partial_revealed:.0%} of the possible target poses)")
+            self._event(
+                f"no complete plan ({plan.reason}); following the search's most revealing path "
+                f"({len(plan.partial)} actions, {plan.partial_revealed:.0%} of the possible target poses)"
+            )
             return plan
         if not plan.success and not plan.grasp_steps:
             raise NoPlanFound(plan.reason or "no plan")
@@ -548,7 +639,10 @@ class Runtime:
             _, failed = self._timer_here().arm_plan(robot_pose, action, objects, hidden=hidden)
             if failed is not None:
                 self._ban(robot_pose, action, objects, failed)
-                self._event(f"{_describe(action)} (later in the plan): no collision-free arm motion in the predicted world; re-planning without it")
+                self._event(
+                    f"{_describe(action)} (later in the plan): no collision-free arm motion in the predicted world; "
+                    "re-planning without it"
+                )
                 return False
         return True
 
@@ -557,7 +651,9 @@ class Runtime:
         grasp-and-place (no placement of it from here). `failed` names the motion that has no
         plan ("grasp": the grasp itself), or is "closed" when the fingers closed on nothing."""
         if len(self._banned) >= MAX_BANNED:
-            raise NoPlanFound(f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before")
+            raise NoPlanFound(
+                f"{_describe(action)}: no collision-free arm motion, and {MAX_BANNED} others failed before"
+            )
         # Fingers that close on nothing: the object and the approach alone decide that, not what
         # stands around it (the target's grasp is not given up so: it is re-estimated as the
         # robot approaches it).
@@ -569,12 +665,19 @@ class Runtime:
             # The grasp holds, but wherever it is put the arm cannot make the rest (a long box
             # turned in the hand, g trials 2 and 9 in the closed-loop benchmark: 15 placements refused one by one):
             # after PLACEMENTS_BEFORE_GRASP_BAN of them, the grasp from here is given up.
-            same = {key for r, obj, seen, key in self._place_failures if r == robot_pose and obj == action.obj and _close(world, seen)}
+            same = {
+                key
+                for r, obj, seen, key in self._place_failures
+                if r == robot_pose and obj == action.obj and _close(world, seen)
+            }
             self._place_failures.append((robot_pose, action.obj, world, _key(action)))
             whole = len(same | {_key(action)}) >= PLACEMENTS_BEFORE_GRASP_BAN
             if whole:
-                self._event(f"object {action.obj + 1}: {PLACEMENTS_BEFORE_GRASP_BAN} placements of it from pose {robot_pose} have no arm motion; "
-                            "not grasping it from there while the shelf stands as it does")
+                self._event(
+                    f"object {action.obj + 1}: {PLACEMENTS_BEFORE_GRASP_BAN} placements of it from pose {robot_pose} "
+                    "have no arm motion; "
+                    "not grasping it from there while the shelf stands as it does"
+                )
         self._banned.add((robot_pose, ("grasp", action.obj) if whole else _key(action), world))
         alone = _alone(action, objects) if failed == "grasp" else None
         if alone is not None:
@@ -598,13 +701,19 @@ class Runtime:
         paths, failed = self._timer_here().arm_plan(robot_pose, action, objects, hidden=hidden)
         if paths is None:
             whole = self._ban(robot_pose, action, objects, failed)
-            self._event(f"{_describe(action)}: no collision-free arm motion in the perceived world"
-                        + (" (the grasp itself: no placement of it from here)" if whole else "") + "; re-planning without it")
+            self._event(
+                f"{_describe(action)}: no collision-free arm motion in the perceived world"
+                + (" (the grasp itself: no placement of it from here)" if whole else "")
+                + "; re-planning without it"
+            )
             return None
         g = self.robot.gripper
         # Open as far as the motion plan assumed (pre-shaped to the object), not wider: wider
         # fingers would sweep space the plan never checked.
-        open_w, closed_w = min(g.spread_max_m, self.timer.finger_gap_m(robot_pose, action, objects) or g.spread_max_m), 0.0
+        open_w, closed_w = (
+            min(g.spread_max_m, self.timer.finger_gap_m(robot_pose, action, objects) or g.spread_max_m),
+            0.0,
+        )
         if isinstance(action, PushAside):
             self._gripper(closed_w)
         elif not isinstance(action, Place):
@@ -657,7 +766,10 @@ class Runtime:
             self._event(f"relocalisation failed ({exc}); keeping odometry")
             return look
         if r.correction_m > self.options.max_correction_m or r.correction_deg > self.options.max_correction_deg:
-            self._event(f"relocalisation {r.correction_m * 1000:.0f} mm / {r.correction_deg:.1f} deg from odometry is implausible; keeping odometry")
+            self._event(
+                f"relocalisation {r.correction_m * 1000:.0f} mm / {r.correction_deg:.1f} deg from odometry is "
+                "implausible; keeping odometry"
+            )
             return look
         target = self.poses.poses[self.current]
         off_m = math.hypot(r.pose.x_m - target.x_m, r.pose.y_m - target.y_m)
@@ -668,8 +780,14 @@ class Runtime:
             return self._perceive(look.stamp_ns, look.points_optical, look.rgb_image)
         # Drive the difference out (in odometry's frame), then look again and place that view.
         odom = self.believed
-        goal = Pose2(target.x_m + odom.x_m - r.pose.x_m, target.y_m + odom.y_m - r.pose.y_m, target.yaw_deg + odom.yaw_deg - r.pose.yaw_deg)
-        self.client.command(self.keys.base_goto, {"path": [waypoint(goal.x_m, goal.y_m, goal.yaw_deg)], "timeout_s": 30.0})
+        goal = Pose2(
+            target.x_m + odom.x_m - r.pose.x_m,
+            target.y_m + odom.y_m - r.pose.y_m,
+            target.yaw_deg + odom.yaw_deg - r.pose.yaw_deg,
+        )
+        self.client.command(
+            self.keys.base_goto, {"path": [waypoint(goal.x_m, goal.y_m, goal.yaw_deg)], "timeout_s": 30.0}
+        )
         self.believed = goal
         # It stood at r.pose and drove the difference out: it stands at the candidate, up to this
         # motion's own error, which the next relocalisation measures (when that one fails, this is
@@ -682,7 +800,10 @@ class Runtime:
         """The motion layer for the base where it is (relocalised), not where its candidate is:
         millimetres and tenths of a degree at the base are centimetres at the gripper."""
         c = self.poses.poses[self.current]
-        if math.hypot(self.located.x_m - c.x_m, self.located.y_m - c.y_m) < 1e-4 and abs((self.located.yaw_deg - c.yaw_deg + 180) % 360 - 180) < 0.01:
+        if (
+            math.hypot(self.located.x_m - c.x_m, self.located.y_m - c.y_m) < 1e-4
+            and abs((self.located.yaw_deg - c.yaw_deg + 180) % 360 - 180) < 0.01
+        ):
             return self.timer
         key = (self.current, self.located)
         if self._here is None or self._here[0] != key:
@@ -703,7 +824,10 @@ class Runtime:
         path = plan_base_path(self.believed, target, self.workspace, self.timer.base_limits, self.options.seed)
         if path is None:
             raise NoPlanFound(f"no base path to {target}")
-        self.client.command(self.keys.base_goto, {"path": [waypoint(p.x_m, p.y_m, p.yaw_deg) for p in path[1:] or path], "timeout_s": 60.0})
+        self.client.command(
+            self.keys.base_goto,
+            {"path": [waypoint(p.x_m, p.y_m, p.yaw_deg) for p in path[1:] or path], "timeout_s": 60.0},
+        )
         self.believed = self.located = target
 
     def _arm(self, path: list[np.ndarray]) -> None:
@@ -711,7 +835,9 @@ class Runtime:
         for a, b in zip(path[:-1], path[1:]):
             t += segment_time_s(a, b, self.timer.arm_limits)
             points.append({"q": [float(v) for v in b], "t": t})
-        self.client.command(self.keys.arm_execute, {"joint_names": list(self.robot.arm.joints), "points": points, "timeout_s": t + 30.0})
+        self.client.command(
+            self.keys.arm_execute, {"joint_names": list(self.robot.arm.joints), "points": points, "timeout_s": t + 30.0}
+        )
 
     def _gripper(self, width_m: float) -> bool:
         return bool(self.client.command(self.keys.gripper, {"width_m": width_m, "effort": 1.0}).get("holding"))
@@ -780,15 +906,33 @@ class Runtime:
         self.recording.ros(topic, msgtype, payload, stamp_ns)
 
     def _on_command(self, key: str, request: dict, reply: dict | None, error: str | None, round_trip_s: float) -> None:
-        self._record("/tamp/commands", "tamp.Command", {"key": key, "request": request, "reply": reply, "error": error,
-                                                        "round_trip_ms": round(round_trip_s * 1000, 3)})
+        self._record(
+            "/tamp/commands",
+            "tamp.Command",
+            {
+                "key": key,
+                "request": request,
+                "reply": reply,
+                "error": error,
+                "round_trip_ms": round(round_trip_s * 1000, 3),
+            },
+        )
 
     def _record_config(self) -> None:
         scene = scene_to_dict(self.template)
         scene["robot"] = str(self.template.robot.source)
         robot_file = self.template.robot.source
-        self.recording.config({"options": asdict(self.options), "scene": scene, "robot": self.keys.robot,
-                               "robot_file": {"path": str(robot_file), "text": robot_file.read_text() if robot_file.is_file() else None}})
+        self.recording.config(
+            {
+                "options": asdict(self.options),
+                "scene": scene,
+                "robot": self.keys.robot,
+                "robot_file": {
+                    "path": str(robot_file),
+                    "text": robot_file.read_text() if robot_file.is_file() else None,
+                },
+            }
+        )
         T_base_optical = T_world_optical(self.robot.head_camera, Pose2(0.0, 0.0, 0.0))
         self.recording.tf(0, [(foxglove.BASE_FRAME, "head_camera_optical", T_base_optical)], static=True)
 
@@ -803,16 +947,37 @@ class Runtime:
 
     def _write_view(self, look: _Look) -> None:
         t = self._now_ns()
-        self.recording.json("/tamp/view", "tamp.View", {
-            "view": self._views - 1, "stamp_ns": look.stamp_ns, "base": [look.base.x_m, look.base.y_m, look.base.yaw_deg],
-            "robot_pose": self.current, "target_seen": look.obs.target_pose is not None}, t)
+        self.recording.json(
+            "/tamp/view",
+            "tamp.View",
+            {
+                "view": self._views - 1,
+                "stamp_ns": look.stamp_ns,
+                "base": [look.base.x_m, look.base.y_m, look.base.yaw_deg],
+                "robot_pose": self.current,
+                "target_seen": look.obs.target_pose is not None,
+            },
+            t,
+        )
         self.recording.json("/tamp/world", "tamp.Scene", scene_to_dict(look.scene), t)
         self.recording.tf(look.stamp_ns, [(foxglove.WORLD_FRAME, foxglove.BASE_FRAME, T_world_base(look.base))])
-        self.recording.json("/foxglove/tf", "foxglove.FrameTransform", foxglove.frame_transform(look.stamp_ns, look.base), look.stamp_ns)
+        self.recording.json(
+            "/foxglove/tf", "foxglove.FrameTransform", foxglove.frame_transform(look.stamp_ns, look.base), look.stamp_ns
+        )
         boards = [(np.asarray(lo), np.asarray(hi)) for lo, hi in self.workspace.boards()]
-        self.recording.json("/foxglove/scene", "foxglove.SceneUpdate", foxglove.scene_update(look.stamp_ns, look.scene, boards, look.obs.target_pose is not None), look.stamp_ns)
+        self.recording.json(
+            "/foxglove/scene",
+            "foxglove.SceneUpdate",
+            foxglove.scene_update(look.stamp_ns, look.scene, boards, look.obs.target_pose is not None),
+            look.stamp_ns,
+        )
         step = max(1, len(look.points_world) // 40000)
-        self.recording.json("/foxglove/points", "foxglove.PointCloud", foxglove.point_cloud(look.stamp_ns, look.points_world[::step], look.rgb[::step]), look.stamp_ns)
+        self.recording.json(
+            "/foxglove/points",
+            "foxglove.PointCloud",
+            foxglove.point_cloud(look.stamp_ns, look.points_world[::step], look.rgb[::step]),
+            look.stamp_ns,
+        )
 
 
 def _describe(action) -> str:
@@ -829,9 +994,11 @@ def _describe(action) -> str:
 
 def sim_clock(session: zenoh.Session, keys: Keys) -> Callable[[], float]:
     """Simulated time from the simulated driver's truth queryable (0 when it does not answer)."""
+
     def now() -> float:
         for reply in session.get(keys.sim_truth, timeout=2.0):
             if reply.ok is not None:
                 return float(json.loads(reply.ok.payload.to_bytes())["sim_time_s"])
         return 0.0
+
     return now

@@ -105,8 +105,9 @@ class _Command(BaseModel):
 
 
 class GotoRequest(_Command):
-    path: list[tuple[float, float, float]] = Field(min_length=1, max_length=MAX_PATH_POINTS,
-                                                   description="waypoints [x m, y m, yaw rad], world frame")
+    path: list[tuple[float, float, float]] = Field(
+        min_length=1, max_length=MAX_PATH_POINTS, description="waypoints [x m, y m, yaw rad], world frame"
+    )
     timeout_s: float = Field(60.0, gt=0, le=MAX_TIMEOUT_S)
 
 
@@ -174,6 +175,7 @@ def waypoint(x_m: float, y_m: float, yaw_deg: float) -> list[float]:
 def check_bounds(kind: str, req: _Command, bounds: CommandBounds, base_xy_m: tuple[float, float]) -> None:
     """MessageError naming the field and the rule when a well-formed command asks for what this
     robot cannot do (a goal out of reach, a joint past its limit, a width past the spread)."""
+
     def fail(field: str, rule: str) -> None:
         raise MessageError(f"{kind}: {field}: {rule}")
 
@@ -193,7 +195,10 @@ def check_bounds(kind: str, req: _Command, bounds: CommandBounds, base_xy_m: tup
                 fail(f"points.{i}.q", f"{len(point.q)} values for {len(bounds.joint_names)} joints")
             for j, (v, lo, hi) in enumerate(zip(point.q, bounds.joint_lower_rad, bounds.joint_upper_rad)):
                 if not lo - bounds.joint_tolerance_rad <= v <= hi + bounds.joint_tolerance_rad:
-                    fail(f"points.{i}.q.{j}", f"{v:.4g} rad is outside {bounds.joint_names[j]}'s limits [{lo:.4g}, {hi:.4g}]")
+                    fail(
+                        f"points.{i}.q.{j}",
+                        f"{v:.4g} rad is outside {bounds.joint_names[j]}'s limits [{lo:.4g}, {hi:.4g}]",
+                    )
             if point.t < prev_t:
                 fail(f"points.{i}.t", f"{point.t:.4g} s is before the previous point's {prev_t:.4g} s")
             prev_t = point.t
@@ -201,8 +206,9 @@ def check_bounds(kind: str, req: _Command, bounds: CommandBounds, base_xy_m: tup
         fail("width_m", f"{req.width_m:.4g} m is over the gripper's {bounds.gripper_max_m:g} m spread")
 
 
-def parse_request(kind: str, payload: bytes, bounds: CommandBounds | None = None,
-                  base_xy_m: tuple[float, float] = (0.0, 0.0)) -> _Command:
+def parse_request(
+    kind: str, payload: bytes, bounds: CommandBounds | None = None, base_xy_m: tuple[float, float] = (0.0, 0.0)
+) -> _Command:
     """A validated command, or MessageError (oversized, not JSON, missing, ill-typed or not
     finite fields; with `bounds`, beyond what the robot standing at `base_xy_m` can do)."""
     if len(payload) > MAX_COMMAND_BYTES:
@@ -234,8 +240,12 @@ def dumps(data: dict[str, Any]) -> bytes:
 
 # -- streams (CDR) ----------------------------------------------------------------------------
 
+
 def _header(stamp_ns: int, frame: str):
-    return _T["std_msgs/msg/Header"](stamp=_T["builtin_interfaces/msg/Time"](sec=int(stamp_ns // 10**9), nanosec=int(stamp_ns % 10**9)), frame_id=frame)
+    return _T["std_msgs/msg/Header"](
+        stamp=_T["builtin_interfaces/msg/Time"](sec=int(stamp_ns // 10**9), nanosec=int(stamp_ns % 10**9)),
+        frame_id=frame,
+    )
 
 
 def _stamp_ns(header) -> int:
@@ -249,12 +259,18 @@ def _stamp_ns(header) -> int:
 def encode_odometry(stamp_ns: int, x_m: float, y_m: float, yaw_rad: float) -> bytes:
     """nav_msgs/msg/Odometry of a planar base."""
     Vec, Quat = _T["geometry_msgs/msg/Vector3"], _T["geometry_msgs/msg/Quaternion"]
-    pose = _T["geometry_msgs/msg/Pose"](position=_T["geometry_msgs/msg/Point"](x=x_m, y=y_m, z=0.0),
-                                        orientation=Quat(x=0.0, y=0.0, z=float(np.sin(yaw_rad / 2)), w=float(np.cos(yaw_rad / 2))))
+    pose = _T["geometry_msgs/msg/Pose"](
+        position=_T["geometry_msgs/msg/Point"](x=x_m, y=y_m, z=0.0),
+        orientation=Quat(x=0.0, y=0.0, z=float(np.sin(yaw_rad / 2)), w=float(np.cos(yaw_rad / 2))),
+    )
     msg = _T["nav_msgs/msg/Odometry"](
-        header=_header(stamp_ns, "odom"), child_frame_id="base_link",
+        header=_header(stamp_ns, "odom"),
+        child_frame_id="base_link",
         pose=_T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
-        twist=_T["geometry_msgs/msg/TwistWithCovariance"](twist=_T["geometry_msgs/msg/Twist"](linear=Vec(x=0.0, y=0.0, z=0.0), angular=Vec(x=0.0, y=0.0, z=0.0)), covariance=np.zeros(36)),
+        twist=_T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=_T["geometry_msgs/msg/Twist"](linear=Vec(x=0.0, y=0.0, z=0.0), angular=Vec(x=0.0, y=0.0, z=0.0)),
+            covariance=np.zeros(36),
+        ),
     )
     return bytes(_TS.serialize_cdr(msg, "nav_msgs/msg/Odometry"))
 
@@ -274,8 +290,13 @@ def decode_odometry(data: bytes) -> tuple[int, float, float, float]:
 
 
 def encode_joint_state(stamp_ns: int, names: list[str], q: list[float]) -> bytes:
-    msg = _T["sensor_msgs/msg/JointState"](header=_header(stamp_ns, "base_link"), name=list(names), position=np.asarray(q, dtype=np.float64),
-                                          velocity=np.zeros(0), effort=np.zeros(0))
+    msg = _T["sensor_msgs/msg/JointState"](
+        header=_header(stamp_ns, "base_link"),
+        name=list(names),
+        position=np.asarray(q, dtype=np.float64),
+        velocity=np.zeros(0),
+        effort=np.zeros(0),
+    )
     return bytes(_TS.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
 
 
@@ -294,13 +315,24 @@ def encode_cloud(stamp_ns: int, frame: str, points: np.ndarray, rgb: np.ndarray)
     """An organised sensor_msgs/msg/PointCloud2 (h, w) with float32 x y z and packed rgb."""
     h, w = points.shape[:2]
     PF = _T["sensor_msgs/msg/PointField"]
-    rgb_u32 = (rgb[..., 0].astype(np.uint32) << 16) | (rgb[..., 1].astype(np.uint32) << 8) | rgb[..., 2].astype(np.uint32)
+    rgb_u32 = (
+        (rgb[..., 0].astype(np.uint32) << 16) | (rgb[..., 1].astype(np.uint32) << 8) | rgb[..., 2].astype(np.uint32)
+    )
     buf = np.empty((h, w, 4), dtype=np.float32)
     buf[..., :3] = points
     buf[..., 3] = rgb_u32.view(np.float32)
     fields = [PF(name=n, offset=4 * i, datatype=PF.FLOAT32, count=1) for i, n in enumerate(("x", "y", "z", "rgb"))]
-    msg = _T["sensor_msgs/msg/PointCloud2"](header=_header(stamp_ns, frame), height=h, width=w, fields=fields, is_bigendian=False,
-                                           point_step=16, row_step=16 * w, data=buf.reshape(-1).view(np.uint8), is_dense=False)
+    msg = _T["sensor_msgs/msg/PointCloud2"](
+        header=_header(stamp_ns, frame),
+        height=h,
+        width=w,
+        fields=fields,
+        is_bigendian=False,
+        point_step=16,
+        row_step=16 * w,
+        data=buf.reshape(-1).view(np.uint8),
+        is_dense=False,
+    )
     return bytes(_TS.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2"))
 
 
@@ -309,7 +341,9 @@ def decode_cloud(data: bytes) -> tuple[int, str, np.ndarray, np.ndarray]:
     msg = _decode(data, "sensor_msgs/msg/PointCloud2")
     names = [f.name for f in msg.fields]
     if names[:4] != ["x", "y", "z", "rgb"] or msg.point_step != 16 or len(msg.data) != msg.height * msg.width * 16:
-        raise MessageError(f"PointCloud2: expected fields x y z rgb, 16-byte points, got {names} / {msg.point_step} bytes")
+        raise MessageError(
+            f"PointCloud2: expected fields x y z rgb, 16-byte points, got {names} / {msg.point_step} bytes"
+        )
     buf = np.frombuffer(bytes(msg.data), dtype=np.float32).reshape(msg.height, msg.width, 4)
     packed = buf[..., 3].copy().view(np.uint32)
     rgb = np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=-1).astype(np.uint8)

@@ -25,8 +25,20 @@ import numpy as np
 import zenoh
 
 from bridge.schema import (
-    ArmRequest, CaptureRequest, CommandBounds, GotoRequest, GripperRequest, Keys, MessageError, StopRequest, dumps,
-    encode_cloud, encode_joint_state, encode_odometry, parse_request, request_id,
+    ArmRequest,
+    CaptureRequest,
+    CommandBounds,
+    GotoRequest,
+    GripperRequest,
+    Keys,
+    MessageError,
+    StopRequest,
+    dumps,
+    encode_cloud,
+    encode_joint_state,
+    encode_odometry,
+    parse_request,
+    request_id,
 )
 from bridge.sim_world import SimWorld
 from tamp.errors import SceneError
@@ -38,8 +50,15 @@ REPLY_CACHE = 1024
 class SimDriver:
     """The zenoh face of a `SimWorld`."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys, world: SimWorld, speed: float = 20.0, state_rate_hz: float = 20.0,
-                 state_path: Path | None = None) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: Keys,
+        world: SimWorld,
+        speed: float = 20.0,
+        state_rate_hz: float = 20.0,
+        state_path: Path | None = None,
+    ) -> None:
         self.session, self.keys, self.world, self.speed = session, keys, world, speed
         self.sim_time_s = 0.0
         self.state_path = state_path
@@ -54,8 +73,9 @@ class SimDriver:
         self._closed = threading.Event()
         self._runtime_alive = False
         kin = world.robot.kinematics
-        self.bounds = CommandBounds(tuple(world.scene.robot.arm.joints), kin.lower_rad, kin.upper_rad,
-                                    world.scene.robot.gripper.spread_max_m)
+        self.bounds = CommandBounds(
+            tuple(world.scene.robot.arm.joints), kin.lower_rad, kin.upper_rad, world.scene.robot.gripper.spread_max_m
+        )
         """What a command may ask of this robot (the URDF's joint limits, the gripper's spread)."""
         self.rejected = 0
         self.moves = 0
@@ -151,14 +171,21 @@ class SimDriver:
             duration = w.goto([tuple(p) for p in req.path])
             ok = self._wait(duration)
             self.moves += 1
-            return {"id": req.id, "ok": ok, "error": None if ok else "stopped", "odom": [w.odom.x_m, w.odom.y_m, w.odom.yaw_rad]}
+            return {
+                "id": req.id,
+                "ok": ok,
+                "error": None if ok else "stopped",
+                "odom": [w.odom.x_m, w.odom.y_m, w.odom.yaw_rad],
+            }
         if isinstance(req, ArmRequest):
             duration = w.execute([(p.q, p.t) for p in req.points])
             ok = self._wait(duration)
             self.moves += 1
             # The wrist camera's view where the motion ended (spec: wrist/points during grasps).
             cloud, _ = w.wrist_cloud()
-            self._pub_wrist.put(encode_cloud(int(self.sim_time_s * 1e9), "wrist_camera_optical", cloud.points, cloud.rgb))
+            self._pub_wrist.put(
+                encode_cloud(int(self.sim_time_s * 1e9), "wrist_camera_optical", cloud.points, cloud.rgb)
+            )
             return {"id": req.id, "ok": ok, "error": None if ok else "stopped", "q": w.q.tolist()}
         if isinstance(req, GripperRequest):
             duration = w.gripper(req.width_m)
@@ -183,12 +210,23 @@ class SimDriver:
 
     def _truth(self, query: zenoh.Query) -> None:
         w = self.world
-        query.reply(query.key_expr, dumps({
-            "base": [w.base.x_m, w.base.y_m, w.base.yaw_deg], "held": w.held, "sim_time_s": self.sim_time_s, "moves": self.moves,
-            "objects": {oid: p.as_list() for oid, (_, p) in w.objects.items()}, "rejected": self.rejected,
-            "collisions": w.collisions, "toppled": w.toppled, "physics": type(w).__name__,
-            "held_height_m": None if w.held is None else w.height_m(w.held),
-        }))
+        query.reply(
+            query.key_expr,
+            dumps(
+                {
+                    "base": [w.base.x_m, w.base.y_m, w.base.yaw_deg],
+                    "held": w.held,
+                    "sim_time_s": self.sim_time_s,
+                    "moves": self.moves,
+                    "objects": {oid: p.as_list() for oid, (_, p) in w.objects.items()},
+                    "rejected": self.rejected,
+                    "collisions": w.collisions,
+                    "toppled": w.toppled,
+                    "physics": type(w).__name__,
+                    "held_height_m": None if w.held is None else w.height_m(w.held),
+                }
+            ),
+        )
 
     def _publish_state(self, period_s: float) -> None:
         while not self._closed.wait(period_s):
@@ -196,7 +234,9 @@ class SimDriver:
             w = self.world
             try:
                 self._pub_odom.put(encode_odometry(stamp, w.odom.x_m, w.odom.y_m, w.odom.yaw_rad))
-                self._pub_joints.put(encode_joint_state(stamp, list(w.scene.robot.arm.joints) + ["gripper"], w.q.tolist() + [w.width_m]))
+                self._pub_joints.put(
+                    encode_joint_state(stamp, list(w.scene.robot.arm.joints) + ["gripper"], w.q.tolist() + [w.width_m])
+                )
             except zenoh.ZError:  # the session closed under us
                 return
 
@@ -241,8 +281,16 @@ def make_world(scene, physics: str, seed: int):
     return SimWorld(scene, robot, np.random.default_rng(seed))
 
 
-def run_sim_driver(scene, config: zenoh.Config, robot_name: str, speed: float, seed: int, stop: threading.Event, state_path: Path | None = None,
-                   physics: str = "kinematic") -> None:
+def run_sim_driver(
+    scene,
+    config: zenoh.Config,
+    robot_name: str,
+    speed: float,
+    seed: int,
+    stop: threading.Event,
+    state_path: Path | None = None,
+    physics: str = "kinematic",
+) -> None:
     """Serve until `stop` is set (the CLI sets it on a signal)."""
     world = make_world(scene, physics, seed)
     with zenoh.open(config) as session:

@@ -20,13 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from motion.collision import CollisionWorld, object_transform
-from tamp.manipulation import ArmGeometry, squeeze
 from motion.robot import RobotModel
 from perception.render import T_BODY_OPTICAL, Cloud, SensorNoise, T_world_optical, camera_for, render_items
 from tamp.geometry import Pose2, Shape, canonical_pose, footprint_contains
+from tamp.manipulation import ArmGeometry, squeeze
 from tamp.visibility import T_world_base, transform_from_xyz_rpy
 from tamp.world import Scene
-
 
 TOUCH_M = 0.001
 """The closed hand carries an object this close to it, m."""
@@ -53,8 +52,14 @@ NO_NOISE = ExecutionNoise(0.0, 0.0, 0.0, None)
 class SimWorld:
     """State of the simulated robot and shelf; every method returns how long it took (s)."""
 
-    def __init__(self, scene: Scene, robot: RobotModel, rng: np.random.Generator, noise: ExecutionNoise = ExecutionNoise(),
-                 start: Pose2 = Pose2(0.0, 0.0, 0.0)) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        robot: RobotModel,
+        rng: np.random.Generator,
+        noise: ExecutionNoise = ExecutionNoise(),
+        start: Pose2 = Pose2(0.0, 0.0, 0.0),
+    ) -> None:
         if scene.target.pose is None:
             raise ValueError(f"{scene.source}: the simulator needs the target's true pose")
         self.scene = scene
@@ -90,10 +95,17 @@ class SimWorld:
 
     def state(self) -> dict:
         """Everything that changes, as JSON data: a restarted driver continues from it."""
-        return {"base": [self.base.x_m, self.base.y_m, self.base.yaw_deg], "odom": [self.odom.x_m, self.odom.y_m, self.odom.yaw_deg],
-                "q": self.q.tolist(), "width_m": self.width_m, "held": self.held,
-                "T_gripper_held": self._T_gripper_held.tolist(), "objects": {oid: [p.x_m, p.y_m, p.yaw_deg] for oid, (_, p) in self.objects.items()},
-                "collisions": self.collisions, "rng": self.rng.bit_generator.state}
+        return {
+            "base": [self.base.x_m, self.base.y_m, self.base.yaw_deg],
+            "odom": [self.odom.x_m, self.odom.y_m, self.odom.yaw_deg],
+            "q": self.q.tolist(),
+            "width_m": self.width_m,
+            "held": self.held,
+            "T_gripper_held": self._T_gripper_held.tolist(),
+            "objects": {oid: [p.x_m, p.y_m, p.yaw_deg] for oid, (_, p) in self.objects.items()},
+            "collisions": self.collisions,
+            "rng": self.rng.bit_generator.state,
+        }
 
     def restore(self, state: dict) -> None:
         self.base, self.odom = Pose2(*state["base"]), Pose2(*state["odom"])
@@ -117,11 +129,18 @@ class SimWorld:
             cur = wp
         x, y, yaw = path[-1]
         # The true pose keeps what odometry had already missed and adds this motion's error.
-        ex, ey, eyaw = self.base.x_m - self.odom.x_m, self.base.y_m - self.odom.y_m, self.base.yaw_deg - self.odom.yaw_deg
+        ex, ey, eyaw = (
+            self.base.x_m - self.odom.x_m,
+            self.base.y_m - self.odom.y_m,
+            self.base.yaw_deg - self.odom.yaw_deg,
+        )
         n = self.noise
         self.odom = canonical_pose(x, y, math.degrees(yaw))
-        self.base = canonical_pose(x + ex + self.rng.normal(0, n.base_sigma_m), y + ey + self.rng.normal(0, n.base_sigma_m),
-                                   math.degrees(yaw) + eyaw + self.rng.normal(0, n.base_sigma_deg))
+        self.base = canonical_pose(
+            x + ex + self.rng.normal(0, n.base_sigma_m),
+            y + ey + self.rng.normal(0, n.base_sigma_m),
+            math.degrees(yaw) + eyaw + self.rng.normal(0, n.base_sigma_deg),
+        )
         return duration
 
     def execute(self, points: list[tuple[list[float], float]]) -> float:
@@ -139,7 +158,9 @@ class SimWorld:
                     hit = next((c for c in world.contacts(qk) if _unintended(*c)), None)
                     if hit is not None:
                         what = ids[int(hit[1].split("_")[1])] if hit[1].startswith("object_") else hit[1]
-                        self.collisions.append(f"{hit[0].rsplit('_', 1)[0]} touched {what} at q = {np.round(qk, 3).tolist()}")
+                        self.collisions.append(
+                            f"{hit[0].rsplit('_', 1)[0]} touched {what} at q = {np.round(qk, 3).tolist()}"
+                        )
                 self._move_gripper(T_wb, self.q, qk)
                 self.q = qk
             prev_q, prev_t = q, t
@@ -150,8 +171,15 @@ class SimWorld:
         they are (no clearance)."""
         ids = [oid for oid in self.objects if oid != self.held]
         held = None if self.held is None else (self.objects[self.held][0], self._T_gripper_held)
-        world = CollisionWorld(self.robot, T_wb, self.scene.workspace, [self.objects[i] for i in ids], clearance_m=0.0, held=held,
-                               finger_gap_m=self.width_m)  # the fingers as open as they are
+        world = CollisionWorld(
+            self.robot,
+            T_wb,
+            self.scene.workspace,
+            [self.objects[i] for i in ids],
+            clearance_m=0.0,
+            held=held,
+            finger_gap_m=self.width_m,
+        )  # the fingers as open as they are
         return world, ids
 
     def gripper(self, width_m: float) -> tuple[float, bool]:
@@ -171,14 +199,19 @@ class SimWorld:
                     self.objects[oid] = (shape, pose)
                     # Where it sits in the hand, from the floor it stood on (lifted by HELD_LIFT_M:
                     # resting on the floor when set down again is no collision).
-                    self._T_gripper_held = np.linalg.inv(T_wg) @ object_transform(shape, pose, self.scene.workspace.min_m[2] + HELD_LIFT_M)
+                    self._T_gripper_held = np.linalg.inv(T_wg) @ object_transform(
+                        shape, pose, self.scene.workspace.min_m[2] + HELD_LIFT_M
+                    )
                     break
             self.width_m = max(width_m, spread.spread_min_m) if self.held else width_m
         elif not closing:
             if self.held is not None:
                 shape, pose = self.objects[self.held]
                 n = self.noise.place_sigma_m
-                self.objects[self.held] = (shape, canonical_pose(pose.x_m + self.rng.normal(0, n), pose.y_m + self.rng.normal(0, n), pose.yaw_deg))
+                self.objects[self.held] = (
+                    shape,
+                    canonical_pose(pose.x_m + self.rng.normal(0, n), pose.y_m + self.rng.normal(0, n), pose.yaw_deg),
+                )
                 self.held = None
             self.width_m = width_m
         return self.scene.robot.motion.gripper_s
@@ -206,7 +239,10 @@ class SimWorld:
             # Rigid in the hand: it turns with the gripper as the shoulder swings.
             shape, _ = self.objects[self.held]
             T = Tb @ self._T_gripper_held
-            self.objects[self.held] = (shape, canonical_pose(T[0, 3], T[1, 3], math.degrees(math.atan2(T[1, 0], T[0, 0]))))
+            self.objects[self.held] = (
+                shape,
+                canonical_pose(T[0, 3], T[1, 3], math.degrees(math.atan2(T[1, 0], T[0, 0]))),
+            )
             return
         if self.width_m > self.scene.robot.gripper.spread_min_m + 1e-6:
             return  # an open gripper's fingers straddle what they approach
@@ -217,28 +253,55 @@ class SimWorld:
             # The closed hand (palm and fingers) carries what it touches along (moving away from
             # an object does not pull it).
             towards = (b[0] - a[0]) * (pose.x_m - a[0]) + (b[1] - a[1]) * (pose.y_m - a[1]) > 0
-            if towards and b[2] < floor + shape.height_m and self._hand.hand_distance_m(b[0], b[1], yaw_b, shape, pose, upright) < TOUCH_M:
+            if (
+                towards
+                and b[2] < floor + shape.height_m
+                and self._hand.hand_distance_m(b[0], b[1], yaw_b, shape, pose, upright) < TOUCH_M
+            ):
                 # Carried rigidly with the plate's planar motion (so a shoulder sweep moves it
                 # along its arc); its yaw stays, as the thesis's push model has it.
                 rx, ry = pose.x_m - a[0], pose.y_m - a[1]
-                self.objects[oid] = (shape, canonical_pose(b[0] + c * rx - s * ry, b[1] + s * rx + c * ry, pose.yaw_deg))
+                self.objects[oid] = (
+                    shape,
+                    canonical_pose(b[0] + c * rx - s * ry, b[1] + s * rx + c * ry, pose.yaw_deg),
+                )
 
 
-def wrist_cloud(scene: Scene, robot: RobotModel, base: Pose2, q: np.ndarray, objects: dict[str, tuple[Shape, Pose2]],
-                rng: np.random.Generator, noise: SensorNoise | None) -> tuple[Cloud, np.ndarray]:
+def wrist_cloud(
+    scene: Scene,
+    robot: RobotModel,
+    base: Pose2,
+    q: np.ndarray,
+    objects: dict[str, tuple[Shape, Pose2]],
+    rng: np.random.Generator,
+    noise: SensorNoise | None,
+) -> tuple[Cloud, np.ndarray]:
     """A wrist camera frame of `objects` (the target among them) with the arm at `q`, and the camera's optical pose."""
     cam = scene.robot.wrist_camera
     items = render_items([(oid, s, p) for oid, (s, p) in objects.items() if oid != "target"], objects["target"])
-    T = T_world_base(base) @ robot.frame_pose(q, cam.parent_link) @ transform_from_xyz_rpy(cam.xyz_m, cam.rpy_deg) @ T_BODY_OPTICAL
+    T = (
+        T_world_base(base)
+        @ robot.frame_pose(q, cam.parent_link)
+        @ transform_from_xyz_rpy(cam.xyz_m, cam.rpy_deg)
+        @ T_BODY_OPTICAL
+    )
     return camera_for(cam, scene.workspace, items).render(T, rng, noise), T
 
 
-def head_cloud(scene: Scene, base: Pose2, objects: dict[str, tuple[Shape, Pose2]], held: str | None, rng: np.random.Generator,
-               noise: SensorNoise | None) -> tuple[Cloud, np.ndarray]:
+def head_cloud(
+    scene: Scene,
+    base: Pose2,
+    objects: dict[str, tuple[Shape, Pose2]],
+    held: str | None,
+    rng: np.random.Generator,
+    noise: SensorNoise | None,
+) -> tuple[Cloud, np.ndarray]:
     """A head frame of `objects` (what is held is above the cell, out of view) and the camera's optical pose."""
     cam = scene.robot.head_camera
-    items = render_items([(oid, s, p) for oid, (s, p) in objects.items() if oid != "target" and oid != held],
-                         None if held == "target" else objects["target"])
+    items = render_items(
+        [(oid, s, p) for oid, (s, p) in objects.items() if oid != "target" and oid != held],
+        None if held == "target" else objects["target"],
+    )
     T = T_world_optical(cam, base)
     return camera_for(cam, scene.workspace, items).render(T, rng, noise), T
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -110,7 +110,9 @@ def plan_joint_path(
     n = len(q_start)
     verify_rad = resolution_rad / 2 if verify_rad is None else verify_rad
     # Straight segment first: most free-space moves need no sampling at all.
-    if _segment_free(in_collision, q_start, q_goal, resolution_rad) and _segment_free(in_collision, q_start, q_goal, verify_rad):
+    if _segment_free(in_collision, q_start, q_goal, resolution_rad) and _segment_free(
+        in_collision, q_start, q_goal, verify_rad
+    ):
         return [q_start, q_goal]
     seed_ompl_once(seed)
     space = ob.RealVectorStateSpace(n)
@@ -146,6 +148,8 @@ def plan_joint_path(
     return out
 
 
-def _segment_free(in_collision: Callable[[np.ndarray], bool], q_a: np.ndarray, q_b: np.ndarray, step_rad: float) -> bool:
+def _segment_free(
+    in_collision: Callable[[np.ndarray], bool], q_a: np.ndarray, q_b: np.ndarray, step_rad: float
+) -> bool:
     n = max(1, int(math.ceil(float(np.max(np.abs(q_b - q_a))) / step_rad)))
     return not any(in_collision(q_a + (q_b - q_a) * (k / n)) for k in range(n + 1))

@@ -62,7 +62,9 @@ def lower_bound_s(a: Pose2, b: Pose2, limits: BaseLimits) -> float:
     )
 
 
-def plan_base_path(a: Pose2, b: Pose2, workspace: Workspace, limits: BaseLimits, seed: int, timeout_s: float = 1.0) -> list[Pose2] | None:
+def plan_base_path(
+    a: Pose2, b: Pose2, workspace: Workspace, limits: BaseLimits, seed: int, timeout_s: float = 1.0
+) -> list[Pose2] | None:
     """An SE(2) path from a to b whose footprint stays clear of the shelf (OMPL RRTConnect)."""
     from ompl import base as ob
     from ompl import geometric as og
@@ -102,7 +104,10 @@ def plan_base_path(a: Pose2, b: Pose2, workspace: Workspace, limits: BaseLimits,
         return None
     setup.simplifySolution()
     path = setup.getSolutionPath()
-    return [Pose2(path.getState(k).getX(), path.getState(k).getY(), math.degrees(path.getState(k).getYaw())) for k in range(path.getStateCount())]
+    return [
+        Pose2(path.getState(k).getX(), path.getState(k).getY(), math.degrees(path.getState(k).getYaw()))
+        for k in range(path.getStateCount())
+    ]
 
 
 def path_duration_s(path: list[Pose2], limits: BaseLimits) -> float:

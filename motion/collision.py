@@ -10,7 +10,7 @@ guess (`gjk_initial_guess = DefaultGuess`, which replaces the deprecated
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import coal
 import numpy as np
@@ -21,7 +21,15 @@ from tamp.geometry import Box, Cylinder, Pose2, Shape
 from tamp.manipulation import squeeze, width_across
 from tamp.world import Workspace
 
-ARM_LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_link", "gripper_link", "finger_left_link", "finger_right_link")
+ARM_LINKS = (
+    "shoulder_link",
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_link",
+    "gripper_link",
+    "finger_left_link",
+    "finger_right_link",
+)
 FINGER_LINKS = ("finger_left_link", "finger_right_link")
 STRADDLE_CONTACT_M = 0.005
 """How deep the palm may press into an object it grasps (contact, not collision), m: a 66 mm
@@ -103,31 +111,51 @@ class CollisionWorld:
                     half_thickness = g.geometry.halfSide[1]
                     sign = 1.0 if link == "finger_left_link" else -1.0
                     placement = g.placement.copy()
-                    placement.translation = np.array([placement.translation[0], sign * (finger_gap_m / 2 + half_thickness), placement.translation[2]])
+                    placement.translation = np.array(
+                        [placement.translation[0], sign * (finger_gap_m / 2 + half_thickness), placement.translation[2]]
+                    )
                     g.placement = placement
         obstacle_ids = []
         for k, (size, centre) in enumerate(board_boxes(workspace)):
             T = np.eye(4)
             T[:3, 3] = centre
-            obstacle_ids.append(gm.addGeometryObject(pin.GeometryObject(f"board_{k}", 0, 0, pin.SE3(T_base_world @ T), coal.Box(*size))))
+            obstacle_ids.append(
+                gm.addGeometryObject(pin.GeometryObject(f"board_{k}", 0, 0, pin.SE3(T_base_world @ T), coal.Box(*size)))
+            )
         floor = workspace.min_m[2]
         for k, (shape, pose) in enumerate(objects):
             T = T_base_world @ object_transform(shape, pose, floor)
-            obstacle_ids.append(gm.addGeometryObject(pin.GeometryObject(f"object_{k}", 0, 0, pin.SE3(T), coal_shape(shape))))
+            obstacle_ids.append(
+                gm.addGeometryObject(pin.GeometryObject(f"object_{k}", 0, 0, pin.SE3(T), coal_shape(shape)))
+            )
         straddled_ids = []
         for k, (shape, pose) in enumerate(straddled):
             T = T_base_world @ object_transform(shape, pose, floor)
-            straddled_ids.append(gm.addGeometryObject(pin.GeometryObject(f"straddled_{k}", 0, 0, pin.SE3(T), coal_shape(shape))))
+            straddled_ids.append(
+                gm.addGeometryObject(pin.GeometryObject(f"straddled_{k}", 0, 0, pin.SE3(T), coal_shape(shape)))
+            )
         keep_out_ids = []
         for k, (shape, pose) in enumerate(keep_out):
             T = T_base_world @ object_transform(shape, pose, floor)
-            keep_out_ids.append(gm.addGeometryObject(pin.GeometryObject(f"hidden_{k}", 0, 0, pin.SE3(T), coal_shape(shape))))
+            keep_out_ids.append(
+                gm.addGeometryObject(pin.GeometryObject(f"hidden_{k}", 0, 0, pin.SE3(T), coal_shape(shape)))
+            )
         moving = list(arm_ids)
         if held is not None:
             shape, T_gripper_object = held
             joint = model.njoints - 1  # wrist roll carries the gripper
             T_joint_gripper = robot.model.frames[robot.gripper_frame].placement.homogeneous
-            moving.append(gm.addGeometryObject(pin.GeometryObject("held", joint, robot.gripper_frame, pin.SE3(T_joint_gripper @ T_gripper_object), coal_shape(shape))))
+            moving.append(
+                gm.addGeometryObject(
+                    pin.GeometryObject(
+                        "held",
+                        joint,
+                        robot.gripper_frame,
+                        pin.SE3(T_joint_gripper @ T_gripper_object),
+                        coal_shape(shape),
+                    )
+                )
+            )
         margins = []  # each pair's security margin, in the order the pairs are added
         for a in moving:
             for b in obstacle_ids:
@@ -155,16 +183,25 @@ class CollisionWorld:
     def check(self, q: np.ndarray) -> bool:
         """True when the configuration collides."""
         self.checks += 1
-        return bool(pin.computeCollisions(self.robot.model, self.data, self.geom_model, self.geom_data, np.asarray(q, dtype=float), True))
+        return bool(
+            pin.computeCollisions(
+                self.robot.model, self.data, self.geom_model, self.geom_data, np.asarray(q, dtype=float), True
+            )
+        )
 
     def contacts(self, q: np.ndarray) -> list[tuple[str, str]]:
         """(moving, obstacle) geometry names of every pair in collision: links are `<link>_<k>`,
         obstacles `board_<k>`, `object_<k>` and `hidden_<k>` (in the order given), a held object `held`."""
         self.checks += 1
-        pin.computeCollisions(self.robot.model, self.data, self.geom_model, self.geom_data, np.asarray(q, dtype=float), False)
+        pin.computeCollisions(
+            self.robot.model, self.data, self.geom_model, self.geom_data, np.asarray(q, dtype=float), False
+        )
         names = self.geom_model.geometryObjects
-        return [(names[p.first].name, names[p.second].name) for p, r in zip(self.geom_model.collisionPairs, self.geom_data.collisionResults)
-                if r.isCollision()]
+        return [
+            (names[p.first].name, names[p.second].name)
+            for p, r in zip(self.geom_model.collisionPairs, self.geom_data.collisionResults)
+            if r.isCollision()
+        ]
 
     def segment_free(self, q_a: np.ndarray, q_b: np.ndarray, step_rad: float = 0.01) -> bool:
         """Whether the straight joint-space segment is free, checked every `step_rad` of the largest joint."""

@@ -11,7 +11,7 @@ checked on the floor grid with the geometric corridor.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import coal
 import numpy as np
@@ -21,9 +21,9 @@ from motion.collision import ARM_LINKS, board_boxes, coal_shape, object_transfor
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH, CorridorReach
 from tamp.cache import BoundedCache
-from tamp.search_planner import CACHE_ENTRIES
 from tamp.geometry import Pose2, Shape
 from tamp.manipulation import ArmGeometry
+from tamp.search_planner import CACHE_ENTRIES
 from tamp.visibility import T_world_base
 from tamp.world import RobotSpec, Workspace
 
@@ -71,20 +71,38 @@ class CoalReach:
         self._data = robot.model.createData()
 
     @classmethod
-    def from_spec(cls, spec: RobotSpec, robot_poses: Sequence[Pose2], workspace: Workspace) -> "CoalReach":
+    def from_spec(cls, spec: RobotSpec, robot_poses: Sequence[Pose2], workspace: Workspace) -> CoalReach:
         """Unpack the robot file; the geometric corridor it keeps for hidden cells and push sweeps."""
         robot = RobotModel(spec.urdf_path, spec.arm.joints)
         corridor = CorridorReach(workspace, ArmGeometry.from_spec(spec), robot_poses)
         g, m = spec.gripper, spec.motion
-        return cls(robot, robot_poses, workspace, corridor, g.grasp_height_fraction, g.max_grasp_height_m, m.approach_offset_m, m.collision_clearance_m)
+        return cls(
+            robot,
+            robot_poses,
+            workspace,
+            corridor,
+            g.grasp_height_fraction,
+            g.max_grasp_height_m,
+            m.approach_offset_m,
+            m.collision_clearance_m,
+        )
 
     # -- ReachChecker --------------------------------------------------------------------------
 
-    def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
+    def access(
+        self,
+        robot_pose: int,
+        shape: Shape,
+        pose: Pose2,
+        others: Sequence[tuple[Shape, Pose2]],
+        hidden_cells: np.ndarray,
+    ) -> int:
         sweep = self._sweep(robot_pose, shape, pose)
         if sweep is None:
             return OUT_OF_REACH
-        mask = self.corridor.corridor_mask(robot_pose, shape, pose, to_far_side=not self.corridor.arm.is_large(shape), past_far_side=False)
+        mask = self.corridor.corridor_mask(
+            robot_pose, shape, pose, to_far_side=not self.corridor.arm.is_large(shape), past_far_side=False
+        )
         if mask is not None and (mask & hidden_cells).any():
             return BLOCKED
         if self._hits_boards(robot_pose, shape, pose, sweep):
@@ -94,24 +112,45 @@ class CoalReach:
                 return BLOCKED
         return MANIPULABLE
 
-    def access_all(self, robot_pose: int, shape: Shape, poses: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> list[int]:
+    def access_all(
+        self,
+        robot_pose: int,
+        shape: Shape,
+        poses: Sequence[Pose2],
+        others: Sequence[tuple[Shape, Pose2]],
+        hidden_cells: np.ndarray,
+    ) -> list[int]:
         return [self.access(robot_pose, shape, pose, others, hidden_cells) for pose in poses]
 
-    def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
+    def push_blocks(
+        self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2
+    ) -> bool:
         return self.corridor.push_blocks(robot_pose, shape, pose, direction, other, other_pose)
 
-    def push_blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+    def push_blocks_all(
+        self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_poses: Sequence[Pose2]
+    ) -> list[bool]:
         return self.corridor.push_blocks_all(robot_pose, shape, pose, direction, other, other_poses)
 
-    def blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+    def blocks_all(
+        self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_poses: Sequence[Pose2]
+    ) -> list[bool]:
         return [self.blocks(robot_pose, shape, pose, other, p) for p in other_poses]
 
     def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
         sweep = self._sweep(robot_pose, shape, pose)
         return sweep is not None and self._hits_object(robot_pose, shape, pose, sweep, other, other_pose)
 
-    def push_clear(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2],
-                   others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
+    def push_clear(
+        self,
+        robot_pose: int,
+        shape: Shape,
+        start: Pose2,
+        direction: int,
+        path: Sequence[Pose2],
+        others: Sequence[tuple[Shape, Pose2]],
+        hidden_cells: np.ndarray,
+    ) -> bool:
         # The push: the object's footprint and the plate along the arc on the grid (as the
         # geometric checker), and the arm reaching every pose of the arc checked with coal.
         if not self.corridor.push_clear(robot_pose, shape, start, direction, path, others, hidden_cells):
@@ -129,9 +168,16 @@ class CoalReach:
         if key in self._sweeps:
             return self._sweeps[key]
         T_world = T_world_base(self.robot_poses[robot_pose])
-        z = self.workspace.min_m[2] + grasp_height_m(shape.height_m, self.grasp_height_fraction, self.max_grasp_height_m)
+        z = self.workspace.min_m[2] + grasp_height_m(
+            shape.height_m, self.grasp_height_fraction, self.max_grasp_height_m
+        )
         kin = self.robot.kinematics
-        approach = horizontal_approach(kin, np.linalg.inv(T_world), np.array([pose.x_m, pose.y_m, z]), self.workspace.min_m[0] - self.approach_offset_m)
+        approach = horizontal_approach(
+            kin,
+            np.linalg.inv(T_world),
+            np.array([pose.x_m, pose.y_m, z]),
+            self.workspace.min_m[0] - self.approach_offset_m,
+        )
         sweep = None
         if horizontal_ik(kin, approach.grasp_base) is not None:
             d = approach.grasp_base[:2] - np.array(kin.shoulder_xyz_m[:2])
@@ -148,7 +194,9 @@ class CoalReach:
         self._sweeps.put(key, sweep)
         return sweep
 
-    def _link_geometries(self, q: np.ndarray, T_world: np.ndarray, finger_gap_m: float) -> list[tuple[object, np.ndarray]]:
+    def _link_geometries(
+        self, q: np.ndarray, T_world: np.ndarray, finger_gap_m: float
+    ) -> list[tuple[object, np.ndarray]]:
         model, gm = self.robot.model, self.robot.collision_model
         pin.forwardKinematics(model, self._data, q)
         out = []
@@ -172,7 +220,9 @@ class CoalReach:
             self._hits.put(key, hit)
         return hit
 
-    def _hits_object(self, robot_pose: int, shape: Shape, pose: Pose2, sweep: _Sweep, other: Shape, other_pose: Pose2) -> bool:
+    def _hits_object(
+        self, robot_pose: int, shape: Shape, pose: Pose2, sweep: _Sweep, other: Shape, other_pose: Pose2
+    ) -> bool:
         key = (robot_pose, shape, pose, other, other_pose)
         hit = self._hits.get(key)
         if hit is None:
@@ -186,7 +236,9 @@ class CoalReach:
 
     def _collide(self, sweep: _Sweep, geom, T: np.ndarray, radius_m: float) -> bool:
         # Bounding spheres first: only link poses that could touch the obstacle go to coal.
-        near = np.nonzero(np.linalg.norm(sweep.centres - T[:3, 3], axis=1) <= sweep.radii + radius_m + self.clearance_m)[0]
+        near = np.nonzero(
+            np.linalg.norm(sweep.centres - T[:3, 3], axis=1) <= sweep.radii + radius_m + self.clearance_m
+        )[0]
         if len(near) == 0:
             return False
         tf = coal.Transform3s(T[:3, :3], T[:3, 3])
@@ -196,7 +248,6 @@ class CoalReach:
             if coal.collide(link_geom, tf_link, geom, tf, self._request, result):
                 return True
         return False
-
 
 
 def _bounding_radius(geom) -> float:

@@ -128,7 +128,9 @@ class HorizontalApproach:
         return [self.pre_base + (self.grasp_base - self.pre_base) * (k / n) for k in range(n + 1)]
 
 
-def horizontal_approach(kin: ArmKinematics, T_base_world: np.ndarray, grasp_world: np.ndarray, front_x_world: float) -> HorizontalApproach:
+def horizontal_approach(
+    kin: ArmKinematics, T_base_world: np.ndarray, grasp_world: np.ndarray, front_x_world: float
+) -> HorizontalApproach:
     """The approach to `grasp_world` whose pre-grasp lies where the line meets x = `front_x_world`
     (at least 5 cm out from the shoulder axis)."""
     p_grasp = (T_base_world @ np.append(grasp_world, 1.0))[:3]

@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
 from motion.arm import JointLimits, path_time_s, plan_joint_path, segment_time_s
-from motion.base import BaseLimits, lower_bound_s as base_lower_bound_s, path_duration_s, plan_base_path
+from motion.base import BaseLimits, path_duration_s, plan_base_path
+from motion.base import lower_bound_s as base_lower_bound_s
 from motion.collision import CollisionWorld, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
@@ -112,7 +113,14 @@ class MotionTimes:
         """Actions evaluated with real motion plans (cache misses)."""
 
     @classmethod
-    def from_spec(cls, spec: RobotSpec, robot_poses: Sequence[Pose2], workspace: Workspace, seed: int = 0, extra_clearance_m: float = 0.0) -> "MotionTimes":
+    def from_spec(
+        cls,
+        spec: RobotSpec,
+        robot_poses: Sequence[Pose2],
+        workspace: Workspace,
+        seed: int = 0,
+        extra_clearance_m: float = 0.0,
+    ) -> MotionTimes:
         """Unpack the robot file into the plain values the constructor takes; `extra_clearance_m`
         is kept beyond the robot file's clearance (a planner's margin over execution's)."""
         robot = RobotModel(spec.urdf_path, spec.arm.joints)
@@ -122,8 +130,19 @@ class MotionTimes:
             robot,
             robot_poses,
             workspace,
-            JointLimits(kin.lower_rad, kin.upper_rad, tuple(math.radians(v) for v in spec.arm.max_joint_speed_deg_s), tuple(math.radians(v) for v in spec.arm.max_joint_accel_deg_s2)),
-            BaseLimits(spec.base.max_linear_speed_m_s, spec.base.max_linear_accel_m_s2, math.radians(spec.base.max_angular_speed_deg_s), math.radians(spec.base.max_angular_accel_deg_s2), spec.base.footprint_radius_m),
+            JointLimits(
+                kin.lower_rad,
+                kin.upper_rad,
+                tuple(math.radians(v) for v in spec.arm.max_joint_speed_deg_s),
+                tuple(math.radians(v) for v in spec.arm.max_joint_accel_deg_s2),
+            ),
+            BaseLimits(
+                spec.base.max_linear_speed_m_s,
+                spec.base.max_linear_accel_m_s2,
+                math.radians(spec.base.max_angular_speed_deg_s),
+                math.radians(spec.base.max_angular_accel_deg_s2),
+                spec.base.footprint_radius_m,
+            ),
             Overheads(m.observe_s, m.relocalize_s, m.gripper_s, m.settle_s),
             tuple(math.radians(v) for v in spec.arm.home_deg),
             spec.gripper.grasp_height_fraction,
@@ -143,11 +162,16 @@ class MotionTimes:
 
     def lower_bound_s(self, robot_pose: int, action: Action, objects: Objects) -> float:
         if isinstance(action, Move):
-            return base_lower_bound_s(self.robot_poses[robot_pose], self.robot_poses[action.to_pose], self.base_limits) + self.overheads.observe_s
+            return (
+                base_lower_bound_s(self.robot_poses[robot_pose], self.robot_poses[action.to_pose], self.base_limits)
+                + self.overheads.observe_s
+            )
         script = self._script(robot_pose, action, objects)
         if script is None:
             return 0.0
-        return sum(segment_time_s(a, b, self.arm_limits) for _, a, b, _, _ in script) + self._overheads(action, len(script))
+        return sum(segment_time_s(a, b, self.arm_limits) for _, a, b, _, _ in script) + self._overheads(
+            action, len(script)
+        )
 
     def time_s(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> float | None:
         result = self.evaluate(robot_pose, action, objects, hidden)
@@ -175,7 +199,9 @@ class MotionTimes:
             if pre is not None and grasp is not None and 2 * shape.bounding_radius_m <= self.spread_max_m:
                 o = self.overheads
                 own = segment_time_s(self.home, pre, self.arm_limits) + segment_time_s(pre, grasp, self.arm_limits)
-                hit = max(hit, own + self._min_pre_grasp_s() + o.relocalize_s + 4 * o.settle_s + min(o.gripper_s, o.observe_s))
+                hit = max(
+                    hit, own + self._min_pre_grasp_s() + o.relocalize_s + 4 * o.settle_s + min(o.gripper_s, o.observe_s)
+                )
             self._manip_bounds[key] = hit
         return hit
 
@@ -198,7 +224,9 @@ class MotionTimes:
             self._min_pre_s = max(0.0, best - slack) if math.isfinite(best) else 0.0
         return self._min_pre_s
 
-    def motions(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> tuple[tuple[str, float], ...]:
+    def motions(
+        self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()
+    ) -> tuple[tuple[str, float], ...]:
         """The motions and their durations of an evaluated action."""
         result = self.evaluate(robot_pose, action, objects, hidden)
         return () if result is None else result.motions_s
@@ -211,7 +239,11 @@ class MotionTimes:
         hidden = tuple(hidden)
         # The geometric question: a base motion between candidates meets only the shelf, never
         # the objects in it (the footprint stays outside), so their poses are not part of it.
-        key = (robot_pose, action) if isinstance(action, Move) else (robot_pose, action, tuple(objects)) + ((hidden,) if hidden else ())
+        key = (
+            (robot_pose, action)
+            if isinstance(action, Move)
+            else (robot_pose, action, tuple(objects)) + ((hidden,) if hidden else ())
+        )
         if key in self._cache:
             return self._cache[key]
         self.motion_plans += 1
@@ -219,13 +251,22 @@ class MotionTimes:
         if isinstance(action, Move):
             a, b = self.robot_poses[robot_pose], self.robot_poses[action.to_pose]
             path = plan_base_path(a, b, self.workspace, self.base_limits, seed, self.plan_timeout_s)
-            result = None if path is None else MotionTime(path_duration_s(path, self.base_limits) + self.overheads.observe_s, (("base", path_duration_s(path, self.base_limits)),))
+            result = (
+                None
+                if path is None
+                else MotionTime(
+                    path_duration_s(path, self.base_limits) + self.overheads.observe_s,
+                    (("base", path_duration_s(path, self.base_limits)),),
+                )
+            )
         else:
             result = self._evaluate_arm(robot_pose, action, objects, seed, hidden)
         self._cache[key] = result
         return result
 
-    def _evaluate_arm(self, robot_pose: int, action: Action, objects: Objects, seed: int, hidden: Objects = ()) -> MotionTime | None:
+    def _evaluate_arm(
+        self, robot_pose: int, action: Action, objects: Objects, seed: int, hidden: Objects = ()
+    ) -> MotionTime | None:
         paths = self.arm_paths(robot_pose, action, objects, seed, hidden)
         if paths is None:
             return None
@@ -233,13 +274,17 @@ class MotionTimes:
         total = sum(t for _, t in motions) + self._overheads(action, len(paths))
         return MotionTime(total, tuple(motions))
 
-    def arm_paths(self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None, hidden: Objects = ()) -> list[tuple[str, list[np.ndarray], CollisionWorld]] | None:
+    def arm_paths(
+        self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None, hidden: Objects = ()
+    ) -> list[tuple[str, list[np.ndarray], CollisionWorld]] | None:
         """The collision-free joint paths of an arm action, named as in the plan's motions, each
         with the collision world it was planned in (the runtime re-checks and executes them);
         None when a motion is infeasible."""
         return self.arm_plan(robot_pose, action, objects, seed, hidden)[0]
 
-    def arm_plan(self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None, hidden: Objects = ()) -> tuple[list | None, str | None]:
+    def arm_plan(
+        self, robot_pose: int, action: Action, objects: Objects, seed: int | None = None, hidden: Objects = ()
+    ) -> tuple[list | None, str | None]:
         """`arm_paths`, and when they are None which part failed: "grasp" (reaching, closing on or
         lifting the object: no placement can help) or "rest" (placing, pushing, going home)."""
         objects, hidden = tuple(objects), tuple(hidden)
@@ -253,12 +298,25 @@ class MotionTimes:
         # planner's push contact is computed for.
         gap = 0.0 if isinstance(action, PushAside) else self.finger_gap_m(robot_pose, action, objects)
         for k, (name, q_a, q_b, world_key, free_space) in enumerate(script):
-            keep_out = self._turned_clear(robot_pose, action, objects, hidden) if hidden and name == "retreat with object" else hidden
+            keep_out = (
+                self._turned_clear(robot_pose, action, objects, hidden)
+                if hidden and name == "retreat with object"
+                else hidden
+            )
             world = self._world(robot_pose, *world_key, finger_gap_m=gap, keep_out=keep_out)
             part = "grasp" if name in GRASP_MOTIONS and not isinstance(action, PushAside) else "rest"
             if free_space:
-                path = plan_joint_path(world.check, q_a, q_b, self.arm_limits, seed + k, self.plan_timeout_s, self.planner, self.check_step_rad * 2,
-                                       self.verify_step_rad)
+                path = plan_joint_path(
+                    world.check,
+                    q_a,
+                    q_b,
+                    self.arm_limits,
+                    seed + k,
+                    self.plan_timeout_s,
+                    self.planner,
+                    self.check_step_rad * 2,
+                    self.verify_step_rad,
+                )
                 if path is None:
                     return None, part
             else:
@@ -275,7 +333,11 @@ class MotionTimes:
         shape, pose = objects[action.obj]
         approach = math.degrees(self._approach_yaw_rad(robot_pose, pose))
         turned = Pose2(pose.x_m, pose.y_m, approach + squeeze(shape, pose.yaw_deg - approach))
-        return tuple((box, p) for box, p in hidden if not (footprints_overlap(shape, pose, box, p) or footprints_overlap(shape, turned, box, p)))
+        return tuple(
+            (box, p)
+            for box, p in hidden
+            if not (footprints_overlap(shape, pose, box, p) or footprints_overlap(shape, turned, box, p))
+        )
 
     def _ik_failure(self, robot_pose: int, action: Action, objects: Objects) -> str:
         if isinstance(action, (PushAside, Place)):
@@ -389,7 +451,10 @@ class MotionTimes:
         t_pre = max(0.05, (front - sx) / max(1e-6, math.cos(alpha)))
         pre = np.array([sx + t_pre * math.cos(alpha), sy + t_pre * math.sin(alpha), z])
         roll = math.pi / 2 if self.hand.push_upright else 0.0
-        q_pre, q_contact = horizontal_ik(self.robot.kinematics, pre, roll), horizontal_ik(self.robot.kinematics, contact, roll)
+        q_pre, q_contact = (
+            horizontal_ik(self.robot.kinematics, pre, roll),
+            horizontal_ik(self.robot.kinematics, contact, roll),
+        )
         return None if q_pre is None or q_contact is None else (q_pre, q_contact, gap)
 
     def _grasp_height(self, shape: Shape) -> float:
@@ -401,14 +466,18 @@ class MotionTimes:
         z = self._grasp_height(shape)
         return max(z, self.hand.palm_width_m / 2 + 2 * self.clearance_m) if self.hand.push_upright else z
 
-    def _approach(self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float = 0.0) -> tuple[np.ndarray | None, np.ndarray | None]:
+    def _approach(
+        self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float = 0.0
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
         """IK of the pre-grasp (in front of the shelf on the approach line) and the grasp, `lift_m` up."""
         T_base_world = np.linalg.inv(T_world_base(self.robot_poses[robot_pose]))
         z = self.workspace.min_m[2] + self._grasp_height(shape) + lift_m
         grasp = np.array([pose.x_m, pose.y_m, z])
         u, shift = self._grasp_shift(robot_pose, shape, pose)
         grasp[:2] -= u * shift
-        a = horizontal_approach(self.robot.kinematics, T_base_world, grasp, self.workspace.min_m[0] - self.approach_offset_m)
+        a = horizontal_approach(
+            self.robot.kinematics, T_base_world, grasp, self.workspace.min_m[0] - self.approach_offset_m
+        )
         return horizontal_ik(self.robot.kinematics, a.pre_base), horizontal_ik(self.robot.kinematics, a.grasp_base)
 
     def _grasp_shift(self, robot_pose: int, shape: Shape, pose: Pose2) -> tuple[np.ndarray, float]:
@@ -421,7 +490,12 @@ class MotionTimes:
         u = (np.array([pose.x_m, pose.y_m]) - s) / np.linalg.norm(np.array([pose.x_m, pose.y_m]) - s)
         rel = pose.yaw_deg - math.degrees(math.atan2(u[1], u[0]))
         shift = self.hand.grasp_shift_m(shape, rel)
-        return u, max(shift, back_board_shift_m(pose.x_m, float(u[0]), self.workspace.max_m[0], self.clearance_m, self.hand.fingertip_reach_m))
+        return u, max(
+            shift,
+            back_board_shift_m(
+                pose.x_m, float(u[0]), self.workspace.max_m[0], self.clearance_m, self.hand.fingertip_reach_m
+            ),
+        )
 
     def _held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
         """The held object in the gripper frame: its centre ahead of the gripper centre by the
@@ -441,7 +515,9 @@ class MotionTimes:
         if isinstance(action, PushAside):
             return None
         shape, pose = objects[len(objects) - 1 if isinstance(action, GraspTarget) else action.obj]
-        return pre_shaped_gap_m(shape, pose.yaw_deg, math.degrees(self._approach_yaw_rad(robot_pose, pose)), self.clearance_m)
+        return pre_shaped_gap_m(
+            shape, pose.yaw_deg, math.degrees(self._approach_yaw_rad(robot_pose, pose)), self.clearance_m
+        )
 
     def _approach_yaw_rad(self, robot_pose: int, pose: Pose2) -> float:
         robot = self.robot_poses[robot_pose]
@@ -449,13 +525,36 @@ class MotionTimes:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
         return math.atan2(pose.y_m - (robot.y_m + s * sx + c * sy), pose.x_m - (robot.x_m + c * sx - s * sy))
 
-    def _world(self, robot_pose: int, obstacles: Objects, held, straddled: Objects = (), finger_gap_m: float | None = None,
-               keep_out: Objects = ()) -> CollisionWorld:
-        key = (robot_pose, obstacles, None if held is None else (held[0], held[1].tobytes()), straddled, finger_gap_m, keep_out)
+    def _world(
+        self,
+        robot_pose: int,
+        obstacles: Objects,
+        held,
+        straddled: Objects = (),
+        finger_gap_m: float | None = None,
+        keep_out: Objects = (),
+    ) -> CollisionWorld:
+        key = (
+            robot_pose,
+            obstacles,
+            None if held is None else (held[0], held[1].tobytes()),
+            straddled,
+            finger_gap_m,
+            keep_out,
+        )
         world = self._worlds.get(key)
         if world is None:
-            world = CollisionWorld(self.robot, T_world_base(self.robot_poses[robot_pose]), self.workspace, obstacles, self.clearance_m, held,
-                                   finger_gap_m=finger_gap_m, straddled=straddled, keep_out=keep_out)
+            world = CollisionWorld(
+                self.robot,
+                T_world_base(self.robot_poses[robot_pose]),
+                self.workspace,
+                obstacles,
+                self.clearance_m,
+                held,
+                finger_gap_m=finger_gap_m,
+                straddled=straddled,
+                keep_out=keep_out,
+            )
             if len(self._worlds) > 4096:
                 self._worlds.clear()
             self._worlds[key] = world
@@ -485,12 +584,18 @@ class FeasibleFixedTimes:
         return self.motion.motion_plans
 
     def time_s(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> float | None:
-        return None if self.motion.evaluate(robot_pose, action, objects, hidden) is None else self.fixed.time_s(robot_pose, action, objects)
+        return (
+            None
+            if self.motion.evaluate(robot_pose, action, objects, hidden) is None
+            else self.fixed.time_s(robot_pose, action, objects)
+        )
 
     def lower_bound_s(self, robot_pose: int, action: Action, objects: Objects) -> float:
         return self.fixed.lower_bound_s(robot_pose, action, objects)
 
-    def motions(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> tuple[tuple[str, float], ...]:
+    def motions(
+        self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()
+    ) -> tuple[tuple[str, float], ...]:
         return self.motion.motions(robot_pose, action, objects, hidden)
 
     def min_manipulation_s(self) -> float:

@@ -34,7 +34,11 @@ def _kind(shape) -> str:
 
 
 def _centroid(shape, pose) -> np.ndarray:
-    return polygon_centroid(footprint_polygon(shape, pose)) if not isinstance(shape, Cylinder) else np.array([pose.x_m, pose.y_m])
+    return (
+        polygon_centroid(footprint_polygon(shape, pose))
+        if not isinstance(shape, Cylinder)
+        else np.array([pose.x_m, pose.y_m])
+    )
 
 
 def match_objects(truth: Scene, perceived: Scene, max_distance_m: float = 0.05) -> list[ObjectError]:
@@ -57,8 +61,17 @@ def match_objects(truth: Scene, perceived: Scene, max_distance_m: float = 0.05) 
         yaw = None
         if isinstance(tshape, Box) and isinstance(pshape, Box):
             yaw = _box_long_axis_error(tshape, tpose.yaw_deg, pshape, ppose.yaw_deg)
-        rows.append(ObjectError(tid, pid, kt if kt == kp else f"{kt}/{kp}", kt == kp,
-                                float(np.linalg.norm(_centroid(pshape, ppose) - tc)), yaw, abs(pshape.height_m - tshape.height_m)))
+        rows.append(
+            ObjectError(
+                tid,
+                pid,
+                kt if kt == kp else f"{kt}/{kp}",
+                kt == kp,
+                float(np.linalg.norm(_centroid(pshape, ppose) - tc)),
+                yaw,
+                abs(pshape.height_m - tshape.height_m),
+            )
+        )
     return rows
 
 

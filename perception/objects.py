@@ -75,7 +75,14 @@ def segment(points_world: np.ndarray, rgb: np.ndarray, workspace: Workspace) -> 
     (x0, y0, z0), (x1, y1, z1) = workspace.min_m, workspace.max_m
     m = WALL_MARGIN_M
     p = points_world
-    keep = (p[:, 0] > x0) & (p[:, 0] < x1 - m) & (p[:, 1] > y0 + m) & (p[:, 1] < y1 - m) & (p[:, 2] > z0 + FLOOR_MARGIN_M) & (p[:, 2] < z1 - m)
+    keep = (
+        (p[:, 0] > x0)
+        & (p[:, 0] < x1 - m)
+        & (p[:, 1] > y0 + m)
+        & (p[:, 1] < y1 - m)
+        & (p[:, 2] > z0 + FLOOR_MARGIN_M)
+        & (p[:, 2] < z1 - m)
+    )
     if keep.sum() < MIN_CLUSTER_POINTS:
         return []
     pts, col = voxel_down(p[keep], rgb[keep], DOWNSAMPLE_M)
@@ -97,14 +104,29 @@ def _thickness(xy: np.ndarray) -> float:
     return float(np.ptp(q @ vt[-1]))
 
 
-def perceive_objects(points_world: np.ndarray, rgb: np.ndarray, workspace: Workspace, camera_centre: np.ndarray,
-                     rng: np.random.Generator, yaw_step_deg: float = 5.0) -> list[PerceivedObject]:
+def perceive_objects(
+    points_world: np.ndarray,
+    rgb: np.ndarray,
+    workspace: Workspace,
+    camera_centre: np.ndarray,
+    rng: np.random.Generator,
+    yaw_step_deg: float = 5.0,
+) -> list[PerceivedObject]:
     """Every object in the cell with its fitted model, ordered by position (x, then y)."""
-    return [fit_object(pts, col, workspace.min_m[2], camera_centre, rng, yaw_step_deg) for pts, col in segment(points_world, rgb, workspace)]
+    return [
+        fit_object(pts, col, workspace.min_m[2], camera_centre, rng, yaw_step_deg)
+        for pts, col in segment(points_world, rgb, workspace)
+    ]
 
 
-def fit_object(points: np.ndarray, rgb: np.ndarray, floor_z_m: float, camera_centre: np.ndarray, rng: np.random.Generator,
-               yaw_step_deg: float = 5.0) -> PerceivedObject:
+def fit_object(
+    points: np.ndarray,
+    rgb: np.ndarray,
+    floor_z_m: float,
+    camera_centre: np.ndarray,
+    rng: np.random.Generator,
+    yaw_step_deg: float = 5.0,
+) -> PerceivedObject:
     """The primitive model of one cluster (3.2.1), falling back to its convex hull."""
     top_z = float(np.percentile(points[:, 2], 99.5))
     height = round(max(0.01, top_z - floor_z_m), 3)
@@ -131,10 +153,14 @@ def fit_object(points: np.ndarray, rgb: np.ndarray, floor_z_m: float, camera_cen
     poly = hull_polygon(xy)
     centroid = polygon_centroid(poly)
     local = _rounded_convex(poly - centroid)
-    return PerceivedObject(points, rgb, "prism", Prism(height, local), canonical_pose(centroid[0], centroid[1], 0.0), rms)
+    return PerceivedObject(
+        points, rgb, "prism", Prism(height, local), canonical_pose(centroid[0], centroid[1], 0.0), rms
+    )
 
 
-def fit_circle(xy: np.ndarray, rng: np.random.Generator, iterations: int = 200) -> tuple[np.ndarray, float, float, float]:
+def fit_circle(
+    xy: np.ndarray, rng: np.random.Generator, iterations: int = 200
+) -> tuple[np.ndarray, float, float, float]:
     """RANSAC circle, refined by least squares on its inliers: centre, radius, E_rms, inlier share."""
     n = len(xy)
     best, best_count = None, -1
@@ -239,7 +265,9 @@ def hull_polygon(xy: np.ndarray, max_vertices: int = MAX_PRISM_VERTICES) -> np.n
     poly = xy[hull.vertices]  # counter-clockwise in 2D
     while len(poly) > 3:
         prev, nxt = np.roll(poly, 1, axis=0), np.roll(poly, -1, axis=0)
-        loss = np.abs((poly[:, 0] - prev[:, 0]) * (nxt[:, 1] - prev[:, 1]) - (nxt[:, 0] - prev[:, 0]) * (poly[:, 1] - prev[:, 1]))
+        loss = np.abs(
+            (poly[:, 0] - prev[:, 0]) * (nxt[:, 1] - prev[:, 1]) - (nxt[:, 0] - prev[:, 0]) * (poly[:, 1] - prev[:, 1])
+        )
         # Drop near-collinear vertices too: rounded to 0.1 mm they could break strict convexity.
         if len(poly) <= max_vertices and loss.min() > MIN_TURN_AREA_M2:
             break
@@ -254,7 +282,9 @@ def _rounded_convex(poly: np.ndarray) -> tuple[tuple[float, float], ...]:
         if len(r) <= 3 or is_convex_ccw(r):
             return tuple((float(x), float(y)) for x, y in r)
         prev, nxt = np.roll(poly, 1, axis=0), np.roll(poly, -1, axis=0)
-        loss = np.abs((poly[:, 0] - prev[:, 0]) * (nxt[:, 1] - prev[:, 1]) - (nxt[:, 0] - prev[:, 0]) * (poly[:, 1] - prev[:, 1]))
+        loss = np.abs(
+            (poly[:, 0] - prev[:, 0]) * (nxt[:, 1] - prev[:, 1]) - (nxt[:, 0] - prev[:, 0]) * (poly[:, 1] - prev[:, 1])
+        )
         poly = np.delete(poly, int(np.argmin(loss)), axis=0)
 
 

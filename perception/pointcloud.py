@@ -40,11 +40,15 @@ def fpfh(points: np.ndarray, normals_: np.ndarray, radius_m: float, max_nn: int 
     """(n, 33) FPFH features."""
     pc = _cloud(points)
     pc.normals = o3d.utility.Vector3dVector(np.asarray(normals_, dtype=np.float64))
-    f = o3d.pipelines.registration.compute_fpfh_feature(pc, o3d.geometry.KDTreeSearchParamHybrid(radius=radius_m, max_nn=max_nn))
+    f = o3d.pipelines.registration.compute_fpfh_feature(
+        pc, o3d.geometry.KDTreeSearchParamHybrid(radius=radius_m, max_nn=max_nn)
+    )
     return np.asarray(f.data).T.copy()
 
 
-def icp(source: np.ndarray, target: np.ndarray, init: np.ndarray, max_distance_m: float, iterations: int = 30) -> tuple[np.ndarray, float, float]:
+def icp(
+    source: np.ndarray, target: np.ndarray, init: np.ndarray, max_distance_m: float, iterations: int = 30
+) -> tuple[np.ndarray, float, float]:
     """Point-to-point ICP: the transform target <- source, the inlier fitness and RMSE."""
     result = o3d.pipelines.registration.registration_icp(
         _cloud(source),
@@ -69,7 +73,10 @@ class PlaneTarget:
 
         Less biased than point-to-point when the two clouds sample surfaces differently (two views)."""
         result = o3d.pipelines.registration.registration_icp(
-            _cloud(source), self._cloud, max_distance_m, np.asarray(init, dtype=np.float64),
+            _cloud(source),
+            self._cloud,
+            max_distance_m,
+            np.asarray(init, dtype=np.float64),
             o3d.pipelines.registration.TransformationEstimationPointToPlane(),
             o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=iterations),
         )

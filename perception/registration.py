@@ -53,7 +53,7 @@ class DatabaseObject:
     id: str
     clouds: tuple[ObjectCloud, ...]
 
-    def with_cloud(self, cloud: ObjectCloud, keep: int = 4) -> "DatabaseObject":
+    def with_cloud(self, cloud: ObjectCloud, keep: int = 4) -> DatabaseObject:
         return DatabaseObject(self.id, (self.clouds + (cloud,))[-keep:])
 
 
@@ -87,15 +87,21 @@ def feature_dissimilarity(a: ObjectCloud, b: ObjectCloud) -> float:
     return float(d.mean()) if len(d) >= 3 else math.inf
 
 
-def dissimilarity(observation: ObjectCloud, obj: DatabaseObject, position_weight: float = POSITION_WEIGHT_PER_M) -> float:
+def dissimilarity(
+    observation: ObjectCloud, obj: DatabaseObject, position_weight: float = POSITION_WEIGHT_PER_M
+) -> float:
     """D of (4.20): the position cue plus the mean D_F over the object's clouds."""
     d_e = min(float(np.linalg.norm(observation.centroid[:2] - c.centroid[:2])) for c in obj.clouds)
     d_f = float(np.mean([feature_dissimilarity(observation, c) for c in obj.clouds]))
     return position_weight * d_e + d_f
 
 
-def register(observations: list[ObjectCloud], database: list[DatabaseObject], max_cost: float = MAX_COST,
-             position_weight: float = POSITION_WEIGHT_PER_M) -> list[int | None]:
+def register(
+    observations: list[ObjectCloud],
+    database: list[DatabaseObject],
+    max_cost: float = MAX_COST,
+    position_weight: float = POSITION_WEIGHT_PER_M,
+) -> list[int | None]:
     """The least-cost one-to-one mapping (4.21): for each observation, its database index or None."""
     if not observations:
         return []

@@ -13,16 +13,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 from kiss_icp.mapping import VoxelHashMap
 from kiss_icp.registration import Registration
 from kiss_icp.voxelization import voxel_down_sample
+from scipy.spatial import cKDTree
 
 from perception.pointcloud import PlaneTarget
 from tamp.errors import PerceptionError
 from tamp.geometry import Pose2, canonical_pose
 from tamp.visibility import T_world_base
-
 
 GROUND_CUT_M = 0.05
 """Points lower than this above the floor are ground."""
@@ -53,10 +52,21 @@ class Relocalizer:
         T = self._registration.align_points_to_map(scan, voxel_map, T, max_distance_m, max_distance_m / 3)
         return T_world_base(_planar(T))  # stay on the floor
 
-    def __init__(self, voxel_m: float = 0.01, coarse_voxel_m: float = 0.03, coarse_stages_m: tuple[float, ...] = (0.12, 0.05),
-                 fine_stages_m: tuple[float, ...] = (0.05, 0.02), iterations: int = 200, convergence: float = 1e-5, threads: int = 1,
-                 starts: tuple[tuple[float, float, float], ...] = tuple((dx, dy, dyaw) for dx in (-0.05, 0.05) for dy in (-0.05, 0.05) for dyaw in (-5.0, 5.0)) + ((0.0, 0.0, 0.0),),
-                 min_inliers: float = 0.3) -> None:
+    def __init__(
+        self,
+        voxel_m: float = 0.01,
+        coarse_voxel_m: float = 0.03,
+        coarse_stages_m: tuple[float, ...] = (0.12, 0.05),
+        fine_stages_m: tuple[float, ...] = (0.05, 0.02),
+        iterations: int = 200,
+        convergence: float = 1e-5,
+        threads: int = 1,
+        starts: tuple[tuple[float, float, float], ...] = tuple(
+            (dx, dy, dyaw) for dx in (-0.05, 0.05) for dy in (-0.05, 0.05) for dyaw in (-5.0, 5.0)
+        )
+        + ((0.0, 0.0, 0.0),),
+        min_inliers: float = 0.3,
+    ) -> None:
         self.starts = starts
         self.min_inliers = min_inliers
         self.voxel_m = voxel_m
@@ -65,8 +75,13 @@ class Relocalizer:
         self.fine_stages_m = fine_stages_m
         self._registration = Registration(iterations, convergence, threads)
 
-    def relocalize(self, map_points_world: np.ndarray, scan_points_base: np.ndarray, guess: Pose2,
-                   movable: tuple[np.ndarray, np.ndarray] | None = None) -> Relocalization:
+    def relocalize(
+        self,
+        map_points_world: np.ndarray,
+        scan_points_base: np.ndarray,
+        guess: Pose2,
+        movable: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> Relocalization:
         """The base pose that puts the scan onto the map, starting from the odometry `guess`.
 
         `movable` is a world box (lo, hi) whose contents may have moved since the map was taken
@@ -75,7 +90,9 @@ class Relocalizer:
         the several starts and the inlier score resolve.
         """
         if len(map_points_world) < 100 or len(scan_points_base) < 100:
-            raise PerceptionError(f"relocalisation: too few points (map {len(map_points_world)}, scan {len(scan_points_base)})")
+            raise PerceptionError(
+                f"relocalisation: too few points (map {len(map_points_world)}, scan {len(scan_points_base)})"
+            )
         # The ground constrains none of x, y, yaw and holds most points: leave it out.
         map_points = np.asarray(map_points_world, dtype=np.float64)
         scan = np.asarray(scan_points_base, dtype=np.float64)
@@ -87,7 +104,10 @@ class Relocalizer:
             T0 = T_world_base(guess)
             scan_world = scan @ T0[:3, :3].T + T0[:3, 3]
             scan = scan[~np.all((scan_world > lo) & (scan_world < hi), axis=1)]
-        coarse_map, coarse_scan = self._map(map_points, self.coarse_voxel_m), voxel_down_sample(scan, self.coarse_voxel_m)
+        coarse_map, coarse_scan = (
+            self._map(map_points, self.coarse_voxel_m),
+            voxel_down_sample(scan, self.coarse_voxel_m),
+        )
         # ICP is local and a shelf aliases along its width: candidates are the guess itself and a
         # coarse alignment from it and from a few poses around it. The coarse point-to-point fits
         # slide along the boards when the two views see different parts of them (on h:
@@ -115,7 +135,9 @@ class Relocalizer:
         assert best is not None
         score, pose = best
         if score < self.min_inliers:
-            raise PerceptionError(f"relocalisation: only {score:.0%} of the scan lies on the previous view (need {self.min_inliers:.0%})")
+            raise PerceptionError(
+                f"relocalisation: only {score:.0%} of the scan lies on the previous view (need {self.min_inliers:.0%})"
+            )
         dyaw = (pose.yaw_deg - guess.yaw_deg + 180.0) % 360.0 - 180.0
         return Relocalization(pose, math.hypot(pose.x_m - guess.x_m, pose.y_m - guess.y_m), abs(dyaw), score)
 
@@ -126,7 +148,10 @@ def _inliers(tree: cKDTree, scan_base: np.ndarray, T_world_base_: np.ndarray, wi
 
 
 def _near(a: Pose2, b: Pose2, within_m: float, within_deg: float = 0.5) -> bool:
-    return math.hypot(a.x_m - b.x_m, a.y_m - b.y_m) < within_m and abs((a.yaw_deg - b.yaw_deg + 180.0) % 360.0 - 180.0) < within_deg
+    return (
+        math.hypot(a.x_m - b.x_m, a.y_m - b.y_m) < within_m
+        and abs((a.yaw_deg - b.yaw_deg + 180.0) % 360.0 - 180.0) < within_deg
+    )
 
 
 def _planar(T: np.ndarray) -> Pose2:

@@ -6,8 +6,8 @@ voxel visibility. open3d types stay inside this module.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 import open3d as o3d
@@ -102,7 +102,16 @@ TARGET_RGB = (220, 30, 40)
 """The target's colour, known a priori like its geometry (thesis 1.2)."""
 BOARD_RGB = (205, 175, 125)
 ROOM_RGB = (150, 150, 155)
-_PALETTE = ((40, 110, 220), (40, 170, 80), (235, 170, 30), (150, 60, 190), (30, 180, 190), (120, 90, 50), (230, 110, 170), (90, 90, 90))
+_PALETTE = (
+    (40, 110, 220),
+    (40, 170, 80),
+    (235, 170, 30),
+    (150, 60, 190),
+    (30, 180, 190),
+    (120, 90, 50),
+    (230, 110, 170),
+    (90, 90, 90),
+)
 
 T_BODY_OPTICAL = np.eye(4)
 T_BODY_OPTICAL[:3, :3] = [[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
@@ -182,8 +191,16 @@ def room_meshes(workspace: Workspace, thickness_m: float = BOARD_THICKNESS_M) ->
 class SyntheticCamera:
     """Renders organised XYZRGB clouds of a shelf scene from any camera pose, seeded noise."""
 
-    def __init__(self, workspace: Workspace, items: Sequence[RenderItem], intrinsics: np.ndarray, width_px: int, height_px: int,
-                 min_range_m: float, max_range_m: float) -> None:
+    def __init__(
+        self,
+        workspace: Workspace,
+        items: Sequence[RenderItem],
+        intrinsics: np.ndarray,
+        width_px: int,
+        height_px: int,
+        min_range_m: float,
+        max_range_m: float,
+    ) -> None:
         self.workspace = workspace
         self.items = tuple(items)
         self.K = np.asarray(intrinsics, dtype=float)
@@ -194,12 +211,16 @@ class SyntheticCamera:
         room = room_meshes(workspace)
         meshes = boards + room + [object_mesh(it.shape, it.pose, floor) for it in self.items]
         self.names = ("board", "room") + tuple(it.id for it in self.items)
-        self._label_of_geometry = np.array([0] * len(boards) + [1] * len(room) + list(range(2, 2 + len(self.items))) + [-1])
+        self._label_of_geometry = np.array(
+            [0] * len(boards) + [1] * len(room) + list(range(2, 2 + len(self.items))) + [-1]
+        )
         rgb = [BOARD_RGB, ROOM_RGB] + [it.rgb for it in self.items]
         self._rgb_of_label = np.array(rgb, dtype=float)
         self._caster = RayCaster(meshes)
 
-    def render(self, T_world_optical: np.ndarray, rng: np.random.Generator | None = None, noise: SensorNoise | None = None) -> Cloud:
+    def render(
+        self, T_world_optical: np.ndarray, rng: np.random.Generator | None = None, noise: SensorNoise | None = None
+    ) -> Cloud:
         """One frame; `noise=None` gives exact depth (then `rng` is unused)."""
         h, w = self.height_px, self.width_px
         T_optical_world = np.linalg.inv(T_world_optical)
@@ -230,7 +251,9 @@ class SyntheticCamera:
                 depth = fb / disparity
             cos_angle = np.abs(np.sum(dirs * normals, axis=-1)) / np.linalg.norm(dirs, axis=-1)
             angle = np.degrees(np.arccos(np.clip(cos_angle, 0.0, 1.0)))
-            p_drop = np.clip((angle - noise.grazing_start_deg) / (noise.grazing_end_deg - noise.grazing_start_deg), 0.0, 1.0)
+            p_drop = np.clip(
+                (angle - noise.grazing_start_deg) / (noise.grazing_end_deg - noise.grazing_start_deg), 0.0, 1.0
+            )
             p_drop = np.maximum(p_drop, noise.dropout)
             ok &= rng.random(depth.shape) >= p_drop
             colour = colour + rng.normal(0.0, noise.colour_sigma, colour.shape)
@@ -261,4 +284,6 @@ def T_world_optical(camera: CameraSpec, robot_pose: Pose2) -> np.ndarray:
 def camera_for(camera: CameraSpec, workspace: Workspace, items: Sequence[RenderItem]) -> SyntheticCamera:
     """A synthetic camera with a camera spec's intrinsics and range."""
     K = np.array([[camera.fx_px, 0.0, camera.cx_px], [0.0, camera.fy_px, camera.cy_px], [0.0, 0.0, 1.0]])
-    return SyntheticCamera(workspace, items, K, camera.width_px, camera.height_px, camera.min_range_m, camera.max_range_m)
+    return SyntheticCamera(
+        workspace, items, K, camera.width_px, camera.height_px, camera.min_range_m, camera.max_range_m
+    )

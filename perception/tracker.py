@@ -46,7 +46,9 @@ class WorldTracker:
         T = T_world_camera
         return points_optical[ok].astype(np.float64) @ T[:3, :3].T + T[:3, 3], ok
 
-    def perceive(self, points_optical: np.ndarray, rgb: np.ndarray, T_world_camera: np.ndarray) -> tuple[Observation, Scene, np.ndarray, np.ndarray]:
+    def perceive(
+        self, points_optical: np.ndarray, rgb: np.ndarray, T_world_camera: np.ndarray
+    ) -> tuple[Observation, Scene, np.ndarray, np.ndarray]:
         """One view (`T_world_camera`: the cloud's optical frame in the world): its observation, the
         scene it gives, and its valid points in the world frame with their colours."""
         points_world, ok = self.place(points_optical, T_world_camera)
@@ -55,9 +57,18 @@ class WorldTracker:
             start_T = T_world_optical(self.template.robot.head_camera, Pose2(0.0, 0.0, 0.0))
             cam = camera_for(self.template.robot.head_camera, self.template.workspace, [])
             self._target = target_model(self.template.workspace, self.template.target.shape, TARGET_RGB, cam, start_T)
-        obs = observe(points_world, rgb[ok].astype(float), T_world_camera[:3, 3], self.prior, self.template.workspace.voxel_m, self._target,
-                      self.template.target.shape, np.random.default_rng(self.seed), self.template.robot.planning.yaw_step_deg,
-                      workspace=self.workspace)
+        obs = observe(
+            points_world,
+            rgb[ok].astype(float),
+            T_world_camera[:3, 3],
+            self.prior,
+            self.template.workspace.voxel_m,
+            self._target,
+            self.template.target.shape,
+            np.random.default_rng(self.seed),
+            self.template.robot.planning.yaw_step_deg,
+            workspace=self.workspace,
+        )
         if self.workspace is None:
             self.workspace = obs.workspace
         scene = scene_from_observation(obs, self.template, name=f"{self.template.name}-run")
@@ -70,7 +81,13 @@ class WorldTracker:
         """Drop the space earlier views saw empty (the next `look` starts it again)."""
         self.seen = None
 
-    def look(self, scene: Scene, base: Pose2, points_optical: np.ndarray | None = None, T_world_camera: np.ndarray | None = None) -> np.ndarray:
+    def look(
+        self,
+        scene: Scene,
+        base: Pose2,
+        points_optical: np.ndarray | None = None,
+        T_world_camera: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Add what the view from `base` (where the robot really stood) saw empty; returns the
         space seen so far.
 
@@ -117,6 +134,7 @@ class WorldTracker:
         for i, p in enumerate(self.poses.poses):
             if math.hypot(p.x_m - pose.x_m, p.y_m - pose.y_m) <= SAME_POSE_M:
                 return i
-        self.poses = RobotPoses(self.poses.poses + (canonical_pose(pose.x_m, pose.y_m, pose.yaw_deg),), self.poses.start)
+        self.poses = RobotPoses(
+            self.poses.poses + (canonical_pose(pose.x_m, pose.y_m, pose.yaw_deg),), self.poses.start
+        )
         return len(self.poses.poses) - 1
-

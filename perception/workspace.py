@@ -34,7 +34,7 @@ class WorkspacePrior:
     max_m: tuple[float, float, float]
 
     @classmethod
-    def around(cls, workspace: Workspace, margin_m: float) -> "WorkspacePrior":
+    def around(cls, workspace: Workspace, margin_m: float) -> WorkspacePrior:
         lo = tuple(float(v) - margin_m for v in workspace.min_m)
         hi = tuple(float(v) + margin_m for v in workspace.max_m)
         return cls(lo, hi)  # type: ignore[arg-type]
@@ -53,13 +53,17 @@ def _mode(values: np.ndarray, what: str, window_m: float = 0.005) -> float:
     return float(np.median(near))
 
 
-def detect_workspace(points_world: np.ndarray, camera_centre: np.ndarray, prior: WorkspacePrior, voxel_m: float = 0.01) -> Workspace:
+def detect_workspace(
+    points_world: np.ndarray, camera_centre: np.ndarray, prior: WorkspacePrior, voxel_m: float = 0.01
+) -> Workspace:
     """The cell's inner bounds from the points of one view, in the world frame."""
     lo, hi = np.asarray(prior.min_m), np.asarray(prior.max_m)
     keep = np.all((points_world >= lo) & (points_world <= hi), axis=1)
     pts, _ = voxel_down(points_world[keep], np.zeros((int(keep.sum()), 3)), DOWNSAMPLE_M)
     if len(pts) < 200:
-        raise PerceptionError(f"workspace: {len(pts)} points inside the prior box {prior.min_m}..{prior.max_m}; is the shelf in view?")
+        raise PerceptionError(
+            f"workspace: {len(pts)} points inside the prior box {prior.min_m}..{prior.max_m}; is the shelf in view?"
+        )
     n = normals(pts, NORMAL_RADIUS_M, towards=camera_centre)
     mid = (lo + hi) / 2
     up = n[:, 2] > AXIS_COS
@@ -87,6 +91,8 @@ def detect_workspace(points_world: np.ndarray, camera_centre: np.ndarray, prior:
     on_top_board[edge] = z_bins >= min(wide)
     z1 = float(np.percentile(pts[on_top_board, 2], 1.0))
     if not (x1 - x0 > 0.05 and y1 - y0 > 0.05 and z1 - z0 > 0.05):
-        raise PerceptionError(f"workspace: implausible bounds x {x0:.3f}..{x1:.3f}, y {y0:.3f}..{y1:.3f}, z {z0:.3f}..{z1:.3f}")
+        raise PerceptionError(
+            f"workspace: implausible bounds x {x0:.3f}..{x1:.3f}, y {y0:.3f}..{y1:.3f}, z {z0:.3f}..{z1:.3f}"
+        )
     r = lambda v: round(float(v), 4)  # noqa: E731 - tenth-of-a-millimetre output, stable in YAML
     return Workspace((r(x0), r(y0), r(z0)), (r(x1), r(y1), r(z1)), voxel_m)

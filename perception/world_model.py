@@ -35,8 +35,13 @@ class Observation:
     target_pose: Pose2 | None
 
 
-def target_model(workspace: Workspace, shape: Shape, rgb: tuple[int, int, int], camera: SyntheticCamera | None,
-                 T_world_optical: np.ndarray) -> DatabaseObject:
+def target_model(
+    workspace: Workspace,
+    shape: Shape,
+    rgb: tuple[int, int, int],
+    camera: SyntheticCamera | None,
+    T_world_optical: np.ndarray,
+) -> DatabaseObject:
     """The target's database entry (4.18): a reference view of it alone at the cell's centre.
 
     The target's geometry and look are known a priori (thesis 1.2); `camera` supplies the
@@ -44,8 +49,15 @@ def target_model(workspace: Workspace, shape: Shape, rgb: tuple[int, int, int], 
     """
     assert camera is not None
     centre = Pose2((workspace.min_m[0] + workspace.max_m[0]) / 2, (workspace.min_m[1] + workspace.max_m[1]) / 2, 0.0)
-    alone = SyntheticCamera(workspace, [RenderItem("target", shape, centre, rgb)], camera.K, camera.width_px, camera.height_px,
-                            camera.min_range_m, camera.max_range_m)
+    alone = SyntheticCamera(
+        workspace,
+        [RenderItem("target", shape, centre, rgb)],
+        camera.K,
+        camera.width_px,
+        camera.height_px,
+        camera.min_range_m,
+        camera.max_range_m,
+    )
     cloud = alone.render(T_world_optical)
     pts, col, lab = cloud.world_points(T_world_optical)
     mine = lab == alone.names.index("target")
@@ -54,9 +66,18 @@ def target_model(workspace: Workspace, shape: Shape, rgb: tuple[int, int, int], 
     return DatabaseObject("target", (describe(pts[mine], col[mine], T_world_optical[:3, 3]),))
 
 
-def observe(points_world: np.ndarray, rgb: np.ndarray, camera_centre: np.ndarray, prior: WorkspacePrior, voxel_m: float,
-            target: DatabaseObject, target_shape: Shape, rng: np.random.Generator, yaw_step_deg: float = 5.0,
-            workspace: Workspace | None = None) -> Observation:
+def observe(
+    points_world: np.ndarray,
+    rgb: np.ndarray,
+    camera_centre: np.ndarray,
+    prior: WorkspacePrior,
+    voxel_m: float,
+    target: DatabaseObject,
+    target_shape: Shape,
+    rng: np.random.Generator,
+    yaw_step_deg: float = 5.0,
+    workspace: Workspace | None = None,
+) -> Observation:
     """Perceive one view; `points_world` are its valid points in the world frame. With a known
     `workspace` (a run's first view found it) the cell is not detected again."""
     ws = workspace or snap_workspace(detect_workspace(points_world, camera_centre, prior, voxel_m))
@@ -104,7 +125,9 @@ def scene_from_observation(observation: Observation, template: Scene, name: str 
     pose is set only when it was seen. Objects are named `object_1`... in the order perceived."""
     objects: list[SceneObject] = []
     ws = observation.workspace
-    target_pose = None if observation.target_pose is None else _inside(ws, template.target.shape, observation.target_pose)
+    target_pose = (
+        None if observation.target_pose is None else _inside(ws, template.target.shape, observation.target_pose)
+    )
     placed = [] if target_pose is None else [(template.target.shape, target_pose)]
     for i, obj in enumerate(observation.objects):
         if i == observation.target_index:
@@ -120,7 +143,8 @@ def scene_from_observation(observation: Observation, template: Scene, name: str 
     scene = replace(
         template,
         name=name or template.name,
-        description=f"perceived from one view: {len(objects)} objects" + (", target seen" if observation.target_pose else ""),
+        description=f"perceived from one view: {len(objects)} objects"
+        + (", target seen" if observation.target_pose else ""),
         workspace=observation.workspace,
         objects=tuple(objects),
         target=Target(template.target.shape, target_pose),

@@ -9,13 +9,23 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, Sequence, Union
+from typing import Protocol
 
 import numpy as np
 
 from tamp.cache import BoundedCache
-from tamp.geometry import Cylinder, Pose2, Shape, footprint_vertices, placement_key, grid_footprint_mask, grid_polygon_mask, grid_polygons_mask
+from tamp.geometry import (
+    Cylinder,
+    Pose2,
+    Shape,
+    footprint_vertices,
+    grid_footprint_mask,
+    grid_polygon_mask,
+    grid_polygons_mask,
+    placement_key,
+)
 from tamp.manipulation import ArmGeometry, back_board_shift_m, depth_along, width_across
 from tamp.world import Workspace
 
@@ -67,7 +77,7 @@ class GraspTarget:
     kind = "grasp_target"
 
 
-Action = Union[Move, GraspPlace, Place, PushAside, GraspTarget]
+Action = Move | GraspPlace | Place | PushAside | GraspTarget
 _ACTIONS = {c.kind: c for c in (Move, GraspPlace, Place, PushAside, GraspTarget)}
 
 
@@ -111,7 +121,9 @@ class ActionTimer(Protocol):
         """A bound never above the time of any grasp-and-place or push of this object from this pose."""
         ...
 
-    def motions(self, robot_pose: int, action: Action, objects: tuple, hidden: tuple = ()) -> tuple[tuple[str, float], ...]:
+    def motions(
+        self, robot_pose: int, action: Action, objects: tuple, hidden: tuple = ()
+    ) -> tuple[tuple[str, float], ...]:
         """The named motions an action is made of, with their durations (empty for fixed times)."""
         ...
 
@@ -149,7 +161,9 @@ class FixedTimes:
     lazy = False
     motion_plans = 0
 
-    def motions(self, robot_pose: int, action: Action, objects: tuple = (), hidden: tuple = ()) -> tuple[tuple[str, float], ...]:
+    def motions(
+        self, robot_pose: int, action: Action, objects: tuple = (), hidden: tuple = ()
+    ) -> tuple[tuple[str, float], ...]:
         return ()
 
     def lower_bound_s(self, robot_pose: int, action: Action, objects: tuple = ()) -> float:
@@ -173,12 +187,27 @@ class FixedTimes:
 class ReachChecker(Protocol):
     """Accessibility of objects for the arm (4.2.4); obstacles are the other objects and hidden cells."""
 
-    def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
+    def access(
+        self,
+        robot_pose: int,
+        shape: Shape,
+        pose: Pose2,
+        others: Sequence[tuple[Shape, Pose2]],
+        hidden_cells: np.ndarray,
+    ) -> int:
         """OUT_OF_REACH, BLOCKED or MANIPULABLE for grasping or pushing the object at `pose`."""
         ...
 
-    def push_clear(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2],
-                   others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
+    def push_clear(
+        self,
+        robot_pose: int,
+        shape: Shape,
+        start: Pose2,
+        direction: int,
+        path: Sequence[Pose2],
+        others: Sequence[tuple[Shape, Pose2]],
+        hidden_cells: np.ndarray,
+    ) -> bool:
         """Whether the hand can reach the object's side at `start`, push it along `path` (an arc,
         `direction` +1 ccw) and retreat, without collision."""
         ...
@@ -187,21 +216,34 @@ class ReachChecker(Protocol):
         """Whether `other` at `other_pose` is in the way of manipulating the object at `pose`."""
         ...
 
-    def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
+    def push_blocks(
+        self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2
+    ) -> bool:
         """Whether `other` is in the way of the farthest push of the object in `direction`: of the
         hand's way in beside it, its sweep along the arc, or the object's own way."""
         ...
 
-    def access_all(self, robot_pose: int, shape: Shape, poses: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> list[int]:
+    def access_all(
+        self,
+        robot_pose: int,
+        shape: Shape,
+        poses: Sequence[Pose2],
+        others: Sequence[tuple[Shape, Pose2]],
+        hidden_cells: np.ndarray,
+    ) -> list[int]:
         """`access` of the object at each of `poses` among the same others: what the search asks
         of every placement of one object."""
         ...
 
-    def blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+    def blocks_all(
+        self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_poses: Sequence[Pose2]
+    ) -> list[bool]:
         """`blocks` with `other` at each of `other_poses`."""
         ...
 
-    def push_blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+    def push_blocks_all(
+        self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_poses: Sequence[Pose2]
+    ) -> list[bool]:
         """`push_blocks` with `other` at each of `other_poses`."""
         ...
 
@@ -224,7 +266,14 @@ class CorridorReach:
     object's far side) of a still-possible target pose.
     """
 
-    def __init__(self, workspace: Workspace, arm: ArmGeometry, robot_poses: Sequence[Pose2], clearance_m: float = 0.005, cache_entries: int = 65536) -> None:
+    def __init__(
+        self,
+        workspace: Workspace,
+        arm: ArmGeometry,
+        robot_poses: Sequence[Pose2],
+        clearance_m: float = 0.005,
+        cache_entries: int = 65536,
+    ) -> None:
         self.workspace = workspace
         self.arm = arm
         self.robot_poses = tuple(robot_poses)
@@ -256,7 +305,9 @@ class CorridorReach:
             self._object_masks.put(key, hit)
         return hit
 
-    def corridor_mask(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True, past_far_side: bool = True) -> np.ndarray | None:
+    def corridor_mask(
+        self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True, past_far_side: bool = True
+    ) -> np.ndarray | None:
         """The approach corridor's floor cells, or None if it crosses a board.
 
         A grasp reaches in until the fingertips are `fingertip_reach_m` past the grasp point (which
@@ -275,14 +326,18 @@ class CorridorReach:
         approach = self.arm.approach_yaw_deg(robot, pose.x_m, pose.y_m)
         rel = pose.yaw_deg - approach
         # The gripper opens just past the object's width: the fingers' thickness plus the clearance.
-        half = min(self.arm.palm_width_m / 2, width_across(shape, rel) / 2 + self.arm.finger_thickness_m + self.clearance_m)
+        half = min(
+            self.arm.palm_width_m / 2, width_across(shape, rel) / 2 + self.arm.finger_thickness_m + self.clearance_m
+        )
         shift = 0.0
         if to_far_side:
             # Where the motion layer's grasp stops: short of a deep object's centre, and short
             # enough near the back board for the fingertips to keep their clearance from it.
             ux = math.cos(math.radians(approach))
-            shift = max(self.arm.grasp_shift_m(shape, rel),
-                        back_board_shift_m(pose.x_m, ux, self.workspace.max_m[0], self.clearance_m, self.arm.fingertip_reach_m))
+            shift = max(
+                self.arm.grasp_shift_m(shape, rel),
+                back_board_shift_m(pose.x_m, ux, self.workspace.max_m[0], self.clearance_m, self.arm.fingertip_reach_m),
+            )
         far = self.arm.fingertip_reach_m - shift if to_far_side else 0.0
         # The whole width up to the fingertips or the object's far side; past it only the two
         # fingers could reach on.
@@ -291,18 +346,41 @@ class CorridorReach:
         if to_far_side and past_far_side and far < far_side:
             # The fingertips stop inside the object; it is drawn back through its own width, which
             # only a possible target pose touching it could meet (not counted, as above).
-            polys.append(self.arm.corridor(robot, pose.x_m, pose.y_m, far_side, width_across(shape, rel) / 2 + self.clearance_m, self.workspace.min_m[0]))
+            polys.append(
+                self.arm.corridor(
+                    robot,
+                    pose.x_m,
+                    pose.y_m,
+                    far_side,
+                    width_across(shape, rel) / 2 + self.clearance_m,
+                    self.workspace.min_m[0],
+                )
+            )
         if past_far_side and far > far_side:
             inner = max(0.0, half - self.arm.finger_thickness_m)
-            polys += [self.arm.band(robot, pose.x_m, pose.y_m, (far_side, far), across) for across in ((inner, half + self.workspace.voxel_m / 2), (-half - self.workspace.voxel_m / 2, -inner))]
+            polys += [
+                self.arm.band(robot, pose.x_m, pose.y_m, (far_side, far), across)
+                for across in ((inner, half + self.workspace.voxel_m / 2), (-half - self.workspace.voxel_m / 2, -inner))
+            ]
         # The palm behind the fingers is wider; it sweeps the approach up to its face.
-        palm = self.arm.corridor(robot, pose.x_m, pose.y_m, -(self.arm.palm_behind_m + shift), self.arm.palm_width_m / 2 + self.clearance_m, self.workspace.min_m[0])
+        palm = self.arm.corridor(
+            robot,
+            pose.x_m,
+            pose.y_m,
+            -(self.arm.palm_behind_m + shift),
+            self.arm.palm_width_m / 2 + self.clearance_m,
+            self.workspace.min_m[0],
+        )
         if np.dot(palm[1] - palm[0], polys[0][1] - polys[0][0]) > 1e-12:
             polys.append(palm)
         ws = self.workspace
         eps = BOARD_TOLERANCE_M
         flat = [v for p in polys for v in p.tolist()]
-        crosses = min(v[1] for v in flat) < ws.min_m[1] - eps or max(v[1] for v in flat) > ws.max_m[1] + eps or max(v[0] for v in flat) > ws.max_m[0] + eps
+        crosses = (
+            min(v[1] for v in flat) < ws.min_m[1] - eps
+            or max(v[1] for v in flat) > ws.max_m[1] + eps
+            or max(v[0] for v in flat) > ws.max_m[0] + eps
+        )
         mask = None if crosses else grid_polygons_mask(polys, self._cells)
         self._corridors.put(key, mask)
         return mask
@@ -320,7 +398,9 @@ class CorridorReach:
         self._last_object = (shape, pose, hit)
         return hit
 
-    def corridor_bits(self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True, past_far_side: bool = True) -> int | None:
+    def corridor_bits(
+        self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True, past_far_side: bool = True
+    ) -> int | None:
         key = (robot_pose, shape, placement_key(shape, pose), to_far_side, past_far_side)
         hit = self._corridor_bits.get(key, _UNSET)
         if hit is _UNSET:
@@ -347,7 +427,9 @@ class CorridorReach:
         key = (robot_pose, shape, placement_key(shape, pose))
         hit = self._approaches.get(key)
         if hit is None:
-            hit = self._approaches.put(key, [self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m), _UNSET, _UNSET])
+            hit = self._approaches.put(
+                key, [self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m), _UNSET, _UNSET]
+            )
         return hit
 
     def _corridor_of(self, approach: list, robot_pose: int, shape: Shape, pose: Pose2) -> int | None:
@@ -355,10 +437,24 @@ class CorridorReach:
             approach[1] = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
         return approach[1]
 
-    def access(self, robot_pose: int, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> int:
+    def access(
+        self,
+        robot_pose: int,
+        shape: Shape,
+        pose: Pose2,
+        others: Sequence[tuple[Shape, Pose2]],
+        hidden_cells: np.ndarray,
+    ) -> int:
         return self._access(robot_pose, shape, pose, self._obstacle_bits(others), self.hidden_bits(hidden_cells))
 
-    def access_all(self, robot_pose: int, shape: Shape, poses: Sequence[Pose2], others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> list[int]:
+    def access_all(
+        self,
+        robot_pose: int,
+        shape: Shape,
+        poses: Sequence[Pose2],
+        others: Sequence[tuple[Shape, Pose2]],
+        hidden_cells: np.ndarray,
+    ) -> list[int]:
         obstacles, hidden = self._obstacle_bits(others), self.hidden_bits(hidden_cells)
         return [self._access(robot_pose, shape, pose, obstacles, hidden) for pose in poses]
 
@@ -378,7 +474,9 @@ class CorridorReach:
             return BLOCKED
         if hidden:
             if approach[2] is _UNSET:
-                approach[2] = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape), past_far_side=False)
+                approach[2] = self.corridor_bits(
+                    robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape), past_far_side=False
+                )
             if approach[2] & hidden:
                 return BLOCKED
         return MANIPULABLE
@@ -391,17 +489,32 @@ class CorridorReach:
         hit = self._hands.get(key)
         if hit is None:
             far = self.arm.fingertip_reach_m if fingertips else 0.0
-            poly = self.arm.corridor(self.robot_poses[robot_pose], x_m, y_m, far, self.arm.push_hand_width_m / 2 + self.clearance_m, self.workspace.min_m[0])
+            poly = self.arm.corridor(
+                self.robot_poses[robot_pose],
+                x_m,
+                y_m,
+                far,
+                self.arm.push_hand_width_m / 2 + self.clearance_m,
+                self.workspace.min_m[0],
+            )
             ws, eps = self.workspace, BOARD_TOLERANCE_M
-            crosses = poly[:, 1].min() < ws.min_m[1] - eps or poly[:, 1].max() > ws.max_m[1] + eps or poly[:, 0].max() > ws.max_m[0] + eps
+            crosses = (
+                poly[:, 1].min() < ws.min_m[1] - eps
+                or poly[:, 1].max() > ws.max_m[1] + eps
+                or poly[:, 0].max() > ws.max_m[0] + eps
+            )
             hit = self._hands.put(key, (None,) if crosses else (grid_polygon_mask(poly, self._cells),))
         return hit[0]
 
-    def push_blocks(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2) -> bool:
+    def push_blocks(
+        self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2
+    ) -> bool:
         way = self._push_way_bits(robot_pose, shape, pose, direction)
         return way is not None and bool(way & self.object_bits(other, other_pose))
 
-    def push_blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+    def push_blocks_all(
+        self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_poses: Sequence[Pose2]
+    ) -> list[bool]:
         way = self._push_way_bits(robot_pose, shape, pose, direction)
         if way is None:
             return [False] * len(other_poses)
@@ -424,16 +537,26 @@ class CorridorReach:
         hit = self._push_ways.get(key)
         if hit is None:
             robot = self.robot_poses[robot_pose]
-            angle = farthest_push_deg(self.arm, self.workspace, robot, shape, pose, direction) or self.arm.push_angles_deg[0]
+            angle = (
+                farthest_push_deg(self.arm, self.workspace, robot, shape, pose, direction)
+                or self.arm.push_angles_deg[0]
+            )
             path = self.arm.push_path(robot, shape, pose, direction, angle)
-            hands = [self.hand_corridor_mask(robot_pose, x, y) for x, y in self._push_hands(robot_pose, shape, pose, direction, path)]
+            hands = [
+                self.hand_corridor_mask(robot_pose, x, y)
+                for x, y in self._push_hands(robot_pose, shape, pose, direction, path)
+            ]
             way = None
             if all(h is not None for h in hands):
-                way = np.logical_or.reduce(hands + [grid_footprint_mask(shape, p, self._cells, margin_m=self.clearance_m) for p in path])
+                way = np.logical_or.reduce(
+                    hands + [grid_footprint_mask(shape, p, self._cells, margin_m=self.clearance_m) for p in path]
+                )
             hit = self._push_ways.put(key, (way,))
         return hit[0]
 
-    def _push_hands(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2]) -> list[tuple[float, float]]:
+    def _push_hands(
+        self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2]
+    ) -> list[tuple[float, float]]:
         """The closed hand's centre where a push starts, beside the object, and at each pose of
         its arc: the shoulder turns it with the object (as the motion layer plans the push)."""
         robot = self.robot_poses[robot_pose]
@@ -450,14 +573,24 @@ class CorridorReach:
         corridor = self._corridor_of(self._approach(robot_pose, shape, pose), robot_pose, shape, pose)
         return corridor is not None and bool(corridor & self.object_bits(other, other_pose))
 
-    def blocks_all(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_poses: Sequence[Pose2]) -> list[bool]:
+    def blocks_all(
+        self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_poses: Sequence[Pose2]
+    ) -> list[bool]:
         corridor = self._corridor_of(self._approach(robot_pose, shape, pose), robot_pose, shape, pose)
         if corridor is None:
             return [False] * len(other_poses)
         return [bool(corridor & self.object_bits(other, p)) for p in other_poses]
 
-    def push_clear(self, robot_pose: int, shape: Shape, start: Pose2, direction: int, path: Sequence[Pose2],
-                   others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray) -> bool:
+    def push_clear(
+        self,
+        robot_pose: int,
+        shape: Shape,
+        start: Pose2,
+        direction: int,
+        path: Sequence[Pose2],
+        others: Sequence[tuple[Shape, Pose2]],
+        hidden_cells: np.ndarray,
+    ) -> bool:
         objects = np.zeros_like(hidden_cells)
         for s, p in others:
             objects |= self.object_mask(s, p)
@@ -470,7 +603,9 @@ class CorridorReach:
             hand = self.hand_corridor_mask(robot_pose, x, y)
             if hand is None or np.any(hand & objects):
                 return False
-            if hidden_cells.any() and np.any(self.hand_corridor_mask(robot_pose, x, y, fingertips=False) & hidden_cells):
+            if hidden_cells.any() and np.any(
+                self.hand_corridor_mask(robot_pose, x, y, fingertips=False) & hidden_cells
+            ):
                 return False
         for pose in path:
             if not self.arm.in_reach(robot, pose.x_m, pose.y_m):
@@ -494,7 +629,9 @@ PUSH_BOARD_MARGIN_M = 0.01
 
 
 @functools.lru_cache(maxsize=16384)
-def farthest_push_deg(arm: ArmGeometry, workspace: Workspace, robot: Pose2, shape: Shape, pose: Pose2, direction: int) -> float | None:
+def farthest_push_deg(
+    arm: ArmGeometry, workspace: Workspace, robot: Pose2, shape: Shape, pose: Pose2, direction: int
+) -> float | None:
     """Beyond the thesis's fixed angles, the push as far as the shelf allows (whole degrees,
     PUSH_BOARD_MARGIN_M short of the side board); None if not even the shortest fits. A wide
     object pushed aside by a fixed angle may still hide, at its new place, what stood behind it,
@@ -503,7 +640,10 @@ def farthest_push_deg(arm: ArmGeometry, workspace: Workspace, robot: Pose2, shap
     best = None
     # The arc leads away from the middle of the shelf: once out, farther stays out.
     for angle in range(int(math.ceil(lo)), int(math.floor(hi)) + 1):
-        if not all(inside_workspace(workspace, shape, p, PUSH_BOARD_MARGIN_M) for p in arm.push_path(robot, shape, pose, direction, float(angle))):
+        if not all(
+            inside_workspace(workspace, shape, p, PUSH_BOARD_MARGIN_M)
+            for p in arm.push_path(robot, shape, pose, direction, float(angle))
+        ):
             break
         best = float(angle)
     return best
@@ -519,4 +659,9 @@ def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2, margin_m: 
         xs, ys = [p[0] for p in poly], [p[1] for p in poly]
         lo, hi = (min(xs), min(ys)), (max(xs), max(ys))
     m = margin_m
-    return workspace.min_m[0] + m <= lo[0] and workspace.min_m[1] + m <= lo[1] and hi[0] <= workspace.max_m[0] - m and hi[1] <= workspace.max_m[1] - m
+    return (
+        workspace.min_m[0] + m <= lo[0]
+        and workspace.min_m[1] + m <= lo[1]
+        and hi[0] <= workspace.max_m[0] - m
+        and hi[1] <= workspace.max_m[1] - m
+    )

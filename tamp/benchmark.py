@@ -12,9 +12,10 @@ import json
 import math
 import statistics
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -23,8 +24,8 @@ from tamp.errors import TampError
 from tamp.geometry import canonical_pose, footprint_distance
 from tamp.grasp_planner import GraspNode, GraspSearch
 from tamp.manipulation import ArmGeometry
-from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.placement import random_placement
+from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.problem import build_problem
 from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
@@ -55,8 +56,12 @@ def trial_scene(scene: Scene, trial: int, seed: int, mode: str) -> Scene:
     if mode == "search":
         return random_placement(scene, rng)
     rules = scene.placement or Placement()
-    placed = random_placement(dataclasses.replace(scene, placement=dataclasses.replace(rules, target_hidden=False)), rng)
-    return dataclasses.replace(placed, target=Target(scene.target.shape, visible_target_pose(placed, rng, rules.gap_m[0])))
+    placed = random_placement(
+        dataclasses.replace(scene, placement=dataclasses.replace(rules, target_hidden=False)), rng
+    )
+    return dataclasses.replace(
+        placed, target=Target(scene.target.shape, visible_target_pose(placed, rng, rules.gap_m[0]))
+    )
 
 
 def redraw_until(scene: Scene, trial: int, seed: int, accept: Callable[[Scene], bool], tries: int = 50) -> Scene:
@@ -77,7 +82,13 @@ def visible_target_pose(scene: Scene, rng: np.random.Generator, gap_m: float):
     problem = build_problem(dataclasses.replace(scene, target=Target(scene.target.shape, None)))
     arm = ArmGeometry.from_spec(scene.robot)
     reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
-    grasp = GraspSearch(ObjectSearch(problem, fixed_times(scene.robot), reach, arm), scene.target.shape, fixed_times(scene.robot), reach, arm)
+    grasp = GraspSearch(
+        ObjectSearch(problem, fixed_times(scene.robot), reach, arm),
+        scene.target.shape,
+        fixed_times(scene.robot),
+        reach,
+        arm,
+    )
     ws = scene.workspace
     objs = problem.objects()
     for _ in range(2000):
@@ -86,7 +97,9 @@ def visible_target_pose(scene: Scene, rng: np.random.Generator, gap_m: float):
             continue
         if any(footprint_distance(scene.target.shape, pose, o.shape, o.pose) < gap_m for o in scene.objects):
             continue
-        if problem.visibility.object_seen(problem.robot_poses.start, objs + [(scene.target.shape, pose)], len(objs)) and grasp.graspable_somewhere(pose):
+        if problem.visibility.object_seen(
+            problem.robot_poses.start, objs + [(scene.target.shape, pose)], len(objs)
+        ) and grasp.graspable_somewhere(pose):
             return pose
     raise TampError(f"scene {scene.name!r}: no visible target pose found")
 
@@ -98,14 +111,37 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
     not an exception: one bad trial never stops a benchmark.
     """
     base = load_scene(spec.scene_path)
-    row: dict[str, Any] = {"scene": base.name, "trial": spec.trial, "planner": spec.planner, "mode": spec.mode, "seed": spec.seed}
+    row: dict[str, Any] = {
+        "scene": base.name,
+        "trial": spec.trial,
+        "planner": spec.planner,
+        "mode": spec.mode,
+        "seed": spec.seed,
+    }
     try:
         scene = trial_scene(base, spec.trial, spec.seed, spec.mode)
     except TampError as exc:
-        row.update(success=False, reason=f"placement: {exc}", planning_time_s=0.0, branching_factor=0.0, expected_time_s=None, grasp_time_s=None)
+        row.update(
+            success=False,
+            reason=f"placement: {exc}",
+            planning_time_s=0.0,
+            branching_factor=0.0,
+            expected_time_s=None,
+            grasp_time_s=None,
+        )
         return row
     if spec.mode == "search":
-        plan = plan_scene(scene, PlanOptions(spec.planner, "fixed", spec.time_limit_s, spec.max_actions, spec.seed, max_expansions=spec.max_expansions))
+        plan = plan_scene(
+            scene,
+            PlanOptions(
+                spec.planner,
+                "fixed",
+                spec.time_limit_s,
+                spec.max_actions,
+                spec.seed,
+                max_expansions=spec.max_expansions,
+            ),
+        )
         s = plan.stats
         row.update(
             success=plan.success,
@@ -132,7 +168,9 @@ def _grasp_trial(scene: Scene, spec: TrialSpec) -> dict[str, Any]:
     gs = GraspSearch(search, scene.target.shape, timer, reach, arm, sampling=spec.planner != "astar")
     start = GraspNode(problem.robot_poses.start, tuple(o.pose for o in scene.objects) + (scene.target.pose,))
     t0 = time.perf_counter()
-    result = astar(gs.with_start(start), Limits(spec.time_limit_s, spec.max_actions, max_expansions=spec.max_expansions))
+    result = astar(
+        gs.with_start(start), Limits(spec.time_limit_s, spec.max_actions, max_expansions=spec.max_expansions)
+    )
     return {
         "success": result.success,
         "reason": result.reason,
@@ -161,33 +199,64 @@ def summarise(rows: list[dict[str, Any]], planners: list[str]) -> str:
     """Table 5-2 (successes per scene and planner), then medians over successful trials, as Markdown."""
     scenes = sorted({r["scene"] for r in rows})
     mode = rows[0]["mode"] if rows else "search"
-    time_key, time_label = ("expected_time_s", "expected time s") if mode == "search" else ("grasp_time_s", "time to grasp s")
+    time_key, time_label = (
+        ("expected_time_s", "expected time s") if mode == "search" else ("grasp_time_s", "time to grasp s")
+    )
     lines = ["| scene | " + " | ".join(planners) + " |", "|---|" + "---|" * len(planners)]
     for sc in scenes + ["all"]:
         sel = [r for r in rows if sc == "all" or r["scene"] == sc]
-        lines.append(f"| {sc} | " + " | ".join(f"{sum(r['success'] for r in sel if r['planner'] == p)} / {sum(1 for r in sel if r['planner'] == p)}" for p in planners) + " |")
-    lines += ["", f"| scene | planner | median planning s | p95 planning s | median ms per generated node | median {time_label} | median branching |",
-              "|---|---|---|---|---|---|---|"]
+        lines.append(
+            f"| {sc} | "
+            + " | ".join(
+                f"{sum(r['success'] for r in sel if r['planner'] == p)} / {sum(1 for r in sel if r['planner'] == p)}"
+                for p in planners
+            )
+            + " |"
+        )
+    lines += [
+        "",
+        f"| scene | planner | median planning s | p95 planning s | median ms per generated node | median {time_label} "
+        "| median branching |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for sc in scenes + ["all"]:
         for p in planners:
             ok = [r for r in rows if (sc == "all" or r["scene"] == sc) and r["planner"] == p and r["success"]]
             if not ok:
                 lines.append(f"| {sc} | {p} | - | - | - | - | - |")
                 continue
-            per_node = _median(1000.0 * r["planning_time_s"] / r["nodes_generated"] for r in ok if r.get("nodes_generated"))
+            per_node = _median(
+                1000.0 * r["planning_time_s"] / r["nodes_generated"] for r in ok if r.get("nodes_generated")
+            )
             lines.append(
-                f"| {sc} | {p} | {_median(r['planning_time_s'] for r in ok):.2f} | {_p95(r['planning_time_s'] for r in ok):.2f} | "
-                f"{'-' if per_node is None else f'{per_node:.2f}'} | {_median(r[time_key] for r in ok):.1f} | {_median(r['branching_factor'] for r in ok):.1f} |"
+                f"| {sc} | {p} | {_median(r['planning_time_s'] for r in ok):.2f} | "
+                f"{_p95(r['planning_time_s'] for r in ok):.2f} | "
+                f"{'-' if per_node is None else f'{per_node:.2f}'} | {_median(r[time_key] for r in ok):.1f} | "
+                f"{_median(r['branching_factor'] for r in ok):.1f} |"
             )
     if "astar" in planners and "proposed" in planners:
         gaps = []
         for r in rows:
             if r["planner"] == "proposed" and r["success"]:
-                a = next((x for x in rows if x["planner"] == "astar" and x["scene"] == r["scene"] and x["trial"] == r["trial"] and x["success"]), None)
+                a = next(
+                    (
+                        x
+                        for x in rows
+                        if x["planner"] == "astar"
+                        and x["scene"] == r["scene"]
+                        and x["trial"] == r["trial"]
+                        and x["success"]
+                    ),
+                    None,
+                )
                 if a is not None and a[time_key]:
                     gaps.append(r[time_key] / a[time_key] - 1)
         if gaps:
-            lines += ["", f"{time_label} of proposed against exhaustive A* where both finish ({len(gaps)} trials): median {100 * _median(gaps):+.2f}%, worst {100 * max(gaps):+.2f}%"]
+            lines += [
+                "",
+                f"{time_label} of proposed against exhaustive A* where both finish ({len(gaps)} trials): median "
+                f"{100 * _median(gaps):+.2f}%, worst {100 * max(gaps):+.2f}%",
+            ]
     return "\n".join(lines) + "\n"
 
 
@@ -200,18 +269,34 @@ def plot(rows: list[dict[str, Any]], planners: list[str], out_dir: Path) -> list
 
     mode = rows[0]["mode"] if rows else "search"
     metrics = [("planning_time_s", "planning time (s)", True)]
-    metrics += [("expected_time_s", "expected time to find the target (s)", False), ("branching_factor", "branching factor", False)] if mode == "search" else [("grasp_time_s", "time to grasp the target (s)", False)]
+    metrics += (
+        [
+            ("expected_time_s", "expected time to find the target (s)", False),
+            ("branching_factor", "branching factor", False),
+        ]
+        if mode == "search"
+        else [("grasp_time_s", "time to grasp the target (s)", False)]
+    )
     scenes = sorted({r["scene"] for r in rows})
     paths = []
     for key, label, log in metrics:
         fig, ax = plt.subplots(figsize=(9, 4))
         width = 0.8 / max(1, len(planners))
         for k, p in enumerate(planners):
-            data = [[r[key] for r in rows if r["scene"] == s and r["planner"] == p and r["success"] and r[key] is not None] for s in scenes]
+            data = [
+                [r[key] for r in rows if r["scene"] == s and r["planner"] == p and r["success"] and r[key] is not None]
+                for s in scenes
+            ]
             pos = [i + (k - (len(planners) - 1) / 2) * width for i in range(len(scenes))]
             keep = [(d, x) for d, x in zip(data, pos) if d]
             if keep:
-                bp = ax.boxplot([d for d, _ in keep], positions=[x for _, x in keep], widths=width * 0.9, patch_artist=True, manage_ticks=False)
+                bp = ax.boxplot(
+                    [d for d, _ in keep],
+                    positions=[x for _, x in keep],
+                    widths=width * 0.9,
+                    patch_artist=True,
+                    manage_ticks=False,
+                )
                 for patch in bp["boxes"]:
                     patch.set_facecolor(f"C{k}")
             ax.plot([], [], color=f"C{k}", lw=6, label=p)

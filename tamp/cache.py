@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from collections import OrderedDict
-from typing import Hashable, TypeVar
+from collections.abc import Hashable
+from typing import TypeVar
 
 V = TypeVar("V")
 

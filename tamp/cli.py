@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from datetime import UTC
 from pathlib import Path
 
 import typer
@@ -11,7 +12,9 @@ from rich.table import Table
 
 from tamp.errors import LogError, SceneError, TampError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="Find and grasp a hidden object in a shelf (ario-tamp).")
+app = typer.Typer(
+    add_completion=False, no_args_is_help=True, help="Find and grasp a hidden object in a shelf (ario-tamp)."
+)
 out = Console(soft_wrap=True)
 err = Console(stderr=True)
 
@@ -23,7 +26,9 @@ def _root() -> None:
     """Find and grasp a hidden object in a shelf (ario-tamp)."""
 
 
-def _check_limits(time_limit_s: float | None, max_actions: int | None = None, max_expansions: int | None = None) -> None:
+def _check_limits(
+    time_limit_s: float | None, max_actions: int | None = None, max_expansions: int | None = None
+) -> None:
     """Planning limits must be positive (and finite, for the time): one clear line, exit 2."""
     import math
 
@@ -44,7 +49,9 @@ def _check_speed(speed: float) -> None:
     import math
 
     if not (math.isfinite(speed) and speed > 0):
-        _fail(SceneError("--speed", "value", f"must be a positive number of simulated seconds per second, got {speed:g}"))
+        _fail(
+            SceneError("--speed", "value", f"must be a positive number of simulated seconds per second, got {speed:g}")
+        )
 
 
 def _fail(exc: TampError) -> None:
@@ -71,7 +78,8 @@ def inspect(
     out.print(f"[bold]scene {scene.name}[/]: {scene.description}", highlight=False)
     nx, ny, nz = ws.shape
     out.print(
-        f"workspace {ws.min_m} .. {ws.max_m} m, voxel {ws.voxel_m * 100:g} cm, grid {nx}x{ny}x{nz}; robot {scene.robot.name}",
+        f"workspace {ws.min_m} .. {ws.max_m} m, voxel {ws.voxel_m * 100:g} cm, grid {nx}x{ny}x{nz}; robot "
+        f"{scene.robot.name}",
         highlight=False,
     )
     objects = Table(title="objects", title_justify="left")
@@ -82,7 +90,11 @@ def inspect(
         kind = "large" if 2 * o.shape.bounding_radius_m > spread else "small"
         objects.add_row(o.id, _describe(o.shape), f"{o.pose.x_m:.3f}", f"{o.pose.y_m:.3f}", f"{o.pose.yaw_deg:g}", kind)
     out.print(objects)
-    out.print(f"target: {_describe(scene.target.shape)}" + ("" if scene.target.pose is None else f", true pose {scene.target.pose.as_list()}"), highlight=False)
+    out.print(
+        f"target: {_describe(scene.target.shape)}"
+        + ("" if scene.target.pose is None else f", true pose {scene.target.pose.as_list()}"),
+        highlight=False,
+    )
     out.print(f"N_HT = {problem.hidden.n} possible hidden target poses (from the start pose)")
     poses = Table(title="robot pose candidates", title_justify="left")
     for col in ("pose", "x m", "y m", "yaw deg", "reveals"):
@@ -103,17 +115,33 @@ def inspect(
 
 @app.command()
 def plan(
-    scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="a tamp-scene/1 file, - for stdin (e.g. from tamp perceive)"),
+    scene_path: Path = typer.Argument(
+        ..., metavar="SCENE.yaml", help="a tamp-scene/1 file, - for stdin (e.g. from tamp perceive)"
+    ),
     planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
-    times: str = typer.Option("motion", "--times", help="motion (OMPL + coal motion plans) or fixed (the thesis's 45 / 80 / 60 s)"),
+    times: str = typer.Option(
+        "motion", "--times", help="motion (OMPL + coal motion plans) or fixed (the thesis's 45 / 80 / 60 s)"
+    ),
     time_limit: float = typer.Option(600.0, "--time-limit", help="planning time limit, s"),
     max_actions: int = typer.Option(20, "--max-actions", help="most actions in a plan"),
-    max_expansions: int | None = typer.Option(None, "--max-expansions", help="node budget of each search: with it, the plan depends only on the inputs and the seed"),
+    max_expansions: int | None = typer.Option(
+        None,
+        "--max-expansions",
+        help="node budget of each search: with it, the plan depends only on the inputs and the seed",
+    ),
     seed: int = typer.Option(0, "--seed", help="seed of every random choice"),
     json_path: str | None = typer.Option(None, "--json", help="write the plan JSON here (- for stdout)"),
-    no_timing: bool = typer.Option(False, "--no-timing", help="leave wall-clock planning time out of the JSON (byte-stable output)"),
-    reach: str = typer.Option("corridor", "--reach", help="accessibility: corridor (geometric, fast) or coal (IK + coal collision of the approach)"),
-    rrd: Path | None = typer.Option(None, "--rrd", help="write a rerun recording of the scene, the plan and the search tree here"),
+    no_timing: bool = typer.Option(
+        False, "--no-timing", help="leave wall-clock planning time out of the JSON (byte-stable output)"
+    ),
+    reach: str = typer.Option(
+        "corridor",
+        "--reach",
+        help="accessibility: corridor (geometric, fast) or coal (IK + coal collision of the approach)",
+    ),
+    rrd: Path | None = typer.Option(
+        None, "--rrd", help="write a rerun recording of the scene, the plan and the search tree here"
+    ),
 ) -> None:
     """Plan the search for the hidden target (and the grasp after it, where the scene gives its true pose)."""
     from tamp.planner import PLANNERS, PlanOptions, plan_scene
@@ -150,7 +178,14 @@ def plan(
         tree = TreeRecorder()
     observers = [o for o in (progress, tree) if o is not None]
     on_expand = (lambda event: [o(event) for o in observers]) if observers else None
-    result = plan_scene(scene, PlanOptions(planner, times, time_limit, max_actions, seed, max_expansions=max_expansions), on_expand=on_expand, timer=timer, reach=checker, problem=problem)
+    result = plan_scene(
+        scene,
+        PlanOptions(planner, times, time_limit, max_actions, seed, max_expansions=max_expansions),
+        on_expand=on_expand,
+        timer=timer,
+        reach=checker,
+        problem=problem,
+    )
     if tree is not None:
         from bridge.viz import write_plan_rrd
 
@@ -164,19 +199,35 @@ def plan(
 
 @app.command()
 def bench(
-    scenes: list[Path] = typer.Argument(None, metavar="[SCENE.yaml ...]", help="scenes to evaluate (default: configs/scenes/*.yaml)"),
+    scenes: list[Path] = typer.Argument(
+        None, metavar="[SCENE.yaml ...]", help="scenes to evaluate (default: configs/scenes/*.yaml)"
+    ),
     trials: int = typer.Option(10, "--trials", help="seeded re-placements per scene"),
-    planners: str = typer.Option("proposed,greedy,astar", "--planners", help="comma-separated: proposed, greedy, astar"),
-    time_limit: float = typer.Option(60.0, "--time-limit", help="planning time limit per trial, s (the thesis used 600)"),
+    planners: str = typer.Option(
+        "proposed,greedy,astar", "--planners", help="comma-separated: proposed, greedy, astar"
+    ),
+    time_limit: float = typer.Option(
+        60.0, "--time-limit", help="planning time limit per trial, s (the thesis used 600)"
+    ),
     max_actions: int = typer.Option(20, "--max-actions", help="a plan with more actions fails (thesis 5.2)"),
-    max_expansions: int | None = typer.Option(None, "--max-expansions", help="node budget per trial and search: results independent of the machine's load"),
+    max_expansions: int | None = typer.Option(
+        None, "--max-expansions", help="node budget per trial and search: results independent of the machine's load"
+    ),
     jobs: int = typer.Option(1, "--jobs", help="trials in parallel processes"),
     seed: int = typer.Option(0, "--seed", help="seed of the re-placements"),
     mode: str = typer.Option("search", "--mode", help="search (5.2) or grasp (5.3: the target visible from the start)"),
-    out_dir: Path = typer.Option(Path("bench-out"), "--out", help="directory for results.jsonl, table.md and the plots"),
-    via: str = typer.Option("local", "--via", help="local (this machine's processes) or zenoh (whatever `tamp plan-worker`s answer)"),
-    connect: int | None = typer.Option(None, "--connect", help="with --via zenoh: TCP port on 127.0.0.1 of a zenoh node that reaches the workers"),
-    listen: int | None = typer.Option(None, "--listen", help="with --via zenoh: listen on this port for workers started with --connect"),
+    out_dir: Path = typer.Option(
+        Path("bench-out"), "--out", help="directory for results.jsonl, table.md and the plots"
+    ),
+    via: str = typer.Option(
+        "local", "--via", help="local (this machine's processes) or zenoh (whatever `tamp plan-worker`s answer)"
+    ),
+    connect: int | None = typer.Option(
+        None, "--connect", help="with --via zenoh: TCP port on 127.0.0.1 of a zenoh node that reaches the workers"
+    ),
+    listen: int | None = typer.Option(
+        None, "--listen", help="with --via zenoh: listen on this port for workers started with --connect"
+    ),
 ) -> None:
     """Run the thesis's evaluation: Table 5-2 and Figures 5.3-5.5 (or 5.7-5.9 with --mode grasp)."""
     from concurrent.futures import ProcessPoolExecutor
@@ -189,7 +240,11 @@ def bench(
     names = [p.strip() for p in planners.split(",") if p.strip()]
     bad = [p for p in names if p not in ("proposed", "greedy", "astar")]
     if bad or not names:
-        _fail(SceneError("--planners", "value", f"unknown planner {bad[0] if bad else '(none)'}; use proposed, greedy, astar"))
+        _fail(
+            SceneError(
+                "--planners", "value", f"unknown planner {bad[0] if bad else '(none)'}; use proposed, greedy, astar"
+            )
+        )
     if mode not in ("search", "grasp"):
         _fail(SceneError("--mode", "value", "must be search or grasp"))
     _check_limits(time_limit, max_actions, max_expansions)
@@ -208,7 +263,12 @@ def bench(
         _fail(SceneError("--via", "value", "must be local or zenoh"))
     if via == "zenoh" and mode != "search":
         _fail(SceneError("--via", "value", "zenoh workers run --mode search only"))
-    specs = [TrialSpec(str(p), t, planner, seed, time_limit, max_actions, mode, max_expansions) for p in paths for t in range(trials) for planner in names]
+    specs = [
+        TrialSpec(str(p), t, planner, seed, time_limit, max_actions, mode, max_expansions)
+        for p in paths
+        for t in range(trials)
+        for planner in names
+    ]
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     with Progress(console=err, disable=not sys.stderr.isatty()) as progress:
@@ -234,7 +294,10 @@ def bench(
     (out_dir / "table.md").write_text(table)
     figures = plot(rows, names, out_dir)
     out.print(table, highlight=False, soft_wrap=True)
-    out.print(f"wrote {out_dir / 'results.jsonl'}, {out_dir / 'table.md'}, " + ", ".join(str(f) for f in figures), highlight=False)
+    out.print(
+        f"wrote {out_dir / 'results.jsonl'}, {out_dir / 'table.md'}, " + ", ".join(str(f) for f in figures),
+        highlight=False,
+    )
 
 
 class _Progress:
@@ -253,7 +316,10 @@ class _Progress:
             return
         self._last = event.planning_time_s
         self._shown = True
-        self._console.file.write(f"\r  searching: {event.expanded} expanded, {event.generated} generated, best f {event.g + event.h:.1f} s, {event.planning_time_s:.1f} s ")
+        self._console.file.write(
+            f"\r  searching: {event.expanded} expanded, {event.generated} generated, best f {event.g + event.h:.1f} "
+            f"s, {event.planning_time_s:.1f} s "
+        )
         self._console.file.flush()
 
     def close(self) -> None:
@@ -291,12 +357,25 @@ def plan_worker(
 def sim_driver(
     scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="the true world, the target's pose included"),
     listen: int = typer.Option(7447, "--listen", help="TCP port on 127.0.0.1 to listen on"),
-    physics: str = typer.Option("kinematic", "--physics", help="kinematic (fast, 2.5D) or mujoco (MuJoCo contacts: the judge of grasps and pushes)"),
+    physics: str = typer.Option(
+        "kinematic",
+        "--physics",
+        help="kinematic (fast, 2.5D) or mujoco (MuJoCo contacts: the judge of grasps and pushes)",
+    ),
     speed: float = typer.Option(20.0, "--speed", help="simulated seconds per wall-clock second"),
     seed: int = typer.Option(0, "--seed", help="seed of the execution and sensor noise"),
     robot_name: str = typer.Option("ario", "--robot", help="the <robot> of the key space"),
-    zenoh_config: Path | None = typer.Option(None, "--zenoh-config", help="a zenoh json5 config (e.g. configs/zenoh/secure.json5) instead of the loopback peer; --listen is ignored"),
-    state: Path | None = typer.Option(None, "--state", help="keep the world here after every command, and start from it when it exists (a restarted driver goes on where the robot stands)"),
+    zenoh_config: Path | None = typer.Option(
+        None,
+        "--zenoh-config",
+        help="a zenoh json5 config (e.g. configs/zenoh/secure.json5) instead of the loopback peer; --listen is ignored",
+    ),
+    state: Path | None = typer.Option(
+        None,
+        "--state",
+        help="keep the world here after every command, and start from it when it exists (a restarted driver goes on "
+        "where the robot stands)",
+    ),
 ) -> None:
     """A simulated ARIO driver as a zenoh node, until interrupted."""
     _check_speed(speed)
@@ -336,17 +415,29 @@ def sim_driver(
 @app.command()
 def simulate(
     scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="the true world, the target's pose included"),
-    physics: str = typer.Option("kinematic", "--physics", help="the simulated driver's world: kinematic (fast, 2.5D) or mujoco (MuJoCo contacts)"),
+    physics: str = typer.Option(
+        "kinematic",
+        "--physics",
+        help="the simulated driver's world: kinematic (fast, 2.5D) or mujoco (MuJoCo contacts)",
+    ),
     speed: float = typer.Option(50.0, "--speed", help="simulated seconds per wall-clock second"),
     seed: int = typer.Option(0, "--seed", help="seed of noise and planning"),
     planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
     times: str = typer.Option("fixed", "--times", help="search action times while running: fixed or motion"),
-    record: Path | None = typer.Option(None, "--record", help="the run's MCAP file (default runs/<scene>-<UTC time>.mcap)"),
+    record: Path | None = typer.Option(
+        None, "--record", help="the run's MCAP file (default runs/<scene>-<UTC time>.mcap)"
+    ),
     no_record: bool = typer.Option(False, "--no-record", help="record nothing"),
-    rrd: Path | None = typer.Option(None, "--rrd", help="also write a rerun recording of the run (clouds, robot, world model, plans over time)"),
-    remote_planner: bool = typer.Option(False, "--remote-planner", help="plan in a `tamp plan-worker` process over zenoh instead of in the runtime"),
+    rrd: Path | None = typer.Option(
+        None, "--rrd", help="also write a rerun recording of the run (clouds, robot, world model, plans over time)"
+    ),
+    remote_planner: bool = typer.Option(
+        False, "--remote-planner", help="plan in a `tamp plan-worker` process over zenoh instead of in the runtime"
+    ),
     time_limit: float = typer.Option(60.0, "--time-limit", help="wall-clock limit of each planning call, s"),
-    max_expansions: int | None = typer.Option(None, "--max-expansions", help="node budget of each search of a planning call"),
+    max_expansions: int | None = typer.Option(
+        None, "--max-expansions", help="node budget of each search of a planning call"
+    ),
 ) -> None:
     """Closed loop on the simulated robot: the driver and the runtime as two processes on loopback zenoh."""
     import subprocess
@@ -367,11 +458,30 @@ def simulate(
         _fail(exc)
         return
     port = free_port()
-    driver = subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--listen", str(port), "--speed", str(speed), "--seed", str(seed),
-                               "--physics", physics])
+    driver = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "sim-driver",
+            str(scene_path),
+            "--listen",
+            str(port),
+            "--speed",
+            str(speed),
+            "--seed",
+            str(seed),
+            "--physics",
+            physics,
+        ]
+    )
     # zenoh peers do not route for each other: the worker connects to the runtime's own port.
     runtime_port = free_port() if remote_planner else None
-    worker = subprocess.Popen([sys.executable, "-m", "tamp.cli", "plan-worker", "--connect", str(runtime_port)]) if remote_planner else None
+    worker = (
+        subprocess.Popen([sys.executable, "-m", "tamp.cli", "plan-worker", "--connect", str(runtime_port)])
+        if remote_planner
+        else None
+    )
     keys = Keys("ario")
     start = time.perf_counter()
     if no_record and rrd is not None and record is None:
@@ -383,10 +493,23 @@ def simulate(
         with zenoh.open(loopback(connect_port=port, listen_port=runtime_port)) as session:
             if worker is not None:
                 _wait_for_worker(session)
-            options = RuntimeOptions(planner=planner, times=times, seed=seed, planner_via="zenoh" if remote_planner else "local",
-                                     time_limit_s=time_limit, max_expansions=max_expansions)
-            runtime = Runtime(session, keys, scene, options, clock=sim_clock(session, keys), on_event=lambda line: out.print(line, highlight=False),
-                              recording=recording)
+            options = RuntimeOptions(
+                planner=planner,
+                times=times,
+                seed=seed,
+                planner_via="zenoh" if remote_planner else "local",
+                time_limit_s=time_limit,
+                max_expansions=max_expansions,
+            )
+            runtime = Runtime(
+                session,
+                keys,
+                scene,
+                options,
+                clock=sim_clock(session, keys),
+                on_event=lambda line: out.print(line, highlight=False),
+                recording=recording,
+            )
             report = runtime.run()
     finally:
         for proc in (driver, worker):
@@ -418,28 +541,40 @@ def _open_recording(path: Path | None, off: bool, scene_name: str):
     """The run's MCAP recording (None with --no-record)."""
     if off:
         return None
-    from datetime import datetime, timezone
+    from datetime import datetime
 
     from bridge.recording import RunRecording
 
     if path is None:
-        path = Path("runs") / f"{scene_name}-{datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')}.mcap"
+        path = Path("runs") / f"{scene_name}-{datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')}.mcap"
     return RunRecording(path)
 
 
 @app.command()
 def run(
-    scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="the robot, the shelf cell's rough prior and the target's shape (objects and target pose are ignored)"),
+    scene_path: Path = typer.Argument(
+        ...,
+        metavar="SCENE.yaml",
+        help="the robot, the shelf cell's rough prior and the target's shape (objects and target pose are ignored)",
+    ),
     connect: int = typer.Option(7447, "--connect", help="TCP port on 127.0.0.1 of the driver's zenoh node"),
-    zenoh_config: Path | None = typer.Option(None, "--zenoh-config", help="a zenoh json5 config instead of the loopback peer"),
+    zenoh_config: Path | None = typer.Option(
+        None, "--zenoh-config", help="a zenoh json5 config instead of the loopback peer"
+    ),
     robot_name: str = typer.Option("ario", "--robot", help="the <robot> of the key space"),
     seed: int = typer.Option(0, "--seed", help="seed of planning"),
     planner: str = typer.Option("proposed", "--planner", help="proposed | greedy | astar"),
-    record: Path | None = typer.Option(None, "--record", help="the run's MCAP file (default runs/<scene>-<UTC time>.mcap)"),
+    record: Path | None = typer.Option(
+        None, "--record", help="the run's MCAP file (default runs/<scene>-<UTC time>.mcap)"
+    ),
     no_record: bool = typer.Option(False, "--no-record", help="record nothing"),
-    planner_via: str = typer.Option("local", "--planner-via", help="local (in this process) or zenoh (any tamp plan-worker on tamp/plan)"),
+    planner_via: str = typer.Option(
+        "local", "--planner-via", help="local (in this process) or zenoh (any tamp plan-worker on tamp/plan)"
+    ),
     time_limit: float = typer.Option(60.0, "--time-limit", help="wall-clock limit of each planning call, s"),
-    max_expansions: int | None = typer.Option(None, "--max-expansions", help="node budget of each search of a planning call"),
+    max_expansions: int | None = typer.Option(
+        None, "--max-expansions", help="node budget of each search of a planning call"
+    ),
 ) -> None:
     """The runtime as a zenoh node: find and grasp the target with whatever driver answers on the key space."""
     import zenoh
@@ -461,8 +596,20 @@ def run(
     recording = _open_recording(record, no_record, scene.name)
     try:
         with zenoh.open(config) as session:
-            report = Runtime(session, Keys(robot_name), scene, RuntimeOptions(planner=planner, seed=seed, planner_via=planner_via, time_limit_s=time_limit, max_expansions=max_expansions),
-                             on_event=lambda line: out.print(line, highlight=False), recording=recording).run()
+            report = Runtime(
+                session,
+                Keys(robot_name),
+                scene,
+                RuntimeOptions(
+                    planner=planner,
+                    seed=seed,
+                    planner_via=planner_via,
+                    time_limit_s=time_limit,
+                    max_expansions=max_expansions,
+                ),
+                on_event=lambda line: out.print(line, highlight=False),
+                recording=recording,
+            ).run()
     finally:
         if recording is not None:
             recording.close()
@@ -471,26 +618,51 @@ def run(
 
 @app.command()
 def replan(
-    log_path: Path = typer.Argument(..., metavar="LOG.mcap", help="a recording of tamp run / simulate, or a ROS 2 bag in MCAP"),
-    at: float | None = typer.Option(None, "--at", help="log time, s: plan from the views up to it (default: a recording's first plan, a bag's last cloud)"),
-    plan_index: int | None = typer.Option(None, "--plan", help="on a recording: the runtime's planning call number N (0 = the first) instead of --at"),
-    scene_path: Path | None = typer.Option(None, "--scene", help="scene template (robot, shelf prior, target shape): required for a bag, replaces a recording's"),
+    log_path: Path = typer.Argument(
+        ..., metavar="LOG.mcap", help="a recording of tamp run / simulate, or a ROS 2 bag in MCAP"
+    ),
+    at: float | None = typer.Option(
+        None,
+        "--at",
+        help="log time, s: plan from the views up to it (default: a recording's first plan, a bag's last cloud)",
+    ),
+    plan_index: int | None = typer.Option(
+        None, "--plan", help="on a recording: the runtime's planning call number N (0 = the first) instead of --at"
+    ),
+    scene_path: Path | None = typer.Option(
+        None,
+        "--scene",
+        help="scene template (robot, shelf prior, target shape): required for a bag, replaces a recording's",
+    ),
     planner: str | None = typer.Option(None, "--planner", help="proposed | greedy | astar (default: as recorded)"),
     times: str | None = typer.Option(None, "--times", help="fixed | motion (default: as recorded)"),
     time_limit: float | None = typer.Option(None, "--time-limit", help="planning time limit, s (default: as recorded)"),
-    max_expansions: int | None = typer.Option(None, "--max-expansions", help="node budget of each search (default: as recorded)"),
+    max_expansions: int | None = typer.Option(
+        None, "--max-expansions", help="node budget of each search (default: as recorded)"
+    ),
     seed: int | None = typer.Option(None, "--seed", help="seed (default: as recorded)"),
-    reach: str | None = typer.Option(None, "--reach", help="accessibility: corridor (coal when it leaves nothing to do) or coal (default: as recorded)"),
+    reach: str | None = typer.Option(
+        None,
+        "--reach",
+        help="accessibility: corridor (coal when it leaves nothing to do) or coal (default: as recorded)",
+    ),
     json_path: str | None = typer.Option(None, "--json", help="write the plan JSON here (- for stdout)"),
-    no_timing: bool = typer.Option(False, "--no-timing", help="leave wall-clock planning time out of the JSON (byte-stable output)"),
-    rrd: Path | None = typer.Option(None, "--rrd", help="write a rerun recording of the rebuilt scene, the plan and the search tree here"),
+    no_timing: bool = typer.Option(
+        False, "--no-timing", help="leave wall-clock planning time out of the JSON (byte-stable output)"
+    ),
+    rrd: Path | None = typer.Option(
+        None, "--rrd", help="write a rerun recording of the rebuilt scene, the plan and the search tree here"
+    ),
     cloud_topic: str = typer.Option("/head/points", "--cloud-topic", help="sensor_msgs/msg/PointCloud2 topic"),
     odom_topic: str = typer.Option("/odom", "--odom-topic", help="nav_msgs/msg/Odometry topic"),
-    tf_topic: str = typer.Option("/tf", "--tf-topic", help="tf2_msgs/msg/TFMessage topic (its static twin is <topic>_static)"),
+    tf_topic: str = typer.Option(
+        "/tf", "--tf-topic", help="tf2_msgs/msg/TFMessage topic (its static twin is <topic>_static)"
+    ),
     world_frame: str = typer.Option("world", "--world-frame", help="the fixed frame of /tf (map, odom, ...)"),
     base_frame: str = typer.Option("base_link", "--base-frame", help="the robot's base frame"),
 ) -> None:
-    """Plan offline from a recorded run or a ROS 2 bag: rebuild the world model from the clouds and base poses, then plan."""
+    """Plan offline from a recorded run or a ROS 2 bag: rebuild the world model from the clouds and base
+    poses, then plan."""
     from bridge.recording import Topics
     from bridge.replan import replan as replan_log
     from tamp.planner import PLANNERS
@@ -503,7 +675,14 @@ def replan(
     if reach is not None and reach not in ("corridor", "coal"):
         _fail(SceneError("--reach", "value", "must be corridor or coal"))
     _check_limits(time_limit, None, max_expansions)
-    topics = Topics(cloud=cloud_topic, odom=odom_topic, tf=tf_topic, tf_static=f"{tf_topic}_static", world_frame=world_frame, base_frame=base_frame)
+    topics = Topics(
+        cloud=cloud_topic,
+        odom=odom_topic,
+        tf=tf_topic,
+        tf_static=f"{tf_topic}_static",
+        world_frame=world_frame,
+        base_frame=base_frame,
+    )
     tree = None
     if rrd is not None:
         from bridge.viz import TreeRecorder
@@ -511,8 +690,22 @@ def replan(
         tree = TreeRecorder()
     try:
         template = load_scene(scene_path) if scene_path is not None else None
-        result = replan_log(log_path, at, template, {"planner": planner, "times": times, "time_limit_s": time_limit, "max_expansions": max_expansions, "seed": seed, "reach": reach}, topics,
-                            on_expand=tree, plan_index=plan_index)
+        result = replan_log(
+            log_path,
+            at,
+            template,
+            {
+                "planner": planner,
+                "times": times,
+                "time_limit_s": time_limit,
+                "max_expansions": max_expansions,
+                "seed": seed,
+                "reach": reach,
+            },
+            topics,
+            on_expand=tree,
+            plan_index=plan_index,
+        )
     except TampError as exc:
         _fail(exc)
         return
@@ -524,9 +717,18 @@ def replan(
 
         write_plan_rrd(rrd, result.problem, plan, tree)
     _emit_plan(plan, json_path, no_timing)
-    err.print(f"planned from {result.views} view(s) up to {result.at_s:.3f} s of the log"
-              + ("" if result.matches is None else "; the same plan as the runtime made, byte for byte" if result.matches
-                 else "; it differs from the plan the runtime made then (options changed, or the time limit cut a search short)"), highlight=False)
+    err.print(
+        f"planned from {result.views} view(s) up to {result.at_s:.3f} s of the log"
+        + (
+            ""
+            if result.matches is None
+            else "; the same plan as the runtime made, byte for byte"
+            if result.matches
+            else "; it differs from the plan the runtime made then (options changed, or the time limit cut a "
+            "search short)"
+        ),
+        highlight=False,
+    )
     if not plan.success and not (plan.grasp and plan.grasp.get("success")):
         raise typer.Exit(EXIT_NO_PLAN)
 
@@ -535,10 +737,18 @@ def _finish(report, scene_name: str, wall_s: float | None, recording=None) -> No
     """The account of a run; exit 1 when no plan was found, 3 on a runtime fault."""
     r = report
     if recording is not None:
-        out.print(f"recorded {recording.messages} messages to {recording.path} (tamp replan {recording.path} plans from it again)", highlight=False)
+        out.print(
+            f"recorded {recording.messages} messages to {recording.path} (tamp replan {recording.path} plans from it "
+            "again)",
+            highlight=False,
+        )
     out.print(
         f"[bold]{'grasped the target' if r.success else 'failed'}[/] on scene {scene_name}: "
-        + (f"found after {r.found_s:.1f} s (the first plan expected {r.expected_found_s or 0:.1f} s), " if r.found_s is not None else "")
+        + (
+            f"found after {r.found_s:.1f} s (the first plan expected {r.expected_found_s or 0:.1f} s), "
+            if r.found_s is not None
+            else ""
+        )
         + (f"held after {r.grasped_s:.1f} s of robot time; " if r.grasped_s is not None else "")
         + f"{r.replans} re-plans, {r.deviations} deviations from the prediction"
         + (f"; {wall_s:.1f} s wall clock" if wall_s is not None else ""),
@@ -568,7 +778,9 @@ def _load_scene_arg(scene_path: Path):
         try:
             text = raw.decode()
         except UnicodeDecodeError as exc:
-            raise SceneError("<stdin>", "(document)", f"is not UTF-8 text (byte {exc.start}): a YAML document is text") from None
+            raise SceneError(
+                "<stdin>", "(document)", f"is not UTF-8 text (byte {exc.start}): a YAML document is text"
+            ) from None
         return scene_from_dict(parse_yaml(text, "<stdin>"), "<stdin>", base_dir=Path.cwd())
     return load_scene(scene_path)
 
@@ -577,10 +789,16 @@ def _load_scene_arg(scene_path: Path):
 def perceive(
     scene_path: Path = typer.Argument(..., metavar="SCENE.yaml", help="the true scene: rendered, and scored against"),
     pose: int | None = typer.Option(None, "--pose", help="robot pose candidate to look from (default the start)"),
-    cloud: Path | None = typer.Option(None, "--cloud", help="perceive this recorded cloud (PLY / PCD, head optical frame at --pose) instead of rendering"),
+    cloud: Path | None = typer.Option(
+        None,
+        "--cloud",
+        help="perceive this recorded cloud (PLY / PCD, head optical frame at --pose) instead of rendering",
+    ),
     seed: int = typer.Option(0, "--seed", help="seed of the sensor noise and the RANSAC fits"),
     noise: bool = typer.Option(True, "--noise/--no-noise", help="sensor noise on the rendered cloud"),
-    prior_margin: float = typer.Option(0.08, "--prior-margin", help="the rough workspace prior: the true cell grown by this, m"),
+    prior_margin: float = typer.Option(
+        0.08, "--prior-margin", help="the rough workspace prior: the true cell grown by this, m"
+    ),
 ) -> None:
     """Perceive the shelf from one head cloud and print the recovered scene (tamp-scene/1 YAML) on stdout;
     a table of its errors against the truth goes to stderr."""
@@ -589,7 +807,7 @@ def perceive(
     import numpy as np
     import yaml
 
-    from perception.render import SensorNoise, TARGET_RGB, T_world_optical, camera_for, render_items
+    from perception.render import TARGET_RGB, SensorNoise, T_world_optical, camera_for, render_items
     from perception.workspace import WorkspacePrior
     from perception.world_model import observe, scene_from_observation, target_model
     from tamp.problem import build_problem
@@ -605,7 +823,9 @@ def perceive(
         cam = truth.robot.head_camera
         T = T_world_optical(cam, poses.poses[k])
         target = (truth.target.shape, truth.target.pose) if truth.target.pose is not None else None
-        sensor = camera_for(cam, truth.workspace, render_items([(o.id, o.shape, o.pose) for o in truth.objects], target))
+        sensor = camera_for(
+            cam, truth.workspace, render_items([(o.id, o.shape, o.pose) for o in truth.objects], target)
+        )
         if cloud is not None:
             from perception.pointcloud import read_cloud
 
@@ -619,9 +839,20 @@ def perceive(
             frame = sensor.render(T, np.random.default_rng(seed), SensorNoise() if noise else None)
             pts, rgb, _ = frame.world_points(T)
         start = time.perf_counter()
-        model = target_model(truth.workspace, truth.target.shape, TARGET_RGB, sensor, T_world_optical(cam, poses.poses[poses.start]))
-        obs = observe(pts, rgb.astype(float), T[:3, 3], WorkspacePrior.around(truth.workspace, prior_margin), truth.workspace.voxel_m,
-                      model, truth.target.shape, np.random.default_rng(seed), truth.robot.planning.yaw_step_deg)
+        model = target_model(
+            truth.workspace, truth.target.shape, TARGET_RGB, sensor, T_world_optical(cam, poses.poses[poses.start])
+        )
+        obs = observe(
+            pts,
+            rgb.astype(float),
+            T[:3, 3],
+            WorkspacePrior.around(truth.workspace, prior_margin),
+            truth.workspace.voxel_m,
+            model,
+            truth.target.shape,
+            np.random.default_rng(seed),
+            truth.robot.planning.yaw_step_deg,
+        )
         elapsed = time.perf_counter() - start
         scene = scene_from_observation(obs, truth, name=f"{truth.name}-perceived")
     except TampError as exc:
@@ -637,10 +868,19 @@ def _print_perception_errors(truth, scene, obs, elapsed_s: float) -> None:
     table = Table(title=f"perceived in {elapsed_s * 1000:.0f} ms; errors against the truth", title_justify="left")
     for col in ("true", "perceived", "class", "position mm", "yaw deg", "height mm"):
         table.add_column(col)
-    ws_err = max(max(abs(a - b) for a, b in zip(scene.workspace.min_m, truth.workspace.min_m)),
-                 max(abs(a - b) for a, b in zip(scene.workspace.max_m, truth.workspace.max_m)))
+    ws_err = max(
+        max(abs(a - b) for a, b in zip(scene.workspace.min_m, truth.workspace.min_m)),
+        max(abs(a - b) for a, b in zip(scene.workspace.max_m, truth.workspace.max_m)),
+    )
     for row in match_objects(truth, scene):
-        table.add_row(row.true_id, row.perceived_id or "-", row.classes, _mm(row.position_m), "-" if row.yaw_deg is None else f"{row.yaw_deg:.1f}", _mm(row.height_m))
+        table.add_row(
+            row.true_id,
+            row.perceived_id or "-",
+            row.classes,
+            _mm(row.position_m),
+            "-" if row.yaw_deg is None else f"{row.yaw_deg:.1f}",
+            _mm(row.height_m),
+        )
     err.print(table)
     err.print(f"workspace bounds: worst error {ws_err * 1000:.1f} mm", highlight=False)
 
@@ -665,32 +905,53 @@ def _print_plan(result) -> None:
     if not result.success:
         out.print(f"[bold red]no plan[/] for scene {result.scene}: {result.reason}", highlight=False)
     elif result.expected_time_s is None:
-        out.print(f"[bold]scene {result.scene}[/], planner {result.planner}: the target is in view; the grasp plan alone", highlight=False)
+        out.print(
+            f"[bold]scene {result.scene}[/], planner {result.planner}: the target is in view; the grasp plan alone",
+            highlight=False,
+        )
     else:
-        out.print(f"[bold]scene {result.scene}[/], planner {result.planner}: expected time to find the target {result.expected_time_s:.1f} s", highlight=False)
+        out.print(
+            f"[bold]scene {result.scene}[/], planner {result.planner}: expected time to find the target "
+            f"{result.expected_time_s:.1f} s",
+            highlight=False,
+        )
     if result.partial:
-        out.print(f"the search's most revealing path ({result.partial_revealed:.0%} of the hidden poses):", highlight=False)
+        out.print(
+            f"the search's most revealing path ({result.partial_revealed:.0%} of the hidden poses):", highlight=False
+        )
     for i, a in enumerate(result.actions or result.partial, start=1):
         what = {
             "move": f"Move to pose {a.robot_pose}",
             "grasp_place": f"Grasp {a.object} at pose {a.robot_pose}, observe, place it at {list(a.to_pose or [])}",
             "push_aside": f"Push {a.object} {a.direction} to {list(a.to_pose or [])}",
         }[a.type]
-        seen = "target found" if result.found and result.found["after_action"] == i else f"revealed {a.revealed:.0%} of the hidden poses"
-        out.print(f"  {i:2d}. {what}  ({a.time_s:.1f} s, at {a.cumulative_time_s:.1f} s)\n      Observe: {seen}", highlight=False)
+        seen = (
+            "target found"
+            if result.found and result.found["after_action"] == i
+            else f"revealed {a.revealed:.0%} of the hidden poses"
+        )
+        out.print(
+            f"  {i:2d}. {what}  ({a.time_s:.1f} s, at {a.cumulative_time_s:.1f} s)\n      Observe: {seen}",
+            highlight=False,
+        )
     if result.grasp is not None:
         g = result.grasp
         if g["success"]:
             out.print(f"then grasp in {g['time_s']:.1f} s (done at {g['total_time_s']:.1f} s):", highlight=False)
             for a in g["actions"]:
-                where = f"to pose {a['robot_pose']}" if a["type"] == "move" else f"{a.get('object', '')} from pose {a['robot_pose']}"
+                where = (
+                    f"to pose {a['robot_pose']}"
+                    if a["type"] == "move"
+                    else f"{a.get('object', '')} from pose {a['robot_pose']}"
+                )
                 out.print(f"      {a['type']} {where} ({a['time_s']:.1f} s)", highlight=False)
         else:
             out.print(f"grasp: no plan ({g['reason']})", highlight=False)
     if "nodes_expanded" not in s:
         return
     out.print(
-        f"[dim]{s['nodes_expanded']} nodes expanded, {s['nodes_generated']} generated, branching {s['branching_factor']:.1f}, "
+        f"[dim]{s['nodes_expanded']} nodes expanded, {s['nodes_generated']} generated, branching "
+        f"{s['branching_factor']:.1f}, "
         f"N_HT {s['hidden_poses']}, {s['motion_plans']} motion plans, planned in {s['planning_time_s']:.2f} s[/]",
         highlight=False,
     )

@@ -45,7 +45,15 @@ def draw_top_view(problem: SearchProblem, path: str | Path) -> None:
     if scene.target.pose is not None:
         poly = footprint_polygon(scene.target.shape, scene.target.pose)
         ax.add_patch(Polygon(poly[:, ::-1], closed=True, fc="none", ec="tab:red", ls="--", lw=1.5))
-        ax.text(scene.target.pose.y_m, scene.target.pose.x_m, "target", ha="center", va="center", fontsize=7, color="tab:red")
+        ax.text(
+            scene.target.pose.y_m,
+            scene.target.pose.x_m,
+            "target",
+            ha="center",
+            va="center",
+            fontsize=7,
+            color="tab:red",
+        )
     cam = scene.robot.head_camera
     half_fov = math.atan2(cam.width_px / 2, cam.fx_px)
     for i, p in enumerate(problem.robot_poses.poses):

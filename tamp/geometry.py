@@ -9,7 +9,6 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Union
 
 import numpy as np
 
@@ -122,7 +121,7 @@ class Prism:
         return self._radius_m
 
 
-Shape = Union[Cylinder, Box, Prism]
+Shape = Cylinder | Box | Prism
 
 
 def distinct_yaws_deg(shape: Shape, yaw_step_deg: float) -> tuple[float, ...]:
@@ -210,8 +209,14 @@ def grid_footprint_mask(shape: Shape, pose: Pose2, cells: np.ndarray, margin_m: 
     """`footprint_contains(shape, pose, cells, margin_m)` for a grid of cell centres (nx, ny, 2),
     evaluated only within reach of the grown footprint."""
     reach = _grown_reach_m(shape, margin_m)
-    return _grid_window(cells, pose.x_m - reach, pose.x_m + reach, pose.y_m - reach, pose.y_m + reach,
-                        lambda window: footprint_contains(shape, pose, window, margin_m))
+    return _grid_window(
+        cells,
+        pose.x_m - reach,
+        pose.x_m + reach,
+        pose.y_m - reach,
+        pose.y_m + reach,
+        lambda window: footprint_contains(shape, pose, window, margin_m),
+    )
 
 
 def _grid_window(cells: np.ndarray, x_lo: float, x_hi: float, y_lo: float, y_hi: float, inside) -> np.ndarray:
@@ -245,7 +250,9 @@ def _grown_reach_m(shape: Shape, margin_m: float) -> float:
     for i in range(n):
         (ax, ay), (bx, by), (cx, cy) = poly[i - 1], poly[i], poly[(i + 1) % n]
         u, v = (ax - bx, ay - by), (cx - bx, cy - by)
-        least = min(least, math.acos(max(-1.0, min(1.0, (u[0] * v[0] + u[1] * v[1]) / (math.hypot(*u) * math.hypot(*v))))))
+        least = min(
+            least, math.acos(max(-1.0, min(1.0, (u[0] * v[0] + u[1] * v[1]) / (math.hypot(*u) * math.hypot(*v)))))
+        )
     return reach + margin_m / math.sin(least / 2)
 
 
@@ -335,7 +342,9 @@ def footprint_distance(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Po
         d = math.hypot(pose_a.x_m - pose_b.x_m, pose_a.y_m - pose_b.y_m)
         return max(0.0, d - shape_a.radius_m - shape_b.radius_m)
     if ca or cb:
-        circ, cpose, poly_shape, ppose = (shape_a, pose_a, shape_b, pose_b) if ca else (shape_b, pose_b, shape_a, pose_a)
+        circ, cpose, poly_shape, ppose = (
+            (shape_a, pose_a, shape_b, pose_b) if ca else (shape_b, pose_b, shape_a, pose_a)
+        )
         poly = footprint_vertices(poly_shape, ppose)
         centre = (cpose.x_m, cpose.y_m)
         if point_in_convex(centre, poly):
@@ -352,7 +361,9 @@ def footprint_overlap_m(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: P
         d = math.hypot(pose_a.x_m - pose_b.x_m, pose_a.y_m - pose_b.y_m)
         return max(0.0, shape_a.radius_m + shape_b.radius_m - d)
     if ca or cb:
-        circ, cpose, poly_shape, ppose = (shape_a, pose_a, shape_b, pose_b) if ca else (shape_b, pose_b, shape_a, pose_a)
+        circ, cpose, poly_shape, ppose = (
+            (shape_a, pose_a, shape_b, pose_b) if ca else (shape_b, pose_b, shape_a, pose_a)
+        )
         poly = footprint_vertices(poly_shape, ppose)
         centre = (cpose.x_m, cpose.y_m)
         d = point_polygon_distance(centre, poly)

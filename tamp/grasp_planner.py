@@ -9,12 +9,23 @@ Placements block the fewest approach corridors to the target (4.3.4).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Iterator, Sequence
 
 import numpy as np
 
-from tamp.actions import BLOCKED, MANIPULABLE, Action, ActionTimer, GraspPlace, GraspTarget, Move, Place, ReachChecker, mask_bits
+from tamp.actions import (
+    BLOCKED,
+    MANIPULABLE,
+    Action,
+    ActionTimer,
+    GraspPlace,
+    GraspTarget,
+    Move,
+    Place,
+    ReachChecker,
+    mask_bits,
+)
 from tamp.cache import BoundedCache
 from tamp.geometry import Pose2, Shape, grid_footprint_mask, grid_polygon_mask
 from tamp.manipulation import ArmGeometry
@@ -36,8 +47,16 @@ class GraspNode:
 class GraspSearch:
     """The grasp problem for `tamp.search.astar`; reuses the search problem's action generators."""
 
-    def __init__(self, search: ObjectSearch, target_shape: Shape, timer: ActionTimer, reach: ReachChecker, arm: ArmGeometry, sampling: bool = True,
-                 clear_only: bool = False) -> None:
+    def __init__(
+        self,
+        search: ObjectSearch,
+        target_shape: Shape,
+        timer: ActionTimer,
+        reach: ReachChecker,
+        arm: ArmGeometry,
+        sampling: bool = True,
+        clear_only: bool = False,
+    ) -> None:
         self.search = search
         self.clear_only = clear_only
         """For when the model proves no grasp (an object in the target's way is stuck: movable from
@@ -70,15 +89,19 @@ class GraspSearch:
         """Whether the target could be grasped from a robot pose with every other object gone."""
         robot = self.search.problem.robot_poses.poses[robot_pose]
         shape = self.shapes[self.target]
-        return self.arm.grasp(robot, shape, target_pose) is not None and self._movable_from(robot_pose, shape, target_pose)
+        return self.arm.grasp(robot, shape, target_pose) is not None and self._movable_from(
+            robot_pose, shape, target_pose
+        )
 
-    def with_start(self, node: GraspNode) -> "GraspSearch":
+    def with_start(self, node: GraspNode) -> GraspSearch:
         self._start = node
         return self
 
-    def clearing(self) -> "GraspSearch":
+    def clearing(self) -> GraspSearch:
         """The same problem in `clear_only` mode, from the same start."""
-        gs = GraspSearch(self.search, self.shapes[self.target], self.timer, self.reach, self.arm, self.sampling, clear_only=True)
+        gs = GraspSearch(
+            self.search, self.shapes[self.target], self.timer, self.reach, self.arm, self.sampling, clear_only=True
+        )
         return gs.with_start(self.start())
 
     def start(self) -> GraspNode:
@@ -87,8 +110,10 @@ class GraspSearch:
 
     def is_goal(self, node: GraspNode) -> bool:
         if self.clear_only:
-            return node.held < 0 and any(b is not None and all(self._stuck(node.poses, k) for k in b)
-                                         for b in (self._blocking(r, node.poses) for r in range(self.n_poses)))
+            return node.held < 0 and any(
+                b is not None and all(self._stuck(node.poses, k) for k in b)
+                for b in (self._blocking(r, node.poses) for r in range(self.n_poses))
+            )
         return node.done
 
     def _stuck(self, poses: tuple[Pose2, ...], k: int) -> bool:
@@ -120,7 +145,14 @@ class GraspSearch:
         hit = self._corridors.get(key)
         if hit is None:
             robot = self.search.problem.robot_poses.poses[robot_pose]
-            poly = self.arm.corridor(robot, target_pose.x_m, target_pose.y_m, 0.0, self.arm.palm_width_m / 2, self.search.problem.scene.workspace.min_m[0])
+            poly = self.arm.corridor(
+                robot,
+                target_pose.x_m,
+                target_pose.y_m,
+                0.0,
+                self.arm.palm_width_m / 2,
+                self.search.problem.scene.workspace.min_m[0],
+            )
             mask = grid_polygon_mask(poly, self._cells)
             hit = self._corridors.put(key, (mask, mask_bits(mask)))
         return hit
@@ -139,7 +171,11 @@ class GraspSearch:
         target = self.shapes[self.target], poses[self.target]
         if not self._graspable_from(robot_pose, poses[self.target]):
             return None
-        return [k for k in range(self.target) if k != held and self.reach.blocks(robot_pose, *target, self.shapes[k], poses[k])]
+        return [
+            k
+            for k in range(self.target)
+            if k != held and self.reach.blocks(robot_pose, *target, self.shapes[k], poses[k])
+        ]
 
     def heuristic(self, node: GraspNode, g: float, elapsed_s: float) -> float:
         """(4.16), with the final grasp's own lower bound from each pose instead of T_mani,min, and
@@ -174,11 +210,16 @@ class GraspSearch:
         taken = sum(1 << k for k in blocking)
         unions = {0}
         for k in blocking:
-            choices = [b & ~taken for b in (self._in_the_way(r, poses, k, held) for r in range(self.n_poses)) if b is not None]
+            choices = [
+                b & ~taken for b in (self._in_the_way(r, poses, k, held) for r in range(self.n_poses)) if b is not None
+            ]
             if not choices:
                 return np.inf
             unions = {u | b for u in unions for b in set(choices)}
-        second = min(sum(self._manipulation_bound(self.shapes[m], poses[m]) for m in range(self.target) if u >> m & 1) for u in unions)
+        second = min(
+            sum(self._manipulation_bound(self.shapes[m], poses[m]) for m in range(self.target) if u >> m & 1)
+            for u in unions
+        )
         return first + second
 
     def _in_the_way(self, robot_pose: int, poses: tuple[Pose2, ...], k: int, held: int) -> int | None:
@@ -201,8 +242,11 @@ class GraspSearch:
         hit = self._movable.get(key)
         if hit is None:
             robot = self.search.problem.robot_poses.poses[robot_pose]
-            hit = self._movable.put(key, self.reach.access(robot_pose, shape, pose, [], self._none) == MANIPULABLE
-                                    and (self.arm.is_large(shape) or self.arm.grasp(robot, shape, pose) is not None))
+            hit = self._movable.put(
+                key,
+                self.reach.access(robot_pose, shape, pose, [], self._none) == MANIPULABLE
+                and (self.arm.is_large(shape) or self.arm.grasp(robot, shape, pose) is not None),
+            )
         return hit
 
     def _manipulation_bound(self, shape: Shape, pose: Pose2) -> float:
@@ -226,7 +270,11 @@ class GraspSearch:
         objects = tuple(self.objects(node.poses))
         lazy = self.timer.lazy
         for action, child in self.actions(node):
-            t = self.timer.lower_bound_s(node.robot_pose, action, objects) if lazy else self.timer.time_s(node.robot_pose, action, objects)
+            t = (
+                self.timer.lower_bound_s(node.robot_pose, action, objects)
+                if lazy
+                else self.timer.time_s(node.robot_pose, action, objects)
+            )
             if t is not None:
                 yield Edge(action, child, t, t, exact=not lazy)
 
@@ -241,27 +289,38 @@ class GraspSearch:
             rel = self.arm.grasp(robot, self.shapes[j], node.poses[j])
             if rel is None:
                 return []
-            children = [(Place(j, p), GraspNode(node.robot_pose, _replace(node.poses, j, p))) for p in self._placements(node, j, rel)]
+            children = [
+                (Place(j, p), GraspNode(node.robot_pose, _replace(node.poses, j, p)))
+                for p in self._placements(node, j, rel)
+            ]
             return self._sample(children)
         out: list[tuple[Action, GraspNode]] = []
         for r in range(self.n_poses):
             if r != node.robot_pose:
                 out.append((Move(r), GraspNode(r, node.poses)))
-        if self._access(node, self.target) == MANIPULABLE and self.arm.grasp(robot, self.shapes[self.target], node.poses[self.target]) is not None:
+        if (
+            self._access(node, self.target) == MANIPULABLE
+            and self.arm.grasp(robot, self.shapes[self.target], node.poses[self.target]) is not None
+        ):
             out.append((GraspTarget(), GraspNode(node.robot_pose, node.poses, done=True)))
         for j in range(self.target):
             if self._access(node, j) != MANIPULABLE:
                 continue
             rel = self.arm.grasp(robot, self.shapes[j], node.poses[j])
             if rel is not None:
-                children = [(GraspPlace(j, p), GraspNode(node.robot_pose, _replace(node.poses, j, p))) for p in self._placements(node, j, rel)]
+                children = [
+                    (GraspPlace(j, p), GraspNode(node.robot_pose, _replace(node.poses, j, p)))
+                    for p in self._placements(node, j, rel)
+                ]
                 out.extend(self._sample(children))
             if self.arm.is_large(self.shapes[j]):
                 out.extend(self._sample(self._pushes(node, j)))
         return out
 
     def _access(self, node: GraspNode, j: int) -> int:
-        return self.reach.access(node.robot_pose, self.shapes[j], node.poses[j], self.objects(node.poses, j), self._none)
+        return self.reach.access(
+            node.robot_pose, self.shapes[j], node.poses[j], self.objects(node.poses, j), self._none
+        )
 
     def _placements(self, node: GraspNode, j: int, rel: float) -> list[Pose2]:
         # The target counts as an object here; no hidden poses are left.
@@ -284,10 +343,15 @@ class GraspSearch:
         corridor_bits = [self._corridor(r, target)[1] for r in range(self.n_poses)]
         corridor_cells = [self._cells[self._corridor(r, target)[0]] for r in range(self.n_poses)]
         j = children[0][0].obj
-        blocked = [tuple(bool(self._footprint_bits(self.shapes[j], child.poses[j], 0.01) & c) for c in corridor_bits) for _, child in children]
+        blocked = [
+            tuple(bool(self._footprint_bits(self.shapes[j], child.poses[j], 0.01) & c) for c in corridor_bits)
+            for _, child in children
+        ]
         classes: dict[object, list] = {}
         base = self._access_without(children[0][1].poses, j)
-        for i, acs in enumerate(self._access_moved(base, children[0][1].poses, j, [child.poses[j] for _, child in children])):
+        for i, acs in enumerate(
+            self._access_moved(base, children[0][1].poses, j, [child.poses[j] for _, child in children])
+        ):
             classes.setdefault(acs, []).append(i)
         # Within a class only the members blocking the fewest corridors compete, by distance.
         contenders = []
@@ -300,18 +364,25 @@ class GraspSearch:
         for members in contenders:
             by_combo: dict[tuple, list] = {}
             for k, i in enumerate(members):
-                by_combo.setdefault(blocked[i], []).append((-distance[i], k, children[i]))  # farthest first, then the first generated
+                by_combo.setdefault(blocked[i], []).append(
+                    (-distance[i], k, children[i])
+                )  # farthest first, then the first generated
             for ranked in by_combo.values():
                 kept.extend(ac for _, _, ac in sorted(ranked, key=lambda x: x[:2])[:per_class])
         return kept
 
-    def _distances(self, children: list, j: int, which: list[int], blocked: list[tuple], corridor_cells: list[np.ndarray]) -> dict[int, float]:
+    def _distances(
+        self, children: list, j: int, which: list[int], blocked: list[tuple], corridor_cells: list[np.ndarray]
+    ) -> dict[int, float]:
         """For the children `which`: the mean over the corridors j's placement leaves free of the
         distance to their nearest cell (0 when it blocks them all). All at once per corridor: the
         square root of the least square, which is the least norm (sqrt is monotonic)."""
         x = np.array([children[i][1].poses[j].x_m for i in which])[:, None]
         y = np.array([children[i][1].poses[j].y_m for i in which])[:, None]
-        nearest = [np.sqrt(np.min((c[None, :, 0] - x) ** 2 + (c[None, :, 1] - y) ** 2, axis=1)) if len(c) else None for c in corridor_cells]
+        nearest = [
+            np.sqrt(np.min((c[None, :, 0] - x) ** 2 + (c[None, :, 1] - y) ** 2, axis=1)) if len(c) else None
+            for c in corridor_cells
+        ]
         out = {}
         for row, i in enumerate(which):
             free = [r for r, b in enumerate(blocked[i]) if not b]
@@ -328,7 +399,9 @@ class GraspSearch:
                     out[(r, k)] = self.reach.access(r, self.shapes[k], poses[k], others, self._none)
         return out
 
-    def _access_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, placed: Sequence[Pose2]) -> list[tuple[int, ...]]:
+    def _access_moved(
+        self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, placed: Sequence[Pose2]
+    ) -> list[tuple[int, ...]]:
         """The accessibility class (every object from every robot pose) once j stands at each of
         `placed`: the same as checking each against all the others, with only j's new pose
         checked, one batched question per robot pose and object."""
@@ -340,7 +413,12 @@ class GraspSearch:
                 if k == j:
                     columns.append(self.reach.access_all(r, shape, placed, others, self._none))
                 elif base[(r, k)] == MANIPULABLE:
-                    columns.append([BLOCKED if b else MANIPULABLE for b in self.reach.blocks_all(r, shapes[k], poses[k], shape, placed)])
+                    columns.append(
+                        [
+                            BLOCKED if b else MANIPULABLE
+                            for b in self.reach.blocks_all(r, shapes[k], poses[k], shape, placed)
+                        ]
+                    )
                 else:
                     columns.append([base[(r, k)]] * len(placed))
         return list(zip(*columns))

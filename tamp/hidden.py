@@ -2,20 +2,29 @@
 
 2.5D (DESIGN.md): the target stands on the floor, so a pose is possible when every floor
 cell of its footprint is unknown in all layers below the target's height (an erosion of a
-2D map by the footprint) and its footprint overlaps no object (checked exactly). A pose is revealed when some voxel of it above half the target's
-height is seen: a dilation of the 2D map "some voxel of the band is seen", evaluated as one
-gather over the poses' footprint cells.
+2D map by the footprint) and its footprint overlaps no object (checked exactly). A pose is
+revealed when some voxel of it above half the target's height is seen: a dilation of the 2D
+map "some voxel of the band is seen", evaluated as one gather over the poses' footprint cells.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
-from tamp.geometry import Box, Cylinder, Pose2, Shape, distinct_yaws_deg, footprint_contains, footprint_overlap_m, footprint_polygon
+from tamp.geometry import (
+    Box,
+    Cylinder,
+    Pose2,
+    Shape,
+    distinct_yaws_deg,
+    footprint_contains,
+    footprint_overlap_m,
+    footprint_polygon,
+)
 from tamp.world import Workspace
 
 
@@ -27,7 +36,7 @@ class RevealState:
     n: int
 
     @classmethod
-    def none(cls, n: int) -> "RevealState":
+    def none(cls, n: int) -> RevealState:
         return cls(0, n)
 
     @property
@@ -42,7 +51,7 @@ class RevealState:
     def complete(self) -> bool:
         return self.count == self.n
 
-    def union(self, bits: int) -> "RevealState":
+    def union(self, bits: int) -> RevealState:
         return RevealState(self.bits | bits, self.n)
 
     def newly_revealed(self, bits: int) -> int:
@@ -98,14 +107,27 @@ class HiddenPoses:
     def pose(self, i: int) -> Pose2:
         return Pose2(float(self.xy_m[i, 0]), float(self.xy_m[i, 1]), float(self.yaw_deg[i]))
 
-    def subset(self, mask: np.ndarray) -> "HiddenPoses":
+    def subset(self, mask: np.ndarray) -> HiddenPoses:
         """The poses selected by a bool mask, in the same order."""
         mask = np.asarray(mask, dtype=bool)
         lengths = np.diff(np.append(self.cell_start, len(self.cells)))
         keep_cells = np.repeat(mask, lengths)
         new_lengths = lengths[mask]
-        start = np.concatenate([[0], np.cumsum(new_lengths)[:-1]]).astype(np.int64) if len(new_lengths) else new_lengths.astype(np.int64)
-        return HiddenPoses(self.ix[mask], self.iy[mask], self.yaw_deg[mask], self.xy_m[mask], self.cells[keep_cells], start, self.grid_xy, self.band)
+        start = (
+            np.concatenate([[0], np.cumsum(new_lengths)[:-1]]).astype(np.int64)
+            if len(new_lengths)
+            else new_lengths.astype(np.int64)
+        )
+        return HiddenPoses(
+            self.ix[mask],
+            self.iy[mask],
+            self.yaw_deg[mask],
+            self.xy_m[mask],
+            self.cells[keep_cells],
+            start,
+            self.grid_xy,
+            self.band,
+        )
 
     def min_over_cells(self, cell_values: np.ndarray) -> np.ndarray:
         """(n,) the least of a per-floor-cell value over each pose's footprint."""
@@ -149,8 +171,14 @@ OVERLAP_TOLERANCE_M = 0.001
 """A pose of HT overlaps no object's footprint by more than this, m (perception's millimetres)."""
 
 
-def possible_target_poses(workspace: Workspace, target: Shape, unknown: np.ndarray, yaw_step_deg: float,
-                          obstacles: Sequence[tuple[Shape, Pose2]] = (), overlap_tolerance_m: float = OVERLAP_TOLERANCE_M) -> HiddenPoses:
+def possible_target_poses(
+    workspace: Workspace,
+    target: Shape,
+    unknown: np.ndarray,
+    yaw_step_deg: float,
+    obstacles: Sequence[tuple[Shape, Pose2]] = (),
+    overlap_tolerance_m: float = OVERLAP_TOLERANCE_M,
+) -> HiddenPoses:
     """HT from an (nx, ny, nl) unknown-voxel map whose layers start at the floor (4.2.3): the poses
     whose footprint cells are all unknown (the fast filter) and whose footprint, checked exactly,
     overlaps none of `obstacles` by more than `overlap_tolerance_m`. The voxel map alone lets a
@@ -190,17 +218,27 @@ def possible_target_poses(workspace: Workspace, target: Shape, unknown: np.ndarr
         lengths.append(np.full(len(pix), len(offsets)))
     if not ix_all:
         empty = np.zeros(0, dtype=np.int64)
-        return HiddenPoses(empty, empty, np.zeros(0), np.zeros((0, 2)), empty, empty, (nx, ny), reveal_band(workspace, target))
+        return HiddenPoses(
+            empty, empty, np.zeros(0), np.zeros((0, 2)), empty, empty, (nx, ny), reveal_band(workspace, target)
+        )
     ix = np.concatenate(ix_all)
     iy = np.concatenate(iy_all)
     lengths_arr = np.concatenate(lengths)
     start = np.concatenate([[0], np.cumsum(lengths_arr)[:-1]]).astype(np.int64)
     xy = np.column_stack([np.round(xs[ix], 6), np.round(ys[iy], 6)])
-    return HiddenPoses(ix, iy, np.concatenate(yaw_all), xy, np.concatenate(cells_all), start, (nx, ny), reveal_band(workspace, target))
+    return HiddenPoses(
+        ix, iy, np.concatenate(yaw_all), xy, np.concatenate(cells_all), start, (nx, ny), reveal_band(workspace, target)
+    )
 
 
-def _clear_of(target: Shape, yaw_deg: float, x_m: np.ndarray, y_m: np.ndarray, obstacles: Sequence[tuple[Shape, Pose2]],
-              tolerance_m: float) -> np.ndarray:
+def _clear_of(
+    target: Shape,
+    yaw_deg: float,
+    x_m: np.ndarray,
+    y_m: np.ndarray,
+    obstacles: Sequence[tuple[Shape, Pose2]],
+    tolerance_m: float,
+) -> np.ndarray:
     """Which target poses overlap no obstacle by more than `tolerance_m`; only the poses within
     reach of an obstacle's bounding circle are checked exactly."""
     keep = np.ones(len(x_m), dtype=bool)
@@ -208,7 +246,10 @@ def _clear_of(target: Shape, yaw_deg: float, x_m: np.ndarray, y_m: np.ndarray, o
         reach = target.bounding_radius_m + shape.bounding_radius_m - tolerance_m
         near = np.flatnonzero(np.hypot(x_m - pose.x_m, y_m - pose.y_m) < reach)
         for i in near.tolist():
-            if keep[i] and footprint_overlap_m(target, Pose2(float(x_m[i]), float(y_m[i]), yaw_deg), shape, pose) > tolerance_m:
+            if (
+                keep[i]
+                and footprint_overlap_m(target, Pose2(float(x_m[i]), float(y_m[i]), yaw_deg), shape, pose) > tolerance_m
+            ):
                 keep[i] = False
     return keep
 
@@ -249,4 +290,3 @@ def cell_boxes(cells: np.ndarray, workspace: Workspace, height_m: float) -> tupl
         for run in runs:
             open_runs.setdefault(run, i)
     return tuple((box, pose) for _, box, pose in sorted(boxes, key=lambda b: b[0]))
-

@@ -15,10 +15,9 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-
-from typing import TYPE_CHECKING
 
 from tamp.geometry import Box, Cylinder, Pose2, Shape, canonical_pose, footprint_distance, local_vertices
 
@@ -95,7 +94,9 @@ BACK_BOARD_SLACK_M = 0.005
 """Room kept between the fingertips and the back board beyond the collision clearance, m."""
 
 
-def back_board_shift_m(x_m: float, approach_x: float, back_x_m: float, clearance_m: float, fingertip_reach_m: float) -> float:
+def back_board_shift_m(
+    x_m: float, approach_x: float, back_x_m: float, clearance_m: float, fingertip_reach_m: float
+) -> float:
     """How far short of a grasp point at `x_m` the grasp must stop so that fingertips reaching
     `fingertip_reach_m` past it keep the clearance from the back board (0 when they do anyway);
     `approach_x` is the approach direction's x component."""
@@ -151,7 +152,7 @@ class ArmGeometry:
     across the push, and the palm's width stands upright."""
 
     @classmethod
-    def from_spec(cls, robot: "RobotSpec") -> "ArmGeometry":
+    def from_spec(cls, robot: RobotSpec) -> ArmGeometry:
         """Unpack the robot file into the plain values the constructor takes."""
         push = robot.push
         n = int(math.floor((push.max_angle_deg - push.min_angle_deg) / push.angle_step_deg + 1e-9)) + 1
@@ -188,7 +189,9 @@ class ArmGeometry:
         """How wide the closed hand is across a push: its height when pushing upright, else the palm's width."""
         return self.hand_height_m if self.push_upright else self.palm_width_m
 
-    def hand_footprint(self, x_m: float, y_m: float, yaw_rad: float, upright: bool = False) -> tuple[tuple[Box, Pose2], ...]:
+    def hand_footprint(
+        self, x_m: float, y_m: float, yaw_rad: float, upright: bool = False
+    ) -> tuple[tuple[Box, Pose2], ...]:
         """The closed hand on the floor with its centre (the grasp point) at (x, y), pointing at
         `yaw_rad`: the palm behind its face and the closed fingers ahead of it, as boxes; with
         the wrist rolled a quarter turn (`upright`) both are the hand's height wide."""
@@ -196,18 +199,27 @@ class ArmGeometry:
         palm_mid = -(self.palm_behind_m + self.palm_depth_m / 2)
         fingers_mid = (self.fingertip_reach_m - self.palm_behind_m) / 2
         yaw_deg = math.degrees(yaw_rad)
-        palm_w, fingers_w = (self.hand_height_m, self.hand_height_m) if upright else (self.palm_width_m, 2 * self.finger_thickness_m)
+        palm_w, fingers_w = (
+            (self.hand_height_m, self.hand_height_m) if upright else (self.palm_width_m, 2 * self.finger_thickness_m)
+        )
         return (
             (Box((self.palm_depth_m, palm_w, 0.05)), Pose2(x_m + c * palm_mid, y_m + s * palm_mid, yaw_deg)),
-            (Box((self.finger_length_m, fingers_w, 0.04)), Pose2(x_m + c * fingers_mid, y_m + s * fingers_mid, yaw_deg)),
+            (
+                Box((self.finger_length_m, fingers_w, 0.04)),
+                Pose2(x_m + c * fingers_mid, y_m + s * fingers_mid, yaw_deg),
+            ),
         )
 
-    def hand_distance_m(self, x_m: float, y_m: float, yaw_rad: float, shape: Shape, pose: Pose2, upright: bool = False) -> float:
+    def hand_distance_m(
+        self, x_m: float, y_m: float, yaw_rad: float, shape: Shape, pose: Pose2, upright: bool = False
+    ) -> float:
         """Floor distance from the closed hand (`hand_footprint`) to an object's footprint."""
         return min(footprint_distance(b, p, shape, pose) for b, p in self.hand_footprint(x_m, y_m, yaw_rad, upright))
 
     @functools.lru_cache(maxsize=4096)  # noqa: B019 - frozen, hashable self and arguments
-    def push_contact(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M) -> tuple[float, float, float]:
+    def push_contact(
+        self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M
+    ) -> tuple[float, float, float]:
         """Where the closed hand starts a push (3.4.3): on the object's arc about the shoulder,
         behind it in the push direction, its palm and fingers `gap_m` clear of the object's
         footprint. Returns (x, y) of the hand's centre and the sweep, rad, after which the hand
@@ -219,7 +231,9 @@ class ArmGeometry:
 
         def distance(delta: float) -> float:
             a = radial - direction * delta
-            return self.hand_distance_m(sx + rho * math.cos(a), sy + rho * math.sin(a), a, shape, pose, self.push_upright)
+            return self.hand_distance_m(
+                sx + rho * math.cos(a), sy + rho * math.sin(a), a, shape, pose, self.push_upright
+            )
 
         def first(at_least_m: float) -> float:
             # The smallest turn away from the object that leaves the hand this far from it
@@ -239,19 +253,29 @@ class ArmGeometry:
         a = radial - direction * start
         return sx + rho * math.cos(a), sy + rho * math.sin(a), start - touch
 
-    def push_contact_xy(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M) -> np.ndarray:
+    def push_contact_xy(
+        self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M
+    ) -> np.ndarray:
         """Where the closed hand's centre starts a push (see `push_contact`)."""
         x, y, _ = self.push_contact(robot, shape, pose, direction, gap_m)
         return np.array([x, y])
 
     def shoulder_xy(self, robot: Pose2) -> np.ndarray:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
-        return np.array([robot.x_m + c * self.shoulder_x_m - s * self.shoulder_y_m, robot.y_m + s * self.shoulder_x_m + c * self.shoulder_y_m])
+        return np.array(
+            [
+                robot.x_m + c * self.shoulder_x_m - s * self.shoulder_y_m,
+                robot.y_m + s * self.shoulder_x_m + c * self.shoulder_y_m,
+            ]
+        )
 
     @functools.lru_cache(maxsize=64)  # noqa: B019 - frozen, hashable self; a handful of robot poses
     def _shoulder(self, robot: Pose2) -> tuple[float, float]:
         c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
-        return robot.x_m + c * self.shoulder_x_m - s * self.shoulder_y_m, robot.y_m + s * self.shoulder_x_m + c * self.shoulder_y_m
+        return (
+            robot.x_m + c * self.shoulder_x_m - s * self.shoulder_y_m,
+            robot.y_m + s * self.shoulder_x_m + c * self.shoulder_y_m,
+        )
 
     def approach_yaw_deg(self, robot: Pose2, x_m: float, y_m: float) -> float:
         sx, sy = self._shoulder(robot)
@@ -283,7 +307,9 @@ class ArmGeometry:
         return canonical_pose(x_m, y_m, yaw)
 
     @functools.lru_cache(maxsize=65536)  # noqa: B019 - frozen, hashable self and arguments
-    def push_path(self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, angle_deg: float, step_deg: float = 5.0) -> tuple[Pose2, ...]:
+    def push_path(
+        self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, angle_deg: float, step_deg: float = 5.0
+    ) -> tuple[Pose2, ...]:
         """Poses along a push-aside arc about the shoulder (3.4.3, 3.5.2); direction +1 ccw, -1 cw.
 
         The thesis models the object's motion as a pure translation along the arm's circular
@@ -306,7 +332,9 @@ class ArmGeometry:
             path.append(canonical_pose(sx + rho * math.cos(alpha + phi), sy + rho * math.sin(alpha + phi), yaw_k))
         return tuple(path)
 
-    def band(self, robot: Pose2, x_m: float, y_m: float, along_m: tuple[float, float], across_m: tuple[float, float]) -> np.ndarray:
+    def band(
+        self, robot: Pose2, x_m: float, y_m: float, along_m: tuple[float, float], across_m: tuple[float, float]
+    ) -> np.ndarray:
         """A floor rectangle in the approach frame of (x, y): from `along_m[0]` to `along_m[1]`
         beyond the point along the approach, from `across_m[0]` to `across_m[1]` to its left;
         counter-clockwise vertices."""
@@ -318,7 +346,9 @@ class ArmGeometry:
         (a0, a1), (c0, c1) = along_m, across_m
         return np.array([p + u * a0 + n * c0, p + u * a1 + n * c0, p + u * a1 + n * c1, p + u * a0 + n * c1])
 
-    def corridor(self, robot: Pose2, x_m: float, y_m: float, far_m: float, half_width_m: float, start_x_m: float) -> np.ndarray:
+    def corridor(
+        self, robot: Pose2, x_m: float, y_m: float, far_m: float, half_width_m: float, start_x_m: float
+    ) -> np.ndarray:
         """The floor rectangle the gripper and its load sweep approaching (x, y) radially.
 
         From where the approach line crosses x = start_x (the shelf front) to `far_m` beyond
@@ -335,4 +365,11 @@ class ArmGeometry:
         ax, ay = sx + ux * t0, sy + uy * t0
         bx, by = sx + ux * (dist + far_m), sy + uy * (dist + far_m)
         h = half_width_m
-        return np.array([[ax - nx * h, ay - ny * h], [bx - nx * h, by - ny * h], [bx + nx * h, by + ny * h], [ax + nx * h, ay + ny * h]])
+        return np.array(
+            [
+                [ax - nx * h, ay - ny * h],
+                [bx - nx * h, by - ny * h],
+                [bx + nx * h, by + ny * h],
+                [ax + nx * h, ay + ny * h],
+            ]
+        )

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from tamp.errors import TampError
 from tamp.actions import inside_workspace
+from tamp.errors import TampError
 from tamp.geometry import Pose2, canonical_pose, distinct_yaws_deg, footprint_distance
 from tamp.problem import build_problem
 from tamp.world import Placement, Scene, SceneObject, Target
@@ -73,10 +73,15 @@ def random_placement(scene: Scene, rng: np.random.Generator, max_tries: int = 50
         ok = [
             i
             for i in range(problem.hidden.n)
-            if all(footprint_distance(scene.target.shape, problem.hidden.pose(i), o.shape, o.pose) >= gap_lo for o in placed)
+            if all(
+                footprint_distance(scene.target.shape, problem.hidden.pose(i), o.shape, o.pose) >= gap_lo
+                for o in placed
+            )
         ]
         if not ok:
             continue
         pose: Pose2 = problem.hidden.pose(ok[int(rng.integers(len(ok)))])
-        return dataclasses.replace(candidate, target=Target(scene.target.shape, canonical_pose(pose.x_m, pose.y_m, pose.yaw_deg)))
+        return dataclasses.replace(
+            candidate, target=Target(scene.target.shape, canonical_pose(pose.x_m, pose.y_m, pose.yaw_deg))
+        )
     raise PlacementFailed(f"scene {scene.name!r}: no placement found in {max_tries} tries")

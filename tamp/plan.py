@@ -27,11 +27,20 @@ class PlannedAction:
     """Named motions and their durations, s (motion-planned times only)."""
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "PlannedAction":
+    def from_dict(cls, d: dict[str, Any]) -> PlannedAction:
         """The inverse of `to_dict` (floats as the JSON rounds them)."""
-        return cls(d["type"], d["robot_pose"], d["time_s"], d.get("revealed", 0.0), d.get("cumulative_time_s", 0.0), d.get("object"),
-                   tuple(d["from"]) if "from" in d else None, tuple(d["to"]) if "to" in d else None, d.get("direction"),
-                   tuple((m["name"], m["time_s"]) for m in d.get("motions", ())))
+        return cls(
+            d["type"],
+            d["robot_pose"],
+            d["time_s"],
+            d.get("revealed", 0.0),
+            d.get("cumulative_time_s", 0.0),
+            d.get("object"),
+            tuple(d["from"]) if "from" in d else None,
+            tuple(d["to"]) if "to" in d else None,
+            d.get("direction"),
+            tuple((m["name"], m["time_s"]) for m in d.get("motions", ())),
+        )
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"type": self.type, "robot_pose": self.robot_pose}
@@ -77,7 +86,9 @@ class Plan:
         return sum(a.revealed for a in self.partial)
 
     def to_dict(self, timing: bool = True) -> dict[str, Any]:
-        stats = {k: (_r(v) if isinstance(v, float) else v) for k, v in self.stats.items() if timing or k != "planning_time_s"}
+        stats = {
+            k: (_r(v) if isinstance(v, float) else v) for k, v in self.stats.items() if timing or k != "planning_time_s"
+        }
         d: dict[str, Any] = {
             "format": PLAN_FORMAT,
             "scene": self.scene,
@@ -93,7 +104,10 @@ class Plan:
         }
         if self.partial:
             # Summed as rounded, so a plan read back from its JSON writes the same bytes.
-            d["search"]["best_partial"] = {"revealed": _r(sum(_r(a.revealed) for a in self.partial)), "actions": [a.to_dict() for a in self.partial]}
+            d["search"]["best_partial"] = {
+                "revealed": _r(sum(_r(a.revealed) for a in self.partial)),
+                "actions": [a.to_dict() for a in self.partial],
+            }
         if self.found is not None:
             d["found"] = self.found
         if self.grasp is not None:
@@ -106,14 +120,27 @@ class Plan:
         return json.dumps(self.to_dict(timing), indent=2) + "\n"
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any], steps: tuple = (), grasp_steps: tuple = ()) -> "Plan":
+    def from_dict(cls, d: dict[str, Any], steps: tuple = (), grasp_steps: tuple = ()) -> Plan:
         """The inverse of `to_dict`: `from_dict(p.to_dict()).to_json() == p.to_json()`; the
         executive's steps are not in the JSON and come separately."""
         search = d["search"]
         partial = search.get("best_partial")
-        return cls(d["scene"], d["planner"], d["times"], d["seed"], d["success"], d["reason"], search["expected_time_s"],
-                   tuple(PlannedAction.from_dict(a) for a in search["actions"]), d.get("found"), d.get("grasp"), d.get("stats", {}),
-                   steps, grasp_steps, tuple(PlannedAction.from_dict(a) for a in partial["actions"]) if partial else ())
+        return cls(
+            d["scene"],
+            d["planner"],
+            d["times"],
+            d["seed"],
+            d["success"],
+            d["reason"],
+            search["expected_time_s"],
+            tuple(PlannedAction.from_dict(a) for a in search["actions"]),
+            d.get("found"),
+            d.get("grasp"),
+            d.get("stats", {}),
+            steps,
+            grasp_steps,
+            tuple(PlannedAction.from_dict(a) for a in partial["actions"]) if partial else (),
+        )
 
 
 def expected_time_s(actions: tuple[PlannedAction, ...]) -> float:

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -50,7 +50,9 @@ class PlanOptions:
             raise SceneError("plan options", "times", f"must be fixed or motion, got {self.times!r}")
         check_limits("plan options", self.time_limit_s, self.max_actions, self.max_expansions)
         if not (math.isfinite(self.placement_step_m) and self.placement_step_m > 0):
-            raise SceneError("plan options", "placement_step_m", f"must be a positive length in metres, got {self.placement_step_m}")
+            raise SceneError(
+                "plan options", "placement_step_m", f"must be a positive length in metres, got {self.placement_step_m}"
+            )
 
 
 def check_limits(source: str, time_limit_s: float, max_actions: int, max_expansions: int | None) -> None:
@@ -93,7 +95,9 @@ def plan_scene(
     names = [o.id for o in scene.objects]
     actions = _planned(result.edges, search, names, timer)
     partial = () if result.success else _planned(result.partial, search, names, timer)
-    steps = _steps(result.edges if result.success else result.partial, search.start(), search.objects, search.hidden_boxes)
+    steps = _steps(
+        result.edges if result.success else result.partial, search.start(), search.objects, search.hidden_boxes
+    )
     stats = {
         "planning_time_s": result.stats.planning_time_s,
         "nodes_expanded": result.stats.expanded,
@@ -108,7 +112,9 @@ def plan_scene(
     found = grasp = None
     grasp_steps: tuple = ()
     if result.success and scene.target.pose is not None:
-        found, grasp, grasp_steps = _found_and_grasp(scene, search, result.edges, actions, timer, reach, arm, limits, options.planner != "astar")
+        found, grasp, grasp_steps = _found_and_grasp(
+            scene, search, result.edges, actions, timer, reach, arm, limits, options.planner != "astar"
+        )
     return Plan(
         scene=scene.name,
         planner=options.planner,
@@ -141,20 +147,51 @@ def plan_grasp(
     if scene.target.pose is None:
         raise ValueError("plan_grasp needs the target's pose")
     problem, arm, timer, reach, search, limits = _setup(scene, options, timer, reach, problem)
-    found, grasp, grasp_steps = _found_and_grasp(scene, search, [], (), timer, reach, arm, limits, options.planner != "astar")
-    return Plan(scene=scene.name, planner=options.planner, times=options.times, seed=options.seed, success=bool(grasp["success"]),
-                reason=grasp["reason"], expected_time_s=None, actions=(), found=found, grasp=grasp,
-                stats={"hidden_poses": problem.hidden.n, "motion_plans": timer.motion_plans, "max_expansions": options.max_expansions}, grasp_steps=grasp_steps)
+    found, grasp, grasp_steps = _found_and_grasp(
+        scene, search, [], (), timer, reach, arm, limits, options.planner != "astar"
+    )
+    return Plan(
+        scene=scene.name,
+        planner=options.planner,
+        times=options.times,
+        seed=options.seed,
+        success=bool(grasp["success"]),
+        reason=grasp["reason"],
+        expected_time_s=None,
+        actions=(),
+        found=found,
+        grasp=grasp,
+        stats={
+            "hidden_poses": problem.hidden.n,
+            "motion_plans": timer.motion_plans,
+            "max_expansions": options.max_expansions,
+        },
+        grasp_steps=grasp_steps,
+    )
 
 
-def _setup(scene: Scene, options: PlanOptions, timer: ActionTimer | None, reach: ReachChecker | None, problem: SearchProblem | None):
+def _setup(
+    scene: Scene,
+    options: PlanOptions,
+    timer: ActionTimer | None,
+    reach: ReachChecker | None,
+    problem: SearchProblem | None,
+):
     """The pieces both planners start from; the defaults are the thesis's times and the corridor."""
     problem = problem or build_problem(scene)
     arm = ArmGeometry.from_spec(scene.robot)
     timer = timer or fixed_times(scene.robot)
     reach = reach or CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
-    search = ObjectSearch(problem, timer, reach, arm, SearchOptions(sampling=options.planner != "astar", placement_step_m=options.placement_step_m))
-    limits = Limits(time_limit_s=options.time_limit_s, max_depth=options.max_actions, max_expansions=options.max_expansions)
+    search = ObjectSearch(
+        problem,
+        timer,
+        reach,
+        arm,
+        SearchOptions(sampling=options.planner != "astar", placement_step_m=options.placement_step_m),
+    )
+    limits = Limits(
+        time_limit_s=options.time_limit_s, max_depth=options.max_actions, max_expansions=options.max_expansions
+    )
     return problem, arm, timer, reach, search, limits
 
 
@@ -168,7 +205,9 @@ def _steps(edges: list[Edge], node, objects_of, hidden_of=lambda node: ()) -> tu
     return tuple(out)
 
 
-def _planned(edges: list[Edge], search: ObjectSearch, names: list[str], timer: ActionTimer) -> tuple[PlannedAction, ...]:
+def _planned(
+    edges: list[Edge], search: ObjectSearch, names: list[str], timer: ActionTimer
+) -> tuple[PlannedAction, ...]:
     out = []
     node = search.start()
     total = 0.0
@@ -182,13 +221,34 @@ def _planned(edges: list[Edge], search: ObjectSearch, names: list[str], timer: A
     return tuple(out)
 
 
-def _describe(action, robot_pose: int, poses, names: list[str], time_s: float, revealed: float, cumulative: float) -> PlannedAction:
+def _describe(
+    action, robot_pose: int, poses, names: list[str], time_s: float, revealed: float, cumulative: float
+) -> PlannedAction:
     if isinstance(action, Move):
         return PlannedAction("move", action.to_pose, time_s, revealed, cumulative)
     if isinstance(action, (GraspPlace, Place)):
-        return PlannedAction(action.kind, robot_pose, time_s, revealed, cumulative, names[action.obj], tuple(poses[action.obj].as_list()), tuple(action.place.as_list()))
+        return PlannedAction(
+            action.kind,
+            robot_pose,
+            time_s,
+            revealed,
+            cumulative,
+            names[action.obj],
+            tuple(poses[action.obj].as_list()),
+            tuple(action.place.as_list()),
+        )
     if isinstance(action, PushAside):
-        return PlannedAction("push_aside", robot_pose, time_s, revealed, cumulative, names[action.obj], tuple(poses[action.obj].as_list()), tuple(action.to.as_list()), "ccw" if action.direction > 0 else "cw")
+        return PlannedAction(
+            "push_aside",
+            robot_pose,
+            time_s,
+            revealed,
+            cumulative,
+            names[action.obj],
+            tuple(poses[action.obj].as_list()),
+            tuple(action.to.as_list()),
+            "ccw" if action.direction > 0 else "cw",
+        )
     return PlannedAction("grasp_target", robot_pose, time_s, revealed, cumulative, "target")
 
 
@@ -198,7 +258,11 @@ def target_index(problem: SearchProblem) -> int | None:
     ht = problem.hidden
     period = t.shape.symmetry_deg
     yaw = 0.0 if period == 0 else t.pose.yaw_deg % period
-    match = np.nonzero((np.abs(ht.xy_m[:, 0] - t.pose.x_m) < 1e-6) & (np.abs(ht.xy_m[:, 1] - t.pose.y_m) < 1e-6) & (np.abs(ht.yaw_deg - yaw) < 1e-6))[0]
+    match = np.nonzero(
+        (np.abs(ht.xy_m[:, 0] - t.pose.x_m) < 1e-6)
+        & (np.abs(ht.xy_m[:, 1] - t.pose.y_m) < 1e-6)
+        & (np.abs(ht.yaw_deg - yaw) < 1e-6)
+    )[0]
     return int(match[0]) if len(match) else None
 
 
@@ -219,7 +283,9 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
     poses = (parent.poses if held >= 0 else node.poses) + (scene.target.pose,)
     # Grasp planning places on the search's grid: a coarser one wastes the room a packed shelf
     # has, and the five bottles of h could then not all be put aside.
-    gs = GraspSearch(search, scene.target.shape, timer, reach, arm, sampling).with_start(GraspNode(node.robot_pose, poses, held))
+    gs = GraspSearch(search, scene.target.shape, timer, reach, arm, sampling).with_start(
+        GraspNode(node.robot_pose, poses, held)
+    )
     if gs.graspable_somewhere(scene.target.pose):
         result = astar(gs, limits)
         if not result.success and not result.partial and result.reason.startswith("no action sequence"):
@@ -228,7 +294,9 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
             clearing = astar(gs.clearing(), share(limits, CLEARING_TIME_SHARE))
             result = dataclasses.replace(result, partial=clearing.edges)
     else:
-        result = SearchResult([], False, "the target cannot be grasped from any robot pose, even with the shelf cleared")
+        result = SearchResult(
+            [], False, "the target cannot be grasped from any robot pose, even with the shelf cleared"
+        )
     names = [o.id for o in scene.objects] + ["target"]
     g_actions = []
     gnode = gs.start()
@@ -241,7 +309,14 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
         gnode = e.child
     for a in g_actions:
         a.pop("revealed", None)
-    grasp = {"success": result.success, "reason": result.reason, "limit": result.limit, "time_s": round(total, 6), "total_time_s": round(found_time + total, 6), "actions": g_actions}
+    grasp = {
+        "success": result.success,
+        "reason": result.reason,
+        "limit": result.limit,
+        "time_s": round(total, 6),
+        "total_time_s": round(found_time + total, 6),
+        "actions": g_actions,
+    }
     if result.success or not result.partial:
         return found, grasp, _steps(result.edges, gs.start(), gs.objects)
     # No grasp plan within the limits: the search's path that clears the most of the target's

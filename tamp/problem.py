@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tamp.hidden import HiddenPoses, possible_target_poses
-from tamp.visibility import PinholeCamera, VisibilityModel, View, transform_from_xyz_rpy
+from tamp.visibility import PinholeCamera, View, VisibilityModel, transform_from_xyz_rpy
 from tamp.world import RobotPoses, Scene, robot_pose_candidates
 
 
@@ -46,7 +46,9 @@ def visibility_model(scene: Scene, robot_poses: RobotPoses, n_layers: int | None
     )
 
 
-def build_problem(scene: Scene, robot_poses: RobotPoses | None = None, seen_empty: np.ndarray | None = None) -> SearchProblem:
+def build_problem(
+    scene: Scene, robot_poses: RobotPoses | None = None, seen_empty: np.ndarray | None = None
+) -> SearchProblem:
     """Robot pose candidates (4.1), the start view and HT for a scene.
 
     Re-planning mid-run passes the run's candidates (with `start` the current pose) and the
@@ -59,8 +61,9 @@ def build_problem(scene: Scene, robot_poses: RobotPoses | None = None, seen_empt
     vis = visibility_model(scene, poses)
     view = vis.view(poses.start, [(o.shape, o.pose) for o in scene.objects])
     unknown = view.unknown if seen_empty is None else ~seen_empty[:, :, : view.unknown.shape[2]] & ~view.occupied
-    hidden = possible_target_poses(scene.workspace, scene.target.shape, unknown, planning.yaw_step_deg,
-                                   [(o.shape, o.pose) for o in scene.objects])
+    hidden = possible_target_poses(
+        scene.workspace, scene.target.shape, unknown, planning.yaw_step_deg, [(o.shape, o.pose) for o in scene.objects]
+    )
     observable = np.zeros(hidden.n, dtype=bool)
     for r in range(len(poses.poses)):
         observable |= hidden.revealed(vis.static_visible(r))

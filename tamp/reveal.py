@@ -13,7 +13,7 @@ reference it must agree with bit for bit (tests/tamp/test_reveal.py).
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -42,7 +42,8 @@ class RevealModel:
         self._cell_mask = (1 << self.n_cells) - 1
         self._n_bytes = (self.n_cells + 7) // 8
         self._static = tuple(
-            _bits(visibility.static_visible(r)[:, :, self._band].reshape(self.n_cells, self.n_band)) for r in range(len(visibility.robot_poses))
+            _bits(visibility.static_visible(r)[:, :, self._band].reshape(self.n_cells, self.n_band))
+            for r in range(len(visibility.robot_poses))
         )
         self._blocked = BoundedCache(cache_entries)
 
@@ -52,7 +53,9 @@ class RevealModel:
         hit = self._blocked.get(key)
         if hit is None:
             vis = self.visibility
-            mask = (vis.shadow(robot_pose, shape, pose)[:, :, self._band] | vis.occupancy(shape, pose)[:, :, self._band]).reshape(self.n_cells, self.n_band)
+            mask = (
+                vis.shadow(robot_pose, shape, pose)[:, :, self._band] | vis.occupancy(shape, pose)[:, :, self._band]
+            ).reshape(self.n_cells, self.n_band)
             hit = self._blocked.put(key, _bits(mask))
         return hit
 
@@ -72,7 +75,9 @@ class RevealModel:
             seen |= (visible >> (layer * n)) & m
         if not seen:
             return 0
-        cells = np.unpackbits(np.frombuffer(seen.to_bytes(self._n_bytes, "little"), dtype=np.uint8), count=n, bitorder="little").view(bool)
+        cells = np.unpackbits(
+            np.frombuffer(seen.to_bytes(self._n_bytes, "little"), dtype=np.uint8), count=n, bitorder="little"
+        ).view(bool)
         hidden = self.hidden
         return bits_from_mask(np.logical_or.reduceat(cells[hidden.cells], hidden.cell_start))
 

@@ -12,8 +12,9 @@ from __future__ import annotations
 import heapq
 import math
 import time
+from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass, field
-from typing import Callable, Generic, Hashable, Iterable, Protocol, TypeVar
+from typing import Generic, Protocol, TypeVar
 
 S = TypeVar("S", bound=Hashable)
 
@@ -176,8 +177,22 @@ def astar(
         if problem.is_goal(state):
             stats.planning_time_s = clock() - t0
             if on_expand is not None:
-                on_expand(ExpandEvent(rid, rec.parent, rec.edge.action if rec.edge else None, rec.g, 0.0, rec.elapsed_s, rec.depth, stats.expanded,
-                                      stats.generated, stats.planning_time_s, rec.state, goal=True))
+                on_expand(
+                    ExpandEvent(
+                        rid,
+                        rec.parent,
+                        rec.edge.action if rec.edge else None,
+                        rec.g,
+                        0.0,
+                        rec.elapsed_s,
+                        rec.depth,
+                        stats.expanded,
+                        stats.generated,
+                        stats.planning_time_s,
+                        rec.state,
+                        goal=True,
+                    )
+                )
             return SearchResult(_path(records, rid), True, None, stats, state)
         elapsed = clock() - t0
         if elapsed > limits.time_limit_s:
@@ -191,7 +206,21 @@ def astar(
             return failed(f"expansion budget of {limits.max_expansions} nodes reached", "expansions")
         stats.expanded += 1
         if on_expand is not None:
-            on_expand(ExpandEvent(rid, rec.parent, rec.edge.action if rec.edge else None, rec.g, f - rec.g, rec.elapsed_s, rec.depth, stats.expanded, stats.generated, elapsed, rec.state))
+            on_expand(
+                ExpandEvent(
+                    rid,
+                    rec.parent,
+                    rec.edge.action if rec.edge else None,
+                    rec.g,
+                    f - rec.g,
+                    rec.elapsed_s,
+                    rec.depth,
+                    stats.expanded,
+                    stats.generated,
+                    elapsed,
+                    rec.state,
+                )
+            )
         if rec.depth >= limits.max_depth:
             continue
         for edge in problem.successors(state, rec.g, rec.elapsed_s):

@@ -17,9 +17,8 @@ dominates f_fs and is admissible (moving one object changes any k_min by at most
 
 from __future__ import annotations
 
-from tamp.cache import BoundedCache
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Iterator, Sequence
 
 import numpy as np
 
@@ -30,19 +29,19 @@ from tamp.actions import (
     ActionTimer,
     GraspPlace,
     Move,
-    mask_bits,
     PushAside,
     ReachChecker,
     farthest_push_deg,
     inside_workspace,
+    mask_bits,
 )
+from tamp.cache import BoundedCache
 from tamp.geometry import Pose2, Shape, footprint_contains, grid_footprint_mask, placement_key
 from tamp.hidden import RevealState, cell_boxes
 from tamp.manipulation import ArmGeometry
 from tamp.problem import SearchProblem
 from tamp.reveal import RevealModel
 from tamp.search import Edge
-
 
 CACHE_ENTRIES = 200_000
 """Most entries of each per-question cache of the search (a memory guard)."""
@@ -82,7 +81,14 @@ class SearchOptions:
 class ObjectSearch:
     """The object-search problem for `tamp.search.astar`."""
 
-    def __init__(self, problem: SearchProblem, timer: ActionTimer, reach: ReachChecker, arm: ArmGeometry, options: SearchOptions = SearchOptions()) -> None:
+    def __init__(
+        self,
+        problem: SearchProblem,
+        timer: ActionTimer,
+        reach: ReachChecker,
+        arm: ArmGeometry,
+        options: SearchOptions = SearchOptions(),
+    ) -> None:
         self.problem = problem
         self.timer = timer
         self.reach = reach
@@ -98,7 +104,9 @@ class ObjectSearch:
         stride = max(1, int(round(options.placement_step_m / ws.voxel_m)))
         nx, ny = ws.shape[:2]
         first = stride // 2
-        self._place_grid = [(ix, iy) + ws.cell_centre(ix, iy) for ix in range(first, nx, stride) for iy in range(first, ny, stride)]
+        self._place_grid = [
+            (ix, iy) + ws.cell_centre(ix, iy) for ix in range(first, nx, stride) for iy in range(first, ny, stride)
+        ]
         self._kernels: dict[tuple, np.ndarray] = {}
         self._sites = BoundedCache(4096)
         self._site_cache = BoundedCache(CACHE_ENTRIES)
@@ -143,14 +151,20 @@ class ObjectSearch:
         lazy = self.timer.lazy
         hidden = () if lazy else self.hidden_boxes(node)
         for action, child in self.actions(node):
-            t = self.timer.lower_bound_s(node.robot_pose, action, objects) if lazy else self.timer.time_s(node.robot_pose, action, objects, hidden)
+            t = (
+                self.timer.lower_bound_s(node.robot_pose, action, objects)
+                if lazy
+                else self.timer.time_s(node.robot_pose, action, objects, hidden)
+            )
             if t is None:
                 continue
             delta = (child.revealed & ~node.revealed).bit_count()
             yield Edge(action, child, delta / self.n_ht * (elapsed_s + t), t, delta, exact=not lazy)
 
     def refine(self, parent: Node, edge: Edge[Node], g: float, elapsed_s: float) -> Edge[Node] | None:
-        t = self.timer.time_s(parent.robot_pose, edge.action, tuple(self.objects(parent.poses)), self.hidden_boxes(parent))
+        t = self.timer.time_s(
+            parent.robot_pose, edge.action, tuple(self.objects(parent.poses)), self.hidden_boxes(parent)
+        )
         if t is None:
             return None
         return Edge(edge.action, edge.child, edge.revealed / self.n_ht * (elapsed_s + t), t, edge.revealed)
@@ -174,7 +188,9 @@ class ObjectSearch:
         key = (robot_pose, present)
         hit = self._visible_cache.get(key)
         if hit is None:
-            hit = self._visible_cache.put(key, self.reveal.visible(robot_pose, [(s, p) for s, p in zip(self.shapes, present) if p is not None]))
+            hit = self._visible_cache.put(
+                key, self.reveal.visible(robot_pose, [(s, p) for s, p in zip(self.shapes, present) if p is not None])
+            )
         return hit
 
     def hidden_cells(self, revealed: int) -> np.ndarray:
@@ -201,7 +217,9 @@ class ObjectSearch:
         return hit
 
     def access(self, robot_pose: int, poses: tuple[Pose2, ...], j: int, revealed: int) -> int:
-        return self.reach.access(robot_pose, self.shapes[j], poses[j], self.objects(poses, j), self.hidden_cells(revealed))
+        return self.reach.access(
+            robot_pose, self.shapes[j], poses[j], self.objects(poses, j), self.hidden_cells(revealed)
+        )
 
     def accessibility_state(self, poses: tuple[Pose2, ...], revealed: int) -> tuple[int, ...]:
         """ACS (4.6): the access class of every object from every robot pose; beyond the thesis,
@@ -218,7 +236,10 @@ class ObjectSearch:
         out = []
         for r, k, d in self._entry_keys():
             if base is not None and k != moved:
-                out.append(base[(r, k, d)] and not self.reach.push_blocks(r, self.shapes[k], poses[k], d, self.shapes[moved], poses[moved]))
+                out.append(
+                    base[(r, k, d)]
+                    and not self.reach.push_blocks(r, self.shapes[k], poses[k], d, self.shapes[moved], poses[moved])
+                )
             else:
                 out.append(self._entry_clear(r, k, d, poses))
         return tuple(out)
@@ -228,10 +249,20 @@ class ObjectSearch:
         return {(r, k, d): self._entry_clear(r, k, d, poses, skip=j) for r, k, d in self._entry_keys() if k != j}
 
     def _entry_keys(self) -> list[tuple[int, int, int]]:
-        return [(r, k, d) for r in range(self.n_poses) for k, shape in enumerate(self.shapes) if self.arm.is_large(shape) for d in (1, -1)]
+        return [
+            (r, k, d)
+            for r in range(self.n_poses)
+            for k, shape in enumerate(self.shapes)
+            if self.arm.is_large(shape)
+            for d in (1, -1)
+        ]
 
     def _entry_clear(self, r: int, k: int, d: int, poses: tuple[Pose2, ...], skip: int = -1) -> bool:
-        return not any(self.reach.push_blocks(r, self.shapes[k], poses[k], d, self.shapes[m], poses[m]) for m in range(len(poses)) if m not in (k, skip))
+        return not any(
+            self.reach.push_blocks(r, self.shapes[k], poses[k], d, self.shapes[m], poses[m])
+            for m in range(len(poses))
+            if m not in (k, skip)
+        )
 
     def _acs_without(self, poses: tuple[Pose2, ...], j: int, revealed: int) -> dict[tuple[int, int], int]:
         """Access of every object but j, with j out of the shelf: the part of ACS its placement leaves alone."""
@@ -245,7 +276,9 @@ class ObjectSearch:
         out["push_entries"] = self._entries_without(poses, j)
         return out
 
-    def _acs_moved(self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, placed: Sequence[Pose2], revealed: int) -> list[tuple[int, ...]]:
+    def _acs_moved(
+        self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, placed: Sequence[Pose2], revealed: int
+    ) -> list[tuple[int, ...]]:
         """ACS (4.6) after object j moved to each of `placed`, from the ACS without j (the same as
         the full check): per robot pose and object, one batched question over all placements."""
         shapes, shape = self.shapes, self.shapes[j]
@@ -256,7 +289,12 @@ class ObjectSearch:
                 if k == j:
                     columns.append(self.reach.access_all(r, shape, placed, others, hidden))
                 elif base[(r, k)] == MANIPULABLE:
-                    columns.append([BLOCKED if b else MANIPULABLE for b in self.reach.blocks_all(r, shapes[k], poses[k], shape, placed)])
+                    columns.append(
+                        [
+                            BLOCKED if b else MANIPULABLE
+                            for b in self.reach.blocks_all(r, shapes[k], poses[k], shape, placed)
+                        ]
+                    )
                 else:
                     columns.append([base[(r, k)]] * len(placed))
         columns += self._push_columns(poses, j, placed, base["push_entries"])
@@ -268,7 +306,11 @@ class ObjectSearch:
         for r, k, d in self._entry_keys():
             if k != j:
                 clear = base[(r, k, d)]
-                out.append([not b for b in self.reach.push_blocks_all(r, self.shapes[k], poses[k], d, self.shapes[j], placed)] if clear else [False] * len(placed))
+                out.append(
+                    [not b for b in self.reach.push_blocks_all(r, self.shapes[k], poses[k], d, self.shapes[j], placed)]
+                    if clear
+                    else [False] * len(placed)
+                )
             else:
                 out.append([self._entry_clear(r, k, d, _replace(poses, j, p)) for p in placed])
         return out
@@ -287,7 +329,15 @@ class ObjectSearch:
                 out.extend(self._push_aside(node, j))
         return out
 
-    def placements(self, robot_pose: int, shapes: Sequence[Shape], poses: Sequence[Pose2], j: int, rel_yaw_deg: float, hidden: np.ndarray) -> list[Pose2]:
+    def placements(
+        self,
+        robot_pose: int,
+        shapes: Sequence[Shape],
+        poses: Sequence[Pose2],
+        j: int,
+        rel_yaw_deg: float,
+        hidden: np.ndarray,
+    ) -> list[Pose2]:
         """Feasible placement poses of held object j from a robot pose, in grid order.
 
         Free of the other objects by the placement clearance, of the still-possible target
@@ -354,7 +404,12 @@ class ObjectSearch:
             reach = int(np.ceil((shape.bounding_radius_m + self.options.placement_clearance_m) / v)) + 1
             r = np.arange(-reach, reach + 1)
             dx, dy = np.meshgrid(r, r, indexing="ij")
-            inside = footprint_contains(shape, Pose2(0.0, 0.0, yaw_deg), np.stack([dx, dy], axis=-1) * v, margin_m=self.options.placement_clearance_m)
+            inside = footprint_contains(
+                shape,
+                Pose2(0.0, 0.0, yaw_deg),
+                np.stack([dx, dy], axis=-1) * v,
+                margin_m=self.options.placement_clearance_m,
+            )
             hit = np.stack([dx[inside], dy[inside]], axis=1)
             self._kernels[key] = hit
         return hit
@@ -387,11 +442,16 @@ class ObjectSearch:
 
         def classes() -> list:
             base = self._acs_without(node.poses, j, held_bits)
-            return [((), acs) for acs in self._acs_moved(base, node.poses, j, [child.poses[j] for _, child in children], held_bits)]
+            return [
+                ((), acs)
+                for acs in self._acs_moved(base, node.poses, j, [child.poses[j] for _, child in children], held_bits)
+            ]
 
         return self._sample(children, j, classes)
 
-    def pushes(self, robot_pose: int, shapes: Sequence[Shape], poses: Sequence[Pose2], j: int, hidden: np.ndarray) -> list[PushAside]:
+    def pushes(
+        self, robot_pose: int, shapes: Sequence[Shape], poses: Sequence[Pose2], j: int, hidden: np.ndarray
+    ) -> list[PushAside]:
         """Feasible push-asides of object j (3.4.3): inside the shelf all along the arc, and clear."""
         robot = self.problem.robot_poses.poses[robot_pose]
         shape = shapes[j]
@@ -405,7 +465,9 @@ class ObjectSearch:
                 angles.append(farthest)
             for angle in angles:
                 path = self.arm.push_path(robot, shape, poses[j], direction, angle)
-                if all(inside_workspace(ws, shape, p) for p in path) and self.reach.push_clear(robot_pose, shape, poses[j], direction, path, others, hidden):
+                if all(inside_workspace(ws, shape, p) for p in path) and self.reach.push_clear(
+                    robot_pose, shape, poses[j], direction, path, others, hidden
+                ):
                     out.append(PushAside(j, direction, angle, path[-1]))
         return out
 
@@ -413,11 +475,16 @@ class ObjectSearch:
         children = []
         for push in self.pushes(node.robot_pose, self.shapes, node.poses, j, self.hidden_cells(node.revealed)):
             poses = _replace(node.poses, j, push.to)
-            children.append((push, Node(node.robot_pose, poses, node.revealed | self.reveal_bits(node.robot_pose, poses))))
+            children.append(
+                (push, Node(node.robot_pose, poses, node.revealed | self.reveal_bits(node.robot_pose, poses)))
+            )
 
         def classes() -> list:
             base = self._acs_without(node.poses, j, node.revealed)
-            return [(child.revealed, self._acs_moved(base, node.poses, j, [child.poses[j]], child.revealed)[0]) for _, child in children]
+            return [
+                (child.revealed, self._acs_moved(base, node.poses, j, [child.poses[j]], child.revealed)[0])
+                for _, child in children
+            ]
 
         return self._sample(children, j, classes)
 
@@ -486,7 +553,9 @@ class ObjectSearch:
             key = (r, child.poses)
             with_obj = self._reveal_cache.get(key)
             if with_obj is None:
-                with_obj = self._reveal_cache.put(key, self.reveal.revealed(visible & ~self.reveal.blocked(r, self.shapes[j], child.poses[j])))
+                with_obj = self._reveal_cache.put(
+                    key, self.reveal.revealed(visible & ~self.reveal.blocked(r, self.shapes[j], child.poses[j]))
+                )
             total += (without & ~with_obj & remaining).bit_count()
         return total
 
@@ -525,7 +594,12 @@ class ObjectSearch:
         hit = self._band_blockers.get(key)
         if hit is None:
             vis, band = self.problem.visibility, self.problem.hidden.band
-            hit = self._band_blockers.put(key, (vis.shadow(robot_pose, shape, pose)[:, :, band] | vis.occupancy(shape, pose)[:, :, band]).astype(np.uint8))
+            hit = self._band_blockers.put(
+                key,
+                (vis.shadow(robot_pose, shape, pose)[:, :, band] | vis.occupancy(shape, pose)[:, :, band]).astype(
+                    np.uint8
+                ),
+            )
         return hit
 
     def _removal_weight(self, node: Node) -> float:
@@ -553,4 +627,3 @@ class ObjectSearch:
 
 def _replace(poses: tuple[Pose2, ...], j: int, pose: Pose2) -> tuple[Pose2, ...]:
     return poses[:j] + (pose,) + poses[j + 1 :]
-

@@ -12,8 +12,8 @@ cached; a view of a configuration is then a few boolean array operations.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -36,8 +36,17 @@ class PinholeCamera:
     max_range_m: float
 
     @classmethod
-    def from_spec(cls, spec: CameraSpec) -> "PinholeCamera":
-        return cls(spec.width_px, spec.height_px, spec.fx_px, spec.fy_px, spec.cx_px, spec.cy_px, spec.min_range_m, spec.max_range_m)
+    def from_spec(cls, spec: CameraSpec) -> PinholeCamera:
+        return cls(
+            spec.width_px,
+            spec.height_px,
+            spec.fx_px,
+            spec.fy_px,
+            spec.cx_px,
+            spec.cy_px,
+            spec.min_range_m,
+            spec.max_range_m,
+        )
 
     def intrinsic_matrix(self) -> np.ndarray:
         """K of the optical frame (z forward, x right, y down)."""
@@ -216,7 +225,9 @@ class VisibilityModel:
         angle, dist, centre = self._polar(robot_pose)
         dx, dy = pose.x_m - centre[0], pose.y_m - centre[1]
         d = math.hypot(dx, dy)
-        reach = shape.radius_m if isinstance(shape, Cylinder) else max(math.hypot(x, y) for x, y in local_vertices(shape))
+        reach = (
+            shape.radius_m if isinstance(shape, Cylinder) else max(math.hypot(x, y) for x, y in local_vertices(shape))
+        )
         if d <= reach + 1e-6:
             return np.arange(len(angle))  # the camera over the object: no wedge to bound it
         half = math.asin(reach / d) + 1e-6
@@ -235,7 +246,9 @@ class VisibilityModel:
             hit = self._polars[robot_pose] = (np.arctan2(d[:, 1], d[:, 0]), np.hypot(d[:, 0], d[:, 1]), centre)
         return hit
 
-    def _shadow_grid(self, centre: np.ndarray, shape: Shape, pose: Pose2, wedge: np.ndarray | None = None) -> np.ndarray:
+    def _shadow_grid(
+        self, centre: np.ndarray, shape: Shape, pose: Pose2, wedge: np.ndarray | None = None
+    ) -> np.ndarray:
         # Every layer of a floor cell shares the segment's xy projection, so clip it against the
         # footprint once per cell, then intersect with each layer's height interval. `wedge`
         # (flat cell indices) bounds the cells the footprint can shadow at all.

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
@@ -65,8 +65,12 @@ class ArmSpec(_Strict):
     max_joint_accel_deg_s2: tuple[PositiveFloat, ...] = Field(description="per joint, deg/s^2")
     shoulder_xyz_m: tuple[float, float, float] = Field(description="shoulder-yaw axis in the base frame, m")
     reach_min_m: PositiveFloat = Field(description="closest horizontal gripper-centre distance to the shoulder axis, m")
-    reach_max_m: PositiveFloat = Field(description="farthest horizontal gripper-centre distance to the shoulder axis, m")
-    grasp_z_range_m: tuple[float, float] = Field(description="gripper-centre heights reachable with a horizontal gripper, m")
+    reach_max_m: PositiveFloat = Field(
+        description="farthest horizontal gripper-centre distance to the shoulder axis, m"
+    )
+    grasp_z_range_m: tuple[float, float] = Field(
+        description="gripper-centre heights reachable with a horizontal gripper, m"
+    )
     home_deg: tuple[float, ...] = Field(description="tucked arm configuration, deg per joint")
 
 
@@ -80,10 +84,15 @@ class GripperSpec(_Strict):
     finger_length_m: PositiveFloat = Field(description="finger length along the approach, m")
     finger_thickness_m: PositiveFloat = Field(description="finger thickness, m")
     palm_depth_m: PositiveFloat = Field(0.06, description="the palm's length along the approach, behind its face, m")
-    fingertip_reach_m: PositiveFloat = Field(0.04, description="how far the fingertips reach past the grasp point (the fingers' "
-                                             "centre between them) along the approach, m; the palm's face is finger_length_m minus this behind it")
+    fingertip_reach_m: PositiveFloat = Field(
+        0.04,
+        description="how far the fingertips reach past the grasp point (the fingers' "
+        "centre between them) along the approach, m; the palm's face is finger_length_m minus this behind it",
+    )
     palm_width_m: PositiveFloat = Field(description="widest part behind the fingers, m")
-    hand_height_m: PositiveFloat = Field(0.05, description="the closed hand's height, palm and fingers (with the palm horizontal), m")
+    hand_height_m: PositiveFloat = Field(
+        0.05, description="the closed hand's height, palm and fingers (with the palm horizontal), m"
+    )
     grasp_height_fraction: float = Field(gt=0, lt=1, description="grasp height as a fraction of object height")
     max_grasp_height_m: PositiveFloat = Field(description="highest grasp point above the shelf floor, m")
 
@@ -95,8 +104,11 @@ class PushSpec(_Strict):
     max_angle_deg: PositiveFloat = Field(description="largest push along the arc, deg")
     angle_step_deg: PositiveFloat = Field(description="push angles sampled at this step, deg")
     plate_width_m: PositiveFloat = Field(description="span of the blocking plates, m")
-    hand_upright: bool = Field(False, description="push with the wrist rolled a quarter turn: the closed hand is then "
-                                                  "gripper.hand_height_m wide across the push instead of the palm's width")
+    hand_upright: bool = Field(
+        False,
+        description="push with the wrist rolled a quarter turn: the closed hand is then "
+        "gripper.hand_height_m wide across the push instead of the palm's width",
+    )
 
 
 class CameraSpec(_Strict):
@@ -118,7 +130,9 @@ class CameraSpec(_Strict):
 class MotionSpec(_Strict):
     """Motion planning for `--times motion`: planner choice, resolution and fixed overheads."""
 
-    planner: Literal["RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM"] = Field("RRTConnect", description="OMPL geometric planner")
+    planner: Literal["RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM"] = Field(
+        "RRTConnect", description="OMPL geometric planner"
+    )
     plan_timeout_s: PositiveFloat = Field(1.0, description="time per motion query, s")
     collision_clearance_m: float = Field(0.005, ge=0, description="security margin of collision checks, m")
     check_step_deg: PositiveFloat = Field(1.0, description="joint-space resolution of segment checks, deg")
@@ -255,7 +269,9 @@ class Workspace:
         """How many voxel layers have their centre below `height_m` above the floor."""
         return max(0, min(self.shape[2], int(math.ceil(height_m / self.voxel_m - 0.5 - 1e-9))))
 
-    def boards(self, thickness_m: float = BOARD_THICKNESS_M) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+    def boards(
+        self, thickness_m: float = BOARD_THICKNESS_M
+    ) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
         """The boards around the cell as (min, max) corners: floor, top, left, right and back; the front is open."""
         (x0, y0, z0), (x1, y1, z1) = self.min_m, self.max_m
         t = thickness_m
@@ -345,7 +361,7 @@ class _PrismModel(_Strict):
     footprint: tuple[tuple[float, float], ...]
 
 
-_ShapeModel = Annotated[Union[_CylinderModel, _BoxModel, _PrismModel], Field(discriminator="type")]
+_ShapeModel = Annotated[_CylinderModel | _BoxModel | _PrismModel, Field(discriminator="type")]
 
 
 class _ObjectModel(_Strict):
@@ -402,7 +418,9 @@ def load_scene(path: str | Path) -> Scene:
     return scene_from_dict(_read_yaml(path), path)
 
 
-def scene_from_dict(data: Any, source: str | Path, base_dir: Path | None = None, robot: RobotSpec | None = None) -> Scene:
+def scene_from_dict(
+    data: Any, source: str | Path, base_dir: Path | None = None, robot: RobotSpec | None = None
+) -> Scene:
     """Validate scene data (as parsed from YAML or JSON); `source` names it in errors. `robot`,
     when given, is the loaded robot file the data's `robot` names (it is not read again)."""
     source_path = Path(source)
@@ -528,7 +546,12 @@ def fits_inside(workspace: Workspace, shape: Shape, pose: Pose2) -> str | None:
     else:
         lo, hi = poly.min(axis=0), poly.max(axis=0)
     eps = 1e-9
-    if lo[0] < workspace.min_m[0] - eps or hi[0] > workspace.max_m[0] + eps or lo[1] < workspace.min_m[1] - eps or hi[1] > workspace.max_m[1] + eps:
+    if (
+        lo[0] < workspace.min_m[0] - eps
+        or hi[0] > workspace.max_m[0] + eps
+        or lo[1] < workspace.min_m[1] - eps
+        or hi[1] > workspace.max_m[1] + eps
+    ):
         return "pose"
     if shape.height_m > workspace.max_m[2] - workspace.min_m[2] + eps:
         return "shape"
@@ -621,7 +644,9 @@ class RobotPoses:
     """Index of the start pose in `poses`."""
 
 
-def robot_pose_candidates(workspace: Workspace, objects: tuple[SceneObject, ...], n_poses: int, d_wr_m: float) -> RobotPoses:
+def robot_pose_candidates(
+    workspace: Workspace, objects: tuple[SceneObject, ...], n_poses: int, d_wr_m: float
+) -> RobotPoses:
     """Candidates at d_wr in front of the workspace, each facing the mean object position (4.1-4.2).
 
     The start pose is the global origin facing the objects; where a candidate stands within

@@ -40,7 +40,11 @@ def head_view(truth, base, seed: int = 0):
 
     from perception.render import SensorNoise, T_world_optical, camera_for, render_items
 
-    cam = camera_for(truth.robot.head_camera, truth.workspace, render_items([(o.id, o.shape, o.pose) for o in truth.objects], (truth.target.shape, truth.target.pose)))
+    cam = camera_for(
+        truth.robot.head_camera,
+        truth.workspace,
+        render_items([(o.id, o.shape, o.pose) for o in truth.objects], (truth.target.shape, truth.target.pose)),
+    )
     T = T_world_optical(truth.robot.head_camera, base)
     frame = cam.render(T, np.random.default_rng(seed), SensorNoise())
     return frame, T, dataclasses.replace(truth, target=dataclasses.replace(truth.target, pose=None))

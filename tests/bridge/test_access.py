@@ -26,7 +26,15 @@ def secured(tmp_path_factory):
     users.write_text("driver:driver-pw\nruntime:runtime-pw\nintruder:intruder-pw\n")
     acl = json.loads(zenoh.Config.from_file(str(ROOT / "configs/zenoh/secure.json5")).get_json("access_control"))
     # The simulator's truth queryable is not part of a real driver; let the runtime read it here.
-    acl["rules"].append({"id": "sim-truth", "messages": ["query", "reply", "declare_queryable"], "flows": ["egress", "ingress"], "permission": "allow", "key_exprs": ["ario/*/sim/truth"]})
+    acl["rules"].append(
+        {
+            "id": "sim-truth",
+            "messages": ["query", "reply", "declare_queryable"],
+            "flows": ["egress", "ingress"],
+            "permission": "allow",
+            "key_exprs": ["ario/*/sim/truth"],
+        }
+    )
     # The sim-driver itself is this node: its own session is local, the ACL filters the remotes.
     acl["policies"][0]["rules"].append("sim-truth")
     port = free_port()
@@ -37,7 +45,19 @@ def secured(tmp_path_factory):
     cfg["access_control"] = acl
     path = tmp / "driver.json5"
     path.write_text(json.dumps(cfg))
-    proc = subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(ROOT / "configs/scenes/a.yaml"), "--zenoh-config", str(path), "--speed", "100"])
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "sim-driver",
+            str(ROOT / "configs/scenes/a.yaml"),
+            "--zenoh-config",
+            str(path),
+            "--speed",
+            "100",
+        ]
+    )
 
     def session(user: str, password: str) -> zenoh.Session:
         cfg = with_auth(loopback_dict(connect_port=port), user, password)
@@ -67,7 +87,11 @@ def secured(tmp_path_factory):
 
 
 def _replies(session, key, payload=b"", timeout=3.0):
-    return [json.loads(r.ok.payload.to_bytes()) for r in session.get(key, payload=payload, timeout=timeout) if r.ok is not None]
+    return [
+        json.loads(r.ok.payload.to_bytes())
+        for r in session.get(key, payload=payload, timeout=timeout)
+        if r.ok is not None
+    ]
 
 
 def test_the_runtime_user_commands_the_driver(secured):

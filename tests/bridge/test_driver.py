@@ -13,7 +13,15 @@ import zenoh
 
 from bridge.config import free_port, loopback
 from bridge.schema import (
-    Keys, MessageError, decode_cloud, decode_joint_state, decode_odometry, dumps, encode_cloud, encode_joint_state, encode_odometry,
+    Keys,
+    MessageError,
+    decode_cloud,
+    decode_joint_state,
+    decode_odometry,
+    dumps,
+    encode_cloud,
+    encode_joint_state,
+    encode_odometry,
     parse_request,
 )
 from tests.conftest import ROOT
@@ -24,8 +32,21 @@ KEYS = Keys()
 @pytest.fixture(scope="module")
 def driver():
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(ROOT / "configs/scenes/a.yaml"), "--listen", str(port), "--speed", "100"],
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "sim-driver",
+            str(ROOT / "configs/scenes/a.yaml"),
+            "--listen",
+            str(port),
+            "--speed",
+            "100",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     session = zenoh.open(loopback(connect_port=port))
     deadline = time.time() + 30
     while time.time() < deadline and not list(session.liveliness().get(KEYS.driver_token, timeout=1.0)):
@@ -73,12 +94,15 @@ def test_a_repeated_id_gets_the_first_reply_and_does_not_move_twice(driver):
         token.undeclare()
 
 
-@pytest.mark.parametrize("payload,expected", [
-    (b"{not json", "not JSON"),
-    (dumps({"id": "bad-path", "path": "here"}), "path"),
-    (dumps({"path": [[0, 0, 0]]}), "id"),
-    (b"x" * (2 << 20), "over the"),
-])
+@pytest.mark.parametrize(
+    "payload,expected",
+    [
+        (b"{not json", "not JSON"),
+        (dumps({"id": "bad-path", "path": "here"}), "path"),
+        (dumps({"path": [[0, 0, 0]]}), "id"),
+        (b"x" * (2 << 20), "over the"),
+    ],
+)
 def test_malformed_requests_are_rejected_and_the_driver_lives_on(driver, payload, expected):
     session, proc = driver
     before = _truth(session)["rejected"]
@@ -118,12 +142,16 @@ def test_a_cloud_loses_its_infinite_points_only():
     assert np.isnan(got[~finite]).all() and (got[finite] == 1.0).all()
 
 
-@pytest.mark.parametrize("decode,msg,field", [
-    (decode_odometry, encode_odometry(1, float("nan"), 0.0, 0.0), "pose"),
-    (decode_odometry, encode_odometry(1, 0.0, float("inf"), 0.0), "pose"),
-    (decode_joint_state, encode_joint_state(1, ["a", "b"], [0.0]), "position"),
-    (decode_joint_state, encode_joint_state(1, ["a"], [float("nan")]), "position"),
-], ids=["odom-nan", "odom-inf", "joints-short", "joints-nan"])
+@pytest.mark.parametrize(
+    "decode,msg,field",
+    [
+        (decode_odometry, encode_odometry(1, float("nan"), 0.0, 0.0), "pose"),
+        (decode_odometry, encode_odometry(1, 0.0, float("inf"), 0.0), "pose"),
+        (decode_joint_state, encode_joint_state(1, ["a", "b"], [0.0]), "position"),
+        (decode_joint_state, encode_joint_state(1, ["a"], [float("nan")]), "position"),
+    ],
+    ids=["odom-nan", "odom-inf", "joints-short", "joints-nan"],
+)
 def test_stream_messages_with_numbers_that_are_not_finite_are_refused(decode, msg, field):
     with pytest.raises(MessageError, match=field):
         decode(msg)

@@ -22,7 +22,9 @@ SCENE = ROOT / "configs/scenes/a.yaml"
 
 
 def _driver(port: int, speed: float) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(SCENE), "--listen", str(port), "--speed", str(speed)])
+    return subprocess.Popen(
+        [sys.executable, "-m", "tamp.cli", "sim-driver", str(SCENE), "--listen", str(port), "--speed", str(speed)]
+    )
 
 
 def _wait_driver(session, timeout_s: float = 30.0) -> None:
@@ -40,8 +42,14 @@ def test_the_driver_stops_a_motion_when_the_runtime_vanishes():
             token = session.liveliness().declare_token(KEYS.runtime_token)
             time.sleep(0.5)
             replies = []
-            asker = threading.Thread(target=lambda: replies.extend(
-                json.loads(r.ok.payload.to_bytes()) for r in session.get(KEYS.base_goto, payload=dumps({"id": "long", "path": [[-2.0, 0.0, 0.0]]}), timeout=20.0)))
+            asker = threading.Thread(
+                target=lambda: replies.extend(
+                    json.loads(r.ok.payload.to_bytes())
+                    for r in session.get(
+                        KEYS.base_goto, payload=dumps({"id": "long", "path": [[-2.0, 0.0, 0.0]]}), timeout=20.0
+                    )
+                )
+            )
             start = time.monotonic()
             asker.start()
             time.sleep(1.0)
@@ -62,7 +70,12 @@ def test_a_lost_driver_ends_the_run_with_a_fault_after_the_bound():
     try:
         with zenoh.open(loopback(connect_port=port)) as session:
             _wait_driver(session)
-            runtime = Runtime(session, KEYS, load_scene(SCENE), RuntimeOptions(driver_wait_s=3.0, time_limit_s=SAFETY_S, max_expansions=BUDGET))
+            runtime = Runtime(
+                session,
+                KEYS,
+                load_scene(SCENE),
+                RuntimeOptions(driver_wait_s=3.0, time_limit_s=SAFETY_S, max_expansions=BUDGET),
+            )
             result = {}
             t = threading.Thread(target=lambda: result.setdefault("report", runtime.run()))
             t.start()
@@ -86,8 +99,27 @@ def test_tamp_run_grasps_the_target_with_a_separate_driver_process(tmp_path):
     port = free_port()
     proc = _driver(port, speed=50.0)
     try:
-        r = subprocess.run([sys.executable, "-m", "tamp.cli", "run", str(SCENE), "--connect", str(port), "--record", str(tmp_path / "run.mcap"), "--max-expansions", str(BUDGET), "--time-limit", str(SAFETY_S)],
-                           capture_output=True, text=True, cwd=ROOT, timeout=300)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "tamp.cli",
+                "run",
+                str(SCENE),
+                "--connect",
+                str(port),
+                "--record",
+                str(tmp_path / "run.mcap"),
+                "--max-expansions",
+                str(BUDGET),
+                "--time-limit",
+                str(SAFETY_S),
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=300,
+        )
     finally:
         proc.terminate()
         proc.wait(10)
@@ -110,8 +142,22 @@ def test_a_driver_killed_mid_drive_and_restarted_is_resumed_to_a_grasp(tmp_path)
     port = free_port()
 
     def start(speed: float) -> subprocess.Popen:
-        return subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(SCENE), "--listen", str(port), "--speed", str(speed),
-                                 "--state", str(state)], stderr=subprocess.DEVNULL)
+        return subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "tamp.cli",
+                "sim-driver",
+                str(SCENE),
+                "--listen",
+                str(port),
+                "--speed",
+                str(speed),
+                "--state",
+                str(state),
+            ],
+            stderr=subprocess.DEVNULL,
+        )
 
     proc = start(0.5)  # slow at first: a drive takes seconds, time to kill it during one
     try:
@@ -119,12 +165,19 @@ def test_a_driver_killed_mid_drive_and_restarted_is_resumed_to_a_grasp(tmp_path)
             _wait_driver(session)
             phases = []
             sub = session.declare_subscriber(KEYS.status, lambda s: phases.append(json.loads(s.payload.to_bytes())))
-            runtime = Runtime(session, KEYS, load_scene(SCENE), RuntimeOptions(driver_wait_s=30.0, time_limit_s=SAFETY_S, max_expansions=BUDGET))
+            runtime = Runtime(
+                session,
+                KEYS,
+                load_scene(SCENE),
+                RuntimeOptions(driver_wait_s=30.0, time_limit_s=SAFETY_S, max_expansions=BUDGET),
+            )
             result = {}
             t = threading.Thread(target=lambda: result.setdefault("report", runtime.run()))
             t.start()
             deadline = time.monotonic() + 120
-            while time.monotonic() < deadline and not any(p["phase"] == "act" and (p["action"] or "").startswith("move") for p in phases):
+            while time.monotonic() < deadline and not any(
+                p["phase"] == "act" and (p["action"] or "").startswith("move") for p in phases
+            ):
                 time.sleep(0.05)
             time.sleep(0.5)  # inside the drive
             proc.kill()

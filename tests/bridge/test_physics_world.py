@@ -27,7 +27,9 @@ def _world(objects: list[tuple[str, object, Pose2]], target: Pose2 = Pose2(0.95,
     template = scene.objects[0]
     objs = tuple(dataclasses.replace(template, id=oid, shape=shape, pose=pose) for oid, shape, pose in objects)
     scene = dataclasses.replace(scene, objects=objs, target=dataclasses.replace(scene.target, pose=target))
-    return PhysicsWorld(scene, RobotModel(scene.robot.urdf_path, scene.robot.arm.joints), np.random.default_rng(0), NO_NOISE)
+    return PhysicsWorld(
+        scene, RobotModel(scene.robot.urdf_path, scene.robot.arm.joints), np.random.default_rng(0), NO_NOISE
+    )
 
 
 def _ik(world: PhysicsWorld, x: float, y: float, z: float) -> list[float]:
@@ -99,7 +101,25 @@ def test_tamp_simulate_with_mujoco_physics_ends_with_the_target_held():
     import subprocess
     import sys
 
-    res = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", "configs/scenes/a.yaml", "--physics", "mujoco", "--no-record",
-                          "--max-expansions", "5000", "--time-limit", "3600"], capture_output=True, text=True, cwd=ROOT, timeout=900)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "simulate",
+            "configs/scenes/a.yaml",
+            "--physics",
+            "mujoco",
+            "--no-record",
+            "--max-expansions",
+            "5000",
+            "--time-limit",
+            "3600",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=900,
+    )
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert "target grasped and held" in res.stdout

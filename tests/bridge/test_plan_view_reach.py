@@ -23,7 +23,9 @@ CORRIDOR_BUDGET = 400
 
 @pytest.mark.slow
 def test_the_corridor_s_dead_end_is_planned_again_with_coal_and_the_arm_can_make_the_plan():
-    scene, poses, seen, grasping, banned, options, workspace = view_from_request(json.loads(RECORDED.read_text()), str(RECORDED))
+    scene, poses, seen, grasping, banned, options, workspace = view_from_request(
+        json.loads(RECORDED.read_text()), str(RECORDED)
+    )
     options = dataclasses.replace(options, time_limit_s=SAFETY_S, max_expansions=CORRIDOR_BUDGET)
     assert options.reach == "corridor" and not grasping
     _, stuck = _plan_view(scene, poses, seen, grasping, banned, options, workspace, None)

@@ -23,8 +23,13 @@ def _scene_data(name: str) -> dict:
 
 
 def test_a_request_gives_the_same_plan_as_planning_locally():
-    local = plan_scene(load_scene(ROOT / "configs/scenes/a.yaml"), PlanOptions("proposed", "fixed", SAFETY_S, 20, 0, max_expansions=BUDGET))
-    remote = json.loads(plan_request(json.dumps({"scene": _scene_data("a"), "options": {"times": "fixed"}}).encode(), "w"))
+    local = plan_scene(
+        load_scene(ROOT / "configs/scenes/a.yaml"),
+        PlanOptions("proposed", "fixed", SAFETY_S, 20, 0, max_expansions=BUDGET),
+    )
+    remote = json.loads(
+        plan_request(json.dumps({"scene": _scene_data("a"), "options": {"times": "fixed"}}).encode(), "w")
+    )
     remote["stats"].pop("worker")
     assert remote == json.loads(local.to_json()) | {"stats": remote["stats"]}
     assert remote["search"] == local.to_dict()["search"]
@@ -43,21 +48,54 @@ def test_bench_via_zenoh_spreads_trials_over_two_worker_processes(tmp_path):
     with zenoh.open(loopback(listen_port=port)) as session:
         try:
             for _ in range(2):
-                procs.append(subprocess.Popen([sys.executable, "-m", "tamp.cli", "plan-worker", "--connect", str(port)], stderr=subprocess.DEVNULL))
+                procs.append(
+                    subprocess.Popen(
+                        [sys.executable, "-m", "tamp.cli", "plan-worker", "--connect", str(port)],
+                        stderr=subprocess.DEVNULL,
+                    )
+                )
             deadline = time.time() + 30
             while time.time() < deadline and len(workers(session)) < 2:
                 time.sleep(0.3)
             ids = workers(session)
             assert len(ids) == 2
-            plan = remote_plan(session, _scene_data("a"), {"times": "fixed", "time_limit_s": SAFETY_S, "max_expansions": BUDGET}, ids[0], 120.0)
+            plan = remote_plan(
+                session,
+                _scene_data("a"),
+                {"times": "fixed", "time_limit_s": SAFETY_S, "max_expansions": BUDGET},
+                ids[0],
+                120.0,
+            )
             assert plan["success"] and plan["stats"]["worker"] == ids[0]
         finally:
             session.close()
             bench = None
             try:
                 bench_port = port
-                bench = subprocess.run([sys.executable, "-m", "tamp.cli", "bench", str(ROOT / "configs/scenes/a.yaml"), "--trials", "4", "--planners", "proposed",
-                                        "--via", "zenoh", "--listen", str(bench_port), "--out", str(tmp_path), "--max-expansions", str(BUDGET)], capture_output=True, text=True, timeout=300)
+                bench = subprocess.run(
+                    [
+                        sys.executable,
+                        "-m",
+                        "tamp.cli",
+                        "bench",
+                        str(ROOT / "configs/scenes/a.yaml"),
+                        "--trials",
+                        "4",
+                        "--planners",
+                        "proposed",
+                        "--via",
+                        "zenoh",
+                        "--listen",
+                        str(bench_port),
+                        "--out",
+                        str(tmp_path),
+                        "--max-expansions",
+                        str(BUDGET),
+                    ],
+                    capture_output=True,
+                    text=True,
+                    timeout=300,
+                )
             finally:
                 for p in procs:
                     p.terminate()
@@ -112,8 +150,26 @@ def test_simulate_with_a_remote_planner_grasps_and_its_plans_replay_locally(tmp_
     from bridge.replan import replan
 
     log = tmp_path / "a.mcap"
-    r = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", str(ROOT / "configs/scenes/a.yaml"), "--remote-planner", "--record", str(log), "--max-expansions", str(BUDGET), "--time-limit", str(SAFETY_S)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "simulate",
+            str(ROOT / "configs/scenes/a.yaml"),
+            "--remote-planner",
+            "--record",
+            str(log),
+            "--max-expansions",
+            str(BUDGET),
+            "--time-limit",
+            str(SAFETY_S),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     assert "grasped the target" in r.stdout and "planned by worker" in r.stdout
     assert replan(log, plan_index=0).matches and replan(log, plan_index=1).matches  # a worker's plan is the local plan

@@ -28,10 +28,29 @@ SCENE_A = ROOT / "configs/scenes/a.yaml"
 
 # -- a simulated run ---------------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def run_a(tmp_path_factory):
     path = tmp_path_factory.mktemp("run") / "a.mcap"
-    r = subprocess.run([sys.executable, "-m", "tamp.cli", "simulate", str(SCENE_A), "--record", str(path), "--max-expansions", str(BUDGET), "--time-limit", str(SAFETY_S)], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "simulate",
+            str(SCENE_A),
+            "--record",
+            str(path),
+            "--max-expansions",
+            str(BUDGET),
+            "--time-limit",
+            str(SAFETY_S),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
     return r, path
 
 
@@ -42,15 +61,39 @@ def test_simulate_grasps_the_target_and_records_every_channel(run_a):
     assert "grasped the target" in r.stdout and "target found" in r.stdout and str(path) in r.stdout
     log = read_log(path)
     assert log.truncated is None
-    expected = {"/odom", "/joint_states", "/head/points", "/wrist/points", "/tf", "/tf_static", "/tamp/config", "/tamp/commands", "/tamp/status", "/tamp/events",
-                "/tamp/plan", "/tamp/plan_request", "/tamp/view", "/tamp/world", "/foxglove/tf", "/foxglove/scene", "/foxglove/points"}
+    expected = {
+        "/odom",
+        "/joint_states",
+        "/head/points",
+        "/wrist/points",
+        "/tf",
+        "/tf_static",
+        "/tamp/config",
+        "/tamp/commands",
+        "/tamp/status",
+        "/tamp/events",
+        "/tamp/plan",
+        "/tamp/plan_request",
+        "/tamp/view",
+        "/tamp/world",
+        "/foxglove/tf",
+        "/foxglove/scene",
+        "/foxglove/points",
+    }
     assert expected <= set(log.messages)
-    decoded = {t: [log.decode(m) for m in ms] for t, ms in log.messages.items()}  # every message of every channel decodes
+    decoded = {
+        t: [log.decode(m) for m in ms] for t, ms in log.messages.items()
+    }  # every message of every channel decodes
     # mcap's own reader, through the file's summary and index, sees the same messages.
     with open(path, "rb") as f:
         theirs = [(ch.topic, msg.log_time) for _, ch, msg in make_reader(f).iter_messages()]
     with open(path, "rb") as f:  # and its ROS 2 decoder reads the ROS channels from their message definitions
-        ros = [m for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/odom", "/tf", "/head/points"])]
+        ros = [
+            m
+            for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/odom", "/tf", "/head/points"]
+            )
+        ]
     assert len(ros) == len(log.topic("/odom")) + len(log.topic("/tf")) + len(log.topic("/head/points"))
     ours = sorted((t, m.log_time_ns) for t, ms in log.messages.items() for m in ms)
     assert sorted(theirs) == ours
@@ -66,9 +109,16 @@ def test_simulate_grasps_the_target_and_records_every_channel(run_a):
     for v, tf in zip(views, decoded["/tf"]):
         t = tf.transforms[0]
         assert (t.header.frame_id, t.child_frame_id) == ("world", "base_link")
-        pose = planar(matrix((t.transform.translation.x, t.transform.translation.y, 0.0),
-                             (t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z, t.transform.rotation.w)))
-        assert math.hypot(pose.x_m - v["base"][0], pose.y_m - v["base"][1]) < 1e-9 and abs((pose.yaw_deg - v["base"][2] + 180) % 360 - 180) < 1e-6
+        pose = planar(
+            matrix(
+                (t.transform.translation.x, t.transform.translation.y, 0.0),
+                (t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z, t.transform.rotation.w),
+            )
+        )
+        assert (
+            math.hypot(pose.x_m - v["base"][0], pose.y_m - v["base"][1]) < 1e-9
+            and abs((pose.yaw_deg - v["base"][2] + 180) % 360 - 180) < 1e-6
+        )
     assert decoded["/tamp/status"][-1]["phase"] == "done"
     assert all(c["reply"] is not None and c["reply"]["ok"] for c in decoded["/tamp/commands"])
     assert len(decoded["/tamp/plan"]) == len(decoded["/tamp/plan_request"]) >= 2
@@ -90,7 +140,13 @@ def test_replan_reproduces_every_plan_of_the_run_byte_for_byte(run_a):
         assert result.plan.to_json(timing=False) == recorded[k], f"plan {k}"
         assert result.matches
     # The command: the first plan's JSON on stdout, identical to the one the runtime published.
-    cli = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(path), "--json", "-", "--no-timing"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    cli = subprocess.run(
+        [sys.executable, "-m", "tamp.cli", "replan", str(path), "--json", "-", "--no-timing"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     assert cli.returncode == 0, cli.stderr
     assert cli.stdout == recorded[0] and "byte for byte" in cli.stderr
     # Another planner from the same views is a different plan, and says so.
@@ -123,7 +179,8 @@ rec = RunRecording(sys.argv[1])
 rec.config({"options": {}, "scene": {}, "robot": "ario"})
 for k in range(int(sys.argv[2])):
     pts = np.full((480, 640, 3), float(k), dtype=np.float32)
-    rec.ros("/head/points", "sensor_msgs/msg/PointCloud2", encode_cloud(k, "head_camera_optical", pts, np.zeros((480, 640, 3), np.uint8)), k)
+    cloud = encode_cloud(k, "head_camera_optical", pts, np.zeros((480, 640, 3), np.uint8))
+    rec.ros("/head/points", "sensor_msgs/msg/PointCloud2", cloud, k)
 print("written", flush=True)
 time.sleep(60)
 """
@@ -131,7 +188,9 @@ time.sleep(60)
 
 def test_a_killed_recorder_leaves_every_complete_chunk_readable(tmp_path):
     path = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(path), "6"], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _WRITER, str(path), "6"], stdout=subprocess.PIPE, text=True, cwd=ROOT
+    )
     try:
         assert proc.stdout.readline().strip() == "written"
     finally:
@@ -152,7 +211,9 @@ def test_a_file_cut_in_a_chunk_reads_the_chunks_before_it(tmp_path):
     rng = np.random.default_rng(0)
     for k in range(40):
         rec.ros("/odom", "nav_msgs/msg/Odometry", encode_odometry(k * 10**8, 0.01 * k, 0.0, 0.0), k * 10**8)
-        rec.json("/tamp/status", "tamp.Status", {"phase": "act", "k": k, "pad": rng.bytes(30_000).hex()}, k * 10**8)  # incompressible
+        rec.json(
+            "/tamp/status", "tamp.Status", {"phase": "act", "k": k, "pad": rng.bytes(30_000).hex()}, k * 10**8
+        )  # incompressible
     rec.close()
     data = full.read_bytes()
     cut = tmp_path / "cut.mcap"
@@ -168,6 +229,7 @@ def test_a_file_cut_in_a_chunk_reads_the_chunks_before_it(tmp_path):
 
 
 # -- ROS 2 bags ---------------------------------------------------------------------------------------
+
 
 def _bag(path, views: list, with_tf: bool, cloud_topic: str = "/camera/depth/points", clouds: bool = True):
     """A bag as `ros2 bag record` writes it, with mcap's ROS 2 writer (not ours): head clouds of
@@ -186,12 +248,18 @@ def _bag(path, views: list, with_tf: bool, cloud_topic: str = "/camera/depth/poi
     scene = load_scene(SCENE_A)
     poses = build_problem(scene).robot_poses
     cam = scene.robot.head_camera
-    camera = camera_for(cam, scene.workspace, render_items([(o.id, o.shape, o.pose) for o in scene.objects], (scene.target.shape, scene.target.pose)))
+    camera = camera_for(
+        cam,
+        scene.workspace,
+        render_items([(o.id, o.shape, o.pose) for o in scene.objects], (scene.target.shape, scene.target.pose)),
+    )
     T_map_start = T_world_base(Pose2(1.5, -0.7, 30.0))
     with open(path, "wb") as f:
         w = Ros2Writer(f)
-        schema = {t: w.register_msgdef(t, ts.generate_msgdef(t, ros_version=2)[0])
-                  for t in ("sensor_msgs/msg/PointCloud2", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage")}
+        schema = {
+            t: w.register_msgdef(t, ts.generate_msgdef(t, ros_version=2)[0])
+            for t in ("sensor_msgs/msg/PointCloud2", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage")
+        }
 
         def stamp(t_ns):
             return {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9}
@@ -200,34 +268,91 @@ def _bag(path, views: list, with_tf: bool, cloud_topic: str = "/camera/depth/poi
             from bridge.recording import _quaternion
 
             x, y, z, qw = _quaternion(T[:3, :3])
-            return {"header": {"stamp": stamp(t_ns), "frame_id": parent}, "child_frame_id": child,
-                    "transform": {"translation": {"x": T[0, 3], "y": T[1, 3], "z": T[2, 3]}, "rotation": {"x": x, "y": y, "z": z, "w": qw}}}
+            return {
+                "header": {"stamp": stamp(t_ns), "frame_id": parent},
+                "child_frame_id": child,
+                "transform": {
+                    "translation": {"x": T[0, 3], "y": T[1, 3], "z": T[2, 3]},
+                    "rotation": {"x": x, "y": y, "z": z, "w": qw},
+                },
+            }
 
         if with_tf:
             mount = transform_from_xyz_rpy(cam.xyz_m, cam.rpy_deg)
-            w.write_message("/tf_static", schema["tf2_msgs/msg/TFMessage"], {"transforms": [
-                tf_item(0, "base_link", "head_camera_link", mount), tf_item(0, "head_camera_link", "head_optical", T_BODY_OPTICAL)]}, 0, 0)
+            w.write_message(
+                "/tf_static",
+                schema["tf2_msgs/msg/TFMessage"],
+                {
+                    "transforms": [
+                        tf_item(0, "base_link", "head_camera_link", mount),
+                        tf_item(0, "head_camera_link", "head_optical", T_BODY_OPTICAL),
+                    ]
+                },
+                0,
+                0,
+            )
         for k, view in enumerate(views):
             base = poses.poses[view] if isinstance(view, int) else view
             t_ns = (k + 1) * 5 * 10**9
             T_map_base = T_map_start @ T_world_base(base)
             if with_tf:
-                w.write_message("/tf", schema["tf2_msgs/msg/TFMessage"], {"transforms": [tf_item(t_ns, "map", "base_link", T_map_base)]}, t_ns, t_ns)
+                w.write_message(
+                    "/tf",
+                    schema["tf2_msgs/msg/TFMessage"],
+                    {"transforms": [tf_item(t_ns, "map", "base_link", T_map_base)]},
+                    t_ns,
+                    t_ns,
+                )
             b = planar(T_map_base)
-            q = {"x": 0.0, "y": 0.0, "z": math.sin(math.radians(b.yaw_deg) / 2), "w": math.cos(math.radians(b.yaw_deg) / 2)}
-            w.write_message("/odom", schema["nav_msgs/msg/Odometry"], {
-                "header": {"stamp": stamp(t_ns), "frame_id": "odom"}, "child_frame_id": "base_link",
-                "pose": {"pose": {"position": {"x": b.x_m, "y": b.y_m, "z": 0.0}, "orientation": q}, "covariance": [0.0] * 36},
-                "twist": {"twist": {"linear": {"x": 0.0, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}, "covariance": [0.0] * 36}}, t_ns, t_ns)
+            q = {
+                "x": 0.0,
+                "y": 0.0,
+                "z": math.sin(math.radians(b.yaw_deg) / 2),
+                "w": math.cos(math.radians(b.yaw_deg) / 2),
+            }
+            w.write_message(
+                "/odom",
+                schema["nav_msgs/msg/Odometry"],
+                {
+                    "header": {"stamp": stamp(t_ns), "frame_id": "odom"},
+                    "child_frame_id": "base_link",
+                    "pose": {
+                        "pose": {"position": {"x": b.x_m, "y": b.y_m, "z": 0.0}, "orientation": q},
+                        "covariance": [0.0] * 36,
+                    },
+                    "twist": {
+                        "twist": {"linear": {"x": 0.0, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
+                        "covariance": [0.0] * 36,
+                    },
+                },
+                t_ns,
+                t_ns,
+            )
             if not clouds:
                 continue
             frame = camera.render(T_world_optical(cam, base), np.random.default_rng(k), SensorNoise())
             cdr = encode_cloud(t_ns, "head_optical" if with_tf else "camera", frame.points, frame.rgb)
             msg = ts.deserialize_cdr(cdr, "sensor_msgs/msg/PointCloud2")
-            w.write_message(cloud_topic, schema["sensor_msgs/msg/PointCloud2"], {
-                "header": {"stamp": stamp(t_ns), "frame_id": msg.header.frame_id}, "height": msg.height, "width": msg.width,
-                "fields": [{"name": p.name, "offset": p.offset, "datatype": p.datatype, "count": p.count} for p in msg.fields],
-                "is_bigendian": False, "point_step": msg.point_step, "row_step": msg.row_step, "data": bytes(msg.data), "is_dense": False}, t_ns, t_ns)
+            w.write_message(
+                cloud_topic,
+                schema["sensor_msgs/msg/PointCloud2"],
+                {
+                    "header": {"stamp": stamp(t_ns), "frame_id": msg.header.frame_id},
+                    "height": msg.height,
+                    "width": msg.width,
+                    "fields": [
+                        {"name": p.name, "offset": p.offset, "datatype": p.datatype, "count": p.count}
+                        for p in msg.fields
+                    ],
+                    "is_bigendian": False,
+                    "point_step": msg.point_step,
+                    "row_step": msg.row_step,
+                    "data": bytes(msg.data),
+                    "is_dense": False,
+                },
+                t_ns,
+                t_ns,
+            )
         w.finish()
     return scene, poses
 
@@ -249,24 +374,54 @@ def test_a_ros2_bag_is_planned_from(tmp_path, with_tf):
     # The last view stands at candidate 0: the planner plans from there.
     assert result.views == 2 and result.problem.robot_poses.start == 0
     assert result.plan.success or (result.plan.grasp and result.plan.grasp["success"])
-    assert any("head camera" in n for n in result.notes) != with_tf  # no tf: clouds are taken in the head camera's frame
+    assert (
+        any("head camera" in n for n in result.notes) != with_tf
+    )  # no tf: clouds are taken in the head camera's frame
 
 
 @pytest.mark.slow
 def test_bad_logs_get_one_clear_error(tmp_path):
     bag = tmp_path / "no-clouds.mcap"
     _bag(bag, [0], with_tf=False, clouds=False)
-    r = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(bag), "--scene", str(SCENE_A)], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "tamp.cli", "replan", str(bag), "--scene", str(SCENE_A)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert r.returncode == 2
-    assert "no-clouds.mcap: no point clouds on /head/points" in r.stderr and "/odom (1 x nav_msgs/msg/Odometry)" in r.stderr
-    r = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(bag)], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert (
+        "no-clouds.mcap: no point clouds on /head/points" in r.stderr
+        and "/odom (1 x nav_msgs/msg/Odometry)" in r.stderr
+    )
+    r = subprocess.run(
+        [sys.executable, "-m", "tamp.cli", "replan", str(bag)], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
     assert r.returncode == 2 and "pass --scene" in r.stderr
     (tmp_path / "junk.mcap").write_bytes(b"not an mcap file at all")
-    r = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(tmp_path / "junk.mcap")], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "tamp.cli", "replan", str(tmp_path / "junk.mcap")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert r.returncode == 2 and "junk.mcap: is not a readable MCAP file" in r.stderr
     assert r.stderr.count("error:") == 1 and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "tamp.cli", "replan", str(bag), "--reach", "exact"], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert r.returncode == 2 and "--reach" in r.stderr and "must be corridor or coal" in r.stderr and "Traceback" not in r.stderr
+    r = subprocess.run(
+        [sys.executable, "-m", "tamp.cli", "replan", str(bag), "--reach", "exact"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert (
+        r.returncode == 2
+        and "--reach" in r.stderr
+        and "must be corridor or coal" in r.stderr
+        and "Traceback" not in r.stderr
+    )
 
 
 def test_tf_lookups_compose_and_invert():
@@ -277,10 +432,18 @@ def test_tf_lookups_compose_and_invert():
             from bridge.recording import _quaternion
 
             x, y, z, w = _quaternion(T[:3, :3])
-            self.header = type("H", (), {"frame_id": parent, "stamp": type("S", (), {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9})})
+            self.header = type(
+                "H", (), {"frame_id": parent, "stamp": type("S", (), {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9})}
+            )
             self.child_frame_id = child
-            self.transform = type("X", (), {"translation": type("V", (), dict(zip("xyz", T[:3, 3])))(),
-                                            "rotation": type("Q", (), {"x": x, "y": y, "z": z, "w": w})()})
+            self.transform = type(
+                "X",
+                (),
+                {
+                    "translation": type("V", (), dict(zip("xyz", T[:3, 3])))(),
+                    "rotation": type("Q", (), {"x": x, "y": y, "z": z, "w": w})(),
+                },
+            )
 
     A = transform_from_xyz_rpy((1.0, 2.0, 0.0), (0.0, 0.0, 90.0))
     B = transform_from_xyz_rpy((0.1, 0.0, 1.2), (0.0, 20.0, 0.0))
@@ -309,15 +472,29 @@ def test_recording_round_trips_every_kind_of_message(tmp_path):
     o = log.decode(log.topic("/odom")[0])
     assert log.topic("/odom")[0].data == odom and (o.pose.pose.position.x, o.pose.pose.position.y) == (0.25, -0.5)
     t = log.decode(log.topic("/tf")[0]).transforms[0]
-    assert abs(planar(matrix((t.transform.translation.x, 0, 0), (t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z, t.transform.rotation.w))).yaw_deg
-               - math.degrees(0.3)) < 1e-9
+    assert (
+        abs(
+            planar(
+                matrix(
+                    (t.transform.translation.x, 0, 0),
+                    (t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z, t.transform.rotation.w),
+                )
+            ).yaw_deg
+            - math.degrees(0.3)
+        )
+        < 1e-9
+    )
     assert log.decode(log.topic("/tamp/status")[0]) == {"phase": "plan"}
     assert log.topic("/tamp/plan")[0].data == b'{"format":"tamp-plan/1"}'
     assert log.decode(log.topic("/tamp/config")[0])["options"] == {"seed": 3}
     with open(path, "rb") as f:
         reader = make_reader(f)
         assert json.loads(next(reader.iter_metadata()).metadata["options"]) == {"seed": 3}
-        assert {s.name for s in reader.get_summary().schemas.values()} >= {"nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage", "tamp.Status"}
+        assert {s.name for s in reader.get_summary().schemas.values()} >= {
+            "nav_msgs/msg/Odometry",
+            "tf2_msgs/msg/TFMessage",
+            "tamp.Status",
+        }
 
 
 @pytest.mark.parametrize("name", ["c", "g"])
@@ -352,19 +529,30 @@ def test_foxglove_scene_update_draws_every_shape(name):
 def test_a_log_from_another_checkout_replans_with_the_robot_file_as_recorded(tmp_path):
     # The robot file's path in the log is gone (another machine) or holds other text (edited
     # since): the template is built from the recorded text, the URDF from the shipped robots.
+    import yaml
+
     from bridge.recording import RunLog
     from bridge.replan import _recorded_template
-    import yaml
+
     shipped = ROOT / "configs/robots/ario.yaml"
     scene = yaml.safe_load(SCENE_A.read_text())
     robot = yaml.safe_load(shipped.read_text())
     robot["arm"]["reach_max_m"] = 0.8
     for path in (tmp_path / "gone" / "ario.yaml", shipped):
-        config = {"scene": dict(scene, robot=str(path)), "robot_file": {"path": str(path), "text": yaml.safe_dump(robot)}}
+        config = {
+            "scene": dict(scene, robot=str(path)),
+            "robot_file": {"path": str(path), "text": yaml.safe_dump(robot)},
+        }
         template, notes = _recorded_template(RunLog(tmp_path / "x.mcap"), config)
-        assert template.robot.arm.reach_max_m == 0.8 and template.robot.urdf_path == (ROOT / "configs/robots/ario.urdf").resolve()
+        assert (
+            template.robot.arm.reach_max_m == 0.8
+            and template.robot.urdf_path == (ROOT / "configs/robots/ario.urdf").resolve()
+        )
         assert notes and "as recorded" in notes[0]
     # The recorded text still at its path: read from there, nothing to say.
-    config = {"scene": dict(scene, robot=str(shipped)), "robot_file": {"path": str(shipped), "text": shipped.read_text()}}
+    config = {
+        "scene": dict(scene, robot=str(shipped)),
+        "robot_file": {"path": str(shipped), "text": shipped.read_text()},
+    }
     template, notes = _recorded_template(RunLog(tmp_path / "x.mcap"), config)
     assert template.robot.arm.reach_max_m == yaml.safe_load(shipped.read_text())["arm"]["reach_max_m"] and notes == ()

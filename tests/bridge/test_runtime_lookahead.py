@@ -41,12 +41,18 @@ def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_execut
     first = GraspPlace(1, Pose2(0.737, -0.2, 0.0))
     after_first = objects[:1] + ((bottle, first.place),) + objects[2:]
     tight = GraspPlace(0, Pose2(0.71, -0.125, 0.0))
-    assert runtime.timer.arm_plan(0, tight, objects[:1] + ((bottle, Pose2(0.92, 0.2, 0.0)),) + objects[2:])[1] is None  # bottle_2 elsewhere
+    assert (
+        runtime.timer.arm_plan(0, tight, objects[:1] + ((bottle, Pose2(0.92, 0.2, 0.0)),) + objects[2:])[1] is None
+    )  # bottle_2 elsewhere
     roomy = GraspPlace(0, Pose2(0.68, 0.14, 0.0))
     assert runtime.timer.arm_plan(0, first, objects)[1] is None
-    assert runtime._feasible_ahead([(0, first, objects, ()), (0, roomy, after_first, ()), (0, Move(1), after_first, ())])
+    assert runtime._feasible_ahead(
+        [(0, first, objects, ()), (0, roomy, after_first, ()), (0, Move(1), after_first, ())]
+    )
     assert runtime._banned == set()
-    assert not runtime._feasible_ahead([(0, first, objects, ()), (0, tight, after_first, ()), (0, Move(1), after_first, ())])
+    assert not runtime._feasible_ahead(
+        [(0, first, objects, ()), (0, tight, after_first, ()), (0, Move(1), after_first, ())]
+    )
     assert len(runtime._banned) == 1
     # The next plan cannot contain it: the planner's timer removes that edge in that world.
     timer = _Excluding(fixed_times(scene.robot), runtime._banned)
@@ -115,7 +121,13 @@ def test_a_pose_looked_from_since_the_last_arm_action_is_not_driven_back_to(at_p
 
     scene, problem, runtime = at_pose_0
     fixed = fixed_times(scene.robot)
-    now = dataclasses.replace(scene, objects=tuple(dataclasses.replace(o, pose=Pose2(o.pose.x_m + 0.03, o.pose.y_m - 0.025, o.pose.yaw_deg)) for o in scene.objects))
+    now = dataclasses.replace(
+        scene,
+        objects=tuple(
+            dataclasses.replace(o, pose=Pose2(o.pose.x_m + 0.03, o.pose.y_m - 0.025, o.pose.yaw_deg))
+            for o in scene.objects
+        ),
+    )
     objects = tuple((o.shape, o.pose) for o in now.objects)
     runtime._looked_since_arm = {2}
     timer = _Excluding(fixed, runtime._revisits(now))
@@ -164,11 +176,26 @@ def test_a_grasp_plan_the_margin_leaves_out_is_made_without_it():
     scene = load_scene(ROOT / "configs/scenes/a.yaml")
     problem = build_problem(scene)
     wide = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, 0, extra_clearance_m=0.05)
-    alone = plan_grasp(scene, PlanOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET), timer=FeasibleFixedTimes(fixed_times(scene.robot), wide), problem=problem)
+    alone = plan_grasp(
+        scene,
+        PlanOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET),
+        timer=FeasibleFixedTimes(fixed_times(scene.robot), wide),
+        problem=problem,
+    )
     assert not alone.grasp["success"] and alone.grasp["reason"].startswith("no action sequence")
     seen = np.zeros(scene.workspace.shape, dtype=bool)
-    plans = {m: plan_view(scene, problem.robot_poses, seen, True, set(), RuntimeOptions(plan_clearance_m=m, time_limit_s=SAFETY_S, max_expansions=BUDGET), scene.workspace)[1]
-             for m in (0.05, 0.0)}
+    plans = {
+        m: plan_view(
+            scene,
+            problem.robot_poses,
+            seen,
+            True,
+            set(),
+            RuntimeOptions(plan_clearance_m=m, time_limit_s=SAFETY_S, max_expansions=BUDGET),
+            scene.workspace,
+        )[1]
+        for m in (0.05, 0.0)
+    }
     assert plans[0.05].grasp["success"]
     assert plans[0.05].to_json(timing=False) == plans[0.0].to_json(timing=False)
 
@@ -215,7 +242,9 @@ def test_an_object_the_fingers_closed_on_nothing_is_not_grasped_from_there_whate
     place = GraspPlace(box, Pose2(0.74, -0.2, 0.0))
     assert runtime._ban(0, place, objects, "closed")
     moved = objects[:1] + ((objects[1][0], Pose2(0.68, 0.2, 0.0)),) + objects[2:]
-    re_estimated = objects[:2] + ((objects[2][0], Pose2(objects[2][1].x_m + 0.004, objects[2][1].y_m - 0.004, objects[2][1].yaw_deg)),)
+    re_estimated = objects[:2] + (
+        (objects[2][0], Pose2(objects[2][1].x_m + 0.004, objects[2][1].y_m - 0.004, objects[2][1].yaw_deg)),
+    )
     timer = _Excluding(fixed, runtime._banned)
     for world in (objects, moved, re_estimated):
         assert timer.time_s(0, GraspPlace(box, Pose2(0.83, 0.2, 0.0)), world) is None

@@ -52,7 +52,17 @@ def test_after_a_correction_whose_check_fails_the_base_is_taken_to_stand_at_its_
             runtime._static_map = np.zeros((0, 3))
             runtime.relocalizer = _Relocalizer(found)
             runtime.client.command = lambda key, body, timeout_s=None: sent.append(body) or {"ok": True}
-            look = _Look(0, candidate, None, None, np.zeros((200, 3)), np.zeros((200, 3)), np.zeros((1, 200, 3)), np.eye(4), np.zeros((1, 200, 3)))
+            look = _Look(
+                0,
+                candidate,
+                None,
+                None,
+                np.zeros((200, 3)),
+                np.zeros((200, 3)),
+                np.zeros((1, 200, 3)),
+                np.eye(4),
+                np.zeros((1, 200, 3)),
+            )
             runtime._observe = lambda: look
             runtime._relocalise(np.zeros((200, 3)), look)
         finally:

@@ -24,11 +24,22 @@ from tests.conftest import ROOT
 def _setup(name: str, noise=NO_NOISE):
     scene = load_scene(ROOT / "configs/scenes" / f"{name}.yaml")
     problem = build_problem(scene)
-    world = SimWorld(scene, RobotModel(scene.robot.urdf_path, scene.robot.arm.joints), np.random.default_rng(0), noise,
-                     start=problem.robot_poses.poses[problem.robot_poses.start])
+    world = SimWorld(
+        scene,
+        RobotModel(scene.robot.urdf_path, scene.robot.arm.joints),
+        np.random.default_rng(0),
+        noise,
+        start=problem.robot_poses.poses[problem.robot_poses.start],
+    )
     timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, 0)
     arm = ArmGeometry.from_spec(scene.robot)
-    search = ObjectSearch(problem, fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses), arm, SearchOptions())
+    search = ObjectSearch(
+        problem,
+        fixed_times(scene.robot),
+        CorridorReach(scene.workspace, arm, problem.robot_poses.poses),
+        arm,
+        SearchOptions(),
+    )
     return scene, problem, world, timer, search
 
 
@@ -59,14 +70,20 @@ def test_a_grasp_and_place_lands_the_object_where_the_plan_puts_it():
     scene, problem, world, timer, search = _setup("a")
     start = search.start()
     objects = tuple(search.objects(start.poses))
-    action = next(a for a, _ in search.actions(start) if isinstance(a, GraspPlace) and timer.evaluate(start.robot_pose, a, objects) is not None)
+    action = next(
+        a
+        for a, _ in search.actions(start)
+        if isinstance(a, GraspPlace) and timer.evaluate(start.robot_pose, a, objects) is not None
+    )
     oid = scene.objects[action.obj].id
     assert _run(world, timer, start.robot_pose, action, objects, scene.robot.gripper.spread_max_m, 0.0)
     x, y = world.objects[oid][1].x_m, world.objects[oid][1].y_m
     assert math.hypot(x - action.place.x_m, y - action.place.y_m) < 0.005
     assert world.held is None
     others = [o.id for o in scene.objects if o.id != oid]
-    assert all(world.objects[o][1] == next(s.pose for s in scene.objects if s.id == o) for o in others)  # nothing else moved
+    assert all(
+        world.objects[o][1] == next(s.pose for s in scene.objects if s.id == o) for o in others
+    )  # nothing else moved
     assert world.collisions == []  # the hand touched only the object it grasped
 
 
@@ -103,7 +120,13 @@ def test_a_box_near_a_side_board_is_pushed_away_from_it_with_the_hand_upright():
     objects = ((shape, pose),)
     free = np.zeros(scene.workspace.shape[:2], dtype=bool)
     flat_arm = dataclasses.replace(search.arm, push_upright=False)
-    flat = ObjectSearch(problem, fixed_times(scene.robot), CorridorReach(scene.workspace, flat_arm, problem.robot_poses.poses), flat_arm, SearchOptions())
+    flat = ObjectSearch(
+        problem,
+        fixed_times(scene.robot),
+        CorridorReach(scene.workspace, flat_arm, problem.robot_poses.poses),
+        flat_arm,
+        SearchOptions(),
+    )
     assert search.arm.push_upright and search.arm.push_hand_width_m == 0.05 and flat_arm.push_hand_width_m == 0.14
     for r in range(len(problem.robot_poses.poses)):
         assert not [p for p in flat.pushes(r, [shape], [pose], 0, free) if p.direction > 0]
@@ -137,14 +160,21 @@ def test_an_arm_motion_into_a_board_is_counted_as_a_collision():
             break
     assert inside is not None
     world.execute([(list(world.q), 0.0), (list(inside), 1.0)])
-    assert len(world.collisions) == 1 and "board_0" in world.collisions[0]  # one line per command, naming the floor board
+    assert (
+        len(world.collisions) == 1 and "board_0" in world.collisions[0]
+    )  # one line per command, naming the floor board
 
 
 def test_base_drift_is_unseen_by_odometry():
-    scene, problem, world, *_ = _setup("a", ExecutionNoise(base_sigma_m=0.01, base_sigma_deg=1.0, place_sigma_m=0.0, sensor=None))
+    scene, problem, world, *_ = _setup(
+        "a", ExecutionNoise(base_sigma_m=0.01, base_sigma_deg=1.0, place_sigma_m=0.0, sensor=None)
+    )
     goal = problem.robot_poses.poses[0]
     world.goto([(goal.x_m, goal.y_m, goal.yaw_rad)])
-    assert world.odom == Pose2(goal.x_m, goal.y_m, goal.yaw_deg) or math.hypot(world.odom.x_m - goal.x_m, world.odom.y_m - goal.y_m) < 1e-6
+    assert (
+        world.odom == Pose2(goal.x_m, goal.y_m, goal.yaw_deg)
+        or math.hypot(world.odom.x_m - goal.x_m, world.odom.y_m - goal.y_m) < 1e-6
+    )
     assert math.hypot(world.base.x_m - goal.x_m, world.base.y_m - goal.y_m) > 1e-4
 
 
@@ -246,7 +276,11 @@ def test_the_wrist_camera_sees_the_object_ahead_at_the_pre_grasp():
     scene, problem, world, timer, search = _setup("a")
     start = search.start()
     objects = tuple(search.objects(start.poses))
-    action = next(a for a, _ in search.actions(start) if isinstance(a, GraspPlace) and timer.evaluate(start.robot_pose, a, objects) is not None)
+    action = next(
+        a
+        for a, _ in search.actions(start)
+        if isinstance(a, GraspPlace) and timer.evaluate(start.robot_pose, a, objects) is not None
+    )
     for name, path, _ in timer.arm_paths(start.robot_pose, action, objects):
         world.execute([(list(q), 0.1 * k) for k, q in enumerate(path)])
         if name == "home to pre-grasp":
@@ -256,7 +290,7 @@ def test_the_wrist_camera_sees_the_object_ahead_at_the_pre_grasp():
     assert cloud.points.shape == (cam.height_px, cam.width_px, 3)
     # Ground truth from the ray caster's labels: the image centre is the object about to be grasped.
     cy, cx = cam.height_px // 2, cam.width_px // 2
-    centre = cloud.labels[cy - 10: cy + 10, cx - 10: cx + 10].ravel()
+    centre = cloud.labels[cy - 10 : cy + 10, cx - 10 : cx + 10].ravel()
     labels, counts = np.unique(centre[centre >= 0], return_counts=True)
     assert cloud.names[labels[np.argmax(counts)]] == scene.objects[action.obj].id
-    assert cam.min_range_m < np.nanmedian(cloud.points[cy - 10: cy + 10, cx - 10: cx + 10, 2]) < 0.4  # close, m
+    assert cam.min_range_m < np.nanmedian(cloud.points[cy - 10 : cy + 10, cx - 10 : cx + 10, 2]) < 0.4  # close, m

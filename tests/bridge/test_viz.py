@@ -30,8 +30,26 @@ def _values(batches, column):
 
 def test_the_rrd_of_a_plan_holds_its_tree_path_and_steps(tmp_path):
     rrd, plan_json = tmp_path / "c.rrd", tmp_path / "c.json"
-    subprocess.run([sys.executable, "-m", "tamp.cli", "plan", str(ROOT / "configs/scenes/c.yaml"), "--times", "fixed", "--rrd", str(rrd), "--json", str(plan_json), "--max-expansions", str(BUDGET)],
-                   check=True, capture_output=True, cwd=ROOT)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "plan",
+            str(ROOT / "configs/scenes/c.yaml"),
+            "--times",
+            "fixed",
+            "--rrd",
+            str(rrd),
+            "--json",
+            str(plan_json),
+            "--max-expansions",
+            str(BUDGET),
+        ],
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
+    )
     plan = json.loads(plan_json.read_text())
     cols = _columns(rrd)
     nodes = {k: v for k, v in cols.items() if k.startswith("/tree/nodes/")}

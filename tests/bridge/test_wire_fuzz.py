@@ -29,12 +29,31 @@ HOME_RAD = [0.0, math.radians(-70), math.radians(140), math.radians(-70), 0.0]
 JOINTS = ["shoulder_yaw", "shoulder_pitch", "elbow_pitch", "wrist_pitch", "wrist_roll"]
 VALID = {
     KEYS.base_goto: {"path": [[0.0, 0.02, 0.0]], "timeout_s": 10.0},
-    KEYS.arm_execute: {"joint_names": JOINTS, "points": [{"q": HOME_RAD, "t": 0.0}, {"q": HOME_RAD, "t": 0.2}], "timeout_s": 10.0},
+    KEYS.arm_execute: {
+        "joint_names": JOINTS,
+        "points": [{"q": HOME_RAD, "t": 0.0}, {"q": HOME_RAD, "t": 0.2}],
+        "timeout_s": 10.0,
+    },
     KEYS.gripper: {"width_m": 0.08, "effort": 1.0},
     KEYS.head_capture: {},
     KEYS.stop: {"reason": "fuzz"},
 }
-ODD_VALUES = [float("nan"), float("inf"), -float("inf"), 1e308, -1e308, 1e999, -1.0, 0.0, "1.0", True, None, [], {}, [1.0] * 3]
+ODD_VALUES = [
+    float("nan"),
+    float("inf"),
+    -float("inf"),
+    1e308,
+    -1e308,
+    1e999,
+    -1.0,
+    0.0,
+    "1.0",
+    True,
+    None,
+    [],
+    {},
+    [1.0] * 3,
+]
 
 
 def _leaves(data, path=()):
@@ -60,7 +79,11 @@ def _mutants(body: dict, rng: np.random.Generator, n: int):
         leaves = [p for p, _ in _leaves(doc) if p]
         if kind == 5 or not leaves:
             raw = dumps(doc)
-            yield bytes(rng.integers(0, 256, int(rng.integers(0, 64)), dtype=np.uint8)) if rng.random() < 0.5 else raw[: int(rng.integers(0, len(raw)))]
+            yield (
+                bytes(rng.integers(0, 256, int(rng.integers(0, 64)), dtype=np.uint8))
+                if rng.random() < 0.5
+                else raw[: int(rng.integers(0, len(raw)))]
+            )
             continue
         path = leaves[int(rng.integers(len(leaves)))]
         old = doc
@@ -107,8 +130,20 @@ def driver(tmp_path_factory):
     port = free_port()
     log_path = tmp_path_factory.mktemp("fuzz") / "driver.log"
     with log_path.open("w") as log:
-        proc = subprocess.Popen([sys.executable, "-m", "tamp.cli", "sim-driver", str(ROOT / "configs/scenes/a.yaml"), "--listen", str(port),
-                                 "--speed", "1000"], stderr=log)
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "tamp.cli",
+                "sim-driver",
+                str(ROOT / "configs/scenes/a.yaml"),
+                "--listen",
+                str(port),
+                "--speed",
+                "1000",
+            ],
+            stderr=log,
+        )
     session = zenoh.open(loopback(connect_port=port))
     deadline = time.time() + 30
     while time.time() < deadline and not list(session.liveliness().get(KEYS.driver_token, timeout=1.0)):
@@ -147,10 +182,19 @@ def test_refused_commands_change_nothing_and_the_driver_serves_on(driver):
     assert all(r >= PER_KEY // 4 for r, _ in report.values()), report
 
     # The poisoned goal of the issue, and its kin, are refused by name.
-    for path, field in [([[1e308, -1e308, float("nan")]], "path.0.2"), ([[1e308, 0.0, 0.0]], "path.0"), ([[25.0, 0.0, 0.0]], "path.0"), ([[0.0, 0.0, 1e6]], "path.0.2")]:
+    for path, field in [
+        ([[1e308, -1e308, float("nan")]], "path.0.2"),
+        ([[1e308, 0.0, 0.0]], "path.0"),
+        ([[25.0, 0.0, 0.0]], "path.0"),
+        ([[0.0, 0.0, 1e6]], "path.0.2"),
+    ]:
         r = _ask(session, KEYS.base_goto, json.dumps({"id": f"poison-{field}", "path": path}).encode())
         assert not r["ok"] and f"base/goto: {field}:" in r["error"]
-    r = _ask(session, KEYS.arm_execute, dumps({"id": "past-limit", "joint_names": JOINTS, "points": [{"q": [4.0, *HOME_RAD[1:]], "t": 0.0}]}))
+    r = _ask(
+        session,
+        KEYS.arm_execute,
+        dumps({"id": "past-limit", "joint_names": JOINTS, "points": [{"q": [4.0, *HOME_RAD[1:]], "t": 0.0}]}),
+    )
     assert not r["ok"] and "points.0.q.0" in r["error"] and "limits" in r["error"]
     r = _ask(session, KEYS.gripper, dumps({"id": "too-wide", "width_m": 0.5}))
     assert not r["ok"] and "spread" in r["error"]
@@ -185,11 +229,17 @@ def _stream_mutants(keys: Keys, key: str, rng: np.random.Generator, n: int, stam
             valid = encode_odometry(stamp_ns + i, 0.1 * i, -0.1, 0.2)
             with np.errstate(invalid="ignore"):  # a heading that is not finite makes a NaN quaternion
                 nan_heading = encode_odometry(stamp_ns, 0.0, 0.0, odd)
-            bad = [encode_odometry(stamp_ns, odd, 0.0, 0.0), nan_heading,
-                   encode_odometry(stamp_ns + int(1e13 * (1 + rng.random())), 0.0, 0.0, 0.0)][int(rng.integers(3))]
+            bad = [
+                encode_odometry(stamp_ns, odd, 0.0, 0.0),
+                nan_heading,
+                encode_odometry(stamp_ns + int(1e13 * (1 + rng.random())), 0.0, 0.0, 0.0),
+            ][int(rng.integers(3))]
         elif key == keys.joint_states:
             valid = encode_joint_state(stamp_ns, JOINTS, [0.1 * i] * 5)
-            bad = [encode_joint_state(stamp_ns, JOINTS, [0.0, odd, 0.0, 0.0, 0.0]), encode_joint_state(stamp_ns, JOINTS, [0.0] * 3)][int(rng.integers(2))]
+            bad = [
+                encode_joint_state(stamp_ns, JOINTS, [0.0, odd, 0.0, 0.0, 0.0]),
+                encode_joint_state(stamp_ns, JOINTS, [0.0] * 3),
+            ][int(rng.integers(2))]
         else:
             pts = rng.random((4, 6, 3)).astype(np.float32)
             valid = encode_cloud(stamp_ns + i, "head_camera_optical", pts, np.zeros((4, 6, 3), np.uint8))
@@ -210,7 +260,9 @@ def test_the_runtime_drops_malformed_stream_messages_one_by_one():
     with zenoh.open(loopback(listen_port=port)) as listener, zenoh.open(loopback(connect_port=port)) as talker:
         seen: list[str] = []
         client = DriverClient(listener, keys, on_stream=lambda key, payload, stamp: seen.append(key))
-        publishers = {k: talker.declare_publisher(k) for k in (keys.odom, keys.joint_states, keys.head_points, keys.wrist_points)}
+        publishers = {
+            k: talker.declare_publisher(k) for k in (keys.odom, keys.joint_states, keys.head_points, keys.wrist_points)
+        }
         time.sleep(0.5)
         rng = np.random.default_rng(22)
         start_ns = 10**12

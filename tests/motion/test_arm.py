@@ -14,7 +14,6 @@ from motion.robot import RobotModel, horizontal_ik
 from tamp.geometry import Pose2
 from tamp.visibility import T_world_base
 from tamp.world import load_scene
-
 from tests.conftest import ROOT
 
 
@@ -23,8 +22,15 @@ def arm():
     scene = load_scene(ROOT / "configs/scenes/h.yaml")
     robot = RobotModel(scene.robot.urdf_path, scene.robot.arm.joints)
     k = robot.kinematics
-    limits = JointLimits(k.lower_rad, k.upper_rad, tuple(math.radians(v) for v in scene.robot.arm.max_joint_speed_deg_s), tuple(math.radians(v) for v in scene.robot.arm.max_joint_accel_deg_s2))
-    world = CollisionWorld(robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, [(o.shape, o.pose) for o in scene.objects])
+    limits = JointLimits(
+        k.lower_rad,
+        k.upper_rad,
+        tuple(math.radians(v) for v in scene.robot.arm.max_joint_speed_deg_s),
+        tuple(math.radians(v) for v in scene.robot.arm.max_joint_accel_deg_s2),
+    )
+    world = CollisionWorld(
+        robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, [(o.shape, o.pose) for o in scene.objects]
+    )
     return scene, robot, limits, world
 
 
@@ -36,7 +42,10 @@ def test_trapezoid_by_hand():
 def test_planned_paths_are_collision_free_at_fine_resolution(arm):
     scene, robot, limits, world = arm
     home = np.radians([0, -70, 140, -70, 0])
-    goals = [horizontal_ik(robot.kinematics, np.array(p)) for p in ([0.60, 0.20, 1.00], [0.58, -0.2, 1.10], [0.60, 0.0, 0.99])]
+    goals = [
+        horizontal_ik(robot.kinematics, np.array(p))
+        for p in ([0.60, 0.20, 1.00], [0.58, -0.2, 1.10], [0.60, 0.0, 0.99])
+    ]
     planned = 0
     for k, goal in enumerate(goals):
         assert goal is not None and not world.check(goal)
@@ -81,7 +90,10 @@ def test_planning_around_an_obstacle_is_seeded(arm):
     a = horizontal_ik(robot.kinematics, np.array([0.55, 0.25, 1.12]))
     b = horizontal_ik(robot.kinematics, np.array([0.56, -0.25, 1.00]))
     assert not world.segment_free(a, b, 0.01)  # the straight move sweeps through bottles: OMPL is needed
-    runs = [subprocess.run([sys.executable, "-c", PLAN_SCRIPT], cwd=ROOT, capture_output=True, text=True, timeout=120) for _ in range(2)]
+    runs = [
+        subprocess.run([sys.executable, "-c", PLAN_SCRIPT], cwd=ROOT, capture_output=True, text=True, timeout=120)
+        for _ in range(2)
+    ]
     assert all(r.returncode == 0 for r in runs), runs[0].stderr
     assert runs[0].stdout == runs[1].stdout
     assert len(runs[0].stdout.splitlines()) == 2 and "nanobind" not in runs[0].stderr + runs[1].stderr
@@ -96,6 +108,8 @@ def test_base_planner_and_durations(arm):
     t = path_duration_s(path, limits)
     assert t >= lower_bound_s(a, b, limits)
     # Turn in place: only the yaw changes.
-    assert turn_drive_turn_s(Pose2(0, 0, 0), Pose2(0, 0, 40), limits) == pytest.approx(trapezoid_time_s(math.radians(40), math.radians(40), math.radians(60)))
+    assert turn_drive_turn_s(Pose2(0, 0, 0), Pose2(0, 0, 40), limits) == pytest.approx(
+        trapezoid_time_s(math.radians(40), math.radians(40), math.radians(60))
+    )
     # Into the shelf: refused.
     assert plan_base_path(a, Pose2(0.5, 0.0, 0.0), scene.workspace, limits, seed=0) is None

@@ -10,7 +10,6 @@ from motion.robot import RobotModel, horizontal_ik
 from tamp.geometry import Box, Cylinder, Pose2
 from tamp.visibility import T_world_base
 from tamp.world import load_scene
-
 from tests.conftest import ROOT
 
 
@@ -24,7 +23,9 @@ def setup():
 def test_reaching_through_an_object_collides(setup):
     scene, robot = setup
     bottle = Cylinder(0.033, 0.22)
-    world = CollisionWorld(robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, [(bottle, Pose2(0.72, 0.0, 0.0))], clearance_m=0.0)
+    world = CollisionWorld(
+        robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, [(bottle, Pose2(0.72, 0.0, 0.0))], clearance_m=0.0
+    )
     behind = horizontal_ik(robot.kinematics, np.array([0.86, 0.0, 1.04]))
     beside = horizontal_ik(robot.kinematics, np.array([0.86, 0.15, 1.04]))
     assert world.check(behind)  # the forearm passes through the bottle
@@ -68,7 +69,9 @@ def test_possible_target_poses_keep_the_arm_out_but_not_the_fingertips(setup):
     at_fingertip = [(Box((0.02, 0.01, 0.12)), Pose2(0.825, 0.062, 0.0))]
     in_palm = [(Box((0.02, 0.02, 0.12)), Pose2(0.75, 0.0, 0.0))]
     T = T_world_base(Pose2(0, 0, 0))
-    assert CollisionWorld(robot, T, scene.workspace, at_fingertip, clearance_m=0.0).check(q)  # as an object: a collision
+    assert CollisionWorld(robot, T, scene.workspace, at_fingertip, clearance_m=0.0).check(
+        q
+    )  # as an object: a collision
     assert not CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.0, keep_out=at_fingertip).check(q)
     assert CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.0, keep_out=in_palm).check(q)
     assert not CollisionWorld(robot, T, scene.workspace, [], clearance_m=0.0).check(q)

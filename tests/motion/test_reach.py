@@ -11,7 +11,6 @@ from tamp.geometry import Cylinder, Pose2
 from tamp.planner import PlanOptions, plan_scene
 from tamp.problem import build_problem
 from tamp.world import load_scene
-
 from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 
@@ -45,7 +44,9 @@ def test_plan_with_coal_reach_is_valid(scene_and_reach):
     scene = load_scene(ROOT / "configs/scenes/a.yaml")
     problem = build_problem(scene)
     reach = CoalReach.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace)
-    plan = plan_scene(scene, PlanOptions(times="fixed", time_limit_s=SAFETY_S, max_expansions=BUDGET), reach=reach, problem=problem)
+    plan = plan_scene(
+        scene, PlanOptions(times="fixed", time_limit_s=SAFETY_S, max_expansions=BUDGET), reach=reach, problem=problem
+    )
     assert plan.success
     d = plan.to_dict()
     assert sum(a["revealed"] for a in d["search"]["actions"]) == pytest.approx(1.0)
@@ -60,6 +61,7 @@ def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(scene_and_re
     from tamp.actions import CorridorReach, GraspTarget
     from tamp.geometry import footprint_distance
     from tamp.manipulation import ArmGeometry
+
     scene, problem, _ = scene_and_reach
     poses, ws = problem.robot_poses.poses, scene.workspace
     corridor = CorridorReach(ws, ArmGeometry.from_spec(scene.robot), poses)
@@ -70,7 +72,10 @@ def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(scene_and_re
     for dx in np.arange(-0.02, 0.125, 0.01):
         for dy in np.arange(-0.14, 0.145, 0.01):
             other = Pose2(round(grasped.x_m + dx, 3), round(grasped.y_m + dy, 3), 0.0)
-            if footprint_distance(bottle, grasped, bottle, other) < 0.003 or not ws.min_m[0] + 0.04 < other.x_m < ws.max_m[0] - 0.04:
+            if (
+                footprint_distance(bottle, grasped, bottle, other) < 0.003
+                or not ws.min_m[0] + 0.04 < other.x_m < ws.max_m[0] - 0.04
+            ):
                 continue
             if corridor.access(robot_pose, bottle, grasped, [(bottle, other)], none) != MANIPULABLE:
                 continue
@@ -90,10 +95,11 @@ def test_a_bottle_right_in_front_of_another_is_grasped_without_touching_it(scene
     # makes it; at the grasp they are within the bottle (by forward kinematics).
     import math
 
-    from tamp.visibility import T_world_base
     from motion.timing import MotionTimes
     from tamp.actions import CorridorReach, GraspTarget
     from tamp.manipulation import ArmGeometry
+    from tamp.visibility import T_world_base
+
     scene, problem, _ = scene_and_reach
     poses, ws = problem.robot_poses.poses, scene.workspace
     arm = ArmGeometry.from_spec(scene.robot)

@@ -9,7 +9,6 @@ import pytest
 
 from motion.robot import RobotModel, horizontal_ik
 from tamp.world import load_robot
-
 from tests.conftest import ROOT
 
 

@@ -5,15 +5,13 @@ from __future__ import annotations
 import pytest
 
 from motion.timing import MotionTimes
-from tamp.actions import Move
+from tamp.actions import CorridorReach, Move
 from tamp.geometry import Pose2
 from tamp.manipulation import ArmGeometry
 from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.problem import build_problem
 from tamp.search_planner import ObjectSearch
-from tamp.actions import CorridorReach
 from tamp.world import load_scene
-
 from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 
@@ -29,7 +27,9 @@ def world():
     scene = load_scene(ROOT / "configs/scenes/g.yaml")
     problem = build_problem(scene)
     arm = ArmGeometry.from_spec(scene.robot)
-    search = ObjectSearch(problem, fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses), arm)
+    search = ObjectSearch(
+        problem, fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses), arm
+    )
     return scene, problem, search
 
 
@@ -52,7 +52,9 @@ def test_lower_bound_never_exceeds_the_real_time(world, kind):
                 assert lb <= t + 1e-9, (action, lb, t)
                 assert timer.time_s(r, action, objects) == t  # cached, the same answer
     assert checked > 20 and feasible > 5
-    assert timer.min_action_s() <= min(timer.lower_bound_s(0, Move(1), objects), timer.lower_bound_s(1, Move(0), objects))
+    assert timer.min_action_s() <= min(
+        timer.lower_bound_s(0, Move(1), objects), timer.lower_bound_s(1, Move(0), objects)
+    )
 
 
 @pytest.mark.parametrize("kind", ["fixed", pytest.param("motion", marks=pytest.mark.slow)])
@@ -60,10 +62,14 @@ def test_timer_plans_scene_a_and_plan_is_consistent(kind):
     scene = load_scene(ROOT / "configs/scenes/a.yaml")
     problem = build_problem(scene)
     timer = _timers(scene, problem)[kind]
-    plan = plan_scene(scene, PlanOptions(times=kind, time_limit_s=SAFETY_S, max_expansions=BUDGET), timer=timer, problem=problem)
+    plan = plan_scene(
+        scene, PlanOptions(times=kind, time_limit_s=SAFETY_S, max_expansions=BUDGET), timer=timer, problem=problem
+    )
     assert plan.success
     d = plan.to_dict()
-    assert d["search"]["expected_time_s"] == pytest.approx(sum(a["revealed"] * a["cumulative_time_s"] for a in d["search"]["actions"]), abs=1e-3)
+    assert d["search"]["expected_time_s"] == pytest.approx(
+        sum(a["revealed"] * a["cumulative_time_s"] for a in d["search"]["actions"]), abs=1e-3
+    )
     if kind == "motion":
         assert d["stats"]["motion_plans"] > 0
         # Lazy evaluation: far fewer real motion plans than generated edges.
@@ -80,7 +86,14 @@ def test_motion_times_same_seed_same_plan_json():
         scene = load_scene(ROOT / "configs/scenes/b.yaml")
         problem = build_problem(scene)
         timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, seed=5)
-        outs.append(plan_scene(scene, PlanOptions(times="motion", seed=5, time_limit_s=SAFETY_S, max_expansions=BUDGET), timer=timer, problem=problem).to_json(timing=False))
+        outs.append(
+            plan_scene(
+                scene,
+                PlanOptions(times="motion", seed=5, time_limit_s=SAFETY_S, max_expansions=BUDGET),
+                timer=timer,
+                problem=problem,
+            ).to_json(timing=False)
+        )
     assert outs[0] == outs[1]
 
 

@@ -34,7 +34,9 @@ def render_view(name: str, pose: int | None = None, seed: int = 0, noise: bool =
     cam = scene.robot.head_camera
     items = render_items([(o.id, o.shape, o.pose) for o in scene.objects], (scene.target.shape, scene.target.pose))
     T = T_world_optical(cam, poses.poses[k])
-    frame = camera_for(cam, scene.workspace, items).render(T, np.random.default_rng(seed), SensorNoise() if noise else None)
+    frame = camera_for(cam, scene.workspace, items).render(
+        T, np.random.default_rng(seed), SensorNoise() if noise else None
+    )
     pts, rgb, labels = frame.world_points(T)
     return View(scene, k, T, pts, rgb.astype(float), labels, frame.names)
 

@@ -19,7 +19,6 @@ from tamp.geometry import Pose2
 from tamp.visibility import transform_from_xyz_rpy
 from tests.conftest import BUDGET, ROOT, SAFETY_S
 
-
 G_BUDGET = 600
 """Expansions the perceived g may take before its most revealing path is judged."""
 
@@ -66,12 +65,21 @@ def test_relocalisation_recovers_odometry_errors_of_10_cm_and_10_degrees(view, t
     start = view("g")
     k = [0, 2, 0, 2][trial]
     current = view("g", k, seed=10 + trial)
-    T_base_optical = transform_from_xyz_rpy(current.scene.robot.head_camera.xyz_m, current.scene.robot.head_camera.rpy_deg) @ T_BODY_OPTICAL
+    T_base_optical = (
+        transform_from_xyz_rpy(current.scene.robot.head_camera.xyz_m, current.scene.robot.head_camera.rpy_deg)
+        @ T_BODY_OPTICAL
+    )
     T_world_base = current.T_world_optical @ np.linalg.inv(T_base_optical)
     scan = (current.points - T_world_base[:3, 3]) @ T_world_base[:3, :3]
-    truth = Pose2(float(T_world_base[0, 3]), float(T_world_base[1, 3]), math.degrees(math.atan2(T_world_base[1, 0], T_world_base[0, 0])))
+    truth = Pose2(
+        float(T_world_base[0, 3]),
+        float(T_world_base[1, 3]),
+        math.degrees(math.atan2(T_world_base[1, 0], T_world_base[0, 0])),
+    )
     a = rng.uniform(0, 2 * math.pi)
-    guess = Pose2(truth.x_m + 0.1 * math.cos(a), truth.y_m + 0.1 * math.sin(a), truth.yaw_deg + (10.0 if trial % 2 else -10.0))
+    guess = Pose2(
+        truth.x_m + 0.1 * math.cos(a), truth.y_m + 0.1 * math.sin(a), truth.yaw_deg + (10.0 if trial % 2 else -10.0)
+    )
     result = Relocalizer().relocalize(start.points, scan, guess)
     assert math.hypot(result.pose.x_m - truth.x_m, result.pose.y_m - truth.y_m) < 0.01
     assert abs((result.pose.yaw_deg - truth.yaw_deg + 180) % 360 - 180) < 0.5
@@ -94,7 +102,11 @@ def test_relocalisation_from_a_guess_1_cm_off_does_not_slide_along_the_shelf(see
 
     def cloud(base: Pose2, rng_seed: int) -> np.ndarray:
         T = T_world_optical(scene.robot.head_camera, base)
-        return camera_for(scene.robot.head_camera, scene.workspace, items).render(T, np.random.default_rng(rng_seed), SensorNoise()).world_points(T)[0]
+        return (
+            camera_for(scene.robot.head_camera, scene.workspace, items)
+            .render(T, np.random.default_rng(rng_seed), SensorNoise())
+            .world_points(T)[0]
+        )
 
     truth, guess = Pose2(-0.001208, 0.143711, 349.675108), Pose2(0.000242, 0.134326, 348.791167)
     T_base_world = np.linalg.inv(T_world_base(truth))
@@ -105,20 +117,55 @@ def test_relocalisation_from_a_guess_1_cm_off_does_not_slide_along_the_shelf(see
 
 
 def test_perceive_prints_a_scene_that_plans():
-    perceived = subprocess.run([sys.executable, "-m", "tamp.cli", "perceive", str(ROOT / "configs/scenes/a.yaml")],
-                               capture_output=True, text=True, check=True, cwd=ROOT)
+    perceived = subprocess.run(
+        [sys.executable, "-m", "tamp.cli", "perceive", str(ROOT / "configs/scenes/a.yaml")],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    )
     data = yaml.safe_load(perceived.stdout)
     assert data["format"] == "tamp-scene/1" and len(data["objects"]) == 3 and "pose" not in data["target"]
     assert "position mm" in perceived.stderr
-    planned = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "-", "--times", "fixed", "--json", "-", "--no-timing", "--max-expansions", str(BUDGET)],
-                             input=perceived.stdout, capture_output=True, text=True, cwd=ROOT)
+    planned = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "plan",
+            "-",
+            "--times",
+            "fixed",
+            "--json",
+            "-",
+            "--no-timing",
+            "--max-expansions",
+            str(BUDGET),
+        ],
+        input=perceived.stdout,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert planned.returncode == 0, planned.stderr
     assert '"success": true' in planned.stdout
 
 
 def test_perceive_names_a_missing_cloud_file(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "tamp.cli", "perceive", str(ROOT / "configs/scenes/a.yaml"), "--cloud", str(tmp_path / "x.ply")],
-                       capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "perceive",
+            str(ROOT / "configs/scenes/a.yaml"),
+            "--cloud",
+            str(tmp_path / "x.ply"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert r.returncode == 2 and "x.ply" in r.stderr and "does not exist" in r.stderr
 
 
@@ -131,9 +178,23 @@ def test_planner_succeeds_on_the_perceived_scene(view, name):
     from tamp.planner import PlanOptions, plan_scene
 
     v = view(name)
-    model = target_model(v.scene.workspace, v.scene.target.shape, TARGET_RGB, camera_for(v.scene.robot.head_camera, v.scene.workspace, []), v.T_world_optical)
-    obs = observe(v.points, v.rgb, v.T_world_optical[:3, 3], WorkspacePrior.around(v.scene.workspace, 0.08), 0.01, model,
-                  v.scene.target.shape, np.random.default_rng(0))
+    model = target_model(
+        v.scene.workspace,
+        v.scene.target.shape,
+        TARGET_RGB,
+        camera_for(v.scene.robot.head_camera, v.scene.workspace, []),
+        v.T_world_optical,
+    )
+    obs = observe(
+        v.points,
+        v.rgb,
+        v.T_world_optical[:3, 3],
+        WorkspacePrior.around(v.scene.workspace, 0.08),
+        0.01,
+        model,
+        v.scene.target.shape,
+        np.random.default_rng(0),
+    )
     scene = scene_from_observation(obs, v.scene)
     assert obs.target_pose is None and len(scene.objects) == len(v.scene.objects)
     if name == "g":

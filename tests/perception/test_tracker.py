@@ -28,7 +28,9 @@ def test_space_behind_what_perception_missed_is_not_seen_empty():
     # Ground truth: the visibility model with every true object and the target (it agrees with
     # exact ray casting on every voxel, tests/tamp/test_visibility.py).
     vis = visibility_model(truth, RobotPoses((base,), 0))
-    true_seen = vis.view(0, [(o.shape, o.pose) for o in truth.objects] + [(truth.target.shape, truth.target.pose)]).visible
+    true_seen = vis.view(
+        0, [(o.shape, o.pose) for o in truth.objects] + [(truth.target.shape, truth.target.pose)]
+    ).visible
     false_model = int((seen_model & ~true_seen).sum())
     false_data = int((seen_data & ~true_seen).sum())
     assert false_model > 100  # the model alone takes the missed object's and the target's space for seen

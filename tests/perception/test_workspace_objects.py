@@ -41,7 +41,9 @@ def test_no_shelf_in_view_is_a_perception_error(view):
 @pytest.mark.parametrize("name", SCENE_NAMES)
 def test_objects_from_the_start_pose_have_the_right_class_and_position(view, name):
     v = view(name)
-    ws = snap_workspace(detect_workspace(v.points, v.T_world_optical[:3, 3], WorkspacePrior.around(v.scene.workspace, 0.08)))
+    ws = snap_workspace(
+        detect_workspace(v.points, v.T_world_optical[:3, 3], WorkspacePrior.around(v.scene.workspace, 0.08))
+    )
     objects = perceive_objects(v.points, v.rgb, ws, v.T_world_optical[:3, 3], np.random.default_rng(0))
     assert len(objects) == len(v.scene.objects)  # every object partly visible, the target hidden
     from perception.world_model import Observation
@@ -61,8 +63,16 @@ def test_objects_from_the_start_pose_have_the_right_class_and_position(view, nam
 def test_target_detected_exactly_when_it_is_in_view(view, name, pose):
     v = view(name, pose)
     model = target_model(v.scene.workspace, v.scene.target.shape, (220, 30, 40), _camera(v), _start_T(v))
-    obs = observe(v.points, v.rgb, v.T_world_optical[:3, 3], WorkspacePrior.around(v.scene.workspace, 0.08), 0.01, model,
-                  v.scene.target.shape, np.random.default_rng(0))
+    obs = observe(
+        v.points,
+        v.rgb,
+        v.T_world_optical[:3, 3],
+        WorkspacePrior.around(v.scene.workspace, 0.08),
+        0.01,
+        model,
+        v.scene.target.shape,
+        np.random.default_rng(0),
+    )
     # Ground truth: the target counts as revealed when enough of it is in view to segment.
     target_pixels = int(np.sum(v.labels == v.names.index("target")))
     assert (obs.target_pose is not None) == (target_pixels > 300), target_pixels

@@ -31,7 +31,9 @@ def footprint_distance(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Po
         d = math.hypot(pose_a.x_m - pose_b.x_m, pose_a.y_m - pose_b.y_m)
         return max(0.0, d - shape_a.radius_m - shape_b.radius_m)
     if ca or cb:
-        circ, cpose, poly_shape, ppose = (shape_a, pose_a, shape_b, pose_b) if ca else (shape_b, pose_b, shape_a, pose_a)
+        circ, cpose, poly_shape, ppose = (
+            (shape_a, pose_a, shape_b, pose_b) if ca else (shape_b, pose_b, shape_a, pose_a)
+        )
         poly = footprint_polygon(poly_shape, ppose)
         centre = np.array([cpose.x_m, cpose.y_m])
         if polygon_contains(poly, centre[None, :])[0]:

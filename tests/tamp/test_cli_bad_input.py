@@ -48,12 +48,27 @@ CASES = {
     "binary robot file": (("s.yaml", _scene_with_binary_robot), ["plan", "{f}"], ["robot.yaml", "not UTF-8"]),
     "binary log": (("r.mcap", BINARY), ["replan", "{f}"], ["r.mcap", "not a readable MCAP"]),
     "empty log": (("r.mcap", b""), ["replan", "{f}"], ["r.mcap", "not a readable MCAP"]),
-    "log message not JSON": (("r.mcap", _mcap(b"\x00{not json")), ["replan", "{f}"], ["r.mcap", "/tamp/config", "not JSON"]),
+    "log message not JSON": (
+        ("r.mcap", _mcap(b"\x00{not json")),
+        ["replan", "{f}"],
+        ["r.mcap", "/tamp/config", "not JSON"],
+    ),
     "log message without its fields": (("r.mcap", _mcap(b"{}")), ["replan", "{f}"], ["r.mcap", "lacks a field"]),
-    "binary driver state": (("st.json", BINARY), ["sim-driver", "configs/scenes/a.yaml", "--state", "{f}"], ["st.json", "not a driver state"]),
-    "driver state of another scene": (("st.json", STATE_ELSEWHERE), ["sim-driver", "configs/scenes/a.yaml", "--state", "{f}"],
-                                      ["st.json", "world.objects", "nowhere"]),
-    "time limit below zero": (None, ["plan", "configs/scenes/a.yaml", "--time-limit", "-5"], ["--time-limit", "positive"]),
+    "binary driver state": (
+        ("st.json", BINARY),
+        ["sim-driver", "configs/scenes/a.yaml", "--state", "{f}"],
+        ["st.json", "not a driver state"],
+    ),
+    "driver state of another scene": (
+        ("st.json", STATE_ELSEWHERE),
+        ["sim-driver", "configs/scenes/a.yaml", "--state", "{f}"],
+        ["st.json", "world.objects", "nowhere"],
+    ),
+    "time limit below zero": (
+        None,
+        ["plan", "configs/scenes/a.yaml", "--time-limit", "-5"],
+        ["--time-limit", "positive"],
+    ),
     "time limit nan": (None, ["bench", "--time-limit", "nan"], ["--time-limit", "positive"]),
     "no trials": (None, ["bench", "--trials", "0"], ["--trials"]),
     "no jobs": (None, ["bench", "--jobs", "0"], ["--jobs"]),
@@ -72,14 +87,18 @@ def test_bad_input_is_one_line_and_exit_2(case, tmp_path):
         path = tmp_path / name
         path.write_bytes(content) if isinstance(content, bytes) else path.write_text(content)
         args = [a.format(f=path) for a in args]
-    res = subprocess.run([sys.executable, "-m", "tamp.cli", *args], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    res = subprocess.run(
+        [sys.executable, "-m", "tamp.cli", *args], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
     lines = [ln for ln in res.stderr.splitlines() if ln.strip() and "WARNING" not in ln]
     assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr[-2000:]
     assert len(lines) == 1 and all(e in lines[0] for e in expected), res.stderr
 
 
 def test_binary_on_stdin_is_one_line_and_exit_2():
-    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "-"], input=BINARY, capture_output=True, cwd=ROOT, timeout=120)
+    res = subprocess.run(
+        [sys.executable, "-m", "tamp.cli", "plan", "-"], input=BINARY, capture_output=True, cwd=ROOT, timeout=120
+    )
     err = res.stderr.decode()
     assert res.returncode == 2 and "Traceback" not in err
     assert "<stdin>" in err and "not UTF-8" in err and len(err.strip().splitlines()) == 1

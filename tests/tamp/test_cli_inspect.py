@@ -12,7 +12,9 @@ from tests.conftest import ROOT, SCENE_NAMES
 
 
 def _tamp(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "tamp.cli", *args], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "tamp.cli", *args], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
 
 
 @pytest.mark.parametrize("name", SCENE_NAMES)
@@ -28,7 +30,11 @@ def test_inspect_every_scene(name, tmp_path):
 
 def test_bad_scene_exits_2_with_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"
-    bad.write_text((ROOT / "configs/scenes/g.yaml").read_text().replace("radius: 0.033, height: 0.22", "radius: 0.033, height: 0.22, colour: red", 1))
+    bad.write_text(
+        (ROOT / "configs/scenes/g.yaml")
+        .read_text()
+        .replace("radius: 0.033, height: 0.22", "radius: 0.033, height: 0.22, colour: red", 1)
+    )
     res = _tamp("inspect", str(bad))
     assert res.returncode == 2
     assert "Traceback" not in res.stderr

@@ -11,7 +11,6 @@ import pytest
 from tamp import geometry
 from tamp.geometry import Box, Cylinder, Pose2, Prism, footprint_polygon, footprint_vertices
 from tamp.manipulation import depth_along, width_across
-
 from tests.tamp import reference_geometry as ref
 
 SHAPES = [
@@ -60,7 +59,13 @@ def test_vertices_extents_agree_with_the_numpy_reference(shape):
 
 @pytest.mark.parametrize("shape", SHAPES, ids=["cylinder", "box", "square", "prism"])
 def test_windowed_grid_masks_equal_the_whole_grid(shape):
-    from tamp.geometry import footprint_contains, grid_footprint_mask, grid_polygon_mask, grid_polygons_mask, polygon_contains
+    from tamp.geometry import (
+        footprint_contains,
+        grid_footprint_mask,
+        grid_polygon_mask,
+        grid_polygons_mask,
+        polygon_contains,
+    )
     from tamp.world import Workspace
 
     cells = Workspace((0.635, -0.275, 0.93), (0.985, 0.275, 1.27), 0.01).cell_xy()
@@ -68,7 +73,13 @@ def test_windowed_grid_masks_equal_the_whole_grid(shape):
     covered = 0
     for k in range(150):
         # Every third pose on voxel-centre planes, where ties decide.
-        pose = _pose(rng) if k % 3 else Pose2(0.64 + 0.01 * int(rng.integers(35)), -0.27 + 0.01 * int(rng.integers(55)), 90.0 * int(rng.integers(4)))
+        pose = (
+            _pose(rng)
+            if k % 3
+            else Pose2(
+                0.64 + 0.01 * int(rng.integers(35)), -0.27 + 0.01 * int(rng.integers(55)), 90.0 * int(rng.integers(4))
+            )
+        )
         for margin in (0.0, 0.005, 0.025):
             full = footprint_contains(shape, pose, cells, margin_m=margin)
             assert np.array_equal(grid_footprint_mask(shape, pose, cells, margin), full)

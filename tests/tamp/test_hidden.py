@@ -11,7 +11,6 @@ import pytest
 from tamp.geometry import Box, Cylinder, Pose2, footprint_contains, footprint_polygon
 from tamp.hidden import RevealState, bits_from_mask, cell_boxes, footprint_offsets, possible_target_poses, reveal_band
 from tamp.world import Workspace
-
 from tests.conftest import SCENE_NAMES
 
 # A 5 x 4 cell floor, 3 layers of 1 cm.
@@ -29,7 +28,9 @@ def test_all_unknown_floor_gives_every_fitting_position():
     ht = possible_target_poses(WS, SMALL_CAN, unknown, 5.0)
     # Centres need 1.5 cm to the walls: x in {1.5, 2.5, 3.5} cm, y in {1.5, 2.5} cm: 3 x 2 poses.
     assert ht.n == 6
-    assert sorted(map(tuple, np.round(ht.xy_m, 3))) == sorted((x, y) for x in (0.015, 0.025, 0.035) for y in (0.015, 0.025))
+    assert sorted(map(tuple, np.round(ht.xy_m, 3))) == sorted(
+        (x, y) for x in (0.015, 0.025, 0.035) for y in (0.015, 0.025)
+    )
     assert set(ht.yaw_deg) == {0.0}  # a cylinder has one orientation
 
 
@@ -87,7 +88,9 @@ def test_hidden_poses_match_brute_force(problems, name):
         covered = footprint_contains(target, Pose2(x, y, 0.0), cells)
         # Left out of HT: outside the walls, a cell not unknown, or (sampled 0.2 mm short of the
         # 1 mm tolerance, so that a tie at the tolerance is no failure) in an object.
-        assert not (inside and free[covered].all() and not _overlaps(target, Pose2(x, y, 0.0), problem.scene.objects, 0.8e-3))
+        assert not (
+            inside and free[covered].all() and not _overlaps(target, Pose2(x, y, 0.0), problem.scene.objects, 0.8e-3)
+        )
 
 
 def test_target_is_hidden_at_the_start_in_every_shipped_scene(problems):
@@ -130,13 +133,17 @@ def test_cell_boxes_cover_exactly_the_hidden_cells(problems, seed):
 
 # -- HT is where the target could really stand ------------------------------------------------------
 
+
 def _boundary(shape, pose: Pose2, step_m: float = 1e-4) -> np.ndarray:
     """Points along a footprint's outline, `step_m` apart."""
     if isinstance(shape, Cylinder):
         a = np.linspace(0.0, 2 * np.pi, int(2 * np.pi * shape.radius_m / step_m), endpoint=False)
         return np.column_stack([pose.x_m + shape.radius_m * np.cos(a), pose.y_m + shape.radius_m * np.sin(a)])
     poly = footprint_polygon(shape, pose)
-    edges = [np.linspace(a, b, max(2, int(np.hypot(*(b - a)) / step_m)), endpoint=False) for a, b in zip(poly, np.roll(poly, -1, axis=0))]
+    edges = [
+        np.linspace(a, b, max(2, int(np.hypot(*(b - a)) / step_m)), endpoint=False)
+        for a, b in zip(poly, np.roll(poly, -1, axis=0))
+    ]
     return np.concatenate(edges)
 
 
@@ -150,9 +157,16 @@ def _overlaps(target, pose: Pose2, objects, tolerance_m: float = 1e-3) -> bool:
         eroded = Box((target.size_m[0] - 2 * tolerance_m, target.size_m[1] - 2 * tolerance_m, target.size_m[2]))
     outline = _boundary(eroded, pose)
     for o in objects:
-        if footprint_contains(o.shape, o.pose, outline).any() or footprint_contains(o.shape, o.pose, np.array([[pose.x_m, pose.y_m]]))[0]:
+        if (
+            footprint_contains(o.shape, o.pose, outline).any()
+            or footprint_contains(o.shape, o.pose, np.array([[pose.x_m, pose.y_m]]))[0]
+        ):
             return True
-        corners = np.array([[o.pose.x_m, o.pose.y_m]]) if isinstance(o.shape, Cylinder) else footprint_polygon(o.shape, o.pose)
+        corners = (
+            np.array([[o.pose.x_m, o.pose.y_m]])
+            if isinstance(o.shape, Cylinder)
+            else footprint_polygon(o.shape, o.pose)
+        )
         if footprint_contains(eroded, pose, np.vstack([corners, [[o.pose.x_m, o.pose.y_m]]])).any():
             return True
     return False
@@ -163,7 +177,10 @@ def _g_with_box_at(x_m: float):
     from tests.conftest import ROOT
 
     scene = load_scene(ROOT / "configs/scenes/g.yaml")
-    objects = tuple(dataclasses.replace(o, pose=Pose2(x_m, o.pose.y_m, o.pose.yaw_deg)) if o.id == "box" else o for o in scene.objects)
+    objects = tuple(
+        dataclasses.replace(o, pose=Pose2(x_m, o.pose.y_m, o.pose.yaw_deg)) if o.id == "box" else o
+        for o in scene.objects
+    )
     return dataclasses.replace(scene, objects=objects)
 
 
@@ -179,7 +196,10 @@ def test_a_face_on_a_voxel_centre_plane_gives_the_same_ht_a_micrometre_either_si
         problem = build_problem(_g_with_box_at(0.82 + dx))
         box = next(o for o in problem.scene.objects if o.id == "box")
         shape = problem.scene.target.shape
-        assert all(footprint_overlap_m(shape, problem.hidden.pose(i), box.shape, box.pose) <= 1e-3 for i in range(problem.hidden.n))
+        assert all(
+            footprint_overlap_m(shape, problem.hidden.pose(i), box.shape, box.pose) <= 1e-3
+            for i in range(problem.hidden.n)
+        )
         counts[dx] = problem.hidden.n + problem.unobservable
     assert counts[-1e-6] == counts[0.0] == counts[1e-6], counts
     # Behind the box the possible centres start 3.3 cm + 1 mm from its back face: x >= 0.894 (a
@@ -214,8 +234,12 @@ def test_no_pose_of_ht_overlaps_an_object_or_leaves_the_workspace(seed):
     rng = np.random.default_rng(seed)
     ws = Workspace((0.6, -0.2, 0.9), (0.95, 0.2, 1.2), 0.01)
     objects = []
-    for k in range(int(rng.integers(1, 5))):
-        shape = Cylinder(float(rng.uniform(0.02, 0.05)), 0.2) if rng.random() < 0.5 else Box((float(rng.uniform(0.03, 0.1)), float(rng.uniform(0.03, 0.2)), 0.22))
+    for _ in range(int(rng.integers(1, 5))):
+        shape = (
+            Cylinder(float(rng.uniform(0.02, 0.05)), 0.2)
+            if rng.random() < 0.5
+            else Box((float(rng.uniform(0.03, 0.1)), float(rng.uniform(0.03, 0.2)), 0.22))
+        )
         pose = Pose2(float(rng.uniform(0.62, 0.93)), float(rng.uniform(-0.18, 0.18)), float(rng.uniform(-90, 90)))
         objects.append(SimpleNamespace(shape=shape, pose=pose))
     target = Cylinder(0.03, 0.1) if seed % 2 else Box((0.05, 0.03, 0.1))
@@ -231,4 +255,7 @@ def test_no_pose_of_ht_overlaps_an_object_or_leaves_the_workspace(seed):
         near = [o for o in objects if np.hypot(o.pose.x_m - pose.x_m, o.pose.y_m - pose.y_m) < reach]
         assert not (near and _overlaps(target, pose, near, 1e-3 + 1e-6)), (seed, pose)
         outline = _boundary(target, pose, 1e-3) if isinstance(target, Cylinder) else footprint_polygon(target, pose)
-        assert (outline >= np.array(ws.min_m[:2]) - 1e-6).all() and (outline <= np.array(ws.max_m[:2]) + 1e-6).all(), (seed, pose)
+        assert (outline >= np.array(ws.min_m[:2]) - 1e-6).all() and (outline <= np.array(ws.max_m[:2]) + 1e-6).all(), (
+            seed,
+            pose,
+        )

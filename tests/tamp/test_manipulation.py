@@ -12,8 +12,18 @@ from tamp.geometry import Box, Cylinder, Pose2
 from tamp.manipulation import ArmGeometry, squeeze, width_across
 
 ARM = ArmGeometry(
-    shoulder_x_m=0.15, shoulder_y_m=0.0, reach_min_m=0.3, reach_max_m=0.85, spread_min_m=0.02, spread_max_m=0.11,
-    palm_width_m=0.14, finger_length_m=0.07, finger_thickness_m=0.015, push_angles_deg=(10.0, 15.0), plate_width_m=0.14, yaw_step_deg=5.0,
+    shoulder_x_m=0.15,
+    shoulder_y_m=0.0,
+    reach_min_m=0.3,
+    reach_max_m=0.85,
+    spread_min_m=0.02,
+    spread_max_m=0.11,
+    palm_width_m=0.14,
+    finger_length_m=0.07,
+    finger_thickness_m=0.015,
+    push_angles_deg=(10.0, 15.0),
+    plate_width_m=0.14,
+    yaw_step_deg=5.0,
 )
 ROBOT = Pose2(0.0, 0.0, 0.0)
 
@@ -26,7 +36,9 @@ def test_width_of_a_turned_rectangle():
         assert width_across(box, t) == pytest.approx(0.04 * abs(math.sin(r)) + 0.10 * abs(math.cos(r)))
 
 
-@pytest.mark.parametrize("start,settles", [(20.0, 0.0), (-20.0, 0.0), (25.0, 90.0), (60.0, 90.0), (-30.0, 90.0), (130.0, 90.0), (0.0, 0.0)])
+@pytest.mark.parametrize(
+    "start,settles", [(20.0, 0.0), (-20.0, 0.0), (25.0, 90.0), (60.0, 90.0), (-30.0, 90.0), (130.0, 90.0), (0.0, 0.0)]
+)
 def test_squeeze_turns_a_box_to_the_nearest_face(start, settles):
     # The contact-quadrant rule turns the box until a face lies against the fingers: a local
     # minimum of its width 0.04 |sin t| + 0.10 |cos t|. Its maxima, at t = +-atan(0.04 / 0.10)
@@ -38,19 +50,22 @@ def test_cylinders_never_turn():
     assert squeeze(Cylinder(0.03, 0.1), 37.0) == 37.0
 
 
-@pytest.mark.parametrize("shape,rel_yaw_deg,shift_m", [
-    # A bottle (r 3.3 cm): fingertips 4 cm past the grasp point end 1 cm inside its far side when
-    # the grasp point stops 4 + 1 - 3.3 = 1.7 cm short of its centre (1.6 cm inside the near face).
-    (Cylinder(0.033, 0.22), 0.0, 0.017),
-    # A box 12 cm deep: the palm (3 cm behind the grasp point) stops at its near face, within
-    # 3 mm: 6 - 3 - 0.3 = 2.7 cm short. The fingertips end well inside it anyway.
-    (Box((0.12, 0.05, 0.2)), 0.0, 0.027),
-    # A box 2.5 cm deep: the fingertips would stop 1 cm inside only with the grasp point in front
-    # of it; it stays 1.5 cm inside the near face instead: none (1.25 - 1.5 < 0).
-    (Box((0.025, 0.05, 0.2)), 0.0, 0.0),
-    # A box 4 cm deep turned a quarter turn is 5 cm deep: min(4 + 1 - 2.5, 2.5 - 1.5) = 1 cm.
-    (Box((0.04, 0.05, 0.2)), 90.0, 0.01),
-])
+@pytest.mark.parametrize(
+    "shape,rel_yaw_deg,shift_m",
+    [
+        # A bottle (r 3.3 cm): fingertips 4 cm past the grasp point end 1 cm inside its far side when
+        # the grasp point stops 4 + 1 - 3.3 = 1.7 cm short of its centre (1.6 cm inside the near face).
+        (Cylinder(0.033, 0.22), 0.0, 0.017),
+        # A box 12 cm deep: the palm (3 cm behind the grasp point) stops at its near face, within
+        # 3 mm: 6 - 3 - 0.3 = 2.7 cm short. The fingertips end well inside it anyway.
+        (Box((0.12, 0.05, 0.2)), 0.0, 0.027),
+        # A box 2.5 cm deep: the fingertips would stop 1 cm inside only with the grasp point in front
+        # of it; it stays 1.5 cm inside the near face instead: none (1.25 - 1.5 < 0).
+        (Box((0.025, 0.05, 0.2)), 0.0, 0.0),
+        # A box 4 cm deep turned a quarter turn is 5 cm deep: min(4 + 1 - 2.5, 2.5 - 1.5) = 1 cm.
+        (Box((0.04, 0.05, 0.2)), 90.0, 0.01),
+    ],
+)
 def test_a_grasp_stops_its_fingertips_inside_the_object(shape, rel_yaw_deg, shift_m):
     assert ARM.grasp_shift_m(shape, rel_yaw_deg) == pytest.approx(shift_m, abs=1e-9)
 

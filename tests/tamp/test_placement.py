@@ -26,7 +26,10 @@ def test_re_placement_keeps_the_rules(scene_paths, name, jitter):
     for seed in range(3):
         placed = random_placement(scene, np.random.default_rng(seed))
         assert [o.id for o in placed.objects] == [o.id for o in scene.objects]
-        dists = [[footprint_distance(a.shape, a.pose, b.shape, b.pose) for b in placed.objects if b is not a] for a in placed.objects]
+        dists = [
+            [footprint_distance(a.shape, a.pose, b.shape, b.pose) for b in placed.objects if b is not a]
+            for a in placed.objects
+        ]
         assert min(min(d) for d in dists) >= gap_lo - 1e-9
         if jitter:
             for a, b in zip(placed.objects, scene.objects):
@@ -37,7 +40,10 @@ def test_re_placement_keeps_the_rules(scene_paths, name, jitter):
         objs = problem.objects()
         assert all(problem.visibility.object_seen(problem.robot_poses.start, objs, i) for i in range(len(objs)))
         assert target_index(problem) is not None  # the target stands at a possible hidden pose
-        assert min(footprint_distance(placed.target.shape, placed.target.pose, o.shape, o.pose) for o in placed.objects) >= gap_lo - 1e-9
+        assert (
+            min(footprint_distance(placed.target.shape, placed.target.pose, o.shape, o.pose) for o in placed.objects)
+            >= gap_lo - 1e-9
+        )
 
 
 def test_same_seed_same_placement(scene_paths):
@@ -54,7 +60,9 @@ def test_grasp_mode_target_is_visible(scene_paths):
 
 
 def test_trial_rows_and_table(scene_paths):
-    rows = [run_trial(TrialSpec(str(scene_paths["a"]), t, p, 0, 30.0, 20)) for t in range(2) for p in ("proposed", "greedy")]
+    rows = [
+        run_trial(TrialSpec(str(scene_paths["a"]), t, p, 0, 30.0, 20)) for t in range(2) for p in ("proposed", "greedy")
+    ]
     assert all(r["success"] for r in rows)
     table = summarise(rows, ["proposed", "greedy"])
     assert "| a | 2 / 2 | 2 / 2 |" in table and "| all | 2 / 2 | 2 / 2 |" in table

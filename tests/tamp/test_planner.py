@@ -20,7 +20,6 @@ from tamp.problem import build_problem
 from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
 from tamp.world import load_scene, scene_from_dict
-
 from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 
@@ -34,7 +33,9 @@ def _search(scene, sampling: bool, step: float):
     problem = build_problem(scene)
     arm = ArmGeometry.from_spec(scene.robot)
     reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
-    return ObjectSearch(problem, fixed_times(scene.robot), reach, arm, SearchOptions(sampling=sampling, placement_step_m=step))
+    return ObjectSearch(
+        problem, fixed_times(scene.robot), reach, arm, SearchOptions(sampling=sampling, placement_step_m=step)
+    )
 
 
 def _brute_force(search: ObjectSearch, depth: int) -> float:
@@ -91,7 +92,11 @@ def _replay(scene, plan_dict):
         for action, child in search.actions(node):
             if a["type"] == "move" and isinstance(action, Move) and action.to_pose == a["robot_pose"]:
                 match = child
-            elif a["type"] in ("grasp_place", "push_aside") and not isinstance(action, Move) and names[action.obj] == a["object"]:
+            elif (
+                a["type"] in ("grasp_place", "push_aside")
+                and not isinstance(action, Move)
+                and names[action.obj] == a["object"]
+            ):
                 to = action.place if isinstance(action, GraspPlace) else action.to
                 if np.allclose(to.as_list(), a["to"]):
                     assert search.access(node.robot_pose, node.poses, action.obj, node.revealed) == MANIPULABLE
@@ -115,8 +120,12 @@ def test_plans_on_shipped_scenes_replay_and_sum_up(scene_paths, name):
     d = plan.to_dict()
     acts = d["search"]["actions"]
     assert sum(a["revealed"] for a in acts) == pytest.approx(1.0, abs=len(acts) * 5e-7)  # each rounded to 6 decimals
-    assert d["search"]["expected_time_s"] == pytest.approx(sum(a["revealed"] * a["cumulative_time_s"] for a in acts), abs=1e-3)  # fractions are rounded to 6 decimals
-    assert all(b["cumulative_time_s"] == pytest.approx(a["cumulative_time_s"] + b["time_s"]) for a, b in zip(acts, acts[1:]))
+    assert d["search"]["expected_time_s"] == pytest.approx(
+        sum(a["revealed"] * a["cumulative_time_s"] for a in acts), abs=1e-3
+    )  # fractions are rounded to 6 decimals
+    assert all(
+        b["cumulative_time_s"] == pytest.approx(a["cumulative_time_s"] + b["time_s"]) for a, b in zip(acts, acts[1:])
+    )
     _replay(scene, d)
     # The target's true pose is revealed by the action the plan says.
     assert 1 <= d["found"]["after_action"] <= len(acts)
@@ -137,8 +146,24 @@ def test_same_seed_same_json_bytes(tmp_path):
     for k in range(2):
         path = tmp_path / f"plan{k}.json"
         res = subprocess.run(
-            [sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/b.yaml", "--json", str(path), "--no-timing", "--seed", "3", "--max-expansions", str(BUDGET)],
-            cwd=ROOT, capture_output=True, text=True, timeout=300,
+            [
+                sys.executable,
+                "-m",
+                "tamp.cli",
+                "plan",
+                "configs/scenes/b.yaml",
+                "--json",
+                str(path),
+                "--no-timing",
+                "--seed",
+                "3",
+                "--max-expansions",
+                str(BUDGET),
+            ],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
         )
         assert res.returncode == 0, res.stderr
         outs.append(path.read_bytes())
@@ -148,16 +173,61 @@ def test_same_seed_same_json_bytes(tmp_path):
 
 
 def test_plan_json_to_stdout_and_exit_codes(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--json", "-", "--times", "fixed", "--max-expansions", str(BUDGET)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "tamp.cli",
+            "plan",
+            "configs/scenes/a.yaml",
+            "--json",
+            "-",
+            "--times",
+            "fixed",
+            "--max-expansions",
+            str(BUDGET),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert res.returncode == 0
     assert json.loads(res.stdout)["success"] is True
-    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--times", "fixed", "--max-actions", "1"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    res = subprocess.run(
+        [sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--times", "fixed", "--max-actions", "1"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert res.returncode == 1 and "no plan" in res.stdout
-    res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--planner", "magic"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    res = subprocess.run(
+        [sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", "--planner", "magic"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert res.returncode == 2 and "--planner" in res.stderr
-    for option, value in (("--max-expansions", "0"), ("--time-limit", "-5"), ("--time-limit", "nan"), ("--max-actions", "0")):
-        res = subprocess.run([sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", option, value], cwd=ROOT, capture_output=True, text=True, timeout=60)
-        assert res.returncode == 2 and option in res.stderr and "Traceback" not in res.stderr, (option, value, res.stderr)
+    for option, value in (
+        ("--max-expansions", "0"),
+        ("--time-limit", "-5"),
+        ("--time-limit", "nan"),
+        ("--max-actions", "0"),
+    ):
+        res = subprocess.run(
+            [sys.executable, "-m", "tamp.cli", "plan", "configs/scenes/a.yaml", option, value],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert res.returncode == 2 and option in res.stderr and "Traceback" not in res.stderr, (
+            option,
+            value,
+            res.stderr,
+        )
 
 
 def test_a_plan_beyond_the_limits_reports_its_most_revealing_part(scene_paths):
@@ -167,17 +237,23 @@ def test_a_plan_beyond_the_limits_reports_its_most_revealing_part(scene_paths):
     from tamp.world import load_scene
 
     scene = load_scene(scene_paths["a"])
-    plan = plan_scene(scene, PlanOptions("proposed", "fixed", SAFETY_S, 1, 0, max_expansions=BUDGET))  # one action cannot reveal all of HT
+    plan = plan_scene(
+        scene, PlanOptions("proposed", "fixed", SAFETY_S, 1, 0, max_expansions=BUDGET)
+    )  # one action cannot reveal all of HT
     assert not plan.success and "at most 1 actions" in plan.reason and plan.actions == ()
     assert len(plan.partial) == 1 and len(plan.steps) == 1
     # By brute force: the best single action from the start is the one revealing the most.
     problem = build_problem(scene)
     arm = ArmGeometry.from_spec(scene.robot)
-    search = ObjectSearch(problem, fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses), arm)
+    search = ObjectSearch(
+        problem, fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses), arm
+    )
     best = max(e.child.revealed.bit_count() for e in search.successors(search.start(), 0.0, 0.0))
     assert plan.partial_revealed * problem.hidden.n == pytest.approx(best)
     data = json.loads(plan.to_json())
-    assert data["search"]["actions"] == [] and data["search"]["best_partial"]["revealed"] == pytest.approx(best / problem.hidden.n, abs=1e-6)
+    assert data["search"]["actions"] == [] and data["search"]["best_partial"]["revealed"] == pytest.approx(
+        best / problem.hidden.n, abs=1e-6
+    )
 
 
 def test_a_grasp_beyond_the_limits_reports_the_path_clearing_most_of_the_way(scene_paths):
@@ -197,7 +273,13 @@ def test_a_grasp_beyond_the_limits_reports_the_path_clearing_most_of_the_way(sce
     problem = build_problem(scene)
     arm = ArmGeometry.from_spec(scene.robot)
     timer, reach = fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
-    gs = GraspSearch(ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=PlanOptions().placement_step_m)), scene.target.shape, timer, reach, arm)
+    gs = GraspSearch(
+        ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=PlanOptions().placement_step_m)),
+        scene.target.shape,
+        timer,
+        reach,
+        arm,
+    )
     gs.with_start(GraspNode(problem.robot_poses.start, tuple(o.pose for o in scene.objects) + (scene.target.pose,)))
     frontier, best = [gs.start()], gs.progress(gs.start())
     for _ in range(3):
@@ -224,7 +306,13 @@ def test_the_grasp_heuristic_counts_what_stands_in_the_way_of_the_way_and_stays_
     start = GraspNode(1, tuple(o.pose for o in scene.objects) + (scene.target.pose,))
 
     def grasp_search(heuristic: bool) -> GraspSearch:
-        gs = GraspSearch(ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=PlanOptions().placement_step_m)), scene.target.shape, timer, reach, arm)
+        gs = GraspSearch(
+            ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=PlanOptions().placement_step_m)),
+            scene.target.shape,
+            timer,
+            reach,
+            arm,
+        )
         if not heuristic:
             gs.heuristic = lambda node, g, elapsed_s: 0.0  # Dijkstra: the optimum of the same graph
         return gs.with_start(start)
@@ -252,7 +340,9 @@ def test_a_grasp_the_model_proves_impossible_clears_all_else_from_the_target_s_w
     # (In a run such a sliver is mostly an object seen in part.) The plan's partial path clears all
     # else from the target's way, for an executive to act and look again.
     data = yaml.safe_load(scene_paths["a"].read_text())
-    data["objects"].append({"id": "card", "shape": {"type": "box", "size": [0.06, 0.012, 0.15]}, "pose": [0.85, -0.03, 0.0]})
+    data["objects"].append(
+        {"id": "card", "shape": {"type": "box", "size": [0.06, 0.012, 0.15]}, "pose": [0.85, -0.03, 0.0]}
+    )
     scene = scene_from_dict(data, scene_paths["a"])
     plan = plan_grasp(scene, PlanOptions("proposed", "fixed", SAFETY_S, 20, 0, max_expansions=BUDGET))
     assert not plan.grasp["success"] and plan.grasp["reason"].startswith("no action sequence")
@@ -277,15 +367,27 @@ def test_a_grasp_the_model_proves_impossible_clears_all_else_from_the_target_s_w
         def heuristic(self, node, g, elapsed_s):
             return 0.0
 
-    best = astar(UniformCost(search, scene.target.shape, timer, reach, arm, clear_only=True).with_start(start), Limits(SAFETY_S, max_expansions=BUDGET))
+    best = astar(
+        UniformCost(search, scene.target.shape, timer, reach, arm, clear_only=True).with_start(start),
+        Limits(SAFETY_S, max_expansions=BUDGET),
+    )
     assert best.success
     assert partial[-1]["cumulative_time_s"] == pytest.approx(sum(e.time_s for e in best.edges))
 
 
-@pytest.mark.parametrize("field,value", [
-    ("time_limit_s", -5.0), ("time_limit_s", float("nan")), ("time_limit_s", float("inf")), ("max_actions", 0),
-    ("max_expansions", 0), ("planner", "dijkstra"), ("times", "wall"), ("placement_step_m", 0.0),
-])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("time_limit_s", -5.0),
+        ("time_limit_s", float("nan")),
+        ("time_limit_s", float("inf")),
+        ("max_actions", 0),
+        ("max_expansions", 0),
+        ("planner", "dijkstra"),
+        ("times", "wall"),
+        ("placement_step_m", 0.0),
+    ],
+)
 def test_plan_options_refuse_limits_no_search_can_keep(field, value):
     with pytest.raises(SceneError, match=f"plan options: {field}: must"):
         PlanOptions(**{field: value})

@@ -7,7 +7,6 @@ import pytest
 
 from tamp.geometry import canonical_pose
 from tamp.reveal import RevealModel
-
 from tests.conftest import SCENE_NAMES
 
 
@@ -63,7 +62,9 @@ def test_shadows_are_the_voxels_whose_segment_to_the_camera_crosses_the_object(p
     shadowed = 0
     for shape, pose in problem.objects():
         for _ in range(6):
-            moved = canonical_pose(pose.x_m + rng.uniform(-0.08, 0.08), pose.y_m + rng.uniform(-0.08, 0.08), rng.uniform(0, 360))
+            moved = canonical_pose(
+                pose.x_m + rng.uniform(-0.08, 0.08), pose.y_m + rng.uniform(-0.08, 0.08), rng.uniform(0, 360)
+            )
             for r in range(len(problem.robot_poses.poses)):
                 exact = segment_hits_object(vis.camera_centre(r), points, shape, moved, ws.min_m[2]).reshape(nx, ny, nl)
                 assert np.array_equal(vis.shadow(r, shape, moved), exact)

@@ -17,7 +17,6 @@ from tamp.problem import build_problem
 from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
 from tamp.world import SceneObject, Target, load_scene
-
 from tests.conftest import BUDGET, SAFETY_S
 
 
@@ -81,7 +80,10 @@ def test_corridor_access_classes(scene_paths):
     hidden[5, 27] = True  # x = 0.69, y = 0.0
     assert reach.access(1, bottle, behind, [], hidden) == BLOCKED
     far = dataclasses.replace(search.arm, reach_max_m=0.5)
-    assert CorridorReach(scene.workspace, far, search.problem.robot_poses.poses).access(1, bottle, behind, [], none) == OUT_OF_REACH
+    assert (
+        CorridorReach(scene.workspace, far, search.problem.robot_poses.poses).access(1, bottle, behind, [], none)
+        == OUT_OF_REACH
+    )
 
 
 def test_a_push_needs_clear_only_the_way_its_hand_sweeps(scene_paths):
@@ -113,8 +115,7 @@ def test_a_push_needs_clear_only_the_way_its_hand_sweeps(scene_paths):
 def test_a_wide_object_is_also_pushed_as_far_as_the_shelf_allows(scene_paths):
     # g's box, alone: besides the fixed 10, 15, ... deg, each way the push that ends 1 cm short of
     # the side board, in whole degrees: the largest angle whose arc stays inside, by brute force.
-    from tamp.actions import inside_workspace
-    from tamp.actions import PUSH_BOARD_MARGIN_M
+    from tamp.actions import PUSH_BOARD_MARGIN_M, inside_workspace
 
     scene = load_scene(scene_paths["g"])
     box = next(o for o in scene.objects if o.id == "box")
@@ -126,8 +127,14 @@ def test_a_wide_object_is_also_pushed_as_far_as_the_shelf_allows(scene_paths):
         robot = search.problem.robot_poses.poses[r]
         pushes = search.pushes(r, search.shapes, (box.pose,), 0, none)
         for direction in (1, -1):
-            inside = [a for a in range(10, 41) if all(inside_workspace(scene.workspace, box.shape, p, PUSH_BOARD_MARGIN_M)
-                                                     for p in search.arm.push_path(robot, box.shape, box.pose, direction, float(a)))]
+            inside = [
+                a
+                for a in range(10, 41)
+                if all(
+                    inside_workspace(scene.workspace, box.shape, p, PUSH_BOARD_MARGIN_M)
+                    for p in search.arm.push_path(robot, box.shape, box.pose, direction, float(a))
+                )
+            ]
             angles = {p.angle_deg for p in pushes if p.direction == direction}
             if not angles:
                 continue  # the hand cannot enter beside it from this pose (a side board)
@@ -157,6 +164,9 @@ def test_grasp_planner_known_optima(scene_paths):
     # shoulder to the target passes x = 0.76 at |y| = 0.1375 (0.14 / 0.75) = 0.026 m, well inside
     # the 0.14 m palm corridor, so it blocks from every pose and no move helps:
     # grasp-and-place it (80 s), then grasp the target (80 s).
-    assert _grasp_time(scene, [SceneObject("b", bottle, Pose2(0.76, 0.0, 0.0))], target) == (160.0, ["GraspPlace", "GraspTarget"])
+    assert _grasp_time(scene, [SceneObject("b", bottle, Pose2(0.76, 0.0, 0.0))], target) == (
+        160.0,
+        ["GraspPlace", "GraspTarget"],
+    )
     # Beside the approach from the start but in the way of the others: no manipulation at all.
     assert _grasp_time(scene, [SceneObject("b", bottle, Pose2(0.80, 0.12, 0.0))], target) == (80.0, ["GraspTarget"])

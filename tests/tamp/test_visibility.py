@@ -10,7 +10,6 @@ from tamp.geometry import Box, Cylinder, Pose2
 from tamp.problem import visibility_model
 from tamp.visibility import PinholeCamera, VisibilityModel
 from tamp.world import Workspace, load_scene, robot_pose_candidates
-
 from tests.conftest import SCENE_NAMES
 
 
@@ -28,7 +27,9 @@ def _raycast_visible(vis: VisibilityModel, robot_pose: int, objects) -> np.ndarr
 @pytest.mark.parametrize("name", SCENE_NAMES)
 def test_visibility_agrees_with_ray_casting_on_every_scene_and_pose(scene_paths, name):
     scene = load_scene(scene_paths[name])
-    poses = robot_pose_candidates(scene.workspace, scene.objects, scene.robot.planning.n_poses, scene.robot.planning.d_wr_m)
+    poses = robot_pose_candidates(
+        scene.workspace, scene.objects, scene.robot.planning.n_poses, scene.robot.planning.d_wr_m
+    )
     vis = visibility_model(scene, poses, n_layers=scene.workspace.shape[2])  # the whole grid
     objects = [(o.shape, o.pose) for o in scene.objects]
     for r in range(len(poses.poses)):

@@ -11,7 +11,6 @@ import yaml
 
 from tamp.errors import SceneError
 from tamp.world import load_robot, load_scene, robot_pose_candidates
-
 from tests.conftest import ROOT, SCENE_NAMES
 
 BASE = yaml.safe_load((ROOT / "configs" / "scenes" / "g.yaml").read_text())
@@ -33,23 +32,56 @@ def _edit(fn):
 RULES = [
     ("format", lambda d: d.update(format="tamp-scene/9"), "format", "unknown format"),
     ("finite", lambda d: d["objects"][0].update(pose=[float("nan"), 0.0, 0.0]), "objects[0].pose[0]", "finite"),
-    ("positive size", lambda d: d["objects"][0]["shape"].update(radius=-0.01), "objects[0].shape.radius", "greater than 0"),
-    ("positive box size", lambda d: d["objects"][2]["shape"].update(size=[0.08, 0.0, 0.25]), "objects[2].shape.size[1]", "greater than 0"),
+    (
+        "positive size",
+        lambda d: d["objects"][0]["shape"].update(radius=-0.01),
+        "objects[0].shape.radius",
+        "greater than 0",
+    ),
+    (
+        "positive box size",
+        lambda d: d["objects"][2]["shape"].update(size=[0.08, 0.0, 0.25]),
+        "objects[2].shape.size[1]",
+        "greater than 0",
+    ),
     (
         "convex footprint",
-        lambda d: d["objects"][2].update(shape={"type": "prism", "height": 0.1, "footprint": [[0, 0], [0.04, 0], [0.01, 0.01], [0.04, 0.04], [0, 0.04]]}),
+        lambda d: d["objects"][2].update(
+            shape={
+                "type": "prism",
+                "height": 0.1,
+                "footprint": [[0, 0], [0.04, 0], [0.01, 0.01], [0.04, 0.04], [0, 0.04]],
+            }
+        ),
         "objects[2].shape.footprint",
         "convex and counter-clockwise",
     ),
     (
         "counter-clockwise footprint",
-        lambda d: d["objects"][2].update(shape={"type": "prism", "height": 0.1, "footprint": [[0, 0], [0, 0.04], [0.04, 0.04], [0.04, 0]]}),
+        lambda d: d["objects"][2].update(
+            shape={"type": "prism", "height": 0.1, "footprint": [[0, 0], [0, 0.04], [0.04, 0.04], [0.04, 0]]}
+        ),
         "objects[2].shape.footprint",
         "convex and counter-clockwise",
     ),
-    ("object inside workspace", lambda d: d["objects"][0].update(pose=[0.64, 0.0, 0.0]), "objects[0].pose", "does not fit inside the workspace"),
-    ("object height", lambda d: d["objects"][0]["shape"].update(height=0.5), "objects[0].shape", "taller than the workspace"),
-    ("target inside workspace", lambda d: d["target"].update(pose=[0.98, 0.0, 0.0]), "target.pose", "does not fit inside the workspace"),
+    (
+        "object inside workspace",
+        lambda d: d["objects"][0].update(pose=[0.64, 0.0, 0.0]),
+        "objects[0].pose",
+        "does not fit inside the workspace",
+    ),
+    (
+        "object height",
+        lambda d: d["objects"][0]["shape"].update(height=0.5),
+        "objects[0].shape",
+        "taller than the workspace",
+    ),
+    (
+        "target inside workspace",
+        lambda d: d["target"].update(pose=[0.98, 0.0, 0.0]),
+        "target.pose",
+        "does not fit inside the workspace",
+    ),
     ("no overlap", lambda d: d["objects"][1].update(pose=[0.72, 0.09, 0.0]), "objects[1].pose", "overlaps 'bottle_1'"),
     ("target overlap", lambda d: d["target"].update(pose=[0.70, 0.08, 0.0]), "target.pose", "overlaps 'bottle_1'"),
     ("unique ids", lambda d: d["objects"][1].update(id="bottle_1"), "objects[1].id", "not unique"),
@@ -57,8 +89,18 @@ RULES = [
     ("unknown key", lambda d: d["objects"][0].update(colour="red"), "objects[0].colour", "not a known key"),
     ("unknown top-level key", lambda d: d.update(extra=1), "extra", "not a known key"),
     ("required key", lambda d: d.pop("workspace"), "workspace", "is required"),
-    ("workspace order", lambda d: d["workspace"].update(min=[0.985, -0.275, 0.93], max=[0.635, 0.275, 1.27]), "workspace.min[0]", "must be below"),
-    ("shape type", lambda d: d["objects"][0].update(shape={"type": "sphere", "radius": 0.03}), "objects[0].shape", "type"),
+    (
+        "workspace order",
+        lambda d: d["workspace"].update(min=[0.985, -0.275, 0.93], max=[0.635, 0.275, 1.27]),
+        "workspace.min[0]",
+        "must be below",
+    ),
+    (
+        "shape type",
+        lambda d: d["objects"][0].update(shape={"type": "sphere", "radius": 0.03}),
+        "objects[0].shape",
+        "type",
+    ),
 ]
 
 
