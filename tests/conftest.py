@@ -18,6 +18,13 @@ SAFETY_S = 3600.0
 """The wall-clock limit tests plan with: never reached within BUDGET."""
 
 
+def first_fast(values, count: int = 1) -> list:
+    """Parameters for a data-driven test whose first `count` cases run in `make test-fast` and the
+    rest only in `make test` (marked slow): each case exercises the same code on other data."""
+    values = list(values)
+    return values[:count] + [pytest.param(v, marks=pytest.mark.slow) for v in values[count:]]
+
+
 @pytest.fixture(scope="session")
 def scene_paths() -> dict[str, Path]:
     return {p.stem: p for p in SCENES}

@@ -21,7 +21,7 @@ from bridge.replan import replan
 from bridge.schema import decode_cloud, encode_cloud, encode_odometry
 from tamp.errors import LogError
 from tamp.geometry import Pose2
-from tests.conftest import BUDGET, ROOT, SAFETY_S
+from tests.conftest import BUDGET, ROOT, SAFETY_S, first_fast
 
 SCENE_A = ROOT / "configs/scenes/a.yaml"
 
@@ -357,7 +357,7 @@ def _bag(path, views: list, with_tf: bool, cloud_topic: str = "/camera/depth/poi
     return scene, poses
 
 
-@pytest.mark.parametrize("with_tf", [True, False], ids=["tf", "odometry-only"])
+@pytest.mark.parametrize("with_tf", first_fast([True, False]), ids=["tf", "odometry-only"])
 def test_a_ros2_bag_is_planned_from(tmp_path, with_tf):
     from bridge.recording import Topics
     from tamp.world import load_scene

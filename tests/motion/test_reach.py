@@ -11,7 +11,7 @@ from tamp.geometry import Cylinder, Pose2
 from tamp.planner import PlanOptions, plan_scene
 from tamp.problem import build_problem
 from tamp.world import load_scene
-from tests.conftest import BUDGET, ROOT, SAFETY_S
+from tests.conftest import BUDGET, ROOT, SAFETY_S, first_fast
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +52,7 @@ def test_plan_with_coal_reach_is_valid(scene_and_reach):
     assert sum(a["revealed"] for a in d["search"]["actions"]) == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("robot_pose", [0, 1, 2])
+@pytest.mark.parametrize("robot_pose", first_fast([0, 1, 2]))
 def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(scene_and_reach, robot_pose):
     # A bottle to grasp and a neighbour around it on a 1 cm grid: wherever the floor-grid corridor
     # says the bottle can be grasped, the motion layer (IK, coal, the pre-shaped fingers reaching

@@ -17,7 +17,7 @@ from perception.relocalize import Relocalizer
 from perception.render import T_BODY_OPTICAL
 from tamp.geometry import Pose2
 from tamp.visibility import transform_from_xyz_rpy
-from tests.conftest import BUDGET, ROOT, SAFETY_S
+from tests.conftest import BUDGET, ROOT, SAFETY_S, first_fast
 
 G_BUDGET = 600
 """Expansions the perceived g may take before its most revealing path is judged."""
@@ -34,7 +34,7 @@ def _objects_of(v):
     return out
 
 
-@pytest.mark.parametrize("name", ["a", "b", "f", "g", "i"])
+@pytest.mark.parametrize("name", first_fast(["a", "b", "f", "g", "i"]))
 def test_registration_maps_every_object_right_between_every_pair_of_views(view, name):
     views = [_objects_of(view(name, k)) for k in range(3)]
     for a in range(3):
@@ -85,7 +85,7 @@ def test_relocalisation_recovers_odometry_errors_of_10_cm_and_10_degrees(view, t
     assert abs((result.pose.yaw_deg - truth.yaw_deg + 180) % 360 - 180) < 0.5
 
 
-@pytest.mark.parametrize("seed", [2, 3, 5])
+@pytest.mark.parametrize("seed", first_fast([2, 3, 5]))
 def test_relocalisation_from_a_guess_1_cm_off_does_not_slide_along_the_shelf(seed):
     """h trial 3: after a base correction the scan from candidate 0 was registered
     against the start view; the coarse point-to-point fits slid 12-17 cm along the boards from a

@@ -78,7 +78,20 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", list(CASES))
+SLOW_CASES = {
+    "empty log",
+    "log message not JSON",
+    "log message without its fields",
+    "driver state of another scene",
+    "simulation speed zero",
+    "no budget",
+    "nested too deep",
+}
+"""Cases that start the heavier subcommands (replan, sim-driver, bench) or parse a deep file: one
+of each kind runs in `make test-fast`, all in `make test`."""
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c in SLOW_CASES else c for c in CASES])
 def test_bad_input_is_one_line_and_exit_2(case, tmp_path):
     file, args, expected = CASES[case]
     if file is not None:

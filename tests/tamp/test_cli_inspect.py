@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from tests.conftest import ROOT, SCENE_NAMES
+from tests.conftest import ROOT, SCENE_NAMES, first_fast
 
 
 def _tamp(*args: str) -> subprocess.CompletedProcess:
@@ -17,7 +17,7 @@ def _tamp(*args: str) -> subprocess.CompletedProcess:
     )
 
 
-@pytest.mark.parametrize("name", SCENE_NAMES)
+@pytest.mark.parametrize("name", first_fast(SCENE_NAMES))
 def test_inspect_every_scene(name, tmp_path):
     png = tmp_path / f"{name}.png"
     res = _tamp("inspect", f"configs/scenes/{name}.yaml", "--png", str(png))

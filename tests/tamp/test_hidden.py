@@ -11,7 +11,7 @@ import pytest
 from tamp.geometry import Box, Cylinder, Pose2, footprint_contains, footprint_polygon
 from tamp.hidden import RevealState, bits_from_mask, cell_boxes, footprint_offsets, possible_target_poses, reveal_band
 from tamp.world import Workspace
-from tests.conftest import SCENE_NAMES
+from tests.conftest import SCENE_NAMES, first_fast
 
 # A 5 x 4 cell floor, 3 layers of 1 cm.
 WS = Workspace((0.0, 0.0, 0.0), (0.05, 0.04, 0.03), 0.01)
@@ -226,7 +226,7 @@ def test_a_3cm_target_next_to_a_bottle_never_overlaps_it_by_more_than_1mm():
     assert exact.n == int((d_voxels >= 0.062 - 1e-9).sum())  # and drops nothing else
 
 
-@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("seed", first_fast(range(12), 2))
 def test_no_pose_of_ht_overlaps_an_object_or_leaves_the_workspace(seed):
     """Random arrangements of discs and boxes in a cell whose every voxel is unknown but the
     objects', checked by brute force: no pose of HT overlaps an object by more than 1 mm, and
