@@ -23,7 +23,7 @@ from tamp.geometry import (
     footprint_vertices,
     grid_footprint_mask,
     grid_polygon_mask,
-    grid_polygons_mask,
+    grid_polygon_unions,
     placement_key,
 )
 from tamp.manipulation import ArmGeometry, back_board_shift_m, depth_along, width_across
@@ -343,7 +343,7 @@ class CorridorReach:
         # fingers could reach on.
         far_side = depth_along(shape, rel)[1]
         polys = [self.arm.corridor(robot, pose.x_m, pose.y_m, min(far, far_side), half, self.workspace.min_m[0])]
-        if to_far_side and past_far_side and far < far_side:
+        if to_far_side and far < far_side:
             # The fingertips stop inside the object; it is drawn back through its own width, which
             # only a possible target pose touching it could meet (not counted, as above).
             polys.append(
@@ -356,7 +356,7 @@ class CorridorReach:
                     self.workspace.min_m[0],
                 )
             )
-        if past_far_side and far > far_side:
+        if far > far_side:
             inner = max(0.0, half - self.arm.finger_thickness_m)
             polys += [
                 self.arm.band(robot, pose.x_m, pose.y_m, (far_side, far), across)
@@ -371,19 +371,26 @@ class CorridorReach:
             self.arm.palm_width_m / 2 + self.clearance_m,
             self.workspace.min_m[0],
         )
+        near = [0]  # the polygons of the corridor up to the far side; the rest go past it
         if np.dot(palm[1] - palm[0], polys[0][1] - polys[0][0]) > 1e-12:
+            near.append(len(polys))
             polys.append(palm)
-        ws = self.workspace
-        eps = BOARD_TOLERANCE_M
+        # Both corridors (past the far side and up to it) from one evaluation of their edges.
+        groups = {True: range(len(polys)), False: near}
+        clear = [past for past, group in groups.items() if not self._crosses_board([polys[k] for k in group])]
+        masks = dict(zip(clear, grid_polygon_unions(polys, [groups[past] for past in clear], self._cells)))
+        for past in (True, False):
+            self._corridors.put(key[:4] + (past,), masks.get(past))
+        return masks.get(past_far_side)
+
+    def _crosses_board(self, polys: list[np.ndarray]) -> bool:
+        ws, eps = self.workspace, BOARD_TOLERANCE_M
         flat = [v for p in polys for v in p.tolist()]
-        crosses = (
+        return (
             min(v[1] for v in flat) < ws.min_m[1] - eps
             or max(v[1] for v in flat) > ws.max_m[1] + eps
             or max(v[0] for v in flat) > ws.max_m[0] + eps
         )
-        mask = None if crosses else grid_polygons_mask(polys, self._cells)
-        self._corridors.put(key, mask)
-        return mask
 
     def object_bits(self, shape: Shape, pose: Pose2) -> int:
         # The search asks about one moved object against every other in a row: the last answer

@@ -183,26 +183,37 @@ def grid_polygon_mask(poly: np.ndarray, cells: np.ndarray) -> np.ndarray:
 def grid_polygons_mask(polys: list[np.ndarray], cells: np.ndarray) -> np.ndarray:
     """The union of `polygon_contains(p, cells)` over convex polygons, evaluated at once over the
     cells inside their common bounding box (one array operation per step for all edges)."""
+    return grid_polygon_unions(polys, [range(len(polys))], cells)[0]
+
+
+def grid_polygon_unions(polys: list[np.ndarray], groups: list, cells: np.ndarray) -> list[np.ndarray]:
+    """`grid_polygons_mask` of each group of the polygons (indices into `polys`), the same bits,
+    from one evaluation of every edge over the cells in the bounding box of them all."""
+    nx, ny = cells.shape[:2]
+    outs = [np.zeros((nx, ny), dtype=bool) for _ in groups]
     verts = np.concatenate(polys)
     lo, hi = verts.min(axis=0), verts.max(axis=0)
-
-    def inside(window: np.ndarray) -> np.ndarray:
-        a = verts
-        b = np.concatenate([np.concatenate((p[1:], p[:1])) for p in polys])
-        e = b - a
-        length = np.array([math.hypot(ex, ey) for ex, ey in e.tolist()])
-        x, y = window[..., 0].reshape(1, -1), window[..., 1].reshape(1, -1)
-        # The same arithmetic per edge and point as polygon_contains, for all edges at once.
-        d = (e[:, :1] * (y - a[:, 1:]) - e[:, 1:] * (x - a[:, :1])) / length[:, None]
-        ok = d >= -1e-12
-        out = np.zeros(ok.shape[1], dtype=bool)
-        start = 0
-        for p in polys:
-            out |= ok[start : start + len(p)].all(axis=0)
-            start += len(p)
-        return out.reshape(window.shape[:-1])
-
-    return _grid_window(cells, lo[0], hi[0], lo[1], hi[1], inside)
+    window = _window(cells, lo[0], hi[0], lo[1], hi[1])
+    if window is None:
+        return outs
+    i0, i1, j0, j1 = window
+    cells_in = cells[i0:i1, j0:j1]
+    a = verts
+    b = np.concatenate([np.concatenate((p[1:], p[:1])) for p in polys])
+    e = b - a
+    length = np.array([math.hypot(ex, ey) for ex, ey in e.tolist()])
+    x, y = cells_in[..., 0].reshape(1, -1), cells_in[..., 1].reshape(1, -1)
+    # The same arithmetic per edge and point as polygon_contains, for all edges at once.
+    d = (e[:, :1] * (y - a[:, 1:]) - e[:, 1:] * (x - a[:, :1])) / length[:, None]
+    ok = d >= -1e-12
+    starts = np.cumsum([0] + [len(p) for p in polys])
+    each = [ok[starts[k] : starts[k + 1]].all(axis=0) for k in range(len(polys))]
+    for out, group in zip(outs, groups):
+        union = np.zeros(ok.shape[1], dtype=bool)
+        for k in group:
+            union |= each[k]
+        out[i0:i1, j0:j1] = union.reshape(cells_in.shape[:-1])
+    return outs
 
 
 def grid_footprint_mask(shape: Shape, pose: Pose2, cells: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
@@ -222,6 +233,16 @@ def grid_footprint_mask(shape: Shape, pose: Pose2, cells: np.ndarray, margin_m: 
 def _grid_window(cells: np.ndarray, x_lo: float, x_hi: float, y_lo: float, y_hi: float, inside) -> np.ndarray:
     nx, ny = cells.shape[:2]
     out = np.zeros((nx, ny), dtype=bool)
+    window = _window(cells, x_lo, x_hi, y_lo, y_hi)
+    if window is not None:
+        i0, i1, j0, j1 = window
+        out[i0:i1, j0:j1] = inside(cells[i0:i1, j0:j1])
+    return out
+
+
+def _window(cells: np.ndarray, x_lo: float, x_hi: float, y_lo: float, y_hi: float) -> tuple[int, int, int, int] | None:
+    """The index ranges of the grid's cells that may lie in [x_lo, x_hi] x [y_lo, y_hi], or None."""
+    nx, ny = cells.shape[:2]
     slack = 1e-6  # beyond every tolerance of the containment tests
     # The grid is uniform: the window from the spacing, a cell wider on each side than it needs
     # (a cell evaluated in vain costs nothing but time; one left out would be wrong).
@@ -230,9 +251,7 @@ def _grid_window(cells: np.ndarray, x_lo: float, x_hi: float, y_lo: float, y_hi:
     vy = float(cells[0, 1, 1]) - y0 if ny > 1 else 1.0
     i0, i1 = max(0, math.floor((x_lo - slack - x0) / vx)), min(nx, math.ceil((x_hi + slack - x0) / vx) + 1)
     j0, j1 = max(0, math.floor((y_lo - slack - y0) / vy)), min(ny, math.ceil((y_hi + slack - y0) / vy) + 1)
-    if i0 < i1 and j0 < j1:
-        out[i0:i1, j0:j1] = inside(cells[i0:i1, j0:j1])
-    return out
+    return (i0, i1, j0, j1) if i0 < i1 and j0 < j1 else None
 
 
 @functools.lru_cache(maxsize=1024)
@@ -351,6 +370,39 @@ def footprint_distance(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Po
             return 0.0
         return max(0.0, point_polygon_distance(centre, poly) - circ.radius_m)
     return convex_polygon_distance(footprint_vertices(shape_a, pose_a), footprint_vertices(shape_b, pose_b))
+
+
+def footprints_closer_than(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Pose2, gap_m: float) -> bool:
+    """`footprint_distance(...) < gap_m`, the same answer to the bit, stopping at the first vertex
+    and edge closer than the gap (a push's contact search asks only this)."""
+    if isinstance(shape_a, Cylinder) or isinstance(shape_b, Cylinder):
+        return footprint_distance(shape_a, pose_a, shape_b, pose_b) < gap_m
+    pa, pb = list(footprint_vertices(shape_a, pose_a)), list(footprint_vertices(shape_b, pose_b))
+    if _polygons_intersect(pa, pb):
+        return 0.0 < gap_m
+    return _vertex_closer_than(pa, pb, gap_m) or _vertex_closer_than(pb, pa, gap_m)
+
+
+def _vertex_closer_than(points: list[tuple[float, float]], poly: list[tuple[float, float]], gap_m: float) -> bool:
+    """Whether some point is closer than `gap_m` to an edge of `poly`, with the arithmetic of
+    `_vertices_to_edges_sq`: the distance is sqrt of the least square, and sqrt is monotonic, so
+    a square far below the gap's square decides at once and a near tie takes the root."""
+    if gap_m <= 0.0:
+        return False
+    bound = gap_m * gap_m * (1.0 + 1e-9)
+    n = len(poly)
+    for i in range(n):
+        ax, ay = poly[i]
+        bx, by = poly[(i + 1) % n]
+        abx, aby = bx - ax, by - ay
+        denom = abx * abx + aby * aby
+        for px, py in points:
+            t = 0.0 if denom == 0 else min(1.0, max(0.0, ((px - ax) * abx + (py - ay) * aby) / denom))
+            dx, dy = px - (ax + t * abx), py - (ay + t * aby)
+            d = dx * dx + dy * dy
+            if d < bound and math.sqrt(d) < gap_m:
+                return True
+    return False
 
 
 def footprint_overlap_m(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Pose2) -> float:

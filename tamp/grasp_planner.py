@@ -32,6 +32,9 @@ from tamp.manipulation import ArmGeometry
 from tamp.search import Edge
 from tamp.search_planner import ObjectSearch, _replace
 
+_UNSET = object()
+"""A cache's "not computed yet" (None is an answer: not movable from there)."""
+
 
 @dataclass(frozen=True, slots=True)
 class GraspNode:
@@ -77,6 +80,10 @@ class GraspSearch:
         self._grasp_bounds: dict[tuple, float] = {}
         self._manipulation_bounds: BoundedCache = BoundedCache(65536)
         self._movable: BoundedCache = BoundedCache(65536)
+        # The heuristic's parts, pure functions of (robot pose, object poses, held object): the
+        # children of one node share their poses, and a move changes only the robot pose.
+        self._clearing_bounds: BoundedCache = BoundedCache(65536)
+        self._in_the_ways: BoundedCache = BoundedCache(65536)
         # Corridors and footprints are pure functions of poses: kept, as arrays and as int bitsets.
         self._corridors: BoundedCache = BoundedCache(4096)
         self._footprints: BoundedCache = BoundedCache(65536)
@@ -199,6 +206,13 @@ class GraspSearch:
         (objects move only when manipulated). Over every choice of those poses, the cheapest
         union; inf when some object in the way cannot be moved from anywhere (with `clear_only`
         such a stuck object is left where it is and not counted)."""
+        key = (robot_pose, poses, held)
+        hit = self._clearing_bounds.get(key)
+        if hit is None:
+            hit = self._clearing_bounds.put(key, self._clearing_bound_of(robot_pose, poses, held))
+        return hit
+
+    def _clearing_bound_of(self, robot_pose: int, poses: tuple[Pose2, ...], held: int) -> float:
         blocking = self._blocking(robot_pose, poses, held)
         if blocking is None:
             return np.inf
@@ -226,6 +240,13 @@ class GraspSearch:
         """The objects (bit m) standing in the way of manipulating object k from a robot pose, or
         None if it cannot be manipulated from there whatever is moved (out of reach, a board, no
         grasp fits, or the target in the way)."""
+        key = (robot_pose, poses, k, held)
+        hit = self._in_the_ways.get(key, _UNSET)
+        if hit is _UNSET:
+            hit = self._in_the_ways.put(key, self._in_the_way_of(robot_pose, poses, k, held))
+        return hit
+
+    def _in_the_way_of(self, robot_pose: int, poses: tuple[Pose2, ...], k: int, held: int) -> int | None:
         shape, pose = self.shapes[k], poses[k]
         if not self._movable_from(robot_pose, shape, pose):
             return None

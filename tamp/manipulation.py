@@ -19,7 +19,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tamp.geometry import Box, Cylinder, Pose2, Shape, canonical_pose, footprint_distance, local_vertices
+from tamp.geometry import (
+    Box,
+    Cylinder,
+    Pose2,
+    Shape,
+    canonical_pose,
+    footprint_distance,
+    footprints_closer_than,
+    local_vertices,
+)
 
 if TYPE_CHECKING:
     from tamp.world import RobotSpec
@@ -216,6 +225,14 @@ class ArmGeometry:
         """Floor distance from the closed hand (`hand_footprint`) to an object's footprint."""
         return min(footprint_distance(b, p, shape, pose) for b, p in self.hand_footprint(x_m, y_m, yaw_rad, upright))
 
+    def hand_closer_than(
+        self, x_m: float, y_m: float, yaw_rad: float, shape: Shape, pose: Pose2, gap_m: float, upright: bool = False
+    ) -> bool:
+        """`hand_distance_m(...) < gap_m`, stopping at the first part of the hand that is."""
+        return any(
+            footprints_closer_than(b, p, shape, pose, gap_m) for b, p in self.hand_footprint(x_m, y_m, yaw_rad, upright)
+        )
+
     @functools.lru_cache(maxsize=4096)  # noqa: B019 - frozen, hashable self and arguments
     def push_contact(
         self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M
@@ -229,23 +246,23 @@ class ArmGeometry:
         rho = math.hypot(pose.x_m - sx, pose.y_m - sy)
         radial = math.atan2(pose.y_m - sy, pose.x_m - sx)
 
-        def distance(delta: float) -> float:
+        def closer(delta: float, gap: float) -> bool:
             a = radial - direction * delta
-            return self.hand_distance_m(
-                sx + rho * math.cos(a), sy + rho * math.sin(a), a, shape, pose, self.push_upright
+            return self.hand_closer_than(
+                sx + rho * math.cos(a), sy + rho * math.sin(a), a, shape, pose, gap, self.push_upright
             )
 
         def first(at_least_m: float) -> float:
             # The smallest turn away from the object that leaves the hand this far from it
             # (the distance grows with the turn): bracket, then bisect to a hundredth of a mm.
             lo, hi = 0.0, (shape.bounding_radius_m + self.push_hand_width_m / 2 + at_least_m) / rho
-            while distance(hi) < at_least_m and hi < math.pi / 2:
+            while closer(hi, at_least_m) and hi < math.pi / 2:
                 lo, hi = hi, 2 * hi
             for _ in range(60):
                 if (hi - lo) * rho < 1e-5:
                     break
                 mid = (lo + hi) / 2
-                lo, hi = (mid, hi) if distance(mid) < at_least_m else (lo, mid)
+                lo, hi = (mid, hi) if closer(mid, at_least_m) else (lo, mid)
             return hi
 
         start = first(gap_m)

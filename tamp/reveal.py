@@ -54,7 +54,7 @@ class RevealModel:
         if hit is None:
             vis = self.visibility
             mask = (
-                vis.shadow(robot_pose, shape, pose)[:, :, self._band] | vis.occupancy(shape, pose)[:, :, self._band]
+                vis.shadow_layers(robot_pose, shape, pose, self._band) | vis.occupancy(shape, pose)[:, :, self._band]
             ).reshape(self.n_cells, self.n_band)
             hit = self._blocked.put(key, _bits(mask))
         return hit

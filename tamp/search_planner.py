@@ -596,7 +596,7 @@ class ObjectSearch:
             vis, band = self.problem.visibility, self.problem.hidden.band
             hit = self._band_blockers.put(
                 key,
-                (vis.shadow(robot_pose, shape, pose)[:, :, band] | vis.occupancy(shape, pose)[:, :, band]).astype(
+                (vis.shadow_layers(robot_pose, shape, pose, band) | vis.occupancy(shape, pose)[:, :, band]).astype(
                     np.uint8
                 ),
             )

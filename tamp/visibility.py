@@ -183,6 +183,24 @@ class VisibilityModel:
         self._shadows.put(key, sh)
         return sh
 
+    def shadow_layers(self, robot_pose: int, shape: Shape, pose: Pose2, layers: slice) -> np.ndarray:
+        """`shadow(...)[:, :, layers]`, the same bits, computed for those layers alone: the search
+        asks only about the reveal band, a few of the grid's layers."""
+        key = (robot_pose, shape, placement_key(shape, pose), layers.start, layers.stop)
+        hit = self._shadows.get(key)
+        if hit is not None:
+            self._shadows.move_to_end(key)
+            return hit
+        full = self._shadows.get(key[:3])
+        if full is not None:
+            return full[:, :, layers]
+        self.shadow_computations += 1
+        wedge = self._wedge(robot_pose, shape, pose)
+        sh = self._shadow_grid(self.camera_centre(robot_pose), shape, pose, wedge, layers)
+        sh.setflags(write=False)
+        self._shadows.put(key, sh)
+        return sh
+
     def view(self, robot_pose: int, objects: Sequence[tuple[Shape, Pose2]]) -> View:
         """Seen and occupied voxels from one robot pose with these objects in the shelf."""
         occupied = np.zeros(self.grid_shape, dtype=bool)
@@ -247,7 +265,12 @@ class VisibilityModel:
         return hit
 
     def _shadow_grid(
-        self, centre: np.ndarray, shape: Shape, pose: Pose2, wedge: np.ndarray | None = None
+        self,
+        centre: np.ndarray,
+        shape: Shape,
+        pose: Pose2,
+        wedge: np.ndarray | None = None,
+        layers: slice = slice(None),
     ) -> np.ndarray:
         # Every layer of a floor cell shares the segment's xy projection, so clip it against the
         # footprint once per cell, then intersect with each layer's height interval. `wedge`
@@ -259,13 +282,14 @@ class VisibilityModel:
         # Only cells whose segment meets the footprint before the cell can be shadowed.
         keep = (np.minimum(hi_xy, 1.0) - np.maximum(lo_xy, 0.0) > 1e-9) & (lo_xy < 1.0 - 1e-9)
         candidates, lo_xy, hi_xy = sub[keep], lo_xy[keep], hi_xy[keep]
-        out = np.zeros((nx * ny, nl), dtype=bool)
+        n_layers = len(range(nl)[layers])
+        out = np.zeros((nx * ny, n_layers), dtype=bool)
         if len(candidates):
-            pz = self._points.reshape(nx * ny, nl, 3)[candidates, :, 2]
+            pz = self._points.reshape(nx * ny, nl, 3)[candidates, layers, 2]
             floor = self.workspace.min_m[2]
             z_lo, z_hi = height_interval(centre[2], pz, floor, floor + shape.height_m)
             out[candidates] = _hit(np.maximum(lo_xy[:, None], z_lo), np.minimum(hi_xy[:, None], z_hi))
-        return out.reshape(self.grid_shape)
+        return out.reshape(nx, ny, n_layers)
 
     def _static_visible(self, T_world_camera: np.ndarray) -> np.ndarray:
         centre = T_world_camera[:3, 3]

@@ -37,6 +37,20 @@ def test_footprint_distance_agrees_with_the_numpy_reference():
     assert 0 < touching < 3000  # both overlapping and apart pairs were drawn
 
 
+def test_closer_than_answers_as_the_distance_does_even_at_ties():
+    rng = np.random.default_rng(7)
+    close = 0
+    for _ in range(2000):
+        a, b = SHAPES[rng.integers(len(SHAPES))], SHAPES[rng.integers(len(SHAPES))]
+        pa, pb = _pose(rng), _pose(rng)
+        d = geometry.footprint_distance(a, pa, b, pb)
+        # Gaps around the distance, the distance itself (a tie) and its neighbouring floats.
+        for gap in (0.0, 0.02, 0.1, d, np.nextafter(d, 1.0), np.nextafter(d, -1.0), d * 0.5, d * 2 + 1e-3):
+            assert geometry.footprints_closer_than(a, pa, b, pb, float(gap)) == (d < gap), (a, pa, b, pb, gap)
+            close += d < gap
+    assert close > 1000
+
+
 def test_hand_computed_distances():
     box = Box((0.1, 0.1, 0.1))
     assert geometry.footprint_distance(box, Pose2(0.0, 0.0), box, Pose2(0.3, 0.0)) == pytest.approx(0.2)
@@ -63,6 +77,7 @@ def test_windowed_grid_masks_equal_the_whole_grid(shape):
         footprint_contains,
         grid_footprint_mask,
         grid_polygon_mask,
+        grid_polygon_unions,
         grid_polygons_mask,
         polygon_contains,
     )
@@ -89,4 +104,10 @@ def test_windowed_grid_masks_equal_the_whole_grid(shape):
         shifted = footprint_polygon(shape, Pose2(pose.x_m + 0.05, pose.y_m - 0.03, pose.yaw_deg + 10))
         union = polygon_contains(poly, cells) | polygon_contains(shifted, cells)
         assert np.array_equal(grid_polygons_mask([poly, shifted], cells), union)
+        # Groups of the polygons from one evaluation: each as if rasterised on its own.
+        far = footprint_polygon(shape, Pose2(pose.x_m - 0.2, pose.y_m + 0.1, pose.yaw_deg))
+        alone, pair, first = grid_polygon_unions([poly, shifted, far], [[2], [0, 1], [0]], cells)
+        assert np.array_equal(alone, polygon_contains(far, cells))
+        assert np.array_equal(pair, union)
+        assert np.array_equal(first, polygon_contains(poly, cells))
     assert covered > 0

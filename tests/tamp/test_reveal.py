@@ -67,6 +67,9 @@ def test_shadows_are_the_voxels_whose_segment_to_the_camera_crosses_the_object(p
             )
             for r in range(len(problem.robot_poses.poses)):
                 exact = segment_hits_object(vis.camera_centre(r), points, shape, moved, ws.min_m[2]).reshape(nx, ny, nl)
+                # A few layers alone first (computed for them only), then every layer.
+                assert np.array_equal(vis.shadow_layers(r, shape, moved, slice(3, 9)), exact[:, :, 3:9])
                 assert np.array_equal(vis.shadow(r, shape, moved), exact)
+                assert np.array_equal(vis.shadow_layers(r, shape, moved, slice(nl - 2, nl + 5)), exact[:, :, nl - 2 :])
                 shadowed += int(exact.sum())
     assert shadowed > 0
