@@ -72,11 +72,17 @@ def test_exhaustive_astar_equals_brute_force_and_proposed_is_never_better(scene_
     assert sum(e.cost for e in proposed.edges) >= optimum - 1e-9
 
 
-def test_heuristic_is_admissible_at_the_start(scene_paths):
-    scene = _tiny_scene(scene_paths, (0, 1))
+@pytest.mark.parametrize("keep", [(0, 1), (1, 2)])
+def test_heuristic_is_admissible_along_the_optimal_plan(scene_paths, keep):
+    scene = _tiny_scene(scene_paths, keep)
     search = _search(scene, sampling=False, step=0.07)
     result = astar(search, Limits(max_depth=4))
-    assert search.heuristic(search.start(), 0.0, 0.0) <= sum(e.cost for e in result.edges) + 1e-9
+    node, g, elapsed = search.start(), 0.0, 0.0
+    for k, edge in enumerate(result.edges):
+        # The optimal plan's own cost from here on is what no admissible bound may exceed.
+        assert search.heuristic(node, g, elapsed) <= sum(e.cost for e in result.edges[k:]) + 1e-9
+        node, g, elapsed = edge.child, g + edge.cost, elapsed + edge.time_s
+    assert search.heuristic(node, g, elapsed) == 0.0
 
 
 def _replay(scene, plan_dict):
