@@ -11,8 +11,7 @@ not always the relaxed optimum, so here the relaxation is solved exactly instead
 is seen once the objects shadowing or holding it are out of the way, so a hidden pose needs
 at least k_min(p) = min over robot poses and its reveal-band voxels of the number of such
 objects, and at least one action. The bound sum_p (T + w_p) / N, with w_p the cheapest
-action's time when k_min = 0 and otherwise the sum of the k_min smallest of the objects' own
-manipulation bounds (k_min distinct objects must each be moved once, from where they stand),
+action's time when k_min = 0 and k_min times the cheapest manipulation bound otherwise,
 dominates f_fs and is admissible (moving one object changes any k_min by at most one).
 """
 
@@ -605,30 +604,24 @@ class ObjectSearch:
 
     def _removal_weight(self, node: Node) -> float:
         """sum over unrevealed poses of the least time before the pose can be seen, / N_HT: one
-        action for a pose some pose could see now, else the k_min cheapest objects' own least
-        manipulations (k_min distinct objects must each be moved once, from where they stand)."""
+        action for a pose some pose could see now, else k_min manipulations of at least the
+        cheapest manipulation bound among the objects."""
         k = self.removal_counts(node.poses)
         if node.revealed:
             k = k[~RevealState(node.revealed, self.n_ht).mask()]
-        cheapest = self._cheapest_manipulations(node.poses)
-        n = len(cheapest) - 1
-        # A pose no candidate sees whatever is moved (k_min beyond the objects) keeps its huge weight.
-        unit = cheapest[1] if n else self._t_min
-        weights = np.where(k == 0, self._t_min, np.where(k <= n, cheapest[np.minimum(k, n)], k * unit))
+        t_manip = self._manipulation_bound(node.poses)
+        weights = np.where(k == 0, self._t_min, k * max(t_manip, self._t_min))
         return float(weights.sum()) / self.n_ht
 
-    def _cheapest_manipulations(self, poses: tuple[Pose2, ...]) -> np.ndarray:
-        """Entry k: the least time to manipulate any k distinct objects, the sum of the k smallest
-        of the objects' own bounds (each the least over robot poses, at least the least action)."""
+    def _manipulation_bound(self, poses: tuple[Pose2, ...]) -> float:
         hit = self._manip_cache.get(poses)
         if hit is None:
-            own = sorted(
-                max(
-                    self._t_min, min(self.timer.manipulation_lower_bound_s(r, shape, pose) for r in range(self.n_poses))
-                )
+            hit = min(
+                self.timer.manipulation_lower_bound_s(r, shape, pose)
+                for r in range(self.n_poses)
                 for shape, pose in zip(self.shapes, poses)
             )
-            hit = self._manip_cache.put(poses, np.concatenate([[0.0], np.cumsum(own)]))
+            self._manip_cache.put(poses, hit)
         return hit
 
 
