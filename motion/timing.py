@@ -29,6 +29,7 @@ from motion.base import lower_bound_s as base_lower_bound_s
 from motion.collision import CollisionWorld, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
+from tamp.cache import BoundedCache
 from tamp.geometry import Pose2, Shape, footprints_overlap
 from tamp.manipulation import ArmGeometry, back_board_shift_m, squeeze
 from tamp.problem import build_problem
@@ -109,6 +110,10 @@ class MotionTimes:
         self._manip_bounds: dict[tuple, float] = {}
         self._cache: dict[tuple, MotionTime | None] = {}
         self._worlds: dict[tuple, CollisionWorld] = {}
+        # IK of approaches and push sides, by the geometric question: every lower bound asks them
+        # of the objects as they stand, and most nodes share most of their objects' poses.
+        self._approaches = BoundedCache(65536)
+        self._push_sides = BoundedCache(65536)
         self.motion_plans = 0
         """Actions evaluated with real motion plans (cache misses)."""
 
@@ -436,7 +441,15 @@ class MotionTimes:
         ]
 
     def _push_side(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int):
-        """Pre-push and contact configurations: on the object's arc, just behind it in the push direction."""
+        """Pre-push and contact configurations: on the object's arc, just behind it in the push
+        direction (read-only arrays, kept per question)."""
+        key = (robot_pose, shape, pose, direction)
+        hit = self._push_sides.get(key, _UNSET)
+        if hit is _UNSET:
+            hit = self._push_sides.put(key, _read_only(self._push_side_of(robot_pose, shape, pose, direction)))
+        return hit
+
+    def _push_side_of(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int):
         T_world = T_world_base(self.robot_poses[robot_pose])
         T_base_world = np.linalg.inv(T_world)
         sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
@@ -469,7 +482,17 @@ class MotionTimes:
     def _approach(
         self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float = 0.0
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """IK of the pre-grasp (in front of the shelf on the approach line) and the grasp, `lift_m` up."""
+        """IK of the pre-grasp (in front of the shelf on the approach line) and the grasp, `lift_m`
+        up (read-only arrays, kept per question)."""
+        key = (robot_pose, shape, pose, lift_m)
+        hit = self._approaches.get(key)
+        if hit is None:
+            hit = self._approaches.put(key, _read_only(self._approach_of(robot_pose, shape, pose, lift_m)))
+        return hit
+
+    def _approach_of(
+        self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
         T_base_world = np.linalg.inv(T_world_base(self.robot_poses[robot_pose]))
         z = self.workspace.min_m[2] + self._grasp_height(shape) + lift_m
         grasp = np.array([pose.x_m, pose.y_m, z])
@@ -615,3 +638,17 @@ def graspable_when_cleared(scene, seed: int = 0) -> bool:
     timer = MotionTimes.from_spec(scene.robot, poses, scene.workspace, seed)
     target = ((scene.target.shape, scene.target.pose),)
     return any(timer.evaluate(r, GraspTarget(), target) is not None for r in range(len(poses)))
+
+
+_UNSET = object()
+"""A cache's "not computed yet" (None is an answer: no IK)."""
+
+
+def _read_only(arrays):
+    """The arrays of a cached answer made read-only, so no caller can change what others get."""
+    if arrays is None:
+        return None
+    for a in arrays:
+        if isinstance(a, np.ndarray):
+            a.setflags(write=False)
+    return arrays
