@@ -77,7 +77,7 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
 
 def view_from_request(data: dict, source: str = "<tamp/plan request>") -> tuple:
     """The arguments of `runtime.plan_view` from a view request (the inverse of `view_request`)."""
-    from bridge.runtime import RuntimeOptions, banned_from_json
+    from bridge.planning_call import RuntimeOptions, banned_from_json
     from tamp.geometry import Pose2
     from tamp.world import RobotPoses, Workspace, scene_from_dict
 
@@ -99,7 +99,7 @@ def view_from_request(data: dict, source: str = "<tamp/plan request>") -> tuple:
 
 
 def _view_request(data: dict, worker_id: str) -> str:
-    from bridge.runtime import plan_view
+    from bridge.planning_call import plan_view
 
     _, plan = plan_view(*view_from_request(data))
     v = data["view"]
@@ -113,7 +113,7 @@ def view_request(scene, poses, seen: np.ndarray, grasping: bool, banned: set, op
     """What `runtime.plan_view` takes, as a request."""
     from dataclasses import asdict
 
-    from bridge.runtime import banned_to_json
+    from bridge.planning_call import banned_to_json
     from tamp.world import scene_to_dict
 
     return {

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from bridge.planning_call import RuntimeOptions, banned_from_json, plan_view
 from bridge.recording import (
     LogMessage,
     RunLog,
@@ -33,7 +34,6 @@ from bridge.recording import (
     stamp_ns,
     view_clouds,
 )
-from bridge.runtime import RuntimeOptions, banned_from_json, plan_view
 from perception.render import T_world_optical
 from perception.tracker import WorldTracker
 from tamp.errors import LogError

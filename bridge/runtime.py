@@ -26,12 +26,21 @@ import zenoh
 from bridge import foxglove
 from bridge.driver_client import DriverClient
 from bridge.planner_service import plan_from_reply, remote_plan, view_request
+from bridge.planning_call import (
+    RuntimeOptions,
+    actionable,
+    alone_key,
+    ban_key,
+    banned_to_json,
+    plan_view,
+    rounded_world,
+    same_world,
+)
 from bridge.recording import NoRecording, RunRecording
 from bridge.schema import Keys, dumps, waypoint
 from motion.arm import segment_time_s
 from motion.base import plan_base_path
-from motion.reach import CoalReach
-from motion.timing import FeasibleFixedTimes, MotionTimes
+from motion.timing import MotionTimes
 from perception.relocalize import Relocalizer
 from perception.render import T_world_optical
 from perception.tracker import WorldTracker
@@ -40,10 +49,8 @@ from tamp.actions import GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.errors import DriverError, NoPlanFound, PerceptionError, TampError
 from tamp.geometry import Pose2
 from tamp.plan import Plan
-from tamp.planner import PlanOptions, check_limits, fixed_times, plan_grasp, plan_scene
-from tamp.problem import SearchProblem, build_problem
 from tamp.visibility import T_world_base
-from tamp.world import RobotPoses, Scene, Workspace, scene_to_dict
+from tamp.world import RobotPoses, Scene, scene_to_dict
 
 log = logging.getLogger("tamp.runtime")
 MAX_BANNED = 50
@@ -58,50 +65,6 @@ SEARCH_RESTARTS = 1
 again from the current view alone (what earlier views saw empty is forgotten)."""
 MAX_RESUMES = 3
 """Times a run resumes after losing its driver."""
-
-
-@dataclass(frozen=True)
-class RuntimeOptions:
-    """How the runtime plans and checks."""
-
-    planner: str = "proposed"
-    times: str = "fixed"
-    """Action times for the search while running: fixed (fast) or motion; execution always uses motion plans."""
-    time_limit_s: float = 60.0
-    """Per planning call, s."""
-    max_expansions: int | None = None
-    """Node budget per search of a planning call; None for the time limit alone."""
-    max_actions: int = 20
-    max_steps: int = 30
-    """Actions executed before the run gives up."""
-    seed: int = 0
-    prior_margin_m: float = 0.08
-    """The workspace prior: the scene file's cell grown by this, m."""
-    base_tolerance_m: float = 0.005
-    """A relocalised base further than this from its candidate pose is corrected, m."""
-    base_tolerance_deg: float = 0.3
-    max_correction_m: float = 0.05
-    """A relocalisation further than this from odometry is taken for a wrong match and ignored, m."""
-    max_correction_deg: float = 5.0
-    check_tolerance_m: float = 0.02
-    """An object observed further than this from its predicted pose counts as a deviation, m."""
-    driver_wait_s: float = 10.0
-    """How long to wait for a lost driver before giving up, s."""
-    plan_clearance_m: float = 0.003
-    """Clearance the planning call's motion checks keep beyond execution's, m: between the view a
-    plan is made from and the one its step is executed from, perception moves objects and the
-    base by millimetres, and a motion planned to the millimetre is then refused."""
-    grasp_feasible: bool = True
-    """With fixed times, the grasp plan's edges are motion-checked as they are expanded (lazily), so
-    it holds no action the arm cannot make; the search's are not (it re-plans after every view)."""
-    reach: str = "corridor"
-    """Accessibility in the search: "corridor" (geometric, fast) or "coal" (IK and coal collision
-    of every approach: slower, and it admits grasps the corridor's straight sweep refuses)."""
-    planner_via: str = "local"
-    """Where plans are made: "local" (in this process) or "zenoh" (any `tamp plan-worker` on tamp/plan)."""
-
-    def __post_init__(self) -> None:
-        check_limits("runtime options", self.time_limit_s, self.max_actions, self.max_expansions)
 
 
 @dataclass
@@ -121,178 +84,6 @@ class RunReport:
     @property
     def replans(self) -> int:
         return max(0, self.plans - 1)
-
-
-class _Excluding:
-    """An ActionTimer that removes the actions execution found infeasible, lazily (a removed
-    edge is an infeasible motion, not an error) and otherwise defers to the planner's timer."""
-
-    lazy = True
-
-    def __init__(self, inner, banned: set) -> None:
-        self.inner, self.banned = inner, banned
-        # Moves are banned where a view saw the objects as they stand, and whole grasps where no
-        # placement (or no grasp at all) was possible: perception re-estimates the objects by
-        # millimetres from view to view, so these match worlds within REVISIT_TOLERANCE_M.
-        self.tolerant: dict = {}
-        for r, key, world in banned:
-            if key[0] in ("move", "grasp", "grasp alone"):
-                self.tolerant.setdefault((r, key), []).append(world)
-
-    def time_s(self, robot_pose, action, objects=(), hidden=()):
-        world = _rounded(objects)
-        if (robot_pose, _key(action), world) in self.banned:
-            return None
-        if isinstance(action, Move) and self._near(robot_pose, _key(action), world):
-            return None
-        if isinstance(action, GraspPlace) and self._near(robot_pose, ("grasp", action.obj), world):
-            return None  # the object cannot be grasped from here, wherever it would go
-        alone = _alone(action, objects)
-        if alone is not None and self._near(robot_pose, alone[0], _rounded(alone[1])):
-            return None  # nor, standing where it stands, whatever else is around it
-        return self.inner.time_s(robot_pose, action, objects, hidden)
-
-    def _near(self, robot_pose: int, key: tuple, world: tuple) -> bool:
-        return any(_close(world, seen) for seen in self.tolerant.get((robot_pose, key), ()))
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
-
-REVISIT_TOLERANCE_M = 0.02
-"""How far apart two estimates of the same objects may be and still be the same arrangement, m
-(as the runtime's check of a prediction)."""
-
-
-def _close(world: tuple, other: tuple) -> bool:
-    return len(world) == len(other) and all(
-        abs(a - b) <= REVISIT_TOLERANCE_M + 1e-9 for p, q in zip(world, other) for a, b in zip(p, q)
-    )
-
-
-def _key(action):
-    # Banned by what the action does, not by its exact poses, which perception re-estimates.
-    if isinstance(action, PushAside):
-        return ("push", action.obj, action.direction, round(action.angle_deg))
-    if isinstance(action, (GraspPlace, Place)):
-        return (action.kind, action.obj, round(action.place.x_m, 2), round(action.place.y_m, 2))
-    if isinstance(action, Move):
-        return (action.kind, action.to_pose)
-    return (action.kind,)
-
-
-def _alone(action, objects):
-    """The grasp of an action as a question about its object alone: (ban key, objects), or None."""
-    if isinstance(action, GraspPlace):
-        return ("grasp alone", action.obj), (objects[action.obj],)
-    if isinstance(action, GraspTarget):
-        return ("grasp alone", "target"), (objects[-1],)
-    return None
-
-
-def _rounded(objects) -> tuple:
-    # The world an action was found infeasible in, to the centimetre: perception re-estimates
-    # poses by millimetres between views, and a different arrangement may make it feasible.
-    return tuple((round(p.x_m, 2), round(p.y_m, 2)) for _, p in objects)
-
-
-def plan_view(
-    scene: Scene,
-    poses: RobotPoses,
-    seen: np.ndarray,
-    grasping: bool,
-    banned: set,
-    options: RuntimeOptions,
-    workspace: Workspace,
-    on_expand: Callable | None = None,
-) -> tuple[SearchProblem, Plan]:
-    """The runtime's planning call from one view: the search (or, with the target in view, the
-    grasp planner alone) from candidate `poses.start`, without the space seen empty and the
-    actions found infeasible. A pure function of its inputs: `tamp replan` calls it too.
-    With the corridor model, a call that leaves nothing to act on is made again with coal's
-    exact approach: the corridor's straight sweep refuses grasps the arm can make (f trials 3
-    and 8 in the closed-loop benchmark: the only objects left to move were "blocked")."""
-    problem, plan = _plan_view(scene, poses, seen, grasping, banned, options, workspace, on_expand)
-    if options.reach == "corridor" and not _actionable(plan, grasping):
-        problem, plan = _plan_view(
-            scene, poses, seen, grasping, banned, dataclasses.replace(options, reach="coal"), workspace, on_expand
-        )
-        plan = dataclasses.replace(plan, stats={**plan.stats, "reach": "coal"})
-    return problem, plan
-
-
-def _actionable(plan: Plan, grasping: bool) -> bool:
-    """Whether the runtime has something to do with a plan: a complete one, or a partial path."""
-    if grasping:
-        return plan.grasp is not None and (
-            plan.grasp["success"] or bool(plan.grasp.get("best_partial") and plan.grasp_steps)
-        )
-    return plan.success or bool(plan.partial)
-
-
-def _plan_view(
-    scene: Scene,
-    poses: RobotPoses,
-    seen: np.ndarray,
-    grasping: bool,
-    banned: set,
-    options: RuntimeOptions,
-    workspace: Workspace,
-    on_expand: Callable | None,
-) -> tuple[SearchProblem, Plan]:
-    problem = build_problem(scene, poses, seen)
-    if options.times == "motion":
-        inner = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, options.plan_clearance_m)
-    else:
-        inner = fixed_times(scene.robot)
-    timer = _Excluding(inner, banned)
-    reach = CoalReach.from_spec(scene.robot, poses.poses, workspace) if options.reach == "coal" else None
-    po = PlanOptions(
-        options.planner,
-        options.times,
-        options.time_limit_s,
-        options.max_actions,
-        options.seed,
-        max_expansions=options.max_expansions,
-    )
-    if grasping:
-        if options.times == "fixed" and options.grasp_feasible:
-            # Motion-checked first, in half the time; if that runs out, the geometric grasp plan
-            # (execution bans what the arm cannot make and plans again). A motion-checked search
-            # that ends without a plan is the answer (the geometric one would only hold steps
-            # the arm cannot make), once it is made without the planning margin too: what
-            # clears by less than the margin is better than nothing (d trial 7 of the closed-loop benchmark).
-            half = dataclasses.replace(
-                po,
-                time_limit_s=po.time_limit_s / 2,
-                max_expansions=None if po.max_expansions is None else max(1, po.max_expansions // 2),
-            )
-            for extra_m in dict.fromkeys((options.plan_clearance_m, 0.0)):
-                feasible = _Excluding(
-                    FeasibleFixedTimes(
-                        inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, extra_m)
-                    ),
-                    banned,
-                )
-                plan = plan_grasp(scene, half, timer=feasible, reach=reach, problem=problem)
-                if plan.grasp is None or plan.grasp["success"] or plan.grasp.get("limit") is not None:
-                    break
-            if plan.grasp is None or plan.grasp["success"] or plan.grasp.get("limit") is None:
-                return problem, plan
-            po = half
-        return problem, plan_grasp(scene, po, timer=timer, reach=reach, problem=problem)
-    return problem, plan_scene(scene, po, timer=timer, reach=reach, problem=problem, on_expand=on_expand)
-
-
-def banned_to_json(banned: set) -> list:
-    return sorted((json.loads(json.dumps(b)) for b in banned), key=json.dumps)
-
-
-def banned_from_json(items: list) -> set:
-    def tup(x):
-        return tuple(tup(v) for v in x) if isinstance(x, list) else x
-
-    return {tup(b) for b in items}
 
 
 @dataclass(frozen=True, eq=False)
@@ -465,7 +256,7 @@ class Runtime:
                 if self.report.expected_found_s is None and plan.expected_time_s is not None:
                     self.report.expected_found_s = plan.expected_time_s
                 if grasping and (plan.grasp is None or not plan.grasp["success"]):
-                    if not _actionable(plan, grasping):
+                    if not actionable(plan, grasping):
                         raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
                     self._event(
                         f"no grasp plan ({plan.grasp['reason']}); following the grasp search's path that clears most "
@@ -481,7 +272,7 @@ class Runtime:
                     self._seen_since = self._views - 1
                     self.tracker.forget()
                     self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)
-                    self._viewed = {(self.current, _rounded([(o.shape, o.pose) for o in look.scene.objects]))}
+                    self._viewed = {(self.current, rounded_world([(o.shape, o.pose) for o in look.scene.objects]))}
                     self._looked_since_arm = {self.current}
                     self._event(
                         "every possible target pose is revealed but the target is not in view: "
@@ -556,7 +347,7 @@ class Runtime:
             look.scene, look.base, look.points_optical, look.T_world_camera
         )  # from where it stood: it may face away from its candidate
         self._previous_points = look.points_world  # a resumed run relocalises against it
-        self._viewed.add((self.current, _rounded([(o.shape, o.pose) for o in look.scene.objects])))
+        self._viewed.add((self.current, rounded_world([(o.shape, o.pose) for o in look.scene.objects])))
         self._looked_since_arm.add(self.current)
         self._record_view(look)
 
@@ -570,7 +361,7 @@ class Runtime:
         n = len(self.poses.poses)
         out = {(r, ("move", to), world) for to, world in self._viewed for r in range(n) if r != to}
         if scene is not None:
-            now = _rounded([(o.shape, o.pose) for o in scene.objects])
+            now = rounded_world([(o.shape, o.pose) for o in scene.objects])
             out |= {(r, ("move", to), now) for to in self._looked_since_arm for r in range(n) if r != to}
         return out
 
@@ -657,7 +448,7 @@ class Runtime:
         # Fingers that close on nothing: the object and the approach alone decide that, not what
         # stands around it (the target's grasp is not given up so: it is re-estimated as the
         # robot approaches it).
-        world = _rounded(objects)
+        world = rounded_world(objects)
         closed = failed == "closed" and isinstance(action, GraspPlace)
         failed = "grasp" if failed == "closed" else failed
         whole = failed == "grasp" and isinstance(action, GraspPlace)
@@ -668,25 +459,25 @@ class Runtime:
             same = {
                 key
                 for r, obj, seen, key in self._place_failures
-                if r == robot_pose and obj == action.obj and _close(world, seen)
+                if r == robot_pose and obj == action.obj and same_world(world, seen)
             }
-            self._place_failures.append((robot_pose, action.obj, world, _key(action)))
-            whole = len(same | {_key(action)}) >= PLACEMENTS_BEFORE_GRASP_BAN
+            self._place_failures.append((robot_pose, action.obj, world, ban_key(action)))
+            whole = len(same | {ban_key(action)}) >= PLACEMENTS_BEFORE_GRASP_BAN
             if whole:
                 self._event(
                     f"object {action.obj + 1}: {PLACEMENTS_BEFORE_GRASP_BAN} placements of it from pose {robot_pose} "
                     "have no arm motion; "
                     "not grasping it from there while the shelf stands as it does"
                 )
-        self._banned.add((robot_pose, ("grasp", action.obj) if whole else _key(action), world))
-        alone = _alone(action, objects) if failed == "grasp" else None
+        self._banned.add((robot_pose, ("grasp", action.obj) if whole else ban_key(action), world))
+        alone = alone_key(action, objects) if failed == "grasp" else None
         if alone is not None:
             # Does the grasp fail with nothing else in the shelf (a board, the reach)? Then no
             # rearrangement of the others helps while the object stands where it stands.
             key, objs = alone
             single = GraspPlace(0, action.place) if isinstance(action, GraspPlace) else action
             if closed or self._timer_here().arm_plan(robot_pose, single, objs)[1] == "grasp":
-                self._banned.add((robot_pose, key, _rounded(objs)))
+                self._banned.add((robot_pose, key, rounded_world(objs)))
         return whole
 
     def _act(self, robot_pose: int, action, objects, hidden=()):

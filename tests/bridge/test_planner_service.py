@@ -130,7 +130,7 @@ def _view_inputs(name: str, grasping: bool):
 @pytest.mark.parametrize("name,grasping", [("c", False), ("a", True)], ids=["search", "grasp"])
 def test_a_view_request_gives_the_plan_the_runtime_would_make_locally(name, grasping):
     from bridge.planner_service import plan_from_reply, view_request
-    from bridge.runtime import RuntimeOptions, plan_view
+    from bridge.planning_call import RuntimeOptions, plan_view
 
     scene, poses, seen, workspace = _view_inputs(name, grasping)
     banned = {(0, ("push", 0, 1, 20), ((0.7, 0.1),))}  # an action found infeasible before: it travels too

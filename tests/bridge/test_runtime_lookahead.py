@@ -6,7 +6,8 @@ import pytest
 import zenoh
 
 from bridge.config import free_port, loopback
-from bridge.runtime import Runtime, RuntimeOptions, _Excluding
+from bridge.planning_call import ExcludingTimes
+from bridge.runtime import Runtime, RuntimeOptions
 from bridge.schema import Keys
 from motion.timing import MotionTimes
 from tamp.actions import GraspPlace, Move
@@ -55,7 +56,7 @@ def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_execut
     )
     assert len(runtime._banned) == 1
     # The next plan cannot contain it: the planner's timer removes that edge in that world.
-    timer = _Excluding(fixed_times(scene.robot), runtime._banned)
+    timer = ExcludingTimes(fixed_times(scene.robot), runtime._banned)
     assert timer.time_s(0, tight, after_first) is None and timer.time_s(0, roomy, after_first) is not None
 
 
@@ -72,7 +73,7 @@ def test_a_grasp_that_fails_with_the_shelf_empty_is_banned_whatever_stands_aroun
     assert failed == "grasp"
     assert runtime.timer.arm_plan(0, GraspPlace(0, grasp.place), (corner,))[1] == "grasp"
     runtime._ban(0, grasp, world, failed)
-    timer = _Excluding(fixed_times(scene.robot), runtime._banned)
+    timer = ExcludingTimes(fixed_times(scene.robot), runtime._banned)
     # The others moved (the box pushed aside): still not proposed from this pose.
     moved = (world[0], world[1], (world[2][0], Pose2(0.8, 0.12, 0.0)))
     assert timer.time_s(0, GraspPlace(0, Pose2(0.74, 0.17, 0.0)), moved) is None
@@ -84,7 +85,7 @@ def test_a_grasp_that_fails_with_the_shelf_empty_is_banned_whatever_stands_aroun
 def test_a_pose_that_has_seen_the_objects_as_they_stand_is_not_driven_back_to(at_pose_0):
     import numpy as np
 
-    from bridge.runtime import plan_view
+    from bridge.planning_call import plan_view
     from tamp.world import RobotPoses
 
     scene, problem, runtime = at_pose_0
@@ -101,7 +102,7 @@ def test_a_pose_that_has_seen_the_objects_as_they_stand_is_not_driven_back_to(at
     # while searching; with one object moved it is not.
     runtime._viewed.add((first.to_pose, tuple((round(p.x_m, 2), round(p.y_m, 2)) for _, p in objects)))
     banned = runtime._revisits()
-    timer = _Excluding(fixed, banned)
+    timer = ExcludingTimes(fixed, banned)
     assert timer.time_s(0, first, objects) is None
     # Perception's next estimate of the same objects, a few millimetres off: the same arrangement.
     jittered = tuple((shape, Pose2(p.x_m + 0.006, p.y_m - 0.004, p.yaw_deg)) for shape, p in objects)
@@ -130,13 +131,13 @@ def test_a_pose_looked_from_since_the_last_arm_action_is_not_driven_back_to(at_p
     )
     objects = tuple((o.shape, o.pose) for o in now.objects)
     runtime._looked_since_arm = {2}
-    timer = _Excluding(fixed, runtime._revisits(now))
+    timer = ExcludingTimes(fixed, runtime._revisits(now))
     assert timer.time_s(0, Move(2), objects) is None
     assert timer.time_s(0, Move(1), objects) is not None
     moved = objects[:1] + ((objects[1][0], Pose2(0.68, -0.2, 0.0)),) + objects[2:]
     assert timer.time_s(0, Move(2), moved) is not None  # later in a plan, after an arm action
     runtime._looked_since_arm = set()
-    assert _Excluding(fixed, runtime._revisits(now)).time_s(0, Move(2), objects) is not None
+    assert ExcludingTimes(fixed, runtime._revisits(now)).time_s(0, Move(2), objects) is not None
 
 
 def test_a_planning_margin_leaves_out_what_clears_a_neighbour_by_less_than_it(at_pose_0):
@@ -169,7 +170,7 @@ def test_a_grasp_plan_the_margin_leaves_out_is_made_without_it():
     plans again without it. A 5 cm margin leaves scene a no grasp plan at all."""
     import numpy as np
 
-    from bridge.runtime import plan_view
+    from bridge.planning_call import plan_view
     from motion.timing import FeasibleFixedTimes
     from tamp.planner import PlanOptions, plan_grasp
 
@@ -212,13 +213,13 @@ def test_an_object_no_placement_of_which_the_arm_can_make_is_not_grasped_from_th
     places = [Pose2(0.70 + 0.03 * k, -0.2, 0.0) for k in range(PLACEMENTS_BEFORE_GRASP_BAN + 1)]
     jittered = tuple((s, Pose2(p.x_m + 0.004, p.y_m - 0.003, p.yaw_deg)) for s, p in objects)
     for k, place in enumerate(places[:-1]):
-        timer = _Excluding(fixed_times(scene.robot), runtime._banned)
+        timer = ExcludingTimes(fixed_times(scene.robot), runtime._banned)
         assert timer.time_s(0, GraspPlace(0, places[-1]), jittered) is not None, k
         # The same placement refused twice counts once.
         for _ in range(2):
             whole = runtime._ban(0, GraspPlace(0, place), objects if k % 2 else jittered, "rest")
         assert whole == (k == len(places) - 2)
-    timer = _Excluding(fixed_times(scene.robot), runtime._banned)
+    timer = ExcludingTimes(fixed_times(scene.robot), runtime._banned)
     assert timer.time_s(0, GraspPlace(0, places[-1]), jittered) is None
     assert timer.time_s(0, GraspPlace(0, places[-1]), objects) is None
     assert timer.time_s(1, GraspPlace(0, places[-1]), objects) is not None  # from another pose
@@ -245,7 +246,7 @@ def test_an_object_the_fingers_closed_on_nothing_is_not_grasped_from_there_whate
     re_estimated = objects[:2] + (
         (objects[2][0], Pose2(objects[2][1].x_m + 0.004, objects[2][1].y_m - 0.004, objects[2][1].yaw_deg)),
     )
-    timer = _Excluding(fixed, runtime._banned)
+    timer = ExcludingTimes(fixed, runtime._banned)
     for world in (objects, moved, re_estimated):
         assert timer.time_s(0, GraspPlace(box, Pose2(0.83, 0.2, 0.0)), world) is None
     assert timer.time_s(1, place, moved) is not None
@@ -254,6 +255,6 @@ def test_an_object_the_fingers_closed_on_nothing_is_not_grasped_from_there_whate
     # The target: refused again only where it failed.
     with_target = objects + ((scene.target.shape, scene.target.pose),)
     runtime._ban(0, GraspTarget(), with_target, "closed")
-    timer = _Excluding(fixed, runtime._banned)
+    timer = ExcludingTimes(fixed, runtime._banned)
     assert timer.time_s(0, GraspTarget(), with_target) is None
     assert timer.time_s(0, GraspTarget(), moved + with_target[-1:]) is not None
