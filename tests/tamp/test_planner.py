@@ -312,8 +312,10 @@ def test_the_grasp_heuristic_counts_what_stands_in_the_way_of_the_way_and_stays_
     start = GraspNode(1, tuple(o.pose for o in scene.objects) + (scene.target.pose,))
 
     def grasp_search(heuristic: bool) -> GraspSearch:
+        # Placements every 6 cm, not 3: the same three objects in the way, on a graph small
+        # enough for Dijkstra to search exhaustively in seconds.
         gs = GraspSearch(
-            ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=PlanOptions().placement_step_m)),
+            ObjectSearch(problem, timer, reach, arm, SearchOptions(placement_step_m=0.06)),
             scene.target.shape,
             timer,
             reach,
