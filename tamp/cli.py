@@ -514,8 +514,7 @@ def simulate(
     finally:
         for proc in (driver, worker):
             if proc is not None:
-                proc.terminate()
-                proc.wait(10)
+                _stop_child(proc)
         if recording is not None:
             recording.close()
     _finish(report, scene.name, time.perf_counter() - start, recording)
@@ -525,6 +524,22 @@ def simulate(
 
         write_run_rrd(rrd, read_log(recording.path))
         out.print(f"rerun recording: {rrd}", highlight=False)
+
+
+def _stop_child(proc, grace_s: float = 10.0) -> None:
+    """Stop a child process: asked (SIGTERM) first, killed if it has not ended within `grace_s`,
+    so no driver or worker outlives the command (and holds its output pipes open)."""
+    import subprocess
+
+    proc.terminate()
+    try:
+        proc.wait(grace_s)
+    except subprocess.TimeoutExpired:
+        err.print(
+            f"[yellow]warning:[/] pid {proc.pid} did not stop within {grace_s:g} s of SIGTERM; killed", highlight=False
+        )
+        proc.kill()
+        proc.wait()
 
 
 def _wait_for_worker(session, timeout_s: float = 30.0) -> None:
