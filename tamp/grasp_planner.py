@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from tamp.actions import (
-    BLOCKED,
     MANIPULABLE,
     Action,
     ActionTimer,
@@ -30,7 +29,7 @@ from tamp.cache import BoundedCache
 from tamp.geometry import Pose2, Shape, grid_footprint_mask, grid_polygon_mask
 from tamp.manipulation import ArmGeometry
 from tamp.search import Edge
-from tamp.search_planner import ObjectSearch, _replace
+from tamp.search_planner import ObjectSearch, _replace, access_columns
 
 _UNSET = object()
 """A cache's "not computed yet" (None is an answer: not movable from there)."""
@@ -426,23 +425,7 @@ class GraspSearch:
         """The accessibility class (every object from every robot pose) once j stands at each of
         `placed`: the same as checking each against all the others, with only j's new pose
         checked, one batched question per robot pose and object."""
-        shapes, shape = self.shapes, self.shapes[j]
-        others = self.objects(poses, j)
-        columns: list[list[int]] = []
-        for r in range(self.n_poses):
-            for k in range(len(shapes)):
-                if k == j:
-                    columns.append(self.reach.access_all(r, shape, placed, others, self._none))
-                elif base[(r, k)] == MANIPULABLE:
-                    columns.append(
-                        [
-                            BLOCKED if b else MANIPULABLE
-                            for b in self.reach.blocks_all(r, shapes[k], poses[k], shape, placed)
-                        ]
-                    )
-                else:
-                    columns.append([base[(r, k)]] * len(placed))
-        return list(zip(*columns))
+        return list(zip(*access_columns(self.reach, self.n_poses, self.shapes, poses, j, placed, base, self._none)))
 
 
 def _mean(values: list) -> float:

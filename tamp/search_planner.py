@@ -281,22 +281,9 @@ class ObjectSearch:
     ) -> list[tuple[int, ...]]:
         """ACS (4.6) after object j moved to each of `placed`, from the ACS without j (the same as
         the full check): per robot pose and object, one batched question over all placements."""
-        shapes, shape = self.shapes, self.shapes[j]
-        others, hidden = self.objects(poses, j), self.hidden_cells(revealed)
-        columns: list[list[int]] = []
-        for r in range(self.n_poses):
-            for k in range(len(poses)):
-                if k == j:
-                    columns.append(self.reach.access_all(r, shape, placed, others, hidden))
-                elif base[(r, k)] == MANIPULABLE:
-                    columns.append(
-                        [
-                            BLOCKED if b else MANIPULABLE
-                            for b in self.reach.blocks_all(r, shapes[k], poses[k], shape, placed)
-                        ]
-                    )
-                else:
-                    columns.append([base[(r, k)]] * len(placed))
+        columns = access_columns(
+            self.reach, self.n_poses, self.shapes, poses, j, placed, base, self.hidden_cells(revealed)
+        )
         columns += self._push_columns(poses, j, placed, base["push_entries"])
         return list(zip(*columns)) if columns else [() for _ in placed]
 
@@ -623,6 +610,34 @@ class ObjectSearch:
             )
             self._manip_cache.put(poses, hit)
         return hit
+
+
+def access_columns(
+    reach: ReachChecker,
+    n_poses: int,
+    shapes: Sequence[Shape],
+    poses: tuple[Pose2, ...],
+    j: int,
+    placed: Sequence[Pose2],
+    base: dict,
+    hidden_cells: np.ndarray,
+) -> list[list[int]]:
+    """The access class of every object from every robot pose (r-major, as the ACS) once object j
+    stands at each of `placed`, one list over the placements per entry: j itself asked at all its
+    placements at once, every other object only against j's new pose, from `base` (its access
+    with j out of the shelf)."""
+    others = [(s, p) for k, (s, p) in enumerate(zip(shapes, poses)) if k != j]
+    columns: list[list[int]] = []
+    for r in range(n_poses):
+        for k in range(len(shapes)):
+            if k == j:
+                columns.append(reach.access_all(r, shapes[j], placed, others, hidden_cells))
+            elif base[(r, k)] == MANIPULABLE:
+                blocked = reach.blocks_all(r, shapes[k], poses[k], shapes[j], placed)
+                columns.append([BLOCKED if b else MANIPULABLE for b in blocked])
+            else:
+                columns.append([base[(r, k)]] * len(placed))
+    return columns
 
 
 def _replace(poses: tuple[Pose2, ...], j: int, pose: Pose2) -> tuple[Pose2, ...]:
