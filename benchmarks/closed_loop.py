@@ -27,11 +27,13 @@ sys.path.insert(0, str(ROOT))
 import zenoh  # noqa: E402
 
 from bridge.config import free_port, loopback  # noqa: E402
+from bridge.driver_client import sim_clock  # noqa: E402
 from bridge.recording import RunRecording  # noqa: E402
-from bridge.runtime import Runtime, RuntimeOptions, sim_clock  # noqa: E402
+from bridge.runtime import Runtime, RuntimeOptions  # noqa: E402
 from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
-from motion.timing import graspable_when_cleared  # noqa: E402
+from motion.feasible_times import graspable_when_cleared  # noqa: E402
 from tamp.benchmark import redraw_until  # noqa: E402
+from tamp.planner import PlanOptions  # noqa: E402
 from tamp.world import load_scene, scene_to_dict  # noqa: E402
 
 KEYS = Keys()
@@ -84,7 +86,7 @@ def run_trial(
                 session,
                 KEYS,
                 placed,
-                RuntimeOptions(seed=trial, time_limit_s=time_limit_s, max_steps=max_steps),
+                RuntimeOptions(PlanOptions(time_limit_s=time_limit_s, seed=trial), max_steps=max_steps),
                 clock=sim_clock(session, KEYS),
                 recording=recording,
             )

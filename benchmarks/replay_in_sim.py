@@ -24,14 +24,20 @@ def main(log: str, index: int) -> None:
     r = replan(log, plan_index=index)
     plan, scene = r.plan, r.problem.scene
     steps = plan.grasp_steps or plan.steps
-    print("plan:", [(s[0], s[1].kind, getattr(s[1], "obj", None)) for s in steps], "| same as recorded:", r.matches)
+    print(
+        "plan:",
+        [(s.robot_pose, s.action.kind, getattr(s.action, "obj", None)) for s in steps],
+        "| same as recorded:",
+        r.matches,
+    )
     poses = r.problem.robot_poses.poses
     world = SimWorld(
         scene, RobotModel(scene.robot.urdf_path, scene.robot.arm.joints), np.random.default_rng(0), NO_NOISE
     )
     timer = MotionTimes.from_spec(scene.robot, poses, scene.workspace, 0)
     ids = [o.id for o in scene.objects] + ["target"]
-    for robot_pose, action, objects, hidden in steps:
+    for step in steps:
+        robot_pose, action, objects, hidden = step.robot_pose, step.action, step.objects, step.hidden
         if action.kind == "move":
             continue
         world.base = world.odom = poses[robot_pose]

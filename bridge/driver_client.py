@@ -202,3 +202,15 @@ class DriverClient:
                     return (stamp, *self._clouds[stamp])
             log.warning("the cloud of capture %s did not arrive; asking again", reply["id"])
         raise DriverError(f"{self.keys.head_points}: no cloud arrived for {attempts} captures in {timeout_s:.0f} s")
+
+
+def sim_clock(session: zenoh.Session, keys: Keys) -> Callable[[], float]:
+    """Simulated time from the simulated driver's truth queryable (0 when it does not answer)."""
+
+    def now() -> float:
+        for reply in session.get(keys.sim_truth, timeout=2.0):
+            if reply.ok is not None:
+                return float(json.loads(reply.ok.payload.to_bytes())["sim_time_s"])
+        return 0.0
+
+    return now

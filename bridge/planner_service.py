@@ -8,7 +8,7 @@ token `tamp/worker/<id>`, so a client can address workers one by one (the spec's
 
 A runtime planning mid-run adds "view": {"robot_poses": [[x, y, yaw_deg], ...], "start",
 "seen_empty": {"shape", "bits" (base64 of the packed bools)}, "grasping", "banned"} and gets
-the same plan as `runtime.plan_view` would make locally, plus "steps": the executive's
+the same plan as `planning_call.plan_view` would make locally, plus "steps": the executive's
 (robot pose, action, objects) of each step, exact (an extension of tamp-plan/1).
 """
 
@@ -29,12 +29,13 @@ from tamp.plan import PLAN_FORMAT
 
 log = logging.getLogger("tamp.planner_service")
 PLAN_KEY = "tamp/plan"
+_PLAN_FIELDS = ("planner", "times", "time_limit_s", "max_actions", "seed", "placement_step_m", "max_expansions")
 WORKER_TOKENS = "tamp/worker"
 
 
 def plan_request(payload: bytes, worker_id: str = "") -> str:
     """Answer one request: the plan JSON, or a failed plan naming what was wrong."""
-    from tamp.planner import PlanOptions, plan_scene
+    from tamp.planner import plan_scene
     from tamp.world import scene_from_dict
 
     try:
@@ -42,15 +43,7 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
         if "view" in data:
             return _view_request(data, worker_id)
         scene = scene_from_dict(data["scene"], "<tamp/plan request>")
-        o = data.get("options", {})
-        options = PlanOptions(
-            o.get("planner", "proposed"),
-            o.get("times", "fixed"),
-            float(o.get("time_limit_s", 60.0)),
-            int(o.get("max_actions", 20)),
-            int(o.get("seed", 0)),
-            max_expansions=None if o.get("max_expansions") is None else int(o["max_expansions"]),
-        )
+        options = request_options(data.get("options", {}))
         timer = None
         if options.times == "motion":
             from motion.timing import MotionTimes
@@ -75,9 +68,19 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
         )
 
 
+def request_options(o: dict):
+    """A request's options over the runtime's planning defaults (fixed times, 60 s per call)."""
+    from bridge.planning_call import RuntimeOptions
+
+    casts = {"time_limit_s": float, "max_actions": int, "seed": int, "placement_step_m": float}
+    plan = {k: (casts[k](v) if k in casts else v) for k, v in o.items() if k in _PLAN_FIELDS}
+    return RuntimeOptions().replace(**plan).plan
+
+
 def view_from_request(data: dict, source: str = "<tamp/plan request>") -> tuple:
-    """The arguments of `runtime.plan_view` from a view request (the inverse of `view_request`)."""
-    from bridge.planning_call import RuntimeOptions, banned_from_json
+    """The arguments of `planning_call.plan_view` from a view request (the inverse of `view_request`)."""
+    from bridge.failure_memory import bans_from_json
+    from bridge.planning_call import RuntimeOptions
     from tamp.geometry import Pose2
     from tamp.world import RobotPoses, Workspace, scene_from_dict
 
@@ -92,8 +95,8 @@ def view_from_request(data: dict, source: str = "<tamp/plan request>") -> tuple:
         poses,
         seen,
         bool(v["grasping"]),
-        banned_from_json(v["banned"]),
-        RuntimeOptions(**data["options"]),
+        bans_from_json(v["banned"]),
+        RuntimeOptions.from_dict(data["options"]),
         workspace,
     )
 
@@ -110,24 +113,31 @@ def _view_request(data: dict, worker_id: str) -> str:
 
 
 def view_request(scene, poses, seen: np.ndarray, grasping: bool, banned: set, options, workspace) -> dict[str, Any]:
-    """What `runtime.plan_view` takes, as a request."""
-    from dataclasses import asdict
-
-    from bridge.planning_call import banned_to_json
+    """What `planning_call.plan_view` takes, as a request."""
+    from bridge.failure_memory import bans_to_json
     from tamp.world import scene_to_dict
 
     return {
         "scene": scene_to_dict(scene),
-        "options": asdict(options),
+        "options": options.to_dict(),
         "workspace": {"min": list(workspace.min_m), "max": list(workspace.max_m), "voxel": workspace.voxel_m},
         "view": {
             "robot_poses": [[p.x_m, p.y_m, p.yaw_deg] for p in poses.poses],
             "start": poses.start,
             "seen_empty": pack_bools(seen),
             "grasping": grasping,
-            "banned": banned_to_json(banned),
+            "banned": bans_to_json(banned),
         },
     }
+
+
+def plan_view_remotely(session: zenoh.Session, scene, poses, seen, grasping: bool, banned, options, workspace):
+    """`planning_call.plan_view` made by any worker on tamp/plan: (the plan, the worker's id)."""
+    req = view_request(scene, poses, seen, grasping, banned, options, workspace)
+    reply = remote_plan(
+        session, req.pop("scene"), req.pop("options"), timeout_s=2 * options.plan.time_limit_s + 30.0, extra=req
+    )
+    return plan_from_reply(reply, scene, grasping), reply.get("stats", {}).get("worker", "?")
 
 
 def plan_from_reply(reply: dict[str, Any], scene, grasping: bool):
@@ -146,23 +156,24 @@ def plan_from_reply(reply: dict[str, Any], scene, grasping: bool):
 
 
 def step_to_dict(step) -> dict[str, Any]:
+    """A `PlanStep` as the view reply's JSON carries it."""
     from tamp.actions import action_to_dict
 
-    robot_pose, action, objects, hidden = step
     return {
-        "robot_pose": robot_pose,
-        "action": action_to_dict(action),
-        "objects": [[p.x_m, p.y_m, p.yaw_deg] for _, p in objects],
-        "hidden": [[p.x_m, p.y_m, *box.size_m] for box, p in hidden],
+        "robot_pose": step.robot_pose,
+        "action": action_to_dict(step.action),
+        "objects": [[p.x_m, p.y_m, p.yaw_deg] for _, p in step.objects],
+        "hidden": [[p.x_m, p.y_m, *box.size_m] for box, p in step.hidden],
     }
 
 
-def step_from_dict(d: dict[str, Any], shapes: list) -> tuple:
+def step_from_dict(d: dict[str, Any], shapes: list):
     from tamp.actions import action_from_dict
     from tamp.geometry import Box, Pose2
+    from tamp.plan import PlanStep
 
     hidden = tuple((Box((dx, dy, h)), Pose2(x, y, 0.0)) for x, y, dx, dy, h in d.get("hidden", []))
-    return (
+    return PlanStep(
         d["robot_pose"],
         action_from_dict(d["action"]),
         tuple((shapes[k], Pose2(*p)) for k, p in enumerate(d["objects"])),

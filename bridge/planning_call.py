@@ -9,36 +9,32 @@ the same view, byte for byte.
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from bridge.failure_memory import Ban, ExcludingTimes
+from motion.feasible_times import FeasibleFixedTimes
 from motion.reach import CoalReach
-from motion.timing import FeasibleFixedTimes, MotionTimes
-from tamp.actions import GraspPlace, GraspTarget, Move, Place, PushAside
+from motion.timing import MotionTimes
 from tamp.plan import Plan
-from tamp.planner import PlanOptions, check_limits, fixed_times, plan_grasp, plan_scene
+from tamp.planner import PlanOptions, fixed_times, plan_grasp, plan_scene
 from tamp.problem import SearchProblem, build_problem
 from tamp.world import RobotPoses, Scene, Workspace
+
+_PLAN_FIELDS = frozenset(f.name for f in dataclasses.fields(PlanOptions))
 
 
 @dataclass(frozen=True)
 class RuntimeOptions:
     """How the runtime plans and checks."""
 
-    planner: str = "proposed"
-    times: str = "fixed"
-    """Action times for the search while running: fixed (fast) or motion; execution always uses motion plans."""
-    time_limit_s: float = 60.0
-    """Per planning call, s."""
-    max_expansions: int | None = None
-    """Node budget per search of a planning call; None for the time limit alone."""
-    max_actions: int = 20
+    plan: PlanOptions = PlanOptions(times="fixed", time_limit_s=60.0)
+    """The search of every planning call: planner, action times while running (fixed: fast;
+    execution always uses motion plans), time limit (s) and node budget per call, seed."""
     max_steps: int = 30
     """Actions executed before the run gives up."""
-    seed: int = 0
     prior_margin_m: float = 0.08
     """The workspace prior: the scene file's cell grown by this, m."""
     base_tolerance_m: float = 0.005
@@ -64,81 +60,26 @@ class RuntimeOptions:
     planner_via: str = "local"
     """Where plans are made: "local" (in this process) or "zenoh" (any `tamp plan-worker` on tamp/plan)."""
 
-    def __post_init__(self) -> None:
-        check_limits("runtime options", self.time_limit_s, self.max_actions, self.max_expansions)
+    @property
+    def seed(self) -> int:
+        return self.plan.seed
 
+    def replace(self, **changes) -> RuntimeOptions:
+        """These options with some fields changed, those of `PlanOptions` among them (None keeps a field)."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        plan = {k: v for k, v in changes.items() if k in _PLAN_FIELDS}
+        rest = {k: v for k, v in changes.items() if k not in _PLAN_FIELDS}
+        return dataclasses.replace(self, plan=dataclasses.replace(self.plan, **plan), **rest)
 
-class ExcludingTimes:
-    """An ActionTimer that removes the actions execution found infeasible, lazily (a removed
-    edge is an infeasible motion, not an error) and otherwise defers to the planner's timer."""
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
 
-    lazy = True
-
-    def __init__(self, inner, banned: set) -> None:
-        self.inner, self.banned = inner, banned
-        # Moves are banned where a view saw the objects as they stand, and whole grasps where no
-        # placement (or no grasp at all) was possible: perception re-estimates the objects by
-        # millimetres from view to view, so these match worlds within REVISIT_TOLERANCE_M.
-        self.tolerant: dict = {}
-        for r, key, world in banned:
-            if key[0] in ("move", "grasp", "grasp alone"):
-                self.tolerant.setdefault((r, key), []).append(world)
-
-    def time_s(self, robot_pose, action, objects=(), hidden=()):
-        world = rounded_world(objects)
-        if (robot_pose, ban_key(action), world) in self.banned:
-            return None
-        if isinstance(action, Move) and self._near(robot_pose, ban_key(action), world):
-            return None
-        if isinstance(action, GraspPlace) and self._near(robot_pose, ("grasp", action.obj), world):
-            return None  # the object cannot be grasped from here, wherever it would go
-        alone = alone_key(action, objects)
-        if alone is not None and self._near(robot_pose, alone[0], rounded_world(alone[1])):
-            return None  # nor, standing where it stands, whatever else is around it
-        return self.inner.time_s(robot_pose, action, objects, hidden)
-
-    def _near(self, robot_pose: int, key: tuple, world: tuple) -> bool:
-        return any(same_world(world, seen) for seen in self.tolerant.get((robot_pose, key), ()))
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
-
-REVISIT_TOLERANCE_M = 0.02
-"""How far apart two estimates of the same objects may be and still be the same arrangement, m
-(as the runtime's check of a prediction)."""
-
-
-def same_world(world: tuple, other: tuple) -> bool:
-    return len(world) == len(other) and all(
-        abs(a - b) <= REVISIT_TOLERANCE_M + 1e-9 for p, q in zip(world, other) for a, b in zip(p, q)
-    )
-
-
-def ban_key(action):
-    # Banned by what the action does, not by its exact poses, which perception re-estimates.
-    if isinstance(action, PushAside):
-        return ("push", action.obj, action.direction, round(action.angle_deg))
-    if isinstance(action, (GraspPlace, Place)):
-        return (action.kind, action.obj, round(action.place.x_m, 2), round(action.place.y_m, 2))
-    if isinstance(action, Move):
-        return (action.kind, action.to_pose)
-    return (action.kind,)
-
-
-def alone_key(action, objects):
-    """The grasp of an action as a question about its object alone: (ban key, objects), or None."""
-    if isinstance(action, GraspPlace):
-        return ("grasp alone", action.obj), (objects[action.obj],)
-    if isinstance(action, GraspTarget):
-        return ("grasp alone", "target"), (objects[-1],)
-    return None
-
-
-def rounded_world(objects) -> tuple:
-    # The world an action was found infeasible in, to the centimetre: perception re-estimates
-    # poses by millimetres between views, and a different arrangement may make it feasible.
-    return tuple((round(p.x_m, 2), round(p.y_m, 2)) for _, p in objects)
+    @classmethod
+    def from_dict(cls, d: dict) -> RuntimeOptions:
+        """The inverse of `to_dict`; also reads the flat form (the plan's fields beside the others)."""
+        d = dict(d)
+        plan = d.pop("plan", {})
+        return cls().replace(**plan, **d)
 
 
 def plan_view(
@@ -146,7 +87,7 @@ def plan_view(
     poses: RobotPoses,
     seen: np.ndarray,
     grasping: bool,
-    banned: set,
+    banned: frozenset[Ban],
     options: RuntimeOptions,
     workspace: Workspace,
     on_expand: Callable | None = None,
@@ -180,28 +121,21 @@ def _plan_view(
     poses: RobotPoses,
     seen: np.ndarray,
     grasping: bool,
-    banned: set,
+    banned: frozenset[Ban],
     options: RuntimeOptions,
     workspace: Workspace,
     on_expand: Callable | None,
 ) -> tuple[SearchProblem, Plan]:
     problem = build_problem(scene, poses, seen)
-    if options.times == "motion":
+    po = options.plan
+    if po.times == "motion":
         inner = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, options.plan_clearance_m)
     else:
         inner = fixed_times(scene.robot)
     timer = ExcludingTimes(inner, banned)
     reach = CoalReach.from_spec(scene.robot, poses.poses, workspace) if options.reach == "coal" else None
-    po = PlanOptions(
-        options.planner,
-        options.times,
-        options.time_limit_s,
-        options.max_actions,
-        options.seed,
-        max_expansions=options.max_expansions,
-    )
     if grasping:
-        if options.times == "fixed" and options.grasp_feasible:
+        if po.times == "fixed" and options.grasp_feasible:
             # Motion-checked first, in half the time; if that runs out, the geometric grasp plan
             # (execution bans what the arm cannot make and plans again). A motion-checked search
             # that ends without a plan is the answer (the geometric one would only hold steps
@@ -227,14 +161,3 @@ def _plan_view(
             po = half
         return problem, plan_grasp(scene, po, timer=timer, reach=reach, problem=problem)
     return problem, plan_scene(scene, po, timer=timer, reach=reach, problem=problem, on_expand=on_expand)
-
-
-def banned_to_json(banned: set) -> list:
-    return sorted((json.loads(json.dumps(b)) for b in banned), key=json.dumps)
-
-
-def banned_from_json(items: list) -> set:
-    def tup(x):
-        return tuple(tup(v) for v in x) if isinstance(x, list) else x
-
-    return {tup(b) for b in items}

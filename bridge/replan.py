@@ -15,13 +15,14 @@ from __future__ import annotations
 import dataclasses
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from bridge.planning_call import RuntimeOptions, banned_from_json, plan_view
+from bridge.failure_memory import bans_from_json
+from bridge.planning_call import RuntimeOptions, plan_view
 from bridge.recording import (
     LogMessage,
     RunLog,
@@ -89,13 +90,6 @@ def replan(
         ) from None
 
 
-def _options(base: RuntimeOptions, overrides: dict) -> RuntimeOptions:
-    known = {f.name for f in fields(RuntimeOptions)}
-    return RuntimeOptions(
-        **{**{k: getattr(base, k) for k in known}, **{k: v for k, v in overrides.items() if v is not None}}
-    )
-
-
 def _cloud(log: RunLog, msg: LogMessage):
     decoded = log.decode(msg)
     try:
@@ -138,7 +132,7 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
     if template is None:
         template, robot_notes = _recorded_template(log, config)
         notes = notes + robot_notes
-    options = _options(RuntimeOptions(**config["options"]), overrides)
+    options = RuntimeOptions.from_dict(config["options"]).replace(**overrides)
     requests = [(m.log_time_ns, log.decode(m)) for m in log.topic("/tamp/plan_request")]
     plans = [m.data.decode() for m in log.topic("/tamp/plan")]
     if not requests:
@@ -191,7 +185,7 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
         RobotPoses(tracker.poses.poses, request["robot_pose"]),
         tracker.seen,
         request["grasping"],
-        banned_from_json(request["banned"]),
+        bans_from_json(request["banned"]),
         options,
         tracker.workspace,
         on_expand,
@@ -238,7 +232,7 @@ def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expan
         p, q = before[-1].pose.pose.position, before[-1].pose.pose.orientation
         return matrix((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
 
-    options = _options(RuntimeOptions(), overrides)
+    options = RuntimeOptions().replace(**overrides)
     tracker = WorldTracker(template, options.seed, options.prior_margin_m)
     T_start_inv = None
     scene = obs = None
@@ -269,7 +263,7 @@ def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expan
         RobotPoses(tracker.poses.poses, current),
         tracker.seen,
         obs.target_pose is not None,
-        set(),
+        frozenset(),
         options,
         tracker.workspace,
         on_expand,

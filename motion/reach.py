@@ -19,13 +19,15 @@ import pinocchio as pin
 
 from motion.collision import ARM_LINKS, board_boxes, coal_shape, object_transform, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
-from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH, CorridorReach
+from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH
 from tamp.cache import BoundedCache
+from tamp.corridor_reach import CorridorReach
 from tamp.geometry import Pose2, Shape
 from tamp.manipulation import ArmGeometry
+from tamp.robot_file import RobotSpec
 from tamp.search_planner import CACHE_ENTRIES
 from tamp.visibility import T_world_base
-from tamp.world import RobotSpec, Workspace
+from tamp.world import Workspace
 
 
 class _Sweep:

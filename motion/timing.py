@@ -23,18 +23,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from motion.approach import Approaches
 from motion.arm import JointLimits, path_time_s, plan_joint_path, segment_time_s
 from motion.base import BaseLimits, path_duration_s, plan_base_path
 from motion.base import lower_bound_s as base_lower_bound_s
-from motion.collision import CollisionWorld, pre_shaped_gap_m
-from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
-from tamp.actions import Action, FixedTimes, GraspPlace, GraspTarget, Move, Place, PushAside
-from tamp.cache import BoundedCache
-from tamp.geometry import Pose2, Shape, footprints_overlap
-from tamp.manipulation import ArmGeometry, back_board_shift_m, squeeze
-from tamp.problem import build_problem
+from motion.collision import CollisionWorld
+from motion.robot import RobotModel, horizontal_ik
+from tamp.actions import Action, GraspPlace, GraspTarget, Move, Place, PushAside
+from tamp.footprint_distance import footprints_overlap
+from tamp.geometry import Pose2, Shape
+from tamp.manipulation import ArmGeometry, squeeze
+from tamp.robot_file import RobotSpec
 from tamp.visibility import T_world_base
-from tamp.world import RobotSpec, Workspace
+from tamp.world import Workspace
 
 Objects = tuple[tuple[Shape, Pose2], ...]
 
@@ -110,10 +111,16 @@ class MotionTimes:
         self._manip_bounds: dict[tuple, float] = {}
         self._cache: dict[tuple, MotionTime | None] = {}
         self._worlds: dict[tuple, CollisionWorld] = {}
-        # IK of approaches and push sides, by the geometric question: every lower bound asks them
-        # of the objects as they stand, and most nodes share most of their objects' poses.
-        self._approaches = BoundedCache(65536)
-        self._push_sides = BoundedCache(65536)
+        self.approaches = Approaches(
+            robot,
+            self.robot_poses,
+            workspace,
+            hand,
+            grasp_height_fraction,
+            max_grasp_height_m,
+            approach_offset_m,
+            clearance_m,
+        )
         self.motion_plans = 0
         """Actions evaluated with real motion plans (cache misses)."""
 
@@ -200,7 +207,7 @@ class MotionTimes:
         hit = self._manip_bounds.get(key)
         if hit is None:
             hit = self.min_manipulation_s()
-            pre, grasp = self._approach(robot_pose, shape, pose)
+            pre, grasp = self.approaches.approach(robot_pose, shape, pose)
             if pre is not None and grasp is not None and 2 * shape.bounding_radius_m <= self.spread_max_m:
                 o = self.overheads
                 own = segment_time_s(self.home, pre, self.arm_limits) + segment_time_s(pre, grasp, self.arm_limits)
@@ -336,7 +343,7 @@ class MotionTimes:
         footprint covers, as it stands or as the closing fingers turn it (3.5.1; the thesis's
         model, like the planner's corridor, does not count a target touched by that turn)."""
         shape, pose = objects[action.obj]
-        approach = math.degrees(self._approach_yaw_rad(robot_pose, pose))
+        approach = math.degrees(self.approaches.approach_yaw_rad(robot_pose, pose))
         turned = Pose2(pose.x_m, pose.y_m, approach + squeeze(shape, pose.yaw_deg - approach))
         return tuple(
             (box, p)
@@ -348,8 +355,8 @@ class MotionTimes:
         if isinstance(action, (PushAside, Place)):
             return "rest"
         shape, pose = objects[len(objects) - 1 if isinstance(action, GraspTarget) else action.obj]
-        pre, grasp = self._approach(robot_pose, shape, pose)
-        pre_up, grasp_up = self._approach(robot_pose, shape, pose, self.lift_m)
+        pre, grasp = self.approaches.approach(robot_pose, shape, pose)
+        pre_up, grasp_up = self.approaches.approach(robot_pose, shape, pose, self.lift_m)
         return "grasp" if any(q is None for q in (pre, grasp, pre_up, grasp_up)) else "rest"
 
     def _overheads(self, action: Action, n_motions: int) -> float:
@@ -372,18 +379,18 @@ class MotionTimes:
             j = action.obj
         shape, pose = objects[j]
         others = objects[:j] + objects[j + 1 :]
-        pre, grasp = self._approach(robot_pose, shape, pose)
-        pre_up, grasp_up = self._approach(robot_pose, shape, pose, self.lift_m)
+        pre, grasp = self.approaches.approach(robot_pose, shape, pose)
+        pre_up, grasp_up = self.approaches.approach(robot_pose, shape, pose, self.lift_m)
         if pre is None or grasp is None or pre_up is None or grasp_up is None:
             return None
-        held = self._held(shape, pose, robot_pose)
+        held = self.approaches.held(shape, pose, robot_pose)
         if isinstance(action, (GraspPlace, Place)):
-            place_pre, place_q = self._approach(robot_pose, shape, action.place)
-            place_pre_up, place_up = self._approach(robot_pose, shape, action.place, self.lift_m)
+            place_pre, place_q = self.approaches.approach(robot_pose, shape, action.place)
+            place_pre_up, place_up = self.approaches.approach(robot_pose, shape, action.place, self.lift_m)
             if place_pre is None or place_q is None or place_pre_up is None or place_up is None:
                 return None
             placed = others + ((shape, action.place),)
-            held_place = self._held(shape, action.place, robot_pose)
+            held_place = self.approaches.held(shape, action.place, robot_pose)
             # The object is lifted straight up off the floor before it moves and lowered straight
             # down at the end: those two short segments sweep only its own volume.
             grasp_part = [
@@ -405,7 +412,7 @@ class MotionTimes:
         if isinstance(action, PushAside):
             # The gripper enters beside the object on the side it pushes from, then the shoulder
             # yaw sweeps the arc; the object moves with it, so the sweep checks the others only.
-            side = self._push_side(robot_pose, shape, pose, action.direction)
+            side = self.approaches.push_side(robot_pose, shape, pose, action.direction)
             if side is None:
                 return None
             pre_side, start_q, gap_rad = side
@@ -415,7 +422,7 @@ class MotionTimes:
             # At the end it backs off to where a push of the object as it now stands would start
             # (its yaw has not turned with the arc, so that is not simply the gap back), then
             # retreats radially past the object's side.
-            end_side = self._push_side(robot_pose, shape, action.to, action.direction)
+            end_side = self.approaches.push_side(robot_pose, shape, action.to, action.direction)
             if end_side is None:
                 return None
             back, off_q, _ = end_side
@@ -440,113 +447,9 @@ class MotionTimes:
             ("home", pre_up, self.home, (others, held), True),
         ]
 
-    def _push_side(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int):
-        """Pre-push and contact configurations: on the object's arc, just behind it in the push
-        direction (read-only arrays, kept per question)."""
-        key = (robot_pose, shape, pose, direction)
-        hit = self._push_sides.get(key, _UNSET)
-        if hit is _UNSET:
-            hit = self._push_sides.put(key, _read_only(self._push_side_of(robot_pose, shape, pose, direction)))
-        return hit
-
-    def _push_side_of(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int):
-        T_world = T_world_base(self.robot_poses[robot_pose])
-        T_base_world = np.linalg.inv(T_world)
-        sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
-        # The same contact as the planner's push model; here in the base frame.
-        cx, cy, gap = self.hand.push_contact(self.robot_poses[robot_pose], shape, pose, direction)
-        c = (T_base_world @ np.array([cx, cy, 0.0, 1.0]))[:2]
-        rho = math.hypot(c[0] - sx, c[1] - sy)
-        alpha = math.atan2(c[1] - sy, c[0] - sx)
-        z = self.workspace.min_m[2] + self._push_height(shape)
-        contact = np.array([sx + rho * math.cos(alpha), sy + rho * math.sin(alpha), z])
-        front = (T_base_world @ np.array([self.workspace.min_m[0] - self.approach_offset_m, 0.0, 0.0, 1.0]))[0]
-        t_pre = max(0.05, (front - sx) / max(1e-6, math.cos(alpha)))
-        pre = np.array([sx + t_pre * math.cos(alpha), sy + t_pre * math.sin(alpha), z])
-        roll = math.pi / 2 if self.hand.push_upright else 0.0
-        q_pre, q_contact = (
-            horizontal_ik(self.robot.kinematics, pre, roll),
-            horizontal_ik(self.robot.kinematics, contact, roll),
-        )
-        return None if q_pre is None or q_contact is None else (q_pre, q_contact, gap)
-
-    def _grasp_height(self, shape: Shape) -> float:
-        return grasp_height_m(shape.height_m, self.grasp_height_fraction, self.max_grasp_height_m)
-
-    def _push_height(self, shape: Shape) -> float:
-        """Where the hand pushes, above the shelf floor: at the grasp height, and with the hand
-        upright (its palm's width standing) high enough for the palm to clear the floor."""
-        z = self._grasp_height(shape)
-        return max(z, self.hand.palm_width_m / 2 + 2 * self.clearance_m) if self.hand.push_upright else z
-
-    def _approach(
-        self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float = 0.0
-    ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """IK of the pre-grasp (in front of the shelf on the approach line) and the grasp, `lift_m`
-        up (read-only arrays, kept per question)."""
-        key = (robot_pose, shape, pose, lift_m)
-        hit = self._approaches.get(key)
-        if hit is None:
-            hit = self._approaches.put(key, _read_only(self._approach_of(robot_pose, shape, pose, lift_m)))
-        return hit
-
-    def _approach_of(
-        self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float
-    ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        T_base_world = np.linalg.inv(T_world_base(self.robot_poses[robot_pose]))
-        z = self.workspace.min_m[2] + self._grasp_height(shape) + lift_m
-        grasp = np.array([pose.x_m, pose.y_m, z])
-        u, shift = self._grasp_shift(robot_pose, shape, pose)
-        grasp[:2] -= u * shift
-        a = horizontal_approach(
-            self.robot.kinematics, T_base_world, grasp, self.workspace.min_m[0] - self.approach_offset_m
-        )
-        return horizontal_ik(self.robot.kinematics, a.pre_base), horizontal_ik(self.robot.kinematics, a.grasp_base)
-
-    def _grasp_shift(self, robot_pose: int, shape: Shape, pose: Pose2) -> tuple[np.ndarray, float]:
-        """The approach direction (world x-y) and how far the gripper centre stops short of the
-        object's centre along it (`ArmGeometry.grasp_shift_m`: the palm stops at a deep object's
-        near face, the fingertips inside any object's far side), and near the back board so the
-        fingertips keep the clearance from it. The fingers still close around the object."""
-        T_world = T_world_base(self.robot_poses[robot_pose])
-        s = (T_world @ np.array([*self.robot.kinematics.shoulder_xyz_m[:2], 0.0, 1.0]))[:2]
-        u = (np.array([pose.x_m, pose.y_m]) - s) / np.linalg.norm(np.array([pose.x_m, pose.y_m]) - s)
-        rel = pose.yaw_deg - math.degrees(math.atan2(u[1], u[0]))
-        shift = self.hand.grasp_shift_m(shape, rel)
-        return u, max(
-            shift,
-            back_board_shift_m(
-                pose.x_m, float(u[0]), self.workspace.max_m[0], self.clearance_m, self.hand.fingertip_reach_m
-            ),
-        )
-
-    def _held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
-        """The held object in the gripper frame: its centre ahead of the gripper centre by the
-        grasp's shift, turned by its relative yaw once settled by the closing fingers (3.5.1; a
-        placement's yaw is already settled, so the grasp and the place hold it alike)."""
-        rel = math.radians(squeeze(shape, math.degrees(pose.yaw_rad - self._approach_yaw_rad(robot_pose, pose))))
-        T = np.eye(4)
-        T[:2, :2] = [[math.cos(rel), -math.sin(rel)], [math.sin(rel), math.cos(rel)]]
-        T[0, 3] = self._grasp_shift(robot_pose, shape, pose)[1]
-        T[2, 3] = shape.height_m / 2 - self._grasp_height(shape)
-        return shape, T
-
     def finger_gap_m(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
-        """The fingers open to the grasped object's width across them plus the clearance each side
-        (as the planner's approach corridor assumes; the runtime opens them so far, no farther);
-        None for a push, which is made with the gripper closed."""
-        if isinstance(action, PushAside):
-            return None
-        shape, pose = objects[len(objects) - 1 if isinstance(action, GraspTarget) else action.obj]
-        return pre_shaped_gap_m(
-            shape, pose.yaw_deg, math.degrees(self._approach_yaw_rad(robot_pose, pose)), self.clearance_m
-        )
-
-    def _approach_yaw_rad(self, robot_pose: int, pose: Pose2) -> float:
-        robot = self.robot_poses[robot_pose]
-        sx, sy, _ = self.robot.kinematics.shoulder_xyz_m
-        c, s = math.cos(robot.yaw_rad), math.sin(robot.yaw_rad)
-        return math.atan2(pose.y_m - (robot.y_m + s * sx + c * sy), pose.x_m - (robot.x_m + c * sx - s * sy))
+        """`Approaches.finger_gap_m`: how far the runtime opens the fingers for this action."""
+        return self.approaches.finger_gap_m(robot_pose, action, objects)
 
     def _world(
         self,
@@ -587,68 +490,3 @@ class MotionTimes:
         # A stable seed per geometric question (Python's hash() is salted per process).
         digest = hashlib.sha256(repr((self.seed, key)).encode()).digest()
         return int.from_bytes(digest[:4], "little")
-
-
-class FeasibleFixedTimes:
-    """The thesis's fixed times on edges whose motions are feasible.
-
-    The search ranks plans as with fixed times; an edge whose motion plan fails is removed when
-    it is about to be expanded (lazy, like `MotionTimes`). What the runtime plans with: no plan
-    step it cannot execute, at the speed of fixed-time planning.
-    """
-
-    lazy = True
-
-    def __init__(self, fixed: FixedTimes, motion: MotionTimes) -> None:
-        self.fixed, self.motion = fixed, motion
-
-    @property
-    def motion_plans(self) -> int:
-        return self.motion.motion_plans
-
-    def time_s(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> float | None:
-        return (
-            None
-            if self.motion.evaluate(robot_pose, action, objects, hidden) is None
-            else self.fixed.time_s(robot_pose, action, objects)
-        )
-
-    def lower_bound_s(self, robot_pose: int, action: Action, objects: Objects) -> float:
-        return self.fixed.lower_bound_s(robot_pose, action, objects)
-
-    def motions(
-        self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()
-    ) -> tuple[tuple[str, float], ...]:
-        return self.motion.motions(robot_pose, action, objects, hidden)
-
-    def min_manipulation_s(self) -> float:
-        return self.fixed.min_manipulation_s()
-
-    def manipulation_lower_bound_s(self, robot_pose: int, shape: Shape, pose: Pose2) -> float:
-        return self.fixed.manipulation_lower_bound_s(robot_pose, shape, pose)
-
-    def min_action_s(self) -> float:
-        return self.fixed.min_action_s()
-
-
-def graspable_when_cleared(scene, seed: int = 0) -> bool:
-    """Whether the arm has a collision-free grasp motion to the scene's true target from some
-    robot pose candidate with every other object gone (the shelf's boards stay)."""
-    poses = build_problem(scene).robot_poses.poses
-    timer = MotionTimes.from_spec(scene.robot, poses, scene.workspace, seed)
-    target = ((scene.target.shape, scene.target.pose),)
-    return any(timer.evaluate(r, GraspTarget(), target) is not None for r in range(len(poses)))
-
-
-_UNSET = object()
-"""A cache's "not computed yet" (None is an answer: no IK)."""
-
-
-def _read_only(arrays):
-    """The arrays of a cached answer made read-only, so no caller can change what others get."""
-    if arrays is None:
-        return None
-    for a in arrays:
-        if isinstance(a, np.ndarray):
-            a.setflags(write=False)
-    return arrays

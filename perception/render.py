@@ -13,7 +13,8 @@ import numpy as np
 import open3d as o3d
 
 from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon
-from tamp.world import BOARD_THICKNESS_M, CameraSpec, Workspace
+from tamp.robot_file import CameraSpec
+from tamp.world import BOARD_THICKNESS_M, Workspace
 
 CYLINDER_RESOLUTION = 256
 

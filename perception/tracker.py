@@ -81,6 +81,15 @@ class WorldTracker:
         """Drop the space earlier views saw empty (the next `look` starts it again)."""
         self.seen = None
 
+    def seen_through(self, x_m: float, y_m: float) -> bool:
+        """Whether a view has seen empty any voxel of the column over (x, y) (clamped to the cell)."""
+        if self.seen is None:
+            return False
+        ws = self.workspace
+        ix = min(ws.shape[0] - 1, max(0, int((x_m - ws.min_m[0]) / ws.voxel_m)))
+        iy = min(ws.shape[1] - 1, max(0, int((y_m - ws.min_m[1]) / ws.voxel_m)))
+        return bool(self.seen[ix, iy].any())
+
     def look(
         self,
         scene: Scene,

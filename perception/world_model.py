@@ -14,7 +14,8 @@ from perception.registration import DatabaseObject, ObjectCloud, describe, regis
 from perception.render import RenderItem, SyntheticCamera
 from perception.workspace import WorkspacePrior, detect_workspace
 from tamp.errors import PerceptionError, SceneError
-from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_distance, footprint_polygon
+from tamp.footprint_distance import footprint_distance
+from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_polygon
 from tamp.world import Scene, SceneObject, Target, Workspace, fits_inside, scene_from_dict, scene_to_dict
 
 MAX_SHIFT_M = 0.015

@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from tamp.actions import CorridorReach, inside_workspace
+from tamp.corridor_reach import CorridorReach, inside_workspace
 from tamp.errors import TampError
-from tamp.geometry import canonical_pose, footprint_distance
+from tamp.footprint_distance import footprint_distance
+from tamp.geometry import canonical_pose
 from tamp.grasp_planner import GraspNode, GraspSearch
 from tamp.manipulation import ArmGeometry
 from tamp.placement import random_placement

@@ -23,13 +23,14 @@ from tamp.actions import (
     Move,
     Place,
     ReachChecker,
-    mask_bits,
+    access_columns,
 )
 from tamp.cache import BoundedCache
+from tamp.corridor_reach import mask_bits
 from tamp.geometry import Pose2, Shape, grid_footprint_mask, grid_polygon_mask
 from tamp.manipulation import ArmGeometry
 from tamp.search import Edge
-from tamp.search_planner import ObjectSearch, _replace, access_columns
+from tamp.search_planner import ObjectSearch, _replace
 
 _UNSET = object()
 """A cache's "not computed yet" (None is an answer: not movable from there)."""

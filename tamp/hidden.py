@@ -15,16 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tamp.geometry import (
-    Box,
-    Cylinder,
-    Pose2,
-    Shape,
-    distinct_yaws_deg,
-    footprint_contains,
-    footprint_overlap_m,
-    footprint_polygon,
-)
+from tamp.footprint_distance import footprint_overlap_m
+from tamp.geometry import Box, Cylinder, Pose2, Shape, distinct_yaws_deg, footprint_contains, footprint_polygon
 from tamp.world import Workspace
 
 

@@ -19,19 +19,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tamp.geometry import (
-    Box,
-    Cylinder,
-    Pose2,
-    Shape,
-    canonical_pose,
-    footprint_distance,
-    footprints_closer_than,
-    local_vertices,
-)
+from tamp.footprint_distance import footprint_distance, footprints_closer_than
+from tamp.geometry import Box, Cylinder, Pose2, Shape, canonical_pose, local_vertices
 
 if TYPE_CHECKING:
-    from tamp.world import RobotSpec
+    from tamp.robot_file import RobotSpec
 
 
 # The functions below are pure and asked the same questions again and again by the search (one

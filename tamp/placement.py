@@ -14,9 +14,10 @@ import math
 
 import numpy as np
 
-from tamp.actions import inside_workspace
+from tamp.corridor_reach import inside_workspace
 from tamp.errors import TampError
-from tamp.geometry import Pose2, canonical_pose, distinct_yaws_deg, footprint_distance
+from tamp.footprint_distance import footprint_distance
+from tamp.geometry import Pose2, canonical_pose, distinct_yaws_deg
 from tamp.problem import build_problem
 from tamp.world import Placement, Scene, SceneObject, Target
 

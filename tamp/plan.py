@@ -61,6 +61,19 @@ class PlannedAction:
 
 
 @dataclass(frozen=True)
+class PlanStep:
+    """What an executive needs of one planned action: where the robot stands, the action, the
+    objects (shape, pose) before it in the plan's order (a grasp plan's end with the target),
+    and the upright boxes (shape, pose) over the still-possible target poses the arm must keep
+    out of."""
+
+    robot_pose: int
+    action: Any
+    objects: tuple
+    hidden: tuple = ()
+
+
+@dataclass(frozen=True)
 class Plan:
     scene: str
     planner: str
@@ -73,9 +86,9 @@ class Plan:
     found: dict[str, Any] | None = None
     grasp: dict[str, Any] | None = None
     stats: dict[str, Any] = field(default_factory=dict)
-    steps: tuple = field(default=(), compare=False, repr=False)
-    """(robot pose, Action, objects) of each search action, for an executive; not serialised."""
-    grasp_steps: tuple = field(default=(), compare=False, repr=False)
+    steps: tuple[PlanStep, ...] = field(default=(), compare=False, repr=False)
+    """Each search action as an executive needs it; not serialised."""
+    grasp_steps: tuple[PlanStep, ...] = field(default=(), compare=False, repr=False)
     """The same for the grasp plan's actions (objects end with the target)."""
     partial: tuple[PlannedAction, ...] = ()
     """When no plan reveals all of HT: the search's most revealing path (`steps` holds its

@@ -12,16 +12,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tamp.actions import ActionTimer, CorridorReach, FixedTimes, GraspPlace, Move, Place, PushAside, ReachChecker
+from tamp.actions import ActionTimer, FixedTimes, GraspPlace, Move, Place, PushAside, ReachChecker
 from tamp.baselines import greedy
+from tamp.corridor_reach import CorridorReach
 from tamp.errors import SceneError
 from tamp.grasp_planner import GraspNode, GraspSearch
 from tamp.manipulation import ArmGeometry
-from tamp.plan import Plan, PlannedAction, expected_time_s
+from tamp.plan import Plan, PlannedAction, PlanStep, expected_time_s
 from tamp.problem import SearchProblem, build_problem
+from tamp.robot_file import RobotSpec
 from tamp.search import Edge, ExpandEvent, Limits, SearchResult, astar
 from tamp.search_planner import Node, ObjectSearch, SearchOptions
-from tamp.world import RobotSpec, Scene
+from tamp.world import Scene
 
 PLANNERS = ("proposed", "greedy", "astar")
 
@@ -195,12 +197,11 @@ def _setup(
     return problem, arm, timer, reach, search, limits
 
 
-def _steps(edges: list[Edge], node, objects_of, hidden_of=lambda node: ()) -> tuple:
-    """What an executive needs of each action: (robot pose, action, the objects before it, the
-    boxes over the still-possible target poses the arm must keep out of)."""
+def _steps(edges: list[Edge], node, objects_of, hidden_of=lambda node: ()) -> tuple[PlanStep, ...]:
+    """What an executive needs of each action (`PlanStep`)."""
     out = []
     for e in edges:
-        out.append((node.robot_pose, e.action, tuple(objects_of(node.poses)), hidden_of(node)))
+        out.append(PlanStep(node.robot_pose, e.action, tuple(objects_of(node.poses)), hidden_of(node)))
         node = e.child
     return tuple(out)
 

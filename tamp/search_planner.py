@@ -23,7 +23,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from tamp.actions import (
-    BLOCKED,
     MANIPULABLE,
     Action,
     ActionTimer,
@@ -31,23 +30,21 @@ from tamp.actions import (
     Move,
     PushAside,
     ReachChecker,
-    farthest_push_deg,
-    inside_workspace,
-    mask_bits,
+    access_columns,
 )
 from tamp.cache import BoundedCache
-from tamp.geometry import Pose2, Shape, footprint_contains, grid_footprint_mask, placement_key
+from tamp.corridor_reach import farthest_push_deg, inside_workspace, mask_bits
+from tamp.geometry import Pose2, Shape
 from tamp.hidden import RevealState, cell_boxes
 from tamp.manipulation import ArmGeometry
+from tamp.placement_grid import PlacementGrid
 from tamp.problem import SearchProblem
+from tamp.removal_bound import RemovalBound
 from tamp.reveal import RevealModel
 from tamp.search import Edge
 
 CACHE_ENTRIES = 200_000
 """Most entries of each per-question cache of the search (a memory guard)."""
-
-_UNSET = object()
-"""A cache's "not computed yet" (None is an answer)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,29 +96,22 @@ class ObjectSearch:
         self.all_bits = (1 << self.n_ht) - 1
         self.n_poses = len(problem.robot_poses.poses)
         ws = problem.scene.workspace
-        # Candidate placement positions: cell centres every `stride` cells, so footprints rasterise
-        # by shifting a precomputed kernel.
-        stride = max(1, int(round(options.placement_step_m / ws.voxel_m)))
-        nx, ny = ws.shape[:2]
-        first = stride // 2
-        self._place_grid = [
-            (ix, iy) + ws.cell_centre(ix, iy) for ix in range(first, nx, stride) for iy in range(first, ny, stride)
-        ]
-        self._kernels: dict[tuple, np.ndarray] = {}
-        self._sites = BoundedCache(4096)
-        self._site_cache = BoundedCache(CACHE_ENTRIES)
-        self._reachable: dict[int, list] = {}
-        self._footprint_bits_cache = BoundedCache(CACHE_ENTRIES)
+        self.grid = PlacementGrid(
+            ws,
+            problem.robot_poses.poses,
+            arm,
+            options.placement_step_m,
+            options.placement_clearance_m,
+            options.wall_clearance_m,
+            CACHE_ENTRIES,
+        )
         self.reveal = RevealModel(problem.visibility, problem.hidden)
         self._reveal_cache = BoundedCache(CACHE_ENTRIES)
         self._visible_cache = BoundedCache(CACHE_ENTRIES // 10)
         self._hidden_cells_cache = BoundedCache(CACHE_ENTRIES)
         self._hidden_boxes_cache = BoundedCache(CACHE_ENTRIES)
-        self._bound_cache = BoundedCache(CACHE_ENTRIES)
-        self._footprint_cache = BoundedCache(CACHE_ENTRIES)
         self._manip_cache = BoundedCache(CACHE_ENTRIES)
-        self._band_blockers = BoundedCache(CACHE_ENTRIES // 50)  # about 12 kB each
-        self._cells = ws.cell_xy()
+        self.removal = RemovalBound(problem.visibility, problem.hidden, self.n_poses, CACHE_ENTRIES)
         self._t_min = timer.min_action_s()
         self.start_node = Node(problem.robot_poses.start, tuple(o.pose for o in problem.scene.objects), 0)
 
@@ -212,7 +202,7 @@ class ObjectSearch:
             scene = self.problem.scene
             cells = self.hidden_cells(node.revealed).copy()
             for shape, pose in self.objects(node.poses):
-                cells &= ~self._footprint_cells(shape, pose)
+                cells &= ~self.grid.footprint_cells(shape, pose)
             hit = self._hidden_boxes_cache.put(key, cell_boxes(cells, scene.workspace, scene.target.shape.height_m))
         return hit
 
@@ -334,87 +324,10 @@ class ObjectSearch:
         others = [(s, p) for k, (s, p) in enumerate(zip(shapes, poses)) if k != j]
         blocked = mask_bits(hidden)
         for s, p in others:
-            blocked |= self._footprint_bits(s, p)
-        free = [pose for pose, cells in self._placement_sites(robot_pose, shape, rel_yaw_deg) if not cells & blocked]
+            blocked |= self.grid.footprint_bits(s, p)
+        free = [pose for pose, cells in self.grid.sites(robot_pose, shape, rel_yaw_deg) if not cells & blocked]
         access = self.reach.access_all(robot_pose, shape, free, others, hidden)
         return [pose for pose, a in zip(free, access) if a == MANIPULABLE]
-
-    def _placement_sites(self, robot_pose: int, shape: Shape, rel_yaw_deg: float) -> list[tuple[Pose2, int]]:
-        """Grid placements in reach and inside the shelf, each with the floor cells within the
-        placement clearance (bits of the flat cell index): the part of `placements` that does not
-        depend on the other objects, computed once per (robot pose, shape, held orientation)."""
-        key = (robot_pose, shape, rel_yaw_deg)
-        hit = self._sites.get(key)
-        if hit is not None:
-            return hit
-        robot = self.problem.robot_poses.poses[robot_pose]
-        hit = []
-        for ix, iy, x, y in self._reachable_sites(robot_pose):
-            pose = self.arm.place_pose(robot, rel_yaw_deg, x, y)
-            cells = self._site_cells(shape, pose, ix, iy)
-            if cells is not None:
-                hit.append((pose, cells))
-        self._sites.put(key, hit)
-        return hit
-
-    def _reachable_sites(self, robot_pose: int) -> list[tuple[int, int, float, float]]:
-        """The placement grid's cells (ix, iy, x, y) in the arm's reach from a robot pose."""
-        hit = self._reachable.get(robot_pose)
-        if hit is None:
-            robot = self.problem.robot_poses.poses[robot_pose]
-            hit = self._reachable[robot_pose] = [s for s in self._place_grid if self.arm.in_reach(robot, s[2], s[3])]
-        return hit
-
-    def _site_cells(self, shape: Shape, pose: Pose2, ix: int, iy: int) -> int | None:
-        """The cells within the placement clearance of a placement on the grid (None if it is not
-        inside the shelf by the wall clearance): a function of the shape, the cell and the yaw."""
-        key = (shape, placement_key(shape, pose))
-        hit = self._site_cache.get(key, _UNSET)
-        if hit is _UNSET:
-            hit = None
-            if inside_workspace(self.problem.scene.workspace, shape, pose, self.options.wall_clearance_m):
-                nx, ny = self.problem.scene.workspace.shape[:2]
-                k = self._kernel(shape, pose.yaw_deg) + np.array([ix, iy])
-                k = k[(k[:, 0] >= 0) & (k[:, 0] < nx) & (k[:, 1] >= 0) & (k[:, 1] < ny)]  # outside is never blocked
-                flat = np.zeros(nx * ny, dtype=bool)
-                flat[k[:, 0] * ny + k[:, 1]] = True
-                hit = mask_bits(flat)
-            self._site_cache.put(key, hit)
-        return hit
-
-    def _kernel(self, shape: Shape, yaw_deg: float) -> np.ndarray:
-        """Cell offsets within the placement clearance of a footprint centred on a cell centre."""
-        key = (shape, yaw_deg)
-        hit = self._kernels.get(key)
-        if hit is None:
-            v = self.problem.scene.workspace.voxel_m
-            reach = int(np.ceil((shape.bounding_radius_m + self.options.placement_clearance_m) / v)) + 1
-            r = np.arange(-reach, reach + 1)
-            dx, dy = np.meshgrid(r, r, indexing="ij")
-            inside = footprint_contains(
-                shape,
-                Pose2(0.0, 0.0, yaw_deg),
-                np.stack([dx, dy], axis=-1) * v,
-                margin_m=self.options.placement_clearance_m,
-            )
-            hit = np.stack([dx[inside], dy[inside]], axis=1)
-            self._kernels[key] = hit
-        return hit
-
-    def _footprint_bits(self, shape: Shape, pose: Pose2) -> int:
-        key = (shape, placement_key(shape, pose))
-        hit = self._footprint_bits_cache.get(key)
-        if hit is None:
-            hit = self._footprint_bits_cache.put(key, mask_bits(self._footprint_cells(shape, pose)))
-        return hit
-
-    def _footprint_cells(self, shape: Shape, pose: Pose2) -> np.ndarray:
-        key = (shape, placement_key(shape, pose))
-        hit = self._footprint_cache.get(key)
-        if hit is None:
-            hit = grid_footprint_mask(shape, pose, self._cells)
-            self._footprint_cache.put(key, hit)
-        return hit
 
     def _grasp_place(self, node: Node, j: int) -> list[tuple[Action, Node]]:
         robot = self.problem.robot_poses.poses[node.robot_pose]
@@ -557,37 +470,8 @@ class ObjectSearch:
         return (self.n_ht - node.revealed.bit_count()) / self.n_ht if self.n_ht else 0.0
 
     def removal_counts(self, poses: tuple[Pose2, ...]) -> np.ndarray:
-        """(N_HT,) k_min: the fewest objects to take away before some candidate pose sees the pose."""
-        hit = self._bound_cache.get(poses)
-        if hit is not None:
-            return hit
-        vis, ht = self.problem.visibility, self.problem.hidden
-        band = ht.band
-        best = None
-        objects = self.objects(poses)
-        for r in range(self.n_poses):
-            count = np.zeros(vis.grid_shape[:2] + (band.stop - band.start,), dtype=np.int16)
-            for shape, pose in objects:
-                count += self._band_blocker(r, shape, pose)
-            count = np.where(vis.static_visible(r)[:, :, band], count, np.int16(10_000)).min(axis=2)
-            best = count if best is None else np.minimum(best, count)
-        k = ht.min_over_cells(best).astype(np.int64)
-        self._bound_cache.put(poses, k)
-        return k
-
-    def _band_blocker(self, robot_pose: int, shape: Shape, pose: Pose2) -> np.ndarray:
-        """1 where an object hides or fills a reveal-band voxel from a robot pose (uint8, to be counted)."""
-        key = (robot_pose, shape, placement_key(shape, pose))
-        hit = self._band_blockers.get(key)
-        if hit is None:
-            vis, band = self.problem.visibility, self.problem.hidden.band
-            hit = self._band_blockers.put(
-                key,
-                (vis.shadow_layers(robot_pose, shape, pose, band) | vis.occupancy(shape, pose)[:, :, band]).astype(
-                    np.uint8
-                ),
-            )
-        return hit
+        """`RemovalBound.counts` of the objects at `poses`."""
+        return self.removal.counts(poses, self.objects(poses))
 
     def _removal_weight(self, node: Node) -> float:
         """sum over unrevealed poses of the least time before the pose can be seen, / N_HT: one
@@ -610,34 +494,6 @@ class ObjectSearch:
             )
             self._manip_cache.put(poses, hit)
         return hit
-
-
-def access_columns(
-    reach: ReachChecker,
-    n_poses: int,
-    shapes: Sequence[Shape],
-    poses: tuple[Pose2, ...],
-    j: int,
-    placed: Sequence[Pose2],
-    base: dict,
-    hidden_cells: np.ndarray,
-) -> list[list[int]]:
-    """The access class of every object from every robot pose (r-major, as the ACS) once object j
-    stands at each of `placed`, one list over the placements per entry: j itself asked at all its
-    placements at once, every other object only against j's new pose, from `base` (its access
-    with j out of the shelf)."""
-    others = [(s, p) for k, (s, p) in enumerate(zip(shapes, poses)) if k != j]
-    columns: list[list[int]] = []
-    for r in range(n_poses):
-        for k in range(len(shapes)):
-            if k == j:
-                columns.append(reach.access_all(r, shapes[j], placed, others, hidden_cells))
-            elif base[(r, k)] == MANIPULABLE:
-                blocked = reach.blocks_all(r, shapes[k], poses[k], shapes[j], placed)
-                columns.append([BLOCKED if b else MANIPULABLE for b in blocked])
-            else:
-                columns.append([base[(r, k)]] * len(placed))
-    return columns
 
 
 def _replace(poses: tuple[Pose2, ...], j: int, pose: Pose2) -> tuple[Pose2, ...]:

@@ -19,7 +19,8 @@ import numpy as np
 
 from tamp.cache import BoundedCache
 from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon, grid_footprint_mask, local_vertices, placement_key
-from tamp.world import CameraSpec, Workspace
+from tamp.robot_file import CameraSpec
+from tamp.world import Workspace
 
 
 @dataclass(frozen=True)

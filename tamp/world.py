@@ -1,4 +1,5 @@
-"""The planner's world model: workspace voxel grid, robot spec, scenes, and their loaders.
+"""The planner's world model: the workspace voxel grid, scenes and their loader (the robot file is
+`tamp.robot_file`).
 
 Files are validated by pydantic models (unknown keys rejected, numbers finite, sizes positive)
 and by the cross-field rules of `spec/scene-format.md`; a broken rule raises one `SceneError`
@@ -13,226 +14,24 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import Field, ValidationError, field_validator
 
-from tamp.errors import SceneError
-from tamp.geometry import (
-    Box,
-    Cylinder,
-    Pose2,
-    Prism,
-    Shape,
-    canonical_pose,
-    footprint_distance,
-    footprint_polygon,
-    is_convex_ccw,
+from tamp.config_files import (
+    PositiveFloat,
+    StrictModel,
+    read_yaml,
+    require_mapping,
+    scene_error_from_pydantic,
 )
+from tamp.errors import SceneError
+from tamp.footprint_distance import footprint_distance
+from tamp.geometry import Box, Cylinder, Pose2, Prism, Shape, canonical_pose, footprint_polygon, is_convex_ccw
+from tamp.robot_file import RobotSpec, load_robot
 
 SCENE_FORMAT = "tamp-scene/1"
-ROBOT_FORMAT = "tamp-robot/1"
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 BOARD_THICKNESS_M = 0.02
 """The shelf's boards around a cell, m (the renderer and the collision checker both use them)."""
-
-
-# ---------------------------------------------------------------------------------------------
-# Robot file
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-PositiveFloat = Annotated[float, Field(gt=0)]
-
-
-class BaseSpec(_Strict):
-    """The differential-drive base."""
-
-    footprint_radius_m: PositiveFloat = Field(description="radius of the base's circular footprint, m")
-    max_linear_speed_m_s: PositiveFloat = Field(description="top forward speed, m/s")
-    max_angular_speed_deg_s: PositiveFloat = Field(description="top turn rate, deg/s")
-    max_linear_accel_m_s2: PositiveFloat = Field(description="forward acceleration limit, m/s^2")
-    max_angular_accel_deg_s2: PositiveFloat = Field(description="turn acceleration limit, deg/s^2")
-
-
-class ArmSpec(_Strict):
-    """The 5-DOF arm: joint names in the URDF, limits, and the reach of horizontal grasps."""
-
-    joints: tuple[str, ...] = Field(description="arm joint names in URDF order")
-    max_joint_speed_deg_s: tuple[PositiveFloat, ...] = Field(description="per joint, deg/s")
-    max_joint_accel_deg_s2: tuple[PositiveFloat, ...] = Field(description="per joint, deg/s^2")
-    shoulder_xyz_m: tuple[float, float, float] = Field(description="shoulder-yaw axis in the base frame, m")
-    reach_min_m: PositiveFloat = Field(description="closest horizontal gripper-centre distance to the shoulder axis, m")
-    reach_max_m: PositiveFloat = Field(
-        description="farthest horizontal gripper-centre distance to the shoulder axis, m"
-    )
-    grasp_z_range_m: tuple[float, float] = Field(
-        description="gripper-centre heights reachable with a horizontal gripper, m"
-    )
-    home_deg: tuple[float, ...] = Field(description="tucked arm configuration, deg per joint")
-
-
-class GripperSpec(_Strict):
-    """The parallel gripper and its gripper area (thesis 3.5.1)."""
-
-    spread_min_m: PositiveFloat = Field(description="narrowest width it can hold, m")
-    spread_max_m: PositiveFloat = Field(description="widest opening, m")
-    area_depth_m: PositiveFloat = Field(description="gripper area along the approach, m")
-    area_width_m: PositiveFloat = Field(description="gripper area across the approach, m")
-    finger_length_m: PositiveFloat = Field(description="finger length along the approach, m")
-    finger_thickness_m: PositiveFloat = Field(description="finger thickness, m")
-    palm_depth_m: PositiveFloat = Field(0.06, description="the palm's length along the approach, behind its face, m")
-    fingertip_reach_m: PositiveFloat = Field(
-        0.04,
-        description="how far the fingertips reach past the grasp point (the fingers' "
-        "centre between them) along the approach, m; the palm's face is finger_length_m minus this behind it",
-    )
-    palm_width_m: PositiveFloat = Field(description="widest part behind the fingers, m")
-    hand_height_m: PositiveFloat = Field(
-        0.05, description="the closed hand's height, palm and fingers (with the palm horizontal), m"
-    )
-    grasp_height_fraction: float = Field(gt=0, lt=1, description="grasp height as a fraction of object height")
-    max_grasp_height_m: PositiveFloat = Field(description="highest grasp point above the shelf floor, m")
-
-
-class PushSpec(_Strict):
-    """The push-aside arc (thesis 3.4.3, 3.5.2)."""
-
-    min_angle_deg: PositiveFloat = Field(description="smallest push along the arc, deg")
-    max_angle_deg: PositiveFloat = Field(description="largest push along the arc, deg")
-    angle_step_deg: PositiveFloat = Field(description="push angles sampled at this step, deg")
-    plate_width_m: PositiveFloat = Field(description="span of the blocking plates, m")
-    hand_upright: bool = Field(
-        False,
-        description="push with the wrist rolled a quarter turn: the closed hand is then "
-        "gripper.hand_height_m wide across the push instead of the palm's width",
-    )
-
-
-class CameraSpec(_Strict):
-    """A pinhole RGB-D camera; its body frame is x forward, y left, z up."""
-
-    width_px: int = Field(gt=0, description="image width, px")
-    height_px: int = Field(gt=0, description="image height, px")
-    fx_px: PositiveFloat = Field(description="focal length x, px")
-    fy_px: PositiveFloat = Field(description="focal length y, px")
-    cx_px: float = Field(description="principal point x, px")
-    cy_px: float = Field(description="principal point y, px")
-    min_range_m: PositiveFloat = Field(description="nearest depth measured, m")
-    max_range_m: PositiveFloat = Field(description="farthest depth measured, m")
-    parent_link: str = Field("base_link", description="frame the mounting is given in")
-    xyz_m: tuple[float, float, float] = Field(description="mounting position in the parent frame, m")
-    rpy_deg: tuple[float, float, float] = Field(description="mounting roll, pitch (positive looks down), yaw, deg")
-
-
-class MotionSpec(_Strict):
-    """Motion planning for `--times motion`: planner choice, resolution and fixed overheads."""
-
-    planner: Literal["RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM"] = Field(
-        "RRTConnect", description="OMPL geometric planner"
-    )
-    plan_timeout_s: PositiveFloat = Field(1.0, description="time per motion query, s")
-    collision_clearance_m: float = Field(0.005, ge=0, description="security margin of collision checks, m")
-    check_step_deg: PositiveFloat = Field(1.0, description="joint-space resolution of segment checks, deg")
-    approach_offset_m: PositiveFloat = Field(0.05, description="pre-grasp stand-off in front of the shelf, m")
-    lift_m: PositiveFloat = Field(0.02, description="a held object is lifted this far off the floor before it moves, m")
-    observe_s: float = Field(2.0, ge=0, description="capture and perception of one observation, s")
-    relocalize_s: float = Field(1.5, ge=0, description="relocalisation before an arm motion, s")
-    gripper_s: float = Field(1.0, ge=0, description="gripper open or close, s")
-    settle_s: float = Field(0.5, ge=0, description="settling per arm motion, s")
-
-
-class ActionTimes(_Strict):
-    """The thesis's fixed action times (5.1)."""
-
-    move: PositiveFloat = Field(description="platform move, s")
-    grasp_place: PositiveFloat = Field(description="grasp an object and place it, s")
-    push_aside: PositiveFloat = Field(description="push an object aside, s")
-    grasp_target: PositiveFloat = Field(description="grasp the target, s")
-
-
-class PlanningSpec(_Strict):
-    """Numbers of the planner that belong to the robot."""
-
-    n_poses: int = Field(ge=1, le=9, description="N_r, robot pose candidates (4.1)")
-    d_wr_m: PositiveFloat = Field(description="robot to the workspace's shallower bound, m")
-    yaw_step_deg: PositiveFloat = Field(description="orientation unit of object poses, deg")
-    action_times_s: ActionTimes
-
-
-class RobotFile(_Strict):
-    format: Literal["tamp-robot/1"]
-    name: str
-    urdf: str = Field(description="URDF path relative to the robot file")
-    base: BaseSpec
-    arm: ArmSpec
-    gripper: GripperSpec
-    push: PushSpec
-    head_camera: CameraSpec
-    wrist_camera: CameraSpec
-    motion: MotionSpec = MotionSpec()
-    planning: PlanningSpec
-
-
-@dataclass(frozen=True)
-class RobotSpec:
-    """A validated robot: the file's content plus where its URDF is."""
-
-    name: str
-    urdf_path: Path
-    base: BaseSpec
-    arm: ArmSpec
-    gripper: GripperSpec
-    push: PushSpec
-    head_camera: CameraSpec
-    wrist_camera: CameraSpec
-    motion: MotionSpec
-    planning: PlanningSpec
-    source: Path
-
-
-def load_robot(path: str | Path) -> RobotSpec:
-    """Load and validate a robot file (`configs/robots/*.yaml`)."""
-    path = Path(path)
-    data = _read_yaml(path)
-    _require_mapping(data, path)
-    try:
-        robot = RobotFile.model_validate(data)
-    except ValidationError as exc:
-        raise _scene_error_from_pydantic(path, exc) from None
-    urdf = (path.parent / robot.urdf).resolve()
-    if not urdf.is_file():
-        raise SceneError(path, "urdf", f"file {urdf} does not exist")
-    arm = robot.arm
-    n = len(arm.joints)
-    for name in ("max_joint_speed_deg_s", "max_joint_accel_deg_s2", "home_deg"):
-        if len(getattr(arm, name)) != n:
-            raise SceneError(path, f"arm.{name}", f"needs one value per joint ({n})")
-    if arm.reach_min_m >= arm.reach_max_m:
-        raise SceneError(path, "arm.reach_min_m", "must be below arm.reach_max_m")
-    if robot.gripper.spread_min_m >= robot.gripper.spread_max_m:
-        raise SceneError(path, "gripper.spread_min_m", "must be below gripper.spread_max_m")
-    if robot.push.min_angle_deg > robot.push.max_angle_deg:
-        raise SceneError(path, "push.min_angle_deg", "must not exceed push.max_angle_deg")
-    for cam in ("head_camera", "wrist_camera"):
-        spec: CameraSpec = getattr(robot, cam)
-        if spec.min_range_m >= spec.max_range_m:
-            raise SceneError(path, f"{cam}.min_range_m", "must be below max_range_m")
-    return RobotSpec(
-        name=robot.name,
-        urdf_path=urdf,
-        base=robot.base,
-        arm=robot.arm,
-        gripper=robot.gripper,
-        push=robot.push,
-        head_camera=robot.head_camera,
-        wrist_camera=robot.wrist_camera,
-        motion=robot.motion,
-        planning=robot.planning,
-        source=path.resolve(),
-    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -344,18 +143,18 @@ class Scene:
         raise KeyError(object_id)
 
 
-class _CylinderModel(_Strict):
+class _CylinderModel(StrictModel):
     type: Literal["cylinder"]
     radius: PositiveFloat
     height: PositiveFloat
 
 
-class _BoxModel(_Strict):
+class _BoxModel(StrictModel):
     type: Literal["box"]
     size: tuple[PositiveFloat, PositiveFloat, PositiveFloat]
 
 
-class _PrismModel(_Strict):
+class _PrismModel(StrictModel):
     type: Literal["prism"]
     height: PositiveFloat
     footprint: tuple[tuple[float, float], ...]
@@ -364,24 +163,24 @@ class _PrismModel(_Strict):
 _ShapeModel = Annotated[_CylinderModel | _BoxModel | _PrismModel, Field(discriminator="type")]
 
 
-class _ObjectModel(_Strict):
+class _ObjectModel(StrictModel):
     id: str = Field(min_length=1)
     shape: _ShapeModel
     pose: tuple[float, float, float]
 
 
-class _TargetModel(_Strict):
+class _TargetModel(StrictModel):
     shape: _ShapeModel
     pose: tuple[float, float, float] | None = None
 
 
-class _WorkspaceModel(_Strict):
+class _WorkspaceModel(StrictModel):
     min: tuple[float, float, float]
     max: tuple[float, float, float]
     voxel: PositiveFloat = 0.01
 
 
-class _PlacementModel(_Strict):
+class _PlacementModel(StrictModel):
     gap: tuple[float, float] = (0.03, 0.04)
     target_hidden: bool = True
     jitter: float = Field(0.0, ge=0)
@@ -394,7 +193,7 @@ class _PlacementModel(_Strict):
         return v
 
 
-class _SceneModel(_Strict):
+class _SceneModel(StrictModel):
     format: str
     name: str = Field(min_length=1)
     description: str = ""
@@ -415,7 +214,7 @@ class _SceneModel(_Strict):
 def load_scene(path: str | Path) -> Scene:
     """Load and validate a `tamp-scene/1` file."""
     path = Path(path)
-    return scene_from_dict(_read_yaml(path), path)
+    return scene_from_dict(read_yaml(path), path)
 
 
 def scene_from_dict(
@@ -424,11 +223,11 @@ def scene_from_dict(
     """Validate scene data (as parsed from YAML or JSON); `source` names it in errors. `robot`,
     when given, is the loaded robot file the data's `robot` names (it is not read again)."""
     source_path = Path(source)
-    _require_mapping(data, source_path)
+    require_mapping(data, source_path)
     try:
         model = _SceneModel.model_validate(data)
     except ValidationError as exc:
-        raise _scene_error_from_pydantic(source_path, exc) from None
+        raise scene_error_from_pydantic(source_path, exc) from None
 
     if robot is None:
         robot_path = _resolve_robot(model.robot, base_dir or source_path.parent)
@@ -571,63 +370,6 @@ def _resolve_robot(ref: str, base_dir: Path) -> Path:
         return CONFIG_DIR / "robots" / f"{ref}.yaml"
     p = Path(ref)
     return p if p.is_absolute() else (base_dir / p)
-
-
-def _read_yaml(path: Path) -> Any:
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise SceneError(path, "(file)", "does not exist") from None
-    except OSError as exc:
-        raise SceneError(path, "(file)", f"cannot be read: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise SceneError(path, "(file)", f"is not UTF-8 text (byte {exc.start}): a YAML file is text") from None
-    return parse_yaml(text, path)
-
-
-def _require_mapping(data: Any, source: Path) -> None:
-    if data is None:
-        raise SceneError(source, "(document)", "is empty: a mapping of fields is expected")
-    if not isinstance(data, dict):
-        raise SceneError(source, "(document)", f"must be a mapping of fields, not a {type(data).__name__}")
-
-
-def parse_yaml(text: str, source: str | Path) -> Any:
-    """A YAML document; SceneError naming `source` and the line when it is not YAML."""
-    try:
-        return yaml.safe_load(text)
-    except RecursionError:
-        raise SceneError(source, "(document)", "nests deeper than a scene or robot file can") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else "(file)"
-        raise SceneError(source, where, f"is not valid YAML: {getattr(exc, 'problem', exc)}") from None
-
-
-_SHAPE_TAGS = {"cylinder", "box", "prism"}
-
-
-def _scene_error_from_pydantic(path: Path, exc: ValidationError) -> SceneError:
-    err = exc.errors()[0]
-    parts: list[str] = []
-    for item in err["loc"]:
-        if isinstance(item, int):
-            parts.append(f"[{item}]")
-        elif item in _SHAPE_TAGS and parts and parts[-1].endswith("shape"):
-            continue  # pydantic names the union member; the file does not
-        else:
-            parts.append(("." if parts else "") + str(item))
-    field = "".join(parts) or "(top level)"
-    kind = err["type"]
-    if kind == "extra_forbidden":
-        rule = "is not a known key"
-    elif kind == "missing":
-        rule = "is required"
-    elif kind == "finite_number":
-        rule = "must be a finite number"
-    else:
-        rule = err["msg"].removeprefix("Value error, ")
-    return SceneError(path, field, rule)
 
 
 # ---------------------------------------------------------------------------------------------

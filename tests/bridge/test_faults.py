@@ -14,6 +14,7 @@ import zenoh
 from bridge.config import free_port, loopback
 from bridge.runtime import Runtime, RuntimeOptions
 from bridge.schema import Keys, dumps
+from tamp.planner import PlanOptions
 from tamp.world import load_scene
 from tests.conftest import BUDGET, ROOT, SAFETY_S
 
@@ -74,7 +75,7 @@ def test_a_lost_driver_ends_the_run_with_a_fault_after_the_bound():
                 session,
                 KEYS,
                 load_scene(SCENE),
-                RuntimeOptions(driver_wait_s=3.0, time_limit_s=SAFETY_S, max_expansions=BUDGET),
+                RuntimeOptions(PlanOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET), driver_wait_s=3.0),
             )
             result = {}
             t = threading.Thread(target=lambda: result.setdefault("report", runtime.run()))
@@ -169,7 +170,7 @@ def test_a_driver_killed_mid_drive_and_restarted_is_resumed_to_a_grasp(tmp_path)
                 session,
                 KEYS,
                 load_scene(SCENE),
-                RuntimeOptions(driver_wait_s=30.0, time_limit_s=SAFETY_S, max_expansions=BUDGET),
+                RuntimeOptions(PlanOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET), driver_wait_s=30.0),
             )
             result = {}
             t = threading.Thread(target=lambda: result.setdefault("report", runtime.run()))

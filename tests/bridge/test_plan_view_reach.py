@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import pytest
@@ -26,7 +25,7 @@ def test_the_corridor_s_dead_end_is_planned_again_with_coal_and_the_arm_can_make
     scene, poses, seen, grasping, banned, options, workspace = view_from_request(
         json.loads(RECORDED.read_text()), str(RECORDED)
     )
-    options = dataclasses.replace(options, time_limit_s=SAFETY_S, max_expansions=CORRIDOR_BUDGET)
+    options = options.replace(time_limit_s=SAFETY_S, max_expansions=CORRIDOR_BUDGET)
     assert options.reach == "corridor" and not grasping
     _, stuck = _plan_view(scene, poses, seen, grasping, banned, options, workspace, None)
     assert not actionable(stuck, grasping) and not stuck.steps
@@ -36,7 +35,8 @@ def test_the_corridor_s_dead_end_is_planned_again_with_coal_and_the_arm_can_make
     # of the plan up to its next move, in the world the plan predicts for it.
     timer = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)
     arm_steps = []
-    for robot_pose, action, objects, hidden in plan.steps:
+    for step in plan.steps:
+        robot_pose, action, objects, hidden = step.robot_pose, step.action, step.objects, step.hidden
         if isinstance(action, Move) and arm_steps:
             break
         if not isinstance(action, Move):

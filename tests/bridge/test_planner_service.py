@@ -129,12 +129,13 @@ def _view_inputs(name: str, grasping: bool):
 
 @pytest.mark.parametrize("name,grasping", [("c", False), ("a", True)], ids=["search", "grasp"])
 def test_a_view_request_gives_the_plan_the_runtime_would_make_locally(name, grasping):
+    from bridge.failure_memory import Ban, PushKey
     from bridge.planner_service import plan_from_reply, view_request
     from bridge.planning_call import RuntimeOptions, plan_view
 
     scene, poses, seen, workspace = _view_inputs(name, grasping)
-    banned = {(0, ("push", 0, 1, 20), ((0.7, 0.1),))}  # an action found infeasible before: it travels too
-    options = RuntimeOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET)
+    banned = frozenset({Ban(0, PushKey(0, 1, 20), ((0.7, 0.1),))})  # an action found infeasible before: it travels too
+    options = RuntimeOptions(PlanOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET))
     _, local = plan_view(scene, poses, seen, grasping, banned, options, workspace)
     req = view_request(scene, poses, seen, grasping, banned, options, workspace)
     reply = json.loads(plan_request(json.dumps(req).encode(), "w1"))  # through JSON, as over the wire

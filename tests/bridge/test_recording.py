@@ -1,6 +1,6 @@
 """MCAP recordings of runs and offline planning from them: a simulated run's file read back on
 every channel (by our reader and by mcap's own), `tamp replan` reproducing each of the runtime's
-plans byte for byte, a ROS 2 bag written here with mcap's ROS 2 writer planned from, and clear
+plans byte for byte, and clear
 errors for killed, truncated and incomplete logs."""
 
 from __future__ import annotations
@@ -16,12 +16,12 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from bridge.recording import RunRecording, TfTree, cloud_arrays, matrix, planar, read_log
+from bridge.recording import RunRecording, cloud_arrays, matrix, planar, read_log
 from bridge.replan import replan
-from bridge.schema import decode_cloud, encode_cloud, encode_odometry
+from bridge.schema import decode_cloud, encode_odometry
 from tamp.errors import LogError
-from tamp.geometry import Pose2
-from tests.conftest import BUDGET, ROOT, SAFETY_S, first_fast
+from tests.bridge.ros2_bag import write_bag
+from tests.conftest import BUDGET, ROOT, SAFETY_S
 
 SCENE_A = ROOT / "configs/scenes/a.yaml"
 
@@ -123,7 +123,8 @@ def test_simulate_grasps_the_target_and_records_every_channel(run_a):
     assert all(c["reply"] is not None and c["reply"]["ok"] for c in decoded["/tamp/commands"])
     assert len(decoded["/tamp/plan"]) == len(decoded["/tamp/plan_request"]) >= 2
     config = decoded["/tamp/config"][0]
-    assert config["format"] == "tamp-run/1" and config["options"]["seed"] == 0 and config["scene"]["name"] == "a"
+    assert config["format"] == "tamp-run/1" and config["scene"]["name"] == "a"
+    assert config["options"]["plan"]["seed"] == 0  # the runtime's options, the search's under "plan"
     assert "head_camera" in config["robot_file"]["text"]  # the resolved robot config travels with the run
     stamps = [m.log_time_ns for m in log.topic("/odom")]
     assert stamps == sorted(stamps) and stamps[-1] > 0  # simulated time advances
@@ -231,158 +232,10 @@ def test_a_file_cut_in_a_chunk_reads_the_chunks_before_it(tmp_path):
 # -- ROS 2 bags ---------------------------------------------------------------------------------------
 
 
-def _bag(path, views: list, with_tf: bool, cloud_topic: str = "/camera/depth/points", clouds: bool = True):
-    """A bag as `ros2 bag record` writes it, with mcap's ROS 2 writer (not ours): head clouds of
-    scene a rendered with noise from base poses in the scene's frame (a Pose2, or the index of a
-    candidate), odometry, and (optionally) /tf in a `map` frame where the scene's origin is at
-    (1.5, -0.7, 30 deg)."""
-    from mcap_ros2.writer import Writer as Ros2Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    from perception.render import T_BODY_OPTICAL, SensorNoise, T_world_optical, camera_for, render_items
-    from tamp.problem import build_problem
-    from tamp.visibility import T_world_base, transform_from_xyz_rpy
-    from tamp.world import load_scene
-
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    scene = load_scene(SCENE_A)
-    poses = build_problem(scene).robot_poses
-    cam = scene.robot.head_camera
-    camera = camera_for(
-        cam,
-        scene.workspace,
-        render_items([(o.id, o.shape, o.pose) for o in scene.objects], (scene.target.shape, scene.target.pose)),
-    )
-    T_map_start = T_world_base(Pose2(1.5, -0.7, 30.0))
-    with open(path, "wb") as f:
-        w = Ros2Writer(f)
-        schema = {
-            t: w.register_msgdef(t, ts.generate_msgdef(t, ros_version=2)[0])
-            for t in ("sensor_msgs/msg/PointCloud2", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage")
-        }
-
-        def stamp(t_ns):
-            return {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9}
-
-        def tf_item(t_ns, parent, child, T):
-            from bridge.recording import _quaternion
-
-            x, y, z, qw = _quaternion(T[:3, :3])
-            return {
-                "header": {"stamp": stamp(t_ns), "frame_id": parent},
-                "child_frame_id": child,
-                "transform": {
-                    "translation": {"x": T[0, 3], "y": T[1, 3], "z": T[2, 3]},
-                    "rotation": {"x": x, "y": y, "z": z, "w": qw},
-                },
-            }
-
-        if with_tf:
-            mount = transform_from_xyz_rpy(cam.xyz_m, cam.rpy_deg)
-            w.write_message(
-                "/tf_static",
-                schema["tf2_msgs/msg/TFMessage"],
-                {
-                    "transforms": [
-                        tf_item(0, "base_link", "head_camera_link", mount),
-                        tf_item(0, "head_camera_link", "head_optical", T_BODY_OPTICAL),
-                    ]
-                },
-                0,
-                0,
-            )
-        for k, view in enumerate(views):
-            base = poses.poses[view] if isinstance(view, int) else view
-            t_ns = (k + 1) * 5 * 10**9
-            T_map_base = T_map_start @ T_world_base(base)
-            if with_tf:
-                w.write_message(
-                    "/tf",
-                    schema["tf2_msgs/msg/TFMessage"],
-                    {"transforms": [tf_item(t_ns, "map", "base_link", T_map_base)]},
-                    t_ns,
-                    t_ns,
-                )
-            b = planar(T_map_base)
-            q = {
-                "x": 0.0,
-                "y": 0.0,
-                "z": math.sin(math.radians(b.yaw_deg) / 2),
-                "w": math.cos(math.radians(b.yaw_deg) / 2),
-            }
-            w.write_message(
-                "/odom",
-                schema["nav_msgs/msg/Odometry"],
-                {
-                    "header": {"stamp": stamp(t_ns), "frame_id": "odom"},
-                    "child_frame_id": "base_link",
-                    "pose": {
-                        "pose": {"position": {"x": b.x_m, "y": b.y_m, "z": 0.0}, "orientation": q},
-                        "covariance": [0.0] * 36,
-                    },
-                    "twist": {
-                        "twist": {"linear": {"x": 0.0, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
-                        "covariance": [0.0] * 36,
-                    },
-                },
-                t_ns,
-                t_ns,
-            )
-            if not clouds:
-                continue
-            frame = camera.render(T_world_optical(cam, base), np.random.default_rng(k), SensorNoise())
-            cdr = encode_cloud(t_ns, "head_optical" if with_tf else "camera", frame.points, frame.rgb)
-            msg = ts.deserialize_cdr(cdr, "sensor_msgs/msg/PointCloud2")
-            w.write_message(
-                cloud_topic,
-                schema["sensor_msgs/msg/PointCloud2"],
-                {
-                    "header": {"stamp": stamp(t_ns), "frame_id": msg.header.frame_id},
-                    "height": msg.height,
-                    "width": msg.width,
-                    "fields": [
-                        {"name": p.name, "offset": p.offset, "datatype": p.datatype, "count": p.count}
-                        for p in msg.fields
-                    ],
-                    "is_bigendian": False,
-                    "point_step": msg.point_step,
-                    "row_step": msg.row_step,
-                    "data": bytes(msg.data),
-                    "is_dense": False,
-                },
-                t_ns,
-                t_ns,
-            )
-        w.finish()
-    return scene, poses
-
-
-@pytest.mark.parametrize("with_tf", first_fast([True, False]), ids=["tf", "odometry-only"])
-def test_a_ros2_bag_is_planned_from(tmp_path, with_tf):
-    from bridge.recording import Topics
-    from tamp.world import load_scene
-
-    path = tmp_path / "bag.mcap"
-    truth, poses = _bag(path, [Pose2(0.0, 0.0, 0.0), 0], with_tf)  # the scene's origin, then candidate 0
-    result = replan(path, template=load_scene(SCENE_A), topics=Topics(cloud="/camera/depth/points", world_frame="map"))
-    # The world model in the frame of the first cloud's base is the scene's ground truth.
-    scene = result.problem.scene
-    assert len(scene.objects) == len(truth.objects)
-    for o in truth.objects:
-        d = min(math.hypot(p.pose.x_m - o.pose.x_m, p.pose.y_m - o.pose.y_m) for p in scene.objects)
-        assert d < 0.01, (o.id, d)
-    # The last view stands at candidate 0: the planner plans from there.
-    assert result.views == 2 and result.problem.robot_poses.start == 0
-    assert result.plan.success or (result.plan.grasp and result.plan.grasp["success"])
-    assert (
-        any("head camera" in n for n in result.notes) != with_tf
-    )  # no tf: clouds are taken in the head camera's frame
-
-
 @pytest.mark.slow
 def test_bad_logs_get_one_clear_error(tmp_path):
     bag = tmp_path / "no-clouds.mcap"
-    _bag(bag, [0], with_tf=False, clouds=False)
+    write_bag(bag, [0], with_tf=False, clouds=False)
     r = subprocess.run(
         [sys.executable, "-m", "tamp.cli", "replan", str(bag), "--scene", str(SCENE_A)],
         capture_output=True,
@@ -422,40 +275,6 @@ def test_bad_logs_get_one_clear_error(tmp_path):
         and "must be corridor or coal" in r.stderr
         and "Traceback" not in r.stderr
     )
-
-
-def test_tf_lookups_compose_and_invert():
-    from tamp.visibility import transform_from_xyz_rpy
-
-    class _T:  # the attributes of a decoded TFMessage
-        def __init__(self, parent, child, t_ns, T):
-            from bridge.recording import _quaternion
-
-            x, y, z, w = _quaternion(T[:3, :3])
-            self.header = type(
-                "H", (), {"frame_id": parent, "stamp": type("S", (), {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9})}
-            )
-            self.child_frame_id = child
-            self.transform = type(
-                "X",
-                (),
-                {
-                    "translation": type("V", (), dict(zip("xyz", T[:3, 3])))(),
-                    "rotation": type("Q", (), {"x": x, "y": y, "z": z, "w": w})(),
-                },
-            )
-
-    A = transform_from_xyz_rpy((1.0, 2.0, 0.0), (0.0, 0.0, 90.0))
-    B = transform_from_xyz_rpy((0.1, 0.0, 1.2), (0.0, 20.0, 0.0))
-    A2 = transform_from_xyz_rpy((3.0, 2.0, 0.0), (0.0, 0.0, 0.0))
-    tree = TfTree()
-    tree.add(type("M", (), {"transforms": [_T("map", "base", 10**9, A)]}), static=False)
-    tree.add(type("M", (), {"transforms": [_T("map", "base", 3 * 10**9, A2)]}), static=False)
-    tree.add(type("M", (), {"transforms": [_T("base", "cam", 0, B)]}), static=True)
-    assert np.allclose(tree.lookup("map", "cam", 2 * 10**9), A @ B)  # the transform in force at 2 s
-    assert np.allclose(tree.lookup("map", "cam", 4 * 10**9), A2 @ B)
-    assert np.allclose(tree.lookup("cam", "map", 2 * 10**9), np.linalg.inv(A @ B))
-    assert tree.lookup("map", "cam", 0) is None and tree.lookup("map", "nowhere", 2 * 10**9) is None
 
 
 def test_recording_round_trips_every_kind_of_message(tmp_path):

@@ -11,7 +11,8 @@ import numpy as np
 from bridge.sim_world import NO_NOISE, ExecutionNoise, SimWorld
 from motion.robot import RobotModel
 from motion.timing import MotionTimes
-from tamp.actions import CorridorReach, GraspPlace
+from tamp.actions import GraspPlace
+from tamp.corridor_reach import CorridorReach
 from tamp.geometry import Pose2, canonical_pose
 from tamp.manipulation import ArmGeometry
 from tamp.planner import fixed_times
@@ -181,7 +182,7 @@ def test_base_drift_is_unseen_by_odometry():
 def test_closed_loop_trials_keep_targets_the_gripper_can_reach_once_the_shelf_is_cleared():
     """The closed loop's rule (benchmark.redraw_until + motion.timing.graspable_when_cleared)
     against the palm by hand and against the simulator's physics."""
-    from motion.timing import graspable_when_cleared
+    from motion.feasible_times import graspable_when_cleared
     from tamp.actions import GraspTarget
     from tamp.benchmark import redraw_until, trial_scene
 

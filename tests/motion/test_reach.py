@@ -58,8 +58,9 @@ def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(scene_and_re
     # says the bottle can be grasped, the motion layer (IK, coal, the pre-shaped fingers reaching
     # past the grasp point) must make that grasp. The other way round the corridor may be stricter.
     from motion.timing import MotionTimes
-    from tamp.actions import CorridorReach, GraspTarget
-    from tamp.geometry import footprint_distance
+    from tamp.actions import GraspTarget
+    from tamp.corridor_reach import CorridorReach
+    from tamp.footprint_distance import footprint_distance
     from tamp.manipulation import ArmGeometry
 
     scene, problem, _ = scene_and_reach
@@ -96,7 +97,8 @@ def test_a_bottle_right_in_front_of_another_is_grasped_without_touching_it(scene
     import math
 
     from motion.timing import MotionTimes
-    from tamp.actions import CorridorReach, GraspTarget
+    from tamp.actions import GraspTarget
+    from tamp.corridor_reach import CorridorReach
     from tamp.manipulation import ArmGeometry
     from tamp.visibility import T_world_base
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from motion.robot import RobotModel, horizontal_ik
-from tamp.world import load_robot
+from tamp.robot_file import load_robot
 from tests.conftest import ROOT
 
 

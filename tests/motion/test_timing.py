@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 
 from motion.timing import MotionTimes
-from tamp.actions import CorridorReach, Move
+from tamp.actions import Move
+from tamp.corridor_reach import CorridorReach
 from tamp.geometry import Pose2
 from tamp.manipulation import ArmGeometry
 from tamp.planner import PlanOptions, fixed_times, plan_scene

@@ -48,7 +48,7 @@ def view():
 
 @pytest.fixture(scope="session")
 def robot_spec():
-    from tamp.world import load_robot
+    from tamp.robot_file import load_robot
     from tests.conftest import ROOT
 
     return load_robot(ROOT / "configs" / "robots" / "ario.yaml")

@@ -91,7 +91,7 @@ def test_relocalisation_from_a_guess_1_cm_off_does_not_slide_along_the_shelf(see
     against the start view; the coarse point-to-point fits slid 12-17 cm along the boards from a
     guess 1 cm / 0.9 deg off (6 of 10 sensor seeds), and the base error left made the palm touch
     a board. Truth, guess and placement are that run's."""
-    from motion.timing import graspable_when_cleared
+    from motion.feasible_times import graspable_when_cleared
     from perception.render import SensorNoise, T_world_optical, camera_for, render_items
     from tamp.benchmark import redraw_until
     from tamp.visibility import T_world_base

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from tamp import geometry
+from tamp import footprint_distance as fd
 from tamp.geometry import Box, Cylinder, Pose2, Prism, footprint_polygon, footprint_vertices
 from tamp.manipulation import depth_along, width_across
 from tests.tamp import reference_geometry as ref
@@ -31,7 +31,7 @@ def test_footprint_distance_agrees_with_the_numpy_reference():
     for _ in range(3000):
         a, b = SHAPES[rng.integers(len(SHAPES))], SHAPES[rng.integers(len(SHAPES))]
         pa, pb = _pose(rng), _pose(rng)
-        d = geometry.footprint_distance(a, pa, b, pb)
+        d = fd.footprint_distance(a, pa, b, pb)
         assert d == pytest.approx(ref.footprint_distance(a, pa, b, pb), abs=1e-12)
         touching += d == 0.0
     assert 0 < touching < 3000  # both overlapping and apart pairs were drawn
@@ -43,21 +43,21 @@ def test_closer_than_answers_as_the_distance_does_even_at_ties():
     for _ in range(2000):
         a, b = SHAPES[rng.integers(len(SHAPES))], SHAPES[rng.integers(len(SHAPES))]
         pa, pb = _pose(rng), _pose(rng)
-        d = geometry.footprint_distance(a, pa, b, pb)
+        d = fd.footprint_distance(a, pa, b, pb)
         # Gaps around the distance, the distance itself (a tie) and its neighbouring floats.
         for gap in (0.0, 0.02, 0.1, d, np.nextafter(d, 1.0), np.nextafter(d, -1.0), d * 0.5, d * 2 + 1e-3):
-            assert geometry.footprints_closer_than(a, pa, b, pb, float(gap)) == (d < gap), (a, pa, b, pb, gap)
+            assert fd.footprints_closer_than(a, pa, b, pb, float(gap)) == (d < gap), (a, pa, b, pb, gap)
             close += d < gap
     assert close > 1000
 
 
 def test_hand_computed_distances():
     box = Box((0.1, 0.1, 0.1))
-    assert geometry.footprint_distance(box, Pose2(0.0, 0.0), box, Pose2(0.3, 0.0)) == pytest.approx(0.2)
+    assert fd.footprint_distance(box, Pose2(0.0, 0.0), box, Pose2(0.3, 0.0)) == pytest.approx(0.2)
     # Corner to corner along the diagonal: 0.3 sqrt(2) between centres less two half-diagonals.
-    assert geometry.footprint_distance(box, Pose2(0.0, 0.0), box, Pose2(0.3, 0.3)) == pytest.approx(0.2 * math.sqrt(2))
-    assert geometry.footprint_distance(Cylinder(0.05, 0.1), Pose2(0.2, 0.0), box, Pose2(0.0, 0.0)) == pytest.approx(0.1)
-    assert geometry.footprint_distance(Cylinder(0.05, 0.1), Pose2(0.02, 0.0), box, Pose2(0.0, 0.0)) == 0.0
+    assert fd.footprint_distance(box, Pose2(0.0, 0.0), box, Pose2(0.3, 0.3)) == pytest.approx(0.2 * math.sqrt(2))
+    assert fd.footprint_distance(Cylinder(0.05, 0.1), Pose2(0.2, 0.0), box, Pose2(0.0, 0.0)) == pytest.approx(0.1)
+    assert fd.footprint_distance(Cylinder(0.05, 0.1), Pose2(0.02, 0.0), box, Pose2(0.0, 0.0)) == 0.0
 
 
 @pytest.mark.parametrize("shape", SHAPES[1:], ids=["box", "square", "prism"])

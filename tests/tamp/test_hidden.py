@@ -185,7 +185,7 @@ def _g_with_box_at(x_m: float):
 
 
 def test_a_face_on_a_voxel_centre_plane_gives_the_same_ht_a_micrometre_either_side():
-    from tamp.geometry import footprint_overlap_m
+    from tamp.footprint_distance import footprint_overlap_m
     from tamp.problem import build_problem
 
     # g's box is 8 cm deep at x = 0.82: its back face lies on the plane of voxel centres x = 0.86.

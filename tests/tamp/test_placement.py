@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tamp.benchmark import TrialSpec, run_trial, summarise, trial_scene
-from tamp.geometry import footprint_distance
+from tamp.footprint_distance import footprint_distance
 from tamp.placement import random_placement
 from tamp.planner import target_index
 from tamp.problem import build_problem

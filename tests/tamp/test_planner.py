@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 import yaml
 
-from tamp.actions import MANIPULABLE, CorridorReach, GraspPlace, Move
+from tamp.actions import MANIPULABLE, GraspPlace, Move
+from tamp.corridor_reach import CorridorReach
 from tamp.errors import SceneError
-from tamp.geometry import footprint_distance
+from tamp.footprint_distance import footprint_distance
 from tamp.manipulation import ArmGeometry
 from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.problem import build_problem
@@ -292,7 +293,7 @@ def test_a_grasp_beyond_the_limits_reports_the_path_clearing_most_of_the_way(sce
         frontier = [e.child for n in frontier for e in gs.successors(n, 0.0, 0.0)]
         best = max([best] + [gs.progress(n) for n in frontier])
     node = gs.start()
-    for _, action, _, _ in plan.grasp_steps:
+    for action in (s.action for s in plan.grasp_steps):
         node = next(e.child for e in gs.successors(node, 0.0, 0.0) if e.action == action)
     assert gs.progress(node) == best > gs.progress(gs.start())
 
@@ -365,7 +366,7 @@ def test_a_grasp_the_model_proves_impossible_clears_all_else_from_the_target_s_w
     start = GraspNode(problem.robot_poses.start, tuple(o.pose for o in scene.objects) + (scene.target.pose,))
     clearing = GraspSearch(search, scene.target.shape, timer, reach, arm, clear_only=True).with_start(start)
     node = clearing.start()
-    for _, action, _, _ in plan.grasp_steps:
+    for action in (s.action for s in plan.grasp_steps):
         node = next(e.child for e in clearing.successors(node, 0.0, 0.0) if e.action == action)
     card = len(scene.objects) - 1
     assert clearing.is_goal(node)

@@ -8,7 +8,8 @@ import itertools
 import numpy as np
 import pytest
 
-from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH, CorridorReach
+from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH
+from tamp.corridor_reach import CorridorReach
 from tamp.geometry import Cylinder, Pose2
 from tamp.grasp_planner import GraspNode, GraspSearch
 from tamp.manipulation import ArmGeometry
@@ -115,7 +116,7 @@ def test_a_push_needs_clear_only_the_way_its_hand_sweeps(scene_paths):
 def test_a_wide_object_is_also_pushed_as_far_as_the_shelf_allows(scene_paths):
     # g's box, alone: besides the fixed 10, 15, ... deg, each way the push that ends 1 cm short of
     # the side board, in whole degrees: the largest angle whose arc stays inside, by brute force.
-    from tamp.actions import PUSH_BOARD_MARGIN_M, inside_workspace
+    from tamp.corridor_reach import PUSH_BOARD_MARGIN_M, inside_workspace
 
     scene = load_scene(scene_paths["g"])
     box = next(o for o in scene.objects if o.id == "box")

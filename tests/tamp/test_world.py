@@ -10,7 +10,8 @@ import pytest
 import yaml
 
 from tamp.errors import SceneError
-from tamp.world import load_robot, load_scene, robot_pose_candidates
+from tamp.robot_file import load_robot
+from tamp.world import load_scene, robot_pose_candidates
 from tests.conftest import ROOT, SCENE_NAMES
 
 BASE = yaml.safe_load((ROOT / "configs" / "scenes" / "g.yaml").read_text())

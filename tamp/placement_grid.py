@@ -1,0 +1,130 @@
+"""Where a held object may be put: a grid of placement sites over the shelf floor (cell centres
+every `placement_step_m`), each with the floor cells within the placement clearance as bits,
+so the search checks a placement against the other objects with one AND. The sites depend on
+the robot pose, the shape and the held orientation only, and are computed once for each.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from tamp.cache import BoundedCache
+from tamp.corridor_reach import inside_workspace, mask_bits
+from tamp.geometry import Pose2, Shape, footprint_contains, grid_footprint_mask, placement_key
+from tamp.manipulation import ArmGeometry
+from tamp.world import Workspace
+
+_UNSET = object()
+"""A cache's "not computed yet" (None is an answer: a site outside the shelf)."""
+
+
+class PlacementGrid:
+    """The placement sites of one cell for one robot's candidate poses, and footprints as floor cells."""
+
+    def __init__(
+        self,
+        workspace: Workspace,
+        robot_poses: Sequence[Pose2],
+        arm: ArmGeometry,
+        placement_step_m: float,
+        placement_clearance_m: float,
+        wall_clearance_m: float,
+        cache_entries: int,
+    ) -> None:
+        self.workspace, self.robot_poses, self.arm = workspace, tuple(robot_poses), arm
+        self.placement_clearance_m, self.wall_clearance_m = placement_clearance_m, wall_clearance_m
+        # Cell centres every `stride` cells, so footprints rasterise by shifting a precomputed kernel.
+        stride = max(1, int(round(placement_step_m / workspace.voxel_m)))
+        nx, ny = workspace.shape[:2]
+        first = stride // 2
+        self._place_grid = [
+            (ix, iy) + workspace.cell_centre(ix, iy)
+            for ix in range(first, nx, stride)
+            for iy in range(first, ny, stride)
+        ]
+        self._cells = workspace.cell_xy()
+        self._kernels: dict[tuple, np.ndarray] = {}
+        self._sites = BoundedCache(4096)
+        self._site_cache = BoundedCache(cache_entries)
+        self._reachable: dict[int, list] = {}
+        self._footprint_bits_cache = BoundedCache(cache_entries)
+        self._footprint_cache = BoundedCache(cache_entries)
+
+    def sites(self, robot_pose: int, shape: Shape, rel_yaw_deg: float) -> list[tuple[Pose2, int]]:
+        """Grid placements in reach and inside the shelf, each with the floor cells within the
+        placement clearance (bits of the flat cell index): the part of `placements` that does not
+        depend on the other objects, computed once per (robot pose, shape, held orientation)."""
+        key = (robot_pose, shape, rel_yaw_deg)
+        hit = self._sites.get(key)
+        if hit is not None:
+            return hit
+        robot = self.robot_poses[robot_pose]
+        hit = []
+        for ix, iy, x, y in self._reachable_sites(robot_pose):
+            pose = self.arm.place_pose(robot, rel_yaw_deg, x, y)
+            cells = self._site_cells(shape, pose, ix, iy)
+            if cells is not None:
+                hit.append((pose, cells))
+        self._sites.put(key, hit)
+        return hit
+
+    def _reachable_sites(self, robot_pose: int) -> list[tuple[int, int, float, float]]:
+        """The placement grid's cells (ix, iy, x, y) in the arm's reach from a robot pose."""
+        hit = self._reachable.get(robot_pose)
+        if hit is None:
+            robot = self.robot_poses[robot_pose]
+            hit = self._reachable[robot_pose] = [s for s in self._place_grid if self.arm.in_reach(robot, s[2], s[3])]
+        return hit
+
+    def _site_cells(self, shape: Shape, pose: Pose2, ix: int, iy: int) -> int | None:
+        """The cells within the placement clearance of a placement on the grid (None if it is not
+        inside the shelf by the wall clearance): a function of the shape, the cell and the yaw."""
+        key = (shape, placement_key(shape, pose))
+        hit = self._site_cache.get(key, _UNSET)
+        if hit is _UNSET:
+            hit = None
+            if inside_workspace(self.workspace, shape, pose, self.wall_clearance_m):
+                nx, ny = self.workspace.shape[:2]
+                k = self._kernel(shape, pose.yaw_deg) + np.array([ix, iy])
+                k = k[(k[:, 0] >= 0) & (k[:, 0] < nx) & (k[:, 1] >= 0) & (k[:, 1] < ny)]  # outside is never blocked
+                flat = np.zeros(nx * ny, dtype=bool)
+                flat[k[:, 0] * ny + k[:, 1]] = True
+                hit = mask_bits(flat)
+            self._site_cache.put(key, hit)
+        return hit
+
+    def _kernel(self, shape: Shape, yaw_deg: float) -> np.ndarray:
+        """Cell offsets within the placement clearance of a footprint centred on a cell centre."""
+        key = (shape, yaw_deg)
+        hit = self._kernels.get(key)
+        if hit is None:
+            v = self.workspace.voxel_m
+            reach = int(np.ceil((shape.bounding_radius_m + self.placement_clearance_m) / v)) + 1
+            r = np.arange(-reach, reach + 1)
+            dx, dy = np.meshgrid(r, r, indexing="ij")
+            inside = footprint_contains(
+                shape,
+                Pose2(0.0, 0.0, yaw_deg),
+                np.stack([dx, dy], axis=-1) * v,
+                margin_m=self.placement_clearance_m,
+            )
+            hit = np.stack([dx[inside], dy[inside]], axis=1)
+            self._kernels[key] = hit
+        return hit
+
+    def footprint_bits(self, shape: Shape, pose: Pose2) -> int:
+        key = (shape, placement_key(shape, pose))
+        hit = self._footprint_bits_cache.get(key)
+        if hit is None:
+            hit = self._footprint_bits_cache.put(key, mask_bits(self.footprint_cells(shape, pose)))
+        return hit
+
+    def footprint_cells(self, shape: Shape, pose: Pose2) -> np.ndarray:
+        key = (shape, placement_key(shape, pose))
+        hit = self._footprint_cache.get(key)
+        if hit is None:
+            hit = grid_footprint_mask(shape, pose, self._cells)
+            self._footprint_cache.put(key, hit)
+        return hit

@@ -1,0 +1,56 @@
+"""The removal bound of the search's heuristic: for each still-possible target pose, the fewest
+objects that must be taken away before some candidate robot pose sees it (k_min), from which
+objects hide or fill the reveal band's voxels."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from tamp.cache import BoundedCache
+from tamp.geometry import Pose2, Shape, placement_key
+from tamp.hidden import HiddenPoses
+from tamp.visibility import VisibilityModel
+
+
+class RemovalBound:
+    """k_min of every possible target pose, per object arrangement."""
+
+    def __init__(self, visibility: VisibilityModel, hidden: HiddenPoses, n_poses: int, cache_entries: int) -> None:
+        self.visibility, self.hidden, self.n_poses = visibility, hidden, n_poses
+        self._counts = BoundedCache(cache_entries)
+        self._blockers = BoundedCache(cache_entries // 50)  # about 12 kB each
+
+    def counts(self, poses: tuple[Pose2, ...], objects: Sequence[tuple[Shape, Pose2]]) -> np.ndarray:
+        """(N_HT,) k_min: the fewest objects to take away before some candidate pose sees the pose
+        (`objects` are the objects at `poses`, which key the cache)."""
+        hit = self._counts.get(poses)
+        if hit is not None:
+            return hit
+        vis, ht = self.visibility, self.hidden
+        band = ht.band
+        best = None
+        for r in range(self.n_poses):
+            count = np.zeros(vis.grid_shape[:2] + (band.stop - band.start,), dtype=np.int16)
+            for shape, pose in objects:
+                count += self.band_blocker(r, shape, pose)
+            count = np.where(vis.static_visible(r)[:, :, band], count, np.int16(10_000)).min(axis=2)
+            best = count if best is None else np.minimum(best, count)
+        k = ht.min_over_cells(best).astype(np.int64)
+        self._counts.put(poses, k)
+        return k
+
+    def band_blocker(self, robot_pose: int, shape: Shape, pose: Pose2) -> np.ndarray:
+        """1 where an object hides or fills a reveal-band voxel from a robot pose (uint8, to be counted)."""
+        key = (robot_pose, shape, placement_key(shape, pose))
+        hit = self._blockers.get(key)
+        if hit is None:
+            vis, band = self.visibility, self.hidden.band
+            hit = self._blockers.put(
+                key,
+                (vis.shadow_layers(robot_pose, shape, pose, band) | vis.occupancy(shape, pose)[:, :, band]).astype(
+                    np.uint8
+                ),
+            )
+        return hit
