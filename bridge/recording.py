@@ -15,6 +15,7 @@ mcap types stay inside this module.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import threading
@@ -292,21 +293,32 @@ def read_log(path: str | Path) -> RunLog:
 
 
 def view_clouds(log: RunLog, views: list[dict]) -> list[LogMessage | None]:
-    """The cloud each recorded view used: views take clouds in stream order (two captures
-    without motion between them share a stamp); None where a view's cloud is missing."""
+    """The cloud each recorded view used; None where it is missing. Captures without motion
+    between them share a stamp (the simulated clock stands still) and a view may perceive a cloud
+    again, so a view with `cloud_sha1` takes the cloud of that stamp whose points have that digest;
+    one without takes the clouds of its stamp in stream order."""
     clouds = log.topic("/head/points")
     out: list[LogMessage | None] = []
     k = 0
     for v in views:
-        j = k
-        while j < len(clouds) and clouds[j].log_time_ns != v["stamp_ns"]:
-            j += 1
-        if j == len(clouds):
+        digest = v.get("cloud_sha1")
+        same_stamp = [j for j, c in enumerate(clouds) if c.log_time_ns == v["stamp_ns"]]
+        if digest is not None:
+            match = [j for j in same_stamp if cloud_digest(cloud_arrays(log.decode(clouds[j]))[0]) == digest]
+        else:
+            match = [j for j in same_stamp if j >= k]
+        if not match:
             out.append(None)
         else:
-            out.append(clouds[j])
-            k = j + 1
+            out.append(clouds[match[0]])
+            k = match[0] + 1
     return out
+
+
+def cloud_digest(points: np.ndarray) -> str:
+    """SHA-1 of an organised cloud's points as float32: which of several clouds with one stamp a
+    view perceived (the runtime records it, `tamp replan` matches it)."""
+    return hashlib.sha1(np.ascontiguousarray(points, dtype=np.float32).tobytes()).hexdigest()
 
 
 # -- decoded messages -------------------------------------------------------------------------------

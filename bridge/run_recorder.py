@@ -12,7 +12,7 @@ from collections.abc import Callable
 import numpy as np
 
 from bridge import foxglove
-from bridge.recording import NoRecording, RunRecording
+from bridge.recording import NoRecording, RunRecording, cloud_digest
 from bridge.schema import Keys
 from perception.render import T_world_optical
 from tamp.geometry import Pose2
@@ -97,6 +97,7 @@ class RunRecorder:
                 "base": [look.base.x_m, look.base.y_m, look.base.yaw_deg],
                 "robot_pose": robot_pose,
                 "target_seen": look.obs.target_pose is not None,
+                "cloud_sha1": cloud_digest(look.points_optical),
             },
             t,
         )

@@ -375,3 +375,30 @@ def test_a_log_from_another_checkout_replans_with_the_robot_file_as_recorded(tmp
     }
     template, notes = _recorded_template(RunLog(tmp_path / "x.mcap"), config)
     assert template.robot.arm.reach_max_m == yaml.safe_load(shipped.read_text())["arm"]["reach_max_m"] and notes == ()
+
+
+def test_each_view_gets_the_cloud_it_perceived_among_clouds_with_one_stamp(tmp_path):
+    """Captures without motion between them share a stamp and a view may perceive a cloud again:
+    views take the cloud whose digest they recorded (c-3 of the closed-loop benchmark: views 3 and
+    4 perceived one cloud, 5 and 6 the next two, and a fourth went unused; in stream order view 4
+    took view 5's cloud and `tamp replan` planned from the wrong world)."""
+    from bridge.recording import cloud_digest, view_clouds
+    from bridge.schema import encode_cloud
+
+    path = tmp_path / "r.mcap"
+    rec = RunRecording(path)
+    rng = np.random.default_rng(0)
+    clouds = [rng.normal(size=(2, 3, 3)).astype(np.float32) for _ in range(4)]
+    rgb = np.zeros((2, 3, 3), dtype=np.uint8)
+    for points in clouds:
+        rec.ros("/head/points", "sensor_msgs/msg/PointCloud2", encode_cloud(7, "head_camera_optical", points, rgb), 7)
+    rec.close()
+    log = read_log(path)
+    used = [0, 0, 1, 2]
+    views = [{"stamp_ns": 7, "cloud_sha1": cloud_digest(clouds[k])} for k in used]
+    got = view_clouds(log, views)
+    assert [log.topic("/head/points").index(m) for m in got] == used
+    # Without digests (recordings that lack them), the clouds of a stamp are taken in stream order.
+    plain = view_clouds(log, [{"stamp_ns": 7}] * 3)
+    assert [log.topic("/head/points").index(m) for m in plain] == [0, 1, 2]
+    assert view_clouds(log, [{"stamp_ns": 8, "cloud_sha1": cloud_digest(clouds[0])}]) == [None]
