@@ -45,12 +45,10 @@ test: $(STAMP) system-deps bytecode lint
 test-fast: $(STAMP) system-deps bytecode
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not slow"
 
+# Every benchmark, one after another, into docs/results.md (each section labelled with its commit and
+# command; `benchmarks/results.py --only NAME` measures one section again, `--physics` adds MuJoCo's).
 bench: $(STAMP) system-deps bytecode
-	$(BIN)/python benchmarks/visibility.py
-	$(BIN)/python benchmarks/planner.py 60
-	$(BIN)/python benchmarks/node_cost.py --trials 10 --budget 300 --profile
-	$(BIN)/python benchmarks/motion.py 60
-	$(BIN)/tamp bench --trials 10 --time-limit 30 --jobs 2 --out bench-out
+	$(BIN)/python benchmarks/results.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info
