@@ -98,9 +98,9 @@ def plan_view(
     With the corridor model, a call that leaves nothing to act on is made again with coal's
     exact approach: the corridor's straight sweep refuses grasps the arm can make (f trials 3
     and 8 in the closed-loop benchmark: the only objects left to move were "blocked")."""
-    problem, plan = _plan_view(scene, poses, seen, grasping, banned, options, workspace, on_expand)
+    problem, plan = plan_once(scene, poses, seen, grasping, banned, options, workspace, on_expand)
     if options.reach == "corridor" and not actionable(plan, grasping):
-        problem, plan = _plan_view(
+        problem, plan = plan_once(
             scene, poses, seen, grasping, banned, dataclasses.replace(options, reach="coal"), workspace, on_expand
         )
         plan = dataclasses.replace(plan, stats={**plan.stats, "reach": "coal"})
@@ -116,7 +116,7 @@ def actionable(plan: Plan, grasping: bool) -> bool:
     return plan.success or bool(plan.partial)
 
 
-def _plan_view(
+def plan_once(
     scene: Scene,
     poses: RobotPoses,
     seen: np.ndarray,
@@ -124,8 +124,9 @@ def _plan_view(
     banned: frozenset[Ban],
     options: RuntimeOptions,
     workspace: Workspace,
-    on_expand: Callable | None,
+    on_expand: Callable | None = None,
 ) -> tuple[SearchProblem, Plan]:
+    """`plan_view` with the options' reach model alone (no second call with coal's)."""
     problem = build_problem(scene, poses, seen)
     po = options.plan
     if po.times == "motion":

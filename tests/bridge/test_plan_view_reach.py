@@ -7,7 +7,7 @@ import json
 import pytest
 
 from bridge.planner_service import view_from_request
-from bridge.planning_call import _plan_view, actionable, plan_view
+from bridge.planning_call import actionable, plan_once, plan_view
 from motion.timing import MotionTimes
 from tamp.actions import GraspPlace, Move
 from tests.conftest import ROOT, SAFETY_S
@@ -27,7 +27,7 @@ def test_the_corridor_s_dead_end_is_planned_again_with_coal_and_the_arm_can_make
     )
     options = options.replace(time_limit_s=SAFETY_S, max_expansions=CORRIDOR_BUDGET)
     assert options.reach == "corridor" and not grasping
-    _, stuck = _plan_view(scene, poses, seen, grasping, banned, options, workspace, None)
+    _, stuck = plan_once(scene, poses, seen, grasping, banned, options, workspace, None)
     assert not actionable(stuck, grasping) and not stuck.steps
     _, plan = plan_view(scene, poses, seen, grasping, banned, options, workspace)
     assert plan.success and plan.stats["reach"] == "coal"
