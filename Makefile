@@ -46,7 +46,7 @@ test-fast: $(STAMP) system-deps bytecode
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not slow"
 
 # Every benchmark, one after another, into docs/results.md (each section labelled with its commit and
-# command; `benchmarks/results.py --only NAME` measures one section again, `--physics` adds MuJoCo's).
+# command; `benchmarks/results.py --only NAME` measures one section again, `--extra` adds MuJoCo's and the random suite's).
 bench: $(STAMP) system-deps bytecode
 	$(BIN)/python benchmarks/results.py
 

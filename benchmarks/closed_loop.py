@@ -33,7 +33,10 @@ from bridge.runtime import Runtime, RuntimeOptions  # noqa: E402
 from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
 from motion.feasible_times import graspable_when_cleared  # noqa: E402
 from tamp.benchmark import redraw_until  # noqa: E402
+from tamp.placement import PlacementFailed  # noqa: E402
 from tamp.planner import PlanOptions  # noqa: E402
+from tamp.random_cells import suite_scene  # noqa: E402
+from tamp.robot_file import load_robot  # noqa: E402
 from tamp.world import load_scene, scene_to_dict  # noqa: E402
 
 KEYS = Keys()
@@ -186,6 +189,13 @@ def main() -> None:
         "--physics", choices=("kinematic", "mujoco"), default="kinematic", help="the simulated driver's world"
     )
     ap.add_argument("--scenes", default="a,b,c,d,e,f,g,h,i")
+    ap.add_argument(
+        "--suite",
+        choices=("shipped", "random"),
+        default="shipped",
+        help="the shipped scenes' draws, or the generalisation suite's random cells (tamp.random_cells)",
+    )
+    ap.add_argument("--seed", type=int, default=0, help="the random suite's seed")
     ap.add_argument("--time-limit", type=float, default=30.0, help="per planning call, s")
     ap.add_argument("--max-steps", type=int, default=20, help="actions per run before it gives up")
     ap.add_argument("--out", default=None)
@@ -196,13 +206,29 @@ def main() -> None:
         help="keep each trial's MCAP recording in this folder (tamp replan reads them)",
     )
     args = ap.parse_args()
-    rows = []
+    if args.suite == "random":
+        robot = load_robot(ROOT / "configs/robots/ario.yaml")
+        trials = range(args.first, args.first + args.trials)
+        groups = {"random": [(suite_scene(robot, k, args.seed), k) for k in trials]}
+    else:
+        groups = {
+            name: [
+                (load_scene(ROOT / "configs/scenes" / f"{name}.yaml"), k)
+                for k in range(args.first, args.first + args.trials)
+            ]
+            for name in args.scenes.split(",")
+        }
+    rows, undrawn = [], []
     with tempfile.TemporaryDirectory() as d:
-        for name in args.scenes.split(","):
-            scene = load_scene(ROOT / "configs/scenes" / f"{name}.yaml")
-            for trial in range(args.first, args.first + args.trials):
-                row = run_trial(scene, trial, Path(d), args.time_limit, args.max_steps, args.record, args.physics)
-                rows.append(row)
+        for name, draws in groups.items():
+            for scene, trial in draws:
+                try:
+                    row = run_trial(scene, trial, Path(d), args.time_limit, args.max_steps, args.record, args.physics)
+                except PlacementFailed as exc:  # the scene admits no arrangement the benchmark accepts
+                    undrawn.append(f"- {scene.name} trial {trial}: {exc}")
+                    print(json.dumps({"scene": scene.name, "trial": trial, "undrawn": str(exc)}), file=sys.stderr)
+                    continue
+                rows.append({**row, "group": name})
                 print(json.dumps(row), file=sys.stderr, flush=True)
     ok = [r for r in rows if r["success"]]
     p50, p99 = latency()
@@ -212,8 +238,8 @@ def main() -> None:
         "re-plans (median) |",
         "|---|---|---|---|---|---|",
     ]
-    for name in args.scenes.split(","):
-        rs = [r for r in rows if r["scene"] == name]
+    for name in groups:
+        rs = [r for r in rows if r["group"] == name]
         good = [r for r in rs if r["success"]]
         med = lambda k: f"{np.median([r[k] for r in good if r[k] is not None]):.1f}" if good else "-"  # noqa: E731
         lines.append(
@@ -241,6 +267,10 @@ def main() -> None:
         f"{len(hits)} in {len(rows)} runs" + (f" ({unknown} runs not reported)" if unknown else "") + ".\n"
     )
     text += "".join(f"- {s} trial {t}: {c}\n" for s, t, c in hits)
+    if undrawn:
+        text += (
+            "\nDraws with no arrangement the benchmark accepts (not run, counted apart):\n" + "\n".join(undrawn) + "\n"
+        )
     fails = [f"- {r['scene']} trial {r['trial']}: {r['reason']}" for r in rows if not r["success"]]
     if fails:
         text += "\nFailures:\n" + "\n".join(fails) + "\n"

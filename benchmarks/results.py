@@ -1,9 +1,10 @@
 """docs/results.md from the benchmarks: each section is one benchmark's output, labelled with the
 commit, the date and the command that measured it, so no number in it is older than its label.
 
-Run: `.venv/bin/python benchmarks/results.py [--only visibility,motion] [--physics]` (`make bench`
-runs them all; about two hours on a 2-core machine, the closed loop in MuJoCo another hour with
-`--physics`). `--only` measures some sections again and keeps the others as they are in the file.
+Run: `.venv/bin/python benchmarks/results.py [--only visibility,motion] [--extra]` (`make bench`
+runs all but the extra sections, about two hours on a 2-core machine; `--extra` adds the closed
+loop in MuJoCo and on the random suite, hours more). `--only` measures some sections again and
+keeps the others as they are in the file.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ class Section:
     what: str
     """What the benchmark measures and how to read it (the output follows)."""
     commands: tuple[str, ...]
-    physics: bool = False
+    extra: bool = False
+    """Hours of machine time: measured only with `--extra` (or `--only`)."""
     markdown: bool = False
     """The commands print markdown (tables), embedded as it is rather than as a code block."""
 
@@ -103,6 +105,16 @@ SECTIONS = (
         markdown=True,
     ),
     Section(
+        "closed-loop-random",
+        "Closed loop, the generalisation suite",
+        "50 random cells (30-70 cm wide, 25-50 cm deep, 28-45 cm high, floors at 0.85-1.00 m) with 3-8 objects of "
+        "every shape class and a 3-5 cm target (`tamp.random_cells`), kinematic simulator, noise on. No rule was "
+        "tuned on them.",
+        (f"{PY} benchmarks/closed_loop.py --suite random --trials 50 --time-limit 20",),
+        extra=True,
+        markdown=True,
+    ),
+    Section(
         "closed-loop-physics",
         "Closed loop, MuJoCo",
         "The same draws with the driver's world in MuJoCo: a run succeeds only when the fingers hold the "
@@ -111,7 +123,7 @@ SECTIONS = (
             f"{PY} benchmarks/closed_loop.py --physics mujoco --trials 10 --time-limit 20",
             f"{PY} benchmarks/closed_loop.py --physics mujoco --trials 10 --first 10 --time-limit 20",
         ),
-        physics=True,
+        extra=True,
         markdown=True,
     ),
 )
@@ -160,7 +172,7 @@ def _existing() -> dict[str, str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", default=None, help="comma-separated section names to measure again")
-    ap.add_argument("--physics", action="store_true", help="also the closed loop in MuJoCo (about an hour)")
+    ap.add_argument("--extra", action="store_true", help="also the sections of hours: MuJoCo, the random suite")
     args = ap.parse_args()
     names = {s.name for s in SECTIONS}
     only = None if args.only is None else set(args.only.split(","))
@@ -169,7 +181,7 @@ def main() -> None:
     kept = _existing()
     body = []
     for s in SECTIONS:
-        wanted = (only is None and (args.physics or not s.physics)) or (only is not None and s.name in only)
+        wanted = (only is None and (args.extra or not s.extra)) or (only is not None and s.name in only)
         if wanted:
             body.append(_measure(s))
         elif s.name in kept:

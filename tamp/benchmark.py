@@ -25,7 +25,7 @@ from tamp.footprint_distance import footprint_distance
 from tamp.geometry import canonical_pose
 from tamp.grasp_planner import GraspNode, GraspSearch
 from tamp.manipulation import ArmGeometry
-from tamp.placement import random_placement
+from tamp.placement import PlacementFailed, random_placement
 from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.problem import build_problem
 from tamp.search import Limits, astar
@@ -74,7 +74,7 @@ def redraw_until(scene: Scene, trial: int, seed: int, accept: Callable[[Scene], 
         placed = random_placement(scene, rng)
         if accept(placed):
             return placed
-    raise TampError(f"scene {scene.name!r}, trial {trial}: no re-placement accepted in {tries} draws")
+    raise PlacementFailed(f"scene {scene.name!r}, trial {trial}: no re-placement accepted in {tries} draws")
 
 
 def visible_target_pose(scene: Scene, rng: np.random.Generator, gap_m: float):
