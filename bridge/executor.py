@@ -32,6 +32,8 @@ CORRECTION_TIMEOUT_S = 30.0
 
 
 class Result(enum.Enum):
+    MOVED = "moved"
+    """The base drove to the step's candidate pose."""
     DONE = "done"
     """The arm action was made as planned."""
     HOLDING = "holding"
@@ -44,11 +46,12 @@ class Result(enum.Enum):
 
 @dataclass(frozen=True)
 class Outcome:
-    """What one arm action did."""
+    """What one action did."""
 
     result: Result
     predicted: tuple | None = None
-    """DONE: the objects (shape, pose) after it as the plan predicts them (None for the target's grasp)."""
+    """MOVED, DONE: the objects (shape, pose) after it as the plan predicts them (None for the target's
+    grasp); the runtime then checks them against what it sees."""
     failed: str | None = None
     """NO_MOTION: the motion that has no plan ("grasp": the grasp itself); CLOSED_ON_NOTHING: "closed"."""
 

@@ -211,7 +211,7 @@ class Runtime:
             step = queue.pop(0)
             self._status("act", describe(step.action))
             outcome = self._act(step)
-            if outcome is not None and outcome.result is Result.HOLDING:
+            if outcome.result is Result.HOLDING:
                 self.report.grasped_s = self.clock()
                 self.report.success = True
                 self._event(f"target grasped and held after {self.report.grasped_s:.1f} s")
@@ -228,7 +228,7 @@ class Runtime:
                 "observed %s",
                 [(o.id, type(o.shape).__name__, round(o.pose.x_m, 3), round(o.pose.y_m, 3)) for o in scene.objects],
             )
-            if outcome is not None and outcome.predicted is None:
+            if outcome.predicted is None:
                 queue = []  # the action did not happen as planned: re-plan
             elif queue:
                 matched = self._check(queue[0].objects, scene, has_target=grasping_plan)
@@ -385,8 +385,8 @@ class Runtime:
             )
         return whole
 
-    def _act(self, step: PlanStep) -> Outcome | None:
-        """Execute one action (None for a move)."""
+    def _act(self, step: PlanStep) -> Outcome:
+        """Execute one action."""
         action = step.action
         if isinstance(action, Move):
             target = self.poses.poses[action.to_pose]
@@ -394,7 +394,7 @@ class Runtime:
             self.believed = self.located = target
             self.current = action.to_pose
             self._event(f"moved to pose {action.to_pose}")
-            return None
+            return Outcome(Result.MOVED, predicted=step.objects)
         outcome = self.executor.arm_action(step, self._timer_here())
         if outcome.result is Result.NO_MOTION:
             whole = self._ban(step, outcome.failed)
