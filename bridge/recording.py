@@ -298,13 +298,20 @@ def view_clouds(log: RunLog, views: list[dict]) -> list[LogMessage | None]:
     again, so a view with `cloud_sha1` takes the cloud of that stamp whose points have that digest;
     one without takes the clouds of its stamp in stream order."""
     clouds = log.topic("/head/points")
+    digests: dict[int, str] = {}  # each cloud decoded and hashed once, however many views ask
+
+    def digest_of(j: int) -> str:
+        if j not in digests:
+            digests[j] = cloud_digest(cloud_arrays(log.decode(clouds[j]))[0])
+        return digests[j]
+
     out: list[LogMessage | None] = []
     k = 0
     for v in views:
         digest = v.get("cloud_sha1")
         same_stamp = [j for j, c in enumerate(clouds) if c.log_time_ns == v["stamp_ns"]]
         if digest is not None:
-            match = [j for j in same_stamp if cloud_digest(cloud_arrays(log.decode(clouds[j]))[0]) == digest]
+            match = [j for j in same_stamp if digest_of(j) == digest]
         else:
             match = [j for j in same_stamp if j >= k]
         if not match:
