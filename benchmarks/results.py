@@ -46,6 +46,16 @@ SECTIONS = (
         (f"{PY} benchmarks/visibility.py",),
     ),
     Section(
+        "reveal-detector",
+        "The reveal rule against perception's detector",
+        "A target behind a bottle, moved sideways in 5 mm steps, three target sizes, every robot pose of "
+        "scene h's cell: the footprint cells the planner's model sees above half the target's height, the "
+        "renderer's target pixels, and in how many of three noisy renders perception recognised the target "
+        "(partly seen rows only); then, per rule, the placements it counts revealed that the detector missed.",
+        (f"{PY} benchmarks/reveal_detector.py",),
+        markdown=True,
+    ),
+    Section(
         "shipped-scenes",
         "The nine shipped scenes",
         "Each shipped scene planned by each planner with the thesis's fixed action times (60 s limit): "
@@ -56,12 +66,13 @@ SECTIONS = (
         "search",
         "Search planning, the thesis's evaluation (Table 5-2)",
         "Fixed action times, 10 seeded re-placements per scene (`jitter: 0.03`), a 30 s limit per trial, "
-        "two trials in parallel, seeds 0 and 1. Successes per scene and planner, median and 95th "
+        "two trials in parallel, seeds 0 and 1, the thesis's reveal rule (one seen voxel, a perfect "
+        "detector). Successes per scene and planner, median and 95th "
         "percentile planning time, median cost per generated node (`planning_time_s / nodes_generated` "
         "of each successful trial). The full tables and figures are written to `bench-out/`.",
         tuple(
             f"{TAMP} bench --planners proposed,greedy,astar --trials 10 --time-limit 30 --jobs 2 --seed {s} "
-            f"--out bench-out/seed{s}"
+            f"--reveal-min-area 0 --out bench-out/seed{s}"
             for s in (0, 1)
         ),
     ),

@@ -19,8 +19,10 @@ from tamp.geometry import Pose2, canonical_pose
 from tamp.problem import visibility_model
 from tamp.world import RobotPoses, Scene, Workspace, robot_pose_candidates
 
-OCCLUSION_MARGIN_M = 0.01
-"""A measured surface this far in front of a voxel hides it, m (depth noise ~2 mm, voxels 1 cm)."""
+DEPTH_TOLERANCE_M = 0.003
+"""A voxel is seen empty when its pixel measured a surface at least this far behind its centre, m
+(three times the depth noise at shelf range): a surface in front of the centre, or so close behind
+it that the centre may be inside the surface's object, leaves the voxel unknown."""
 SAME_POSE_M = 0.01
 """A robot within this of a candidate stands at that candidate, m."""
 
@@ -101,8 +103,9 @@ class WorldTracker:
         space seen so far.
 
         The world model says which voxels the view saw; with the view's organised cloud, a voxel
-        the cloud shows a surface clearly in front of (something perception did not model: a
-        sliver of the target, a fragment) is not counted as seen.
+        is counted seen only where the cloud's surface lies behind its centre: one in front of it
+        or at it (something perception did not model: a sliver of the target, a fragment) leaves
+        it unknown, so a target seen in part keeps its pose possible.
         """
         vis = visibility_model(scene, RobotPoses((base,), 0))
         # A target in sight occupies its space and hides what is behind it, as any object: its
@@ -115,7 +118,8 @@ class WorldTracker:
         return self.seen
 
     def _occluded(self, visible: np.ndarray, points_optical: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
-        """Voxels among `visible` whose pixel measured a surface more than OCCLUSION_MARGIN_M in front."""
+        """Voxels among `visible` whose pixel measured a surface in front of, or within
+        DEPTH_TOLERANCE_M behind, the voxel's centre."""
         ws, cam = self.workspace, self.template.robot.head_camera
         i, j, k = np.nonzero(visible)
         centres = np.column_stack([ws.centres(0)[i], ws.centres(1)[j], ws.centres(2)[k]])
@@ -132,7 +136,7 @@ class WorldTracker:
         measured[inside] = points_optical[v[inside], u[inside], 2]
         out = np.zeros_like(visible)
         with np.errstate(invalid="ignore"):
-            hit = np.isfinite(measured) & (measured < z - OCCLUSION_MARGIN_M)
+            hit = np.isfinite(measured) & (measured < z + DEPTH_TOLERANCE_M)
         out[i[hit], j[hit], k[hit]] = True
         return out
 

@@ -46,6 +46,8 @@ class TrialSpec:
     mode: str = "search"
     max_expansions: int | None = None
     """Node budget of each search; None for the time limit alone."""
+    reveal_min_area_m2: float | None = None
+    """The reveal rule (0: the thesis's one voxel); None for the robot file's."""
 
 
 def trial_scene(scene: Scene, trial: int, seed: int, mode: str) -> Scene:
@@ -112,6 +114,8 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
     not an exception: one bad trial never stops a benchmark.
     """
     base = load_scene(spec.scene_path)
+    if spec.reveal_min_area_m2 is not None:
+        base = base.with_reveal_min_area(spec.reveal_min_area_m2)
     row: dict[str, Any] = {
         "scene": base.name,
         "trial": spec.trial,

@@ -12,7 +12,17 @@ from rich.console import Console
 from rich.table import Table
 
 from tamp import cli_offline, cli_run
-from tamp.cli_io import EXIT_NO_PLAN, check_limits, describe_shape, emit_plan, err, fail, load_scene_arg, out
+from tamp.cli_io import (
+    EXIT_NO_PLAN,
+    check_limits,
+    check_reveal_area,
+    describe_shape,
+    emit_plan,
+    err,
+    fail,
+    load_scene_arg,
+    out,
+)
 from tamp.errors import SceneError, TampError
 
 app = typer.Typer(
@@ -97,6 +107,12 @@ def plan(
         "--max-expansions",
         help="node budget of each search: with it, the plan depends only on the inputs and the seed",
     ),
+    reveal_min_area: float | None = typer.Option(
+        None,
+        "--reveal-min-area",
+        help="footprint area a view must see to reveal a possible target pose, m^2 (0: the thesis's one voxel; "
+        "default: the robot file's reveal_min_area_m2)",
+    ),
     seed: int = typer.Option(0, "--seed", help="seed of every random choice"),
     json_path: str | None = typer.Option(None, "--json", help="write the plan JSON here (- for stdout)"),
     no_timing: bool = typer.Option(
@@ -122,8 +138,11 @@ def plan(
     if reach not in ("corridor", "coal"):
         fail(SceneError("--reach", "value", "must be corridor or coal"))
     check_limits(time_limit, max_actions, max_expansions)
+    check_reveal_area(reveal_min_area)
     try:
         scene = load_scene_arg(scene_path)
+        if reveal_min_area is not None:
+            scene = scene.with_reveal_min_area(reveal_min_area)
         problem = build_problem(scene)
         timer = None
         if times == "motion":
@@ -181,6 +200,12 @@ def bench(
     max_expansions: int | None = typer.Option(
         None, "--max-expansions", help="node budget per trial and search: results independent of the machine's load"
     ),
+    reveal_min_area: float | None = typer.Option(
+        None,
+        "--reveal-min-area",
+        help="footprint area a view must see to reveal a possible target pose, m^2 (0: the thesis's one voxel; "
+        "default: the robot file's reveal_min_area_m2)",
+    ),
     jobs: int = typer.Option(1, "--jobs", help="trials in parallel processes"),
     seed: int = typer.Option(0, "--seed", help="seed of the re-placements"),
     mode: str = typer.Option("search", "--mode", help="search (5.2) or grasp (5.3: the target visible from the start)"),
@@ -216,6 +241,7 @@ def bench(
     if mode not in ("search", "grasp"):
         fail(SceneError("--mode", "value", "must be search or grasp"))
     check_limits(time_limit, max_actions, max_expansions)
+    check_reveal_area(reveal_min_area)
     for name, value in (("--trials", trials), ("--jobs", jobs)):
         if value < 1:
             fail(SceneError(name, "value", f"must be at least 1, got {value}"))
@@ -231,8 +257,14 @@ def bench(
         fail(SceneError("--via", "value", "must be local or zenoh"))
     if via == "zenoh" and mode != "search":
         fail(SceneError("--via", "value", "zenoh workers run --mode search only"))
+    if via == "zenoh" and reveal_min_area is not None:
+        fail(
+            SceneError(
+                "--via", "value", "zenoh workers plan under their robot file's reveal rule: drop --reveal-min-area"
+            )
+        )
     specs = [
-        TrialSpec(str(p), t, planner, seed, time_limit, max_actions, mode, max_expansions)
+        TrialSpec(str(p), t, planner, seed, time_limit, max_actions, mode, max_expansions, reveal_min_area)
         for p in paths
         for t in range(trials)
         for planner in names

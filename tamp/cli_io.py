@@ -28,6 +28,14 @@ def check_limits(time_limit_s: float | None, max_actions: int | None = None, max
             fail(SceneError(name, "value", f"must be at least 1, got {value}"))
 
 
+def check_reveal_area(area_m2: float | None) -> None:
+    """The reveal rule's area is 0 (the thesis's rule) up to 0.01 m^2, as in the robot file."""
+    import math
+
+    if area_m2 is not None and not (math.isfinite(area_m2) and 0.0 <= area_m2 <= 0.01):
+        fail(SceneError("--reveal-min-area", "value", f"must be 0 to 0.01 m^2, got {area_m2:g}"))
+
+
 def check_physics(physics: str) -> None:
     if physics not in ("kinematic", "mujoco"):
         fail(SceneError("--physics", "value", f"must be kinematic or mujoco, got {physics!r}"))

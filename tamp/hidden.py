@@ -3,8 +3,11 @@
 2.5D (DESIGN.md): the target stands on the floor, so a pose is possible when every floor
 cell of its footprint is unknown in all layers below the target's height (an erosion of a
 2D map by the footprint) and its footprint overlaps no object (checked exactly). A pose is
-revealed when some voxel of it above half the target's height is seen: a dilation of the 2D
-map "some voxel of the band is seen", evaluated as one gather over the poses' footprint cells.
+revealed when enough of its footprint is seen above half the target's height: the floor cells
+with a seen voxel of that band, counted over the pose's footprint cells in one gather, reach
+`min_seen_cells`. One cell is the thesis's rule (a perfect detector); the robot file's
+`reveal_min_area_m2` asks for the area perception's detector needs, since a target seen by a
+sliver is not recognised (benchmarks/reveal_detector.py measures where it is).
 """
 
 from __future__ import annotations
@@ -91,6 +94,8 @@ class HiddenPoses:
     """Floor grid (nx, ny)."""
     band: slice
     """Voxel layers strictly between half and full target height: the reveal band."""
+    min_seen_cells: np.ndarray
+    """(n,) floor cells of each pose's footprint a view must see in the band to reveal it (>= 1)."""
 
     @property
     def n(self) -> int:
@@ -119,7 +124,21 @@ class HiddenPoses:
             start,
             self.grid_xy,
             self.band,
+            self.min_seen_cells[mask],
         )
+
+    @property
+    def thesis_rule(self) -> bool:
+        """Whether one seen cell reveals every pose (the thesis's perfect detector)."""
+        return bool((self.min_seen_cells <= 1).all())
+
+    def revealed_by_cells(self, band_seen: np.ndarray) -> np.ndarray:
+        """(n,) which poses the flat per-floor-cell map "some band voxel is seen" reveals."""
+        if self.n == 0:
+            return np.zeros(0, dtype=bool)
+        if self.thesis_rule:
+            return np.logical_or.reduceat(band_seen[self.cells], self.cell_start)
+        return np.add.reduceat(band_seen[self.cells].astype(np.int32), self.cell_start) >= self.min_seen_cells
 
     def min_over_cells(self, cell_values: np.ndarray) -> np.ndarray:
         """(n,) the least of a per-floor-cell value over each pose's footprint."""
@@ -128,11 +147,11 @@ class HiddenPoses:
         return np.minimum.reduceat(cell_values.ravel()[self.cells], self.cell_start)
 
     def revealed(self, visible: np.ndarray) -> np.ndarray:
-        """(n,) which poses have a seen voxel in the reveal band."""
+        """(n,) which poses a view reveals: at least `min_seen_cells` of their footprint cells have a
+        seen voxel in the reveal band."""
         if self.n == 0:
             return np.zeros(0, dtype=bool)
-        band_seen = visible[:, :, self.band].any(axis=2).ravel()
-        return np.logical_or.reduceat(band_seen[self.cells], self.cell_start)
+        return self.revealed_by_cells(visible[:, :, self.band].any(axis=2).ravel())
 
     def revealed_bits(self, visible: np.ndarray) -> int:
         return bits_from_mask(self.revealed(visible))
@@ -170,11 +189,15 @@ def possible_target_poses(
     yaw_step_deg: float,
     obstacles: Sequence[tuple[Shape, Pose2]] = (),
     overlap_tolerance_m: float = OVERLAP_TOLERANCE_M,
+    reveal_min_area_m2: float = 0.0,
 ) -> HiddenPoses:
     """HT from an (nx, ny, nl) unknown-voxel map whose layers start at the floor (4.2.3): the poses
     whose footprint cells are all unknown (the fast filter) and whose footprint, checked exactly,
     overlaps none of `obstacles` by more than `overlap_tolerance_m`. The voxel map alone lets a
-    disc reach up to half a voxel into an object whose face passes just beside a cell centre."""
+    disc reach up to half a voxel into an object whose face passes just beside a cell centre.
+
+    A pose is revealed once a view sees `reveal_min_area_m2` of its footprint (in whole cells, at
+    least one, at most the footprint's own); 0 is the thesis's one voxel."""
     nx, ny = unknown.shape[:2]
     nl = workspace.layers_below(target.height_m)
     if unknown.shape[2] < nl:
@@ -211,15 +234,24 @@ def possible_target_poses(
     if not ix_all:
         empty = np.zeros(0, dtype=np.int64)
         return HiddenPoses(
-            empty, empty, np.zeros(0), np.zeros((0, 2)), empty, empty, (nx, ny), reveal_band(workspace, target)
+            empty, empty, np.zeros(0), np.zeros((0, 2)), empty, empty, (nx, ny), reveal_band(workspace, target), empty
         )
     ix = np.concatenate(ix_all)
     iy = np.concatenate(iy_all)
     lengths_arr = np.concatenate(lengths)
     start = np.concatenate([[0], np.cumsum(lengths_arr)[:-1]]).astype(np.int64)
     xy = np.column_stack([np.round(xs[ix], 6), np.round(ys[iy], 6)])
+    wanted = max(1, math.ceil(reveal_min_area_m2 / (v * v) - 1e-9))
     return HiddenPoses(
-        ix, iy, np.concatenate(yaw_all), xy, np.concatenate(cells_all), start, (nx, ny), reveal_band(workspace, target)
+        ix,
+        iy,
+        np.concatenate(yaw_all),
+        xy,
+        np.concatenate(cells_all),
+        start,
+        (nx, ny),
+        reveal_band(workspace, target),
+        np.minimum(lengths_arr, wanted).astype(np.int64),
     )
 
 

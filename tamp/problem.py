@@ -62,7 +62,12 @@ def build_problem(
     view = vis.view(poses.start, [(o.shape, o.pose) for o in scene.objects])
     unknown = view.unknown if seen_empty is None else ~seen_empty[:, :, : view.unknown.shape[2]] & ~view.occupied
     hidden = possible_target_poses(
-        scene.workspace, scene.target.shape, unknown, planning.yaw_step_deg, [(o.shape, o.pose) for o in scene.objects]
+        scene.workspace,
+        scene.target.shape,
+        unknown,
+        planning.yaw_step_deg,
+        [(o.shape, o.pose) for o in scene.objects],
+        reveal_min_area_m2=planning.reveal_min_area_m2,
     )
     observable = np.zeros(hidden.n, dtype=bool)
     for r in range(len(poses.poses)):

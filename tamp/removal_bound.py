@@ -1,6 +1,7 @@
 """The removal bound of the search's heuristic: for each still-possible target pose, the fewest
-objects that must be taken away before some candidate robot pose sees it (k_min), from which
-objects hide or fill the reveal band's voxels."""
+objects that must be taken away before some candidate robot pose reveals it (k_min), from which
+objects hide or fill the reveal band's voxels. Exact under the thesis's one-cell reveal rule, a
+lower bound when a pose needs several seen cells."""
 
 from __future__ import annotations
 
@@ -12,6 +13,25 @@ from tamp.cache import BoundedCache
 from tamp.geometry import Pose2, Shape, placement_key
 from tamp.hidden import HiddenPoses
 from tamp.visibility import VisibilityModel
+
+UNSEEABLE = 10_000
+"""The count of a cell no candidate pose sees even with the shelf empty."""
+
+
+def _kth_smallest(ht: HiddenPoses, cell_counts: np.ndarray, n_objects: int) -> np.ndarray:
+    """(N_HT,) per pose the `min_seen_cells`-th smallest of the per-cell removal counts over its
+    footprint: seeing that many cells needs at least as many objects away as its costliest one,
+    so it bounds k_min from below (exactly when one cell is enough)."""
+    values = cell_counts.ravel()[ht.cells]
+    k = np.full(ht.n, UNSEEABLE, dtype=np.int64)
+    open_ = np.ones(ht.n, dtype=bool)
+    for t in range(n_objects + 1):  # counts are 0..n_objects or UNSEEABLE
+        enough = np.add.reduceat((values <= t).astype(np.int32), ht.cell_start) >= ht.min_seen_cells
+        k[open_ & enough] = t
+        open_ &= ~enough
+        if not open_.any():
+            break
+    return k
 
 
 class RemovalBound:
@@ -35,9 +55,14 @@ class RemovalBound:
             count = np.zeros(vis.grid_shape[:2] + (band.stop - band.start,), dtype=np.int16)
             for shape, pose in objects:
                 count += self.band_blocker(r, shape, pose)
-            count = np.where(vis.static_visible(r)[:, :, band], count, np.int16(10_000)).min(axis=2)
-            best = count if best is None else np.minimum(best, count)
-        k = ht.min_over_cells(best).astype(np.int64)
+            count = np.where(vis.static_visible(r)[:, :, band], count, np.int16(UNSEEABLE)).min(axis=2)
+            if ht.thesis_rule:
+                # One seen cell reveals: the least count over the footprint, then over robot poses.
+                best = count if best is None else np.minimum(best, count)
+            else:
+                k_r = _kth_smallest(ht, count, len(objects))
+                best = k_r if best is None else np.minimum(best, k_r)
+        k = (ht.min_over_cells(best) if ht.thesis_rule else best).astype(np.int64)
         self._counts.put(poses, k)
         return k
 

@@ -2,10 +2,10 @@
 
 The search asks "what does robot pose r reveal with these objects in the shelf" for every
 candidate placement of every object at every node: tens of thousands of views. A pose is
-revealed when some voxel of the reveal band over its footprint is seen (`tamp.hidden`), and a
-voxel is seen when the static view has it and no object shadows or fills it. So only the band's
-layers matter, and each object's contribution (shadow or occupancy in the band) is a fixed mask
-of its (robot pose, shape, pose). Here those masks are Python integers (bit `l * n_cells + c` is
+revealed when enough floor cells of its footprint have a seen voxel of the reveal band
+(`tamp.hidden`), and a voxel is seen when the static view has it and no object shadows or fills
+it. So only the band's layers matter, and each object's contribution (shadow or occupancy in the
+band) is a fixed mask of its (robot pose, shape, pose). Here those masks are Python integers (bit `l * n_cells + c` is
 band layer l of floor cell c), so a view is a few big-integer operations, and moving one object
 changes one operand. `HiddenPoses.revealed_bits(VisibilityModel.view(...).visible)` is the
 reference it must agree with bit for bit (tests/tamp/test_reveal.py).
@@ -78,8 +78,7 @@ class RevealModel:
         cells = np.unpackbits(
             np.frombuffer(seen.to_bytes(self._n_bytes, "little"), dtype=np.uint8), count=n, bitorder="little"
         ).view(bool)
-        hidden = self.hidden
-        return bits_from_mask(np.logical_or.reduceat(cells[hidden.cells], hidden.cell_start))
+        return bits_from_mask(self.hidden.revealed_by_cells(cells))
 
     def reveal_bits(self, robot_pose: int, objects: Sequence[tuple[Shape, Pose2]]) -> int:
         """HT poses seen from a robot pose with these objects: `revealed(visible(...))`."""

@@ -128,6 +128,14 @@ class PlanningSpec(StrictModel):
     d_wr_m: PositiveFloat = Field(description="robot to the workspace's shallower bound, m")
     yaw_step_deg: PositiveFloat = Field(description="orientation unit of object poses, deg")
     action_times_s: ActionTimes
+    reveal_min_area_m2: float = Field(
+        default=0.0006,
+        ge=0.0,
+        le=0.01,
+        description="top-view area of a possible target pose's footprint a view must see above half the target's "
+        "height to count it revealed, m^2 (whole voxels, at most the footprint); 0 is the thesis's one voxel. The "
+        "default is where perception's detector recognises a target seen in part (benchmarks/reveal_detector.py)",
+    )
 
 
 class RobotFile(StrictModel):

@@ -9,7 +9,7 @@ naming the file, the field and the rule. What comes out are frozen, hashable val
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -141,6 +141,11 @@ class Scene:
             if obj.id == object_id:
                 return i
         raise KeyError(object_id)
+
+    def with_reveal_min_area(self, area_m2: float) -> Scene:
+        """The scene planned under another reveal rule (0: the thesis's one voxel)."""
+        planning = self.robot.planning.model_copy(update={"reveal_min_area_m2": float(area_m2)})
+        return replace(self, robot=replace(self.robot, planning=planning))
 
 
 class _CylinderModel(StrictModel):

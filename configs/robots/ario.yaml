@@ -89,3 +89,5 @@ planning:
     grasp_place: 80.0
     push_aside: 60.0
     grasp_target: 80.0
+  reveal_min_area_m2: 0.0006          # a view reveals a possible target pose when it sees 6 cm^2 of its footprint
+                                      # above half its height (0: the thesis's one voxel); benchmarks/reveal_detector.py

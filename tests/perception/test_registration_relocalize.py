@@ -19,8 +19,8 @@ from tamp.geometry import Pose2
 from tamp.visibility import transform_from_xyz_rpy
 from tests.conftest import BUDGET, ROOT, SAFETY_S, first_fast
 
-G_BUDGET = 600
-"""Expansions the perceived g may take before its most revealing path is judged."""
+G_BUDGET = 800
+"""Expansions the perceived g may take before its most revealing path is judged (the true g plans in 653)."""
 
 
 def _objects_of(v):

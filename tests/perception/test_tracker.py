@@ -1,5 +1,6 @@
 """The world model over views: space seen empty is confirmed by the cloud's depth, so what
-perception missed (a sliver of the target, an object) is not taken for seen empty."""
+perception missed (a sliver of the target, an object) is not taken for seen empty, nor the space just
+behind its surface."""
 
 from __future__ import annotations
 
@@ -34,6 +35,6 @@ def test_space_behind_what_perception_missed_is_not_seen_empty():
     false_model = int((seen_model & ~true_seen).sum())
     false_data = int((seen_data & ~true_seen).sum())
     assert false_model > 100  # the model alone takes the missed object's and the target's space for seen
-    assert false_data < 0.1 * false_model
+    assert false_data < 0.04 * false_model  # what is left: voxels whose pixel is at a silhouette edge
     # and the data keeps what was truly seen
     assert (seen_data & true_seen).sum() >= 0.97 * (seen_model & true_seen).sum()

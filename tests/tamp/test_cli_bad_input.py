@@ -72,6 +72,16 @@ CASES = {
     "time limit nan": (None, ["bench", "--time-limit", "nan"], ["--time-limit", "positive"]),
     "no trials": (None, ["bench", "--trials", "0"], ["--trials"]),
     "no jobs": (None, ["bench", "--jobs", "0"], ["--jobs"]),
+    "reveal area below zero": (
+        None,
+        ["plan", "configs/scenes/a.yaml", "--reveal-min-area", "-0.001"],
+        ["--reveal-min-area", "0 to 0.01"],
+    ),
+    "reveal area over zenoh": (
+        None,
+        ["bench", "--via", "zenoh", "--reveal-min-area", "0"],
+        ["--via", "reveal rule"],
+    ),
     "no budget": (None, ["replan", "x.mcap", "--max-expansions", "0"], ["--max-expansions"]),
     "simulation speed zero": (None, ["simulate", "configs/scenes/a.yaml", "--speed", "0"], ["--speed", "positive"]),
     "driver speed nan": (None, ["sim-driver", "configs/scenes/a.yaml", "--speed", "nan"], ["--speed", "positive"]),

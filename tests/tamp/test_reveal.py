@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from tamp.geometry import canonical_pose
+from tamp.problem import build_problem
 from tamp.reveal import RevealModel
+from tamp.world import load_scene
 from tests.conftest import SCENE_NAMES
 
 
@@ -35,6 +37,36 @@ def test_bitset_views_reveal_exactly_what_voxel_views_reveal(problems, name):
             assert model.reveal_bits(r, objects) == reference
             checked += reference != 0
     assert checked > 0  # the scenes reveal something: the comparison is not of zeros alone
+
+
+@pytest.mark.parametrize("name", ["b", "g", "h"])
+def test_bitset_views_agree_with_voxel_views_under_the_thesis_rule_too(scene_paths, name):
+    problem = build_problem(load_scene(scene_paths[name]).with_reveal_min_area(0.0))
+    assert problem.hidden.thesis_rule
+    model = RevealModel(problem.visibility, problem.hidden)
+    checked = 0
+    for objects in _arrangements(problem, np.random.default_rng(3), 6):
+        for r in range(len(problem.robot_poses.poses)):
+            reference = problem.hidden.revealed_bits(problem.visibility.view(r, objects).visible)
+            assert model.reveal_bits(r, objects) == reference
+            checked += reference != 0
+    assert checked > 0
+
+
+def test_the_default_rule_reveals_a_subset_of_what_one_voxel_reveals(scene_paths):
+    """Needing 6 cm^2 of a pose's footprint seen never reveals more than one voxel does, and
+    leaves out the poses seen by a sliver (a cell or two of their footprint)."""
+    scene = load_scene(scene_paths["h"])
+    detector, thesis = build_problem(scene), build_problem(scene.with_reveal_min_area(0.0))
+    assert detector.hidden.n == thesis.hidden.n
+    fewer = 0
+    for objects in _arrangements(detector, np.random.default_rng(5), 6):
+        for r in range(len(detector.robot_poses.poses)):
+            visible = detector.visibility.view(r, objects).visible
+            strict, loose = detector.hidden.revealed(visible), thesis.hidden.revealed(visible)
+            assert not (strict & ~loose).any()
+            fewer += int((loose & ~strict).sum())
+    assert fewer > 0
 
 
 def test_one_object_more_hides_what_its_mask_says(problems):

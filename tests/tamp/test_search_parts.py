@@ -50,11 +50,8 @@ def test_acs_from_the_parent_equals_the_full_check(scene_paths, name):
     assert checked > 20
 
 
-@pytest.mark.parametrize("name", ["b", "e"])
-def test_removal_bound_equals_subset_enumeration(scene_paths, name):
-    search = _search(load_scene(scene_paths[name]))
-    poses = search.start().poses
-    k = search.removal_counts(poses)
+def _removal_brute_force(search, poses):
+    """k_min by enumerating every subset of objects taken away, from every candidate pose."""
     n = len(poses)
     brute = np.full(search.n_ht, 10_000)
     for size in range(n + 1):
@@ -63,7 +60,29 @@ def test_removal_bound_equals_subset_enumeration(scene_paths, name):
             for r in range(search.n_poses):
                 seen = search.problem.hidden.revealed(search.problem.visibility.view(r, keep).visible)
                 brute[seen] = np.minimum(brute[seen], size)
-    assert np.array_equal(np.minimum(k, 10_000), brute)
+    return brute
+
+
+@pytest.mark.parametrize("name", ["b", "e"])
+def test_removal_bound_equals_subset_enumeration_under_the_thesis_rule(scene_paths, name):
+    search = _search(load_scene(scene_paths[name]).with_reveal_min_area(0.0))
+    poses = search.start().poses
+    k = search.removal_counts(poses)
+    assert np.array_equal(np.minimum(k, 10_000), _removal_brute_force(search, poses))
+
+
+@pytest.mark.parametrize("name", ["b", "e"])
+def test_removal_bound_is_a_lower_bound_when_a_pose_needs_several_cells(scene_paths, name):
+    search = _search(load_scene(scene_paths[name]))
+    assert not search.problem.hidden.thesis_rule
+    poses = search.start().poses
+    k = np.minimum(search.removal_counts(poses), 10_000)
+    brute = _removal_brute_force(search, poses)
+    assert (k <= brute).all()
+    # Tight where it matters: poses seen as the shelf stands, and most others.
+    assert np.array_equal(k[brute == 0], brute[brute == 0])
+    assert (k == brute).mean() > 0.8
+    assert (k > 0).any()
 
 
 def test_corridor_access_classes(scene_paths):
