@@ -99,18 +99,34 @@ def main() -> None:
     area = robot.planning.reveal_min_area_m2
     wanted = max(1, math.ceil(area / 0.01**2 - 1e-9))
     rows = list(sweep(args.renders))
-    print("| target (diameter x height, cm) | robot pose | sideways, cm | seen cells / footprint | pixels | detected |")
-    print("|---|---|---|---|---|---|")
+    print(report(rows, args.renders, area, wanted))
+
+
+def report(rows: list, renders: int, area_m2: float, wanted: int) -> str:
+    """The partly seen rows, recognition by seen cells, and each rule's false reveals, as markdown."""
+    lines = [
+        "| target (diameter x height, cm) | robot pose | sideways, cm | seen cells / footprint | pixels | detected |",
+        "|---|---|---|---|---|---|",
+    ]
     for shape, r, lateral, seen, total, pixels, det in rows:
-        if 0 < seen < total:  # the partly seen rows; hidden and whole ones only enter the summary
+        if 0 < seen < total:  # the partly seen rows; hidden and whole ones only enter the summaries
             size = f"{200 * shape.radius_m:.1f} x {100 * shape.height_m:.0f}"
-            print(f"| {size} | {r} | {100 * lateral:+.1f} | {seen} / {total} | {pixels} | {det}/{args.renders} |")
-    print()
-    print("rule | revealed, detector missed in some render | detected in every render, not revealed")
-    for name, need in (("thesis (1 cell)", 1), (f"reveal_min_area_m2 = {area} ({wanted} cells)", wanted)):
-        false_reveal = sum(1 for row in rows if min(need, row[4]) <= row[3] and row[3] > 0 and row[6] < args.renders)
-        missed = sum(1 for row in rows if row[6] == args.renders and not (row[3] >= min(need, row[4]) and row[3] > 0))
-        print(f"{name} | {false_reveal} of {len(rows)} | {missed}")
+            lines.append(f"| {size} | {r} | {100 * lateral:+.1f} | {seen} / {total} | {pixels} | {det}/{renders} |")
+    lines += ["", "| seen cells | placements | renders recognised |", "|---|---|---|"]
+    for cells in sorted({row[3] for row in rows if row[3] <= 12}):
+        hits = [row[6] for row in rows if row[3] == cells]
+        lines.append(f"| {cells} | {len(hits)} | {sum(hits)} / {renders * len(hits)} |")
+    lines += [
+        "",
+        "| rule | revealed, the detector missed it in some render | recognised in every render, not revealed |",
+        "|---|---|---|",
+    ]
+    for name, need in (("thesis (1 cell)", 1), (f"reveal_min_area_m2 = {area_m2} ({wanted} cells)", wanted)):
+        revealed = [row[3] > 0 and row[3] >= min(need, row[4]) for row in rows]
+        false_reveal = sum(1 for row, rev in zip(rows, revealed) if rev and row[6] < renders)
+        missed = sum(1 for row, rev in zip(rows, revealed) if not rev and row[6] == renders)
+        lines.append(f"| {name} | {false_reveal} of {len(rows)} | {missed} |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -292,6 +292,12 @@ class Runtime:
         base = self.located
         T = T_world_optical(self.robot.head_camera, base)
         obs, scene, points_world, colours = self.tracker.perceive(points, rgb, T)
+        if obs.cell_from_prior:
+            self._event(
+                "warning: the view does not show the cell's "
+                + ", ".join(obs.cell_from_prior)
+                + "; those bounds are the scene file's"
+            )
         return Look(stamp, base, obs, scene, points_world, colours, points, T, rgb)
 
     def _look(self, look: Look) -> None:

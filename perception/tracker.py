@@ -70,6 +70,7 @@ class WorldTracker:
             np.random.default_rng(self.seed),
             self.template.robot.planning.yaw_step_deg,
             workspace=self.workspace,
+            cell_fallback=self.template.workspace,
         )
         if self.workspace is None:
             self.workspace = obs.workspace

@@ -12,7 +12,7 @@ import numpy as np
 from perception.objects import PerceivedObject, perceive_objects
 from perception.registration import DatabaseObject, ObjectCloud, describe, register
 from perception.render import RenderItem, SyntheticCamera
-from perception.workspace import WorkspacePrior, detect_workspace
+from perception.workspace import WorkspacePrior, estimate_cell
 from tamp.errors import PerceptionError, SceneError
 from tamp.footprint_distance import footprint_distance
 from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_polygon
@@ -34,6 +34,8 @@ class Observation:
     target_index: int | None
     """Which of `objects` registered to the target model, if any."""
     target_pose: Pose2 | None
+    cell_from_prior: tuple[str, ...] = ()
+    """Bounds of the cell this view could not see, taken from the scene file's (first view only)."""
 
 
 def target_model(
@@ -46,9 +48,33 @@ def target_model(
     """The target's database entry (4.18): a reference view of it alone at the cell's centre.
 
     The target's geometry and look are known a priori (thesis 1.2); `camera` supplies the
-    intrinsics, its scene content is replaced.
+    intrinsics, its scene content is replaced. A cell whose floor the camera cannot see (far
+    below or above it) has the reference view taken with the cell moved up or down until the
+    target stands centred on the optical axis.
     """
     assert camera is not None
+    pts, col = _alone(workspace, shape, rgb, camera, T_world_optical)
+    if len(pts) < 50:
+        c = T_world_optical[:3, 3]
+        axis = T_world_optical[:3, 2]  # the optical frame's z: where the camera looks
+        ahead_m = (workspace.min_m[0] + workspace.max_m[0]) / 2 - c[0]
+        floor_z_m = c[2] + axis[2] / max(float(np.hypot(axis[0], axis[1])), 1e-9) * ahead_m - shape.height_m / 2
+        dz = floor_z_m - workspace.min_m[2]
+        moved = Workspace(
+            (workspace.min_m[0], workspace.min_m[1], floor_z_m),
+            (workspace.max_m[0], workspace.max_m[1], workspace.max_m[2] + dz),
+            workspace.voxel_m,
+        )
+        pts, col = _alone(moved, shape, rgb, camera, T_world_optical)
+    if len(pts) < 50:
+        raise PerceptionError("target model: the target is not in view from the reference pose")
+    return DatabaseObject("target", (describe(pts, col, T_world_optical[:3, 3]),))
+
+
+def _alone(
+    workspace: Workspace, shape: Shape, rgb: tuple[int, int, int], camera: SyntheticCamera, T_world_optical: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The target's points and colours seen alone at the centre of the cell `workspace`."""
     centre = Pose2((workspace.min_m[0] + workspace.max_m[0]) / 2, (workspace.min_m[1] + workspace.max_m[1]) / 2, 0.0)
     alone = SyntheticCamera(
         workspace,
@@ -62,9 +88,7 @@ def target_model(
     cloud = alone.render(T_world_optical)
     pts, col, lab = cloud.world_points(T_world_optical)
     mine = lab == alone.names.index("target")
-    if mine.sum() < 50:
-        raise PerceptionError("target model: the target is not in view from the reference pose")
-    return DatabaseObject("target", (describe(pts[mine], col[mine], T_world_optical[:3, 3]),))
+    return pts[mine], col[mine]
 
 
 def observe(
@@ -78,10 +102,17 @@ def observe(
     rng: np.random.Generator,
     yaw_step_deg: float = 5.0,
     workspace: Workspace | None = None,
+    cell_fallback: Workspace | None = None,
 ) -> Observation:
     """Perceive one view; `points_world` are its valid points in the world frame. With a known
-    `workspace` (a run's first view found it) the cell is not detected again."""
-    ws = workspace or snap_workspace(detect_workspace(points_world, camera_centre, prior, voxel_m))
+    `workspace` (a run's first view found it) the cell is not detected again; with a
+    `cell_fallback` (the scene file's cell) a board out of view takes its bound from it."""
+    from_prior: tuple[str, ...] = ()
+    if workspace is None:
+        cell = estimate_cell(points_world, camera_centre, prior, voxel_m, cell_fallback)
+        ws, from_prior = snap_workspace(cell.workspace), cell.from_prior
+    else:
+        ws = workspace
     objects = perceive_objects(points_world, rgb, ws, camera_centre, rng, yaw_step_deg)
     clouds = tuple(describe(o.points, o.rgb, camera_centre) for o in objects)
     # Only the target's look is known, not where it is: no position cue (lambda = 0).
@@ -91,7 +122,7 @@ def observe(
     pose = None
     if index is not None:
         pose = target_pose(objects[index], target_shape, camera_centre)
-    return Observation(ws, tuple(objects), clouds, index, pose)
+    return Observation(ws, tuple(objects), clouds, index, pose, from_prior)
 
 
 def target_pose(obj: PerceivedObject, shape: Shape, camera_centre: np.ndarray) -> Pose2:

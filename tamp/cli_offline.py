@@ -79,12 +79,17 @@ def perceive(
             truth.target.shape,
             np.random.default_rng(seed),
             truth.robot.planning.yaw_step_deg,
+            cell_fallback=truth.workspace,
         )
         elapsed = time.perf_counter() - start
         scene = scene_from_observation(obs, truth, name=f"{truth.name}-perceived")
     except TampError as exc:
         fail(exc)
         return
+    if obs.cell_from_prior:
+        err.print(
+            f"warning: the view does not show the cell's {', '.join(obs.cell_from_prior)}; those bounds are the file's"
+        )
     sys.stdout.write(yaml.safe_dump(scene_to_dict(scene), sort_keys=False, default_flow_style=None))
     _print_perception_errors(truth, scene, obs, elapsed)
 

@@ -30,10 +30,11 @@ class SuiteRanges:
     """Inner depth, from the opening to the back board, m."""
     height_m: tuple[float, float] = (0.28, 0.45)
     """Inner height, floor board to top board, m."""
-    floor_m: tuple[float, float] = (0.85, 1.00)
+    floor_m: tuple[float, float] = (0.70, 1.10)
     """Height of the floor board's top above the room floor, m. The ARIO head camera (1.30 m,
-    pitched 17 deg down, 23 deg either side of its axis) sees the floor board's front edge and the
-    top board of a cell from every candidate pose only within about this range."""
+    pitched 17 deg down, 23 deg either side of its axis) measures every bound of a cell with its
+    floor at 0.6-1.0 m; above that the top board is out of view and its bound is the scene file's
+    (tests/perception/test_cell_heights.py)."""
     objects: tuple[int, int] = (3, 8)
     """Number of objects, inclusive."""
     target_width_m: tuple[float, float] = (0.03, 0.05)
