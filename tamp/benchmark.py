@@ -67,16 +67,24 @@ def trial_scene(scene: Scene, trial: int, seed: int, mode: str) -> Scene:
     )
 
 
-def redraw_until(scene: Scene, trial: int, seed: int, accept: Callable[[Scene], bool], tries: int = 50) -> Scene:
+def redraw_until(
+    scene: Scene,
+    trial: int,
+    seed: int,
+    accept: Callable[[Scene], bool],
+    tries: int = 50,
+    refusal: str = "the target could not be grasped even with the shelf cleared",
+) -> Scene:
     """The search re-placement of a trial, drawn again until `accept` holds: the closed loop
     wants a target the robot could grasp once the shelf is cleared, as 5.3 does (one it cannot
-    get at even then makes the task impossible, not hard). The first draw is trial_scene's."""
+    get at even then makes the task impossible, not hard). The first draw is trial_scene's.
+    `refusal` says in the error what `accept` refused."""
     rng = np.random.default_rng([seed, trial])
     for _ in range(tries):
         placed = random_placement(scene, rng)
         if accept(placed):
             return placed
-    raise PlacementFailed(f"scene {scene.name!r}, trial {trial}: no re-placement accepted in {tries} draws")
+    raise PlacementFailed(f"scene {scene.name!r}, trial {trial}: in all {tries} re-placements {refusal}")
 
 
 def visible_target_pose(scene: Scene, rng: np.random.Generator, gap_m: float):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import Counter
 
 import numpy as np
 
@@ -32,6 +33,7 @@ def random_placement(scene: Scene, rng: np.random.Generator, max_tries: int = 50
     gap_lo, gap_hi = rules.gap_m
     ws = scene.workspace
     step = scene.robot.planning.yaw_step_deg
+    refused: Counter[str] = Counter()
     for _ in range(max_tries):
         placed: list[SceneObject] = []
         for obj in scene.objects:
@@ -61,13 +63,16 @@ def random_placement(scene: Scene, rng: np.random.Generator, max_tries: int = 50
             else:
                 break
         if len(placed) != len(scene.objects):
+            refused["not every object fits inside the cell with the gap rule"] += 1
             continue
         candidate = dataclasses.replace(scene, objects=tuple(placed), target=Target(scene.target.shape, None))
         problem = build_problem(candidate)
         objs = problem.objects()
         if not all(problem.visibility.object_seen(problem.robot_poses.start, objs, i) for i in range(len(objs))):
+            refused["an object is out of the start view"] += 1
             continue
         if problem.hidden.n == 0:
+            refused["no place is hidden from the start view"] += 1
             continue
         if not rules.target_hidden:
             return dataclasses.replace(candidate, target=scene.target)
@@ -80,9 +85,11 @@ def random_placement(scene: Scene, rng: np.random.Generator, max_tries: int = 50
             )
         ]
         if not ok:
+            refused["no hidden place keeps the gap to every object"] += 1
             continue
         pose: Pose2 = problem.hidden.pose(ok[int(rng.integers(len(ok)))])
         return dataclasses.replace(
             candidate, target=Target(scene.target.shape, canonical_pose(pose.x_m, pose.y_m, pose.yaw_deg))
         )
-    raise PlacementFailed(f"scene {scene.name!r}: no placement found in {max_tries} tries")
+    reasons = ", ".join(f"{why} ({n})" for why, n in refused.most_common())
+    raise PlacementFailed(f"scene {scene.name!r}: no placement found in {max_tries} tries: {reasons}")

@@ -73,3 +73,25 @@ def test_trial_rows_and_table(scene_paths):
     assert "| a | 1 / 2 |" in summarise([failed, rows[2]], ["proposed"])
     grasp = run_trial(TrialSpec(str(scene_paths["a"]), 0, "proposed", 0, 30.0, 20, mode="grasp"))
     assert grasp["success"] and grasp["grasp_time_s"] >= 80.0 and math.isfinite(grasp["planning_time_s"])
+
+
+def test_a_scene_that_admits_no_draw_says_why_in_one_line(scene_paths):
+    from tamp.placement import PlacementFailed
+    from tamp.world import Workspace
+
+    scene = load_scene(scene_paths["h"])
+    ws = scene.workspace
+    narrow = Workspace(ws.min_m, (ws.max_m[0], ws.min_m[1] + 0.15, ws.max_m[2]), ws.voxel_m)  # 15 cm: 5 bottles cannot
+    with pytest.raises(PlacementFailed) as failed:
+        random_placement(dataclasses.replace(scene, workspace=narrow), np.random.default_rng(0), max_tries=20)
+    message = str(failed.value)
+    assert "\n" not in message
+    assert "no placement found in 20 tries: not every object fits inside the cell with the gap rule (20)" in message
+
+
+def test_a_redraw_that_accepts_nothing_names_what_it_refused(scene_paths):
+    from tamp.benchmark import redraw_until
+    from tamp.placement import PlacementFailed
+
+    with pytest.raises(PlacementFailed, match="in all 3 re-placements the target could not be grasped"):
+        redraw_until(load_scene(scene_paths["a"]), 0, 0, lambda scene: False, tries=3)
