@@ -37,6 +37,7 @@ from bridge.schema import Keys, dumps
 from motion.timing import MotionTimes
 from perception.render import T_world_optical
 from perception.tracker import WorldTracker
+from perception.workspace import prior_warning
 from perception.world_model import Observation
 from tamp.actions import Move, describe
 from tamp.errors import DriverError, NoPlanFound, TampError
@@ -293,11 +294,7 @@ class Runtime:
         T = T_world_optical(self.robot.head_camera, base)
         obs, scene, points_world, colours = self.tracker.perceive(points, rgb, T)
         if obs.cell_from_prior:
-            self._event(
-                "warning: the view does not show the cell's "
-                + ", ".join(obs.cell_from_prior)
-                + "; those bounds are the scene file's"
-            )
+            self._event(prior_warning(obs.cell_from_prior))
         return Look(stamp, base, obs, scene, points_world, colours, points, T, rgb)
 
     def _look(self, look: Look) -> None:

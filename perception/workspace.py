@@ -66,6 +66,12 @@ class CellEstimate:
     """Names of the bounds taken from the prior cell (empty when the view found them all)."""
 
 
+def prior_warning(from_prior: tuple[str, ...]) -> str:
+    """One line for the bounds a view could not see (a run's warning, `tamp perceive`'s)."""
+    which = "that bound is" if len(from_prior) == 1 else "those bounds are"
+    return f"warning: the view does not show the cell's {', '.join(from_prior)}; {which} the scene file's"
+
+
 class _Bounds:
     """Each bound found from the points or, where a view cannot see its board, the prior cell's."""
 

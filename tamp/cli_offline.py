@@ -87,9 +87,9 @@ def perceive(
         fail(exc)
         return
     if obs.cell_from_prior:
-        err.print(
-            f"warning: the view does not show the cell's {', '.join(obs.cell_from_prior)}; those bounds are the file's"
-        )
+        from perception.workspace import prior_warning
+
+        err.print(prior_warning(obs.cell_from_prior))
     sys.stdout.write(yaml.safe_dump(scene_to_dict(scene), sort_keys=False, default_flow_style=None))
     _print_perception_errors(truth, scene, obs, elapsed)
 

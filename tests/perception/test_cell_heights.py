@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from perception.tracker import WorldTracker
-from perception.workspace import WorkspacePrior, estimate_cell
+from perception.workspace import WorkspacePrior, estimate_cell, prior_warning
 from tamp.errors import PerceptionError
 from tamp.geometry import Pose2
 from tamp.world import Workspace, load_scene
@@ -82,7 +82,9 @@ def test_the_run_starts_on_a_cell_with_a_board_out_of_view(floor_z_m):
     frame, T, template = head_view(truth, Pose2(0.0, 0.0, 0.0))
     tracker = WorldTracker(template, 0, 0.08)
     obs, scene, _, _ = tracker.perceive(frame.points, frame.rgb, T)
-    assert obs.cell_from_prior  # named, for the runtime's warning
+    assert obs.cell_from_prior  # named, for the runtime's warning:
+    warning = prior_warning(obs.cell_from_prior)
+    assert "\n" not in warning and all(name in warning for name in obs.cell_from_prior)
     assert np.abs(np.subtract(tracker.workspace.min_m, truth.workspace.min_m)).max() < 0.01
     assert np.abs(np.subtract(tracker.workspace.max_m, truth.workspace.max_m)).max() < 0.01
     if floor_z_m > 1.0:
