@@ -118,7 +118,7 @@ SECTIONS = (
     Section(
         "closed-loop-random",
         "Closed loop, the generalisation suite",
-        "50 random cells (30-70 cm wide, 25-50 cm deep, 28-45 cm high, floors at 0.70-1.10 m) with 3-8 objects of "
+        "50 random cells (30-70 cm wide, 25-50 cm deep, 28-45 cm high, floors at 0.85-1.00 m) with 3-8 objects of "
         "every shape class and a 3-5 cm target (`tamp.random_cells`), kinematic simulator, noise on. No rule was "
         "tuned on them.",
         (f"{PY} benchmarks/closed_loop.py --suite random --trials 50 --time-limit 20",),

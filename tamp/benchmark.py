@@ -28,6 +28,8 @@ from tamp.manipulation import ArmGeometry
 from tamp.placement import PlacementFailed, random_placement
 from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.problem import build_problem
+from tamp.random_cells import suite_scene
+from tamp.robot_file import load_robot
 from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
 from tamp.world import Placement, Scene, Target, load_scene
@@ -48,6 +50,9 @@ class TrialSpec:
     """Node budget of each search; None for the time limit alone."""
     reveal_min_area_m2: float | None = None
     """The reveal rule (0: the thesis's one voxel); None for the robot file's."""
+    suite: str = "shipped"
+    """shipped: `scene_path` re-placed for the trial; random: `scene_path` is a robot file and the
+    trial is draw `trial` of the generalisation suite (`tamp.random_cells`) for `seed`."""
 
 
 def trial_scene(scene: Scene, trial: int, seed: int, mode: str) -> Scene:
@@ -121,18 +126,30 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
     A trial whose scene cannot be re-placed is a row with `success` false and the reason,
     not an exception: one bad trial never stops a benchmark.
     """
-    base = load_scene(spec.scene_path)
-    if spec.reveal_min_area_m2 is not None:
-        base = base.with_reveal_min_area(spec.reveal_min_area_m2)
     row: dict[str, Any] = {
-        "scene": base.name,
+        "scene": "random" if spec.suite == "random" else Path(spec.scene_path).stem,
         "trial": spec.trial,
         "planner": spec.planner,
         "mode": spec.mode,
         "seed": spec.seed,
     }
     try:
-        scene = trial_scene(base, spec.trial, spec.seed, spec.mode)
+        # The rule is the draw's too: a target is placed where some candidate pose could reveal it.
+        area = spec.reveal_min_area_m2
+        if spec.suite == "random":
+            robot = load_robot(spec.scene_path)
+            if area is not None:
+                robot = dataclasses.replace(
+                    robot, planning=robot.planning.model_copy(update={"reveal_min_area_m2": float(area)})
+                )
+            # The suite draws the cell and its objects; their arrangement is the placement rules'.
+            scene = trial_scene(suite_scene(robot, spec.trial, spec.seed), spec.trial, spec.seed, spec.mode)
+        else:
+            base = load_scene(spec.scene_path)
+            row["scene"] = base.name
+            scene = trial_scene(
+                base if area is None else base.with_reveal_min_area(area), spec.trial, spec.seed, spec.mode
+            )
     except TampError as exc:
         row.update(
             success=False,
@@ -295,6 +312,7 @@ def plot(rows: list[dict[str, Any]], planners: list[str], out_dir: Path) -> list
     for key, label, log in metrics:
         fig, ax = plt.subplots(figsize=(9, 4))
         width = 0.8 / max(1, len(planners))
+        plotted = False
         for k, p in enumerate(planners):
             data = [
                 [r[key] for r in rows if r["scene"] == s and r["planner"] == p and r["success"] and r[key] is not None]
@@ -312,11 +330,12 @@ def plot(rows: list[dict[str, Any]], planners: list[str], out_dir: Path) -> list
                 )
                 for patch in bp["boxes"]:
                     patch.set_facecolor(f"C{k}")
+                plotted = True
             ax.plot([], [], color=f"C{k}", lw=6, label=p)
         ax.set_xticks(range(len(scenes)), scenes)
         ax.set_xlabel("scene")
         ax.set_ylabel(label)
-        if log:
+        if log and plotted:  # no successful trial: nothing to scale, an empty axis
             ax.set_yscale("log")
         ax.legend()
         ax.set_title(f"{label} ({mode} planning, successful trials)")

@@ -206,6 +206,11 @@ def bench(
         help="footprint area a view must see to reveal a possible target pose, m^2 (0: the thesis's one voxel; "
         "default: the robot file's reveal_min_area_m2)",
     ),
+    suite: str = typer.Option(
+        "shipped",
+        "--suite",
+        help="shipped (the scenes' seeded re-placements) or random (--trials draws of random cells, tamp.random_cells)",
+    ),
     jobs: int = typer.Option(1, "--jobs", help="trials in parallel processes"),
     seed: int = typer.Option(0, "--seed", help="seed of the re-placements"),
     mode: str = typer.Option("search", "--mode", help="search (5.2) or grasp (5.3: the target visible from the start)"),
@@ -257,6 +262,12 @@ def bench(
         fail(SceneError("--via", "value", "must be local or zenoh"))
     if via == "zenoh" and mode != "search":
         fail(SceneError("--via", "value", "zenoh workers run --mode search only"))
+    if suite not in ("shipped", "random"):
+        fail(SceneError("--suite", "value", "must be shipped or random"))
+    if suite == "random" and (scenes or mode != "search" or via != "local"):
+        fail(
+            SceneError("--suite", "value", "random draws its own cells: no SCENE arguments, --mode search, --via local")
+        )
     if via == "zenoh" and reveal_min_area is not None:
         fail(
             SceneError(
@@ -269,6 +280,15 @@ def bench(
         for t in range(trials)
         for planner in names
     ]
+    if suite == "random":
+        robot_path = str(CONFIG_DIR / "robots" / "ario.yaml")
+        specs = [
+            TrialSpec(
+                robot_path, t, planner, seed, time_limit, max_actions, mode, max_expansions, reveal_min_area, suite
+            )
+            for t in range(trials)
+            for planner in names
+        ]
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     with Progress(console=err, disable=not sys.stderr.isatty()) as progress:

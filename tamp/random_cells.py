@@ -30,11 +30,11 @@ class SuiteRanges:
     """Inner depth, from the opening to the back board, m."""
     height_m: tuple[float, float] = (0.28, 0.45)
     """Inner height, floor board to top board, m."""
-    floor_m: tuple[float, float] = (0.70, 1.10)
-    """Height of the floor board's top above the room floor, m. The ARIO head camera (1.30 m,
-    pitched 17 deg down, 23 deg either side of its axis) measures every bound of a cell with its
-    floor at 0.6-1.0 m; above that the top board is out of view and its bound is the scene file's
-    (tests/perception/test_cell_heights.py)."""
+    floor_m: tuple[float, float] = (0.85, 1.00)
+    """Height of the floor board's top above the room floor, m: where ARIO can work. Its arm grasps
+    with the gripper's centre at 0.94-1.20 m (`arm.grasp_z_range_m`), a few centimetres above the
+    floor; its head camera measures every bound of a cell with its floor at 0.6-1.0 m, and above
+    that takes the top board's from the scene file (tests/perception/test_cell_heights.py)."""
     objects: tuple[int, int] = (3, 8)
     """Number of objects, inclusive."""
     target_width_m: tuple[float, float] = (0.03, 0.05)

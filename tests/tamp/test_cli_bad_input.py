@@ -82,6 +82,11 @@ CASES = {
         ["bench", "--via", "zenoh", "--reveal-min-area", "0"],
         ["--via", "reveal rule"],
     ),
+    "random suite with a scene": (
+        None,
+        ["bench", "configs/scenes/a.yaml", "--suite", "random"],
+        ["--suite", "draws its own cells"],
+    ),
     "no budget": (None, ["replan", "x.mcap", "--max-expansions", "0"], ["--max-expansions"]),
     "simulation speed zero": (None, ["simulate", "configs/scenes/a.yaml", "--speed", "0"], ["--speed", "positive"]),
     "driver speed nan": (None, ["sim-driver", "configs/scenes/a.yaml", "--speed", "nan"], ["--speed", "positive"]),

@@ -3,6 +3,8 @@ same for the same index and seed, and valid scene files once the placement rules
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -62,3 +64,18 @@ def test_an_arranged_draw_is_a_valid_scene_file_with_the_target_hidden(index):
     # clear of every object.
     again = scene_from_dict(data, "<suite draw>")
     assert scene_to_dict(again)["objects"] == scene_to_dict(placed)["objects"]
+
+
+def test_tamp_bench_plans_the_suite_as_its_own_draws():
+    from tamp.benchmark import TrialSpec, run_trial
+    from tamp.world import CONFIG_DIR
+
+    spec = TrialSpec(str(CONFIG_DIR / "robots" / "ario.yaml"), 1, "proposed", 0, 3600.0, 20, max_expansions=3)
+    row = run_trial(dataclasses.replace(spec, suite="random"))
+    assert row["scene"] == "random" and row["trial"] == 1
+    assert row["hidden_poses"] > 0  # a re-placed arrangement with its target hidden, planned
+    assert row["nodes_expanded"] == 3
+    again = run_trial(dataclasses.replace(spec, suite="random"))
+    assert {k: v for k, v in again.items() if k != "planning_time_s"} == {
+        k: v for k, v in row.items() if k != "planning_time_s"
+    }
