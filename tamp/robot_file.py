@@ -129,12 +129,13 @@ class PlanningSpec(StrictModel):
     yaw_step_deg: PositiveFloat = Field(description="orientation unit of object poses, deg")
     action_times_s: ActionTimes
     reveal_min_area_m2: float = Field(
-        default=0.0006,
+        default=0.0,
         ge=0.0,
         le=0.01,
         description="top-view area of a possible target pose's footprint a view must see above half the target's "
-        "height to count it revealed, m^2 (whole voxels, at most the footprint); 0 is the thesis's one voxel. The "
-        "default is where perception's detector recognises a target seen in part (benchmarks/reveal_detector.py)",
+        "height to count it revealed, m^2 (whole voxels, at most the footprint); 0, the default of a file without "
+        "it, is the thesis's one voxel. ario.yaml gives where perception's detector recognises a target seen in part "
+        "(benchmarks/reveal_detector.py)",
     )
 
 
