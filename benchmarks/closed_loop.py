@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT))
 import zenoh  # noqa: E402
 
 from bridge.config import free_port, loopback  # noqa: E402
-from bridge.driver_client import sim_clock  # noqa: E402
+from bridge.driver_client import sim_clock, wait_for_child_driver  # noqa: E402
 from bridge.recording import RunRecording  # noqa: E402
 from bridge.runtime import Runtime, RuntimeOptions  # noqa: E402
 from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
@@ -85,6 +85,7 @@ def run_trial(
     recording = RunRecording(record_dir / f"{scene.name}-{trial}.mcap") if record_dir is not None else None
     try:
         with zenoh.open(loopback(connect_port=port)) as session:
+            wait_for_child_driver(session, KEYS, proc)
             rt = Runtime(
                 session,
                 KEYS,

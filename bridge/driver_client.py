@@ -214,3 +214,22 @@ def sim_clock(session: zenoh.Session, keys: Keys) -> Callable[[], float]:
         return 0.0
 
     return now
+
+
+CHILD_DRIVER_WAIT_S = 600.0
+"""How long a command waits for a driver process it started itself, s: as long as the process
+lives (a loaded machine may take a minute to import and build the world), up to this."""
+
+
+def wait_for_child_driver(session: zenoh.Session, keys: Keys, proc, timeout_s: float = CHILD_DRIVER_WAIT_S) -> None:
+    """Wait until the driver process `proc` (a `subprocess.Popen` this program started) has
+    declared its token, however busy the machine; DriverError at once if the process ends first."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if any(r.ok is not None for r in session.liveliness().get(keys.driver_token, timeout=1.0)):
+            return
+        code = proc.poll()
+        if code is not None:
+            raise DriverError(f"the simulated driver exited (code {code}) before it declared {keys.driver_token}")
+        time.sleep(0.2)
+    raise DriverError(f"the simulated driver did not declare {keys.driver_token} within {timeout_s:.0f} s")

@@ -113,7 +113,7 @@ def simulate(
     import zenoh
 
     from bridge.config import free_port, loopback
-    from bridge.driver_client import sim_clock
+    from bridge.driver_client import sim_clock, wait_for_child_driver
     from bridge.runtime import Runtime, RuntimeOptions
     from bridge.schema import Keys
     from tamp.planner import PlanOptions
@@ -160,6 +160,10 @@ def simulate(
     recording = _open_recording(record, no_record and rrd is None, scene.name)
     try:
         with zenoh.open(loopback(connect_port=port, listen_port=runtime_port)) as session:
+            try:
+                wait_for_child_driver(session, keys, driver)
+            except TampError as exc:
+                fail(exc)
             if worker is not None:
                 _wait_for_worker(session)
             options = RuntimeOptions(

@@ -168,3 +168,23 @@ def test_a_composed_heading_goes_on_the_wire_as_an_angle():
     parse_request("base/goto", dumps({"id": "turned", "path": [waypoint(0.0, 0.0, 362.1)]}), bounds)
     with pytest.raises(MessageError, match="path.0.2"):
         parse_request("base/goto", dumps({"id": "unwrapped", "path": [[0.0, 0.0, np.radians(362.1)]]}), bounds)
+
+
+def test_a_command_waits_for_its_own_driver_until_it_ends_not_for_a_fixed_time():
+    from bridge.driver_client import wait_for_child_driver
+    from bridge.schema import Keys
+    from tamp.errors import DriverError
+
+    port = free_port()
+    # A "driver" that takes 12 s to come up (longer than a lost driver is waited for), then dies
+    # without declaring its token: the wait lasts as long as the process lives, then names its end.
+    proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(12); raise SystemExit(3)"])
+    try:
+        with zenoh.open(loopback(listen_port=port)) as session:
+            start = time.monotonic()
+            with pytest.raises(DriverError, match=r"exited \(code 3\)"):
+                wait_for_child_driver(session, Keys("ario"), proc)
+            assert time.monotonic() - start >= 11.0
+    finally:
+        proc.kill()
+        proc.wait()
