@@ -29,7 +29,7 @@ from tamp.placement import PlacementFailed, random_placement
 from tamp.planner import PlanOptions, fixed_times, plan_scene
 from tamp.problem import build_problem
 from tamp.random_cells import suite_scene
-from tamp.robot_file import load_robot
+from tamp.robot_file import load_robot, with_reveal_min_area
 from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
 from tamp.world import Placement, Scene, Target, load_scene
@@ -139,9 +139,7 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
         if spec.suite == "random":
             robot = load_robot(spec.scene_path)
             if area is not None:
-                robot = dataclasses.replace(
-                    robot, planning=robot.planning.model_copy(update={"reveal_min_area_m2": float(area)})
-                )
+                robot = with_reveal_min_area(robot, area)
             # The suite draws the cell and its objects; their arrangement is the placement rules'.
             scene = trial_scene(suite_scene(robot, spec.trial, spec.seed), spec.trial, spec.seed, spec.mode)
         else:

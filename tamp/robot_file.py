@@ -3,6 +3,7 @@ motion limits and planning constants of one robot, validated into a frozen `Robo
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -168,6 +169,12 @@ class RobotSpec:
     motion: MotionSpec
     planning: PlanningSpec
     source: Path
+
+
+def with_reveal_min_area(robot: RobotSpec, area_m2: float) -> RobotSpec:
+    """The robot planning under another reveal rule (0: the thesis's one voxel)."""
+    planning = robot.planning.model_copy(update={"reveal_min_area_m2": float(area_m2)})
+    return dataclasses.replace(robot, planning=planning)
 
 
 def load_robot(path: str | Path) -> RobotSpec:

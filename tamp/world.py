@@ -26,7 +26,7 @@ from tamp.config_files import (
 from tamp.errors import SceneError
 from tamp.footprint_distance import footprint_distance
 from tamp.geometry import Box, Cylinder, Pose2, Prism, Shape, canonical_pose, footprint_polygon, is_convex_ccw
-from tamp.robot_file import RobotSpec, load_robot
+from tamp.robot_file import RobotSpec, load_robot, with_reveal_min_area
 
 SCENE_FORMAT = "tamp-scene/1"
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
@@ -144,8 +144,7 @@ class Scene:
 
     def with_reveal_min_area(self, area_m2: float) -> Scene:
         """The scene planned under another reveal rule (0: the thesis's one voxel)."""
-        planning = self.robot.planning.model_copy(update={"reveal_min_area_m2": float(area_m2)})
-        return replace(self, robot=replace(self.robot, planning=planning))
+        return replace(self, robot=with_reveal_min_area(self.robot, area_m2))
 
 
 class _CylinderModel(StrictModel):
