@@ -46,9 +46,14 @@ def _case(lateral_m: float):
     return dataclasses.replace(scene, target=target), robot_pose
 
 
+def _target_unknown(scene):
+    """The planning problem of the scene as the robot has it: the target's pose unknown."""
+    return build_problem(dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=None)))
+
+
 def _model_reveals(scene, robot_pose: int) -> bool:
     """Whether the planner's rule counts the target's true pose revealed from `robot_pose`."""
-    problem = build_problem(dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=None)))
+    problem = _target_unknown(scene)
     ws = scene.workspace
     every_pose = possible_target_poses(
         ws,
@@ -94,7 +99,7 @@ def _rendered(scene, robot_pose: int, seed: int):
 
 def _seen_cells(scene, robot_pose: int) -> int:
     """Footprint cells of the target's true pose with a seen voxel above half its height (the truth's view)."""
-    problem = build_problem(dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=None)))
+    problem = _target_unknown(scene)
     visible = problem.visibility.view(robot_pose, problem.objects()).visible[:, :, problem.hidden.band]
     ws = scene.workspace
     ix = int(np.argmin(abs(ws.centres(0) - scene.target.pose.x_m)))
