@@ -105,7 +105,8 @@ class ActionTimer(Protocol):
     ignore them)."""
 
     lazy: bool
-    """True when `time_s` is costly and the search should ask for it only on the best path."""
+    """True when `time_s` is costly and the search should ask for it only on the best path (motion
+    plans, which keep out of `hidden`); False for times of the action alone, asked without `hidden`."""
 
     def lower_bound_s(self, robot_pose: int, action: Action, objects: tuple) -> float:
         """A time never above `time_s` for the same question."""
@@ -259,17 +260,23 @@ def access_columns(
     placed: Sequence[Pose2],
     base: dict,
     hidden_cells: np.ndarray,
+    placed_from: int = -1,
 ) -> list[list[int]]:
     """The access class of every object from every robot pose (r-major, as the ACS) once object j
     stands at each of `placed`, one list over the placements per entry: j itself asked at all its
     placements at once, every other object only against j's new pose, from `base` (its access
-    with j out of the shelf)."""
+    with j out of the shelf). `placed_from`: a robot pose from which every placement is already
+    known manipulable among the same objects and hidden cells (the placements were chosen so)."""
     others = [(s, p) for k, (s, p) in enumerate(zip(shapes, poses)) if k != j]
     columns: list[list[int]] = []
     for r in range(n_poses):
         for k in range(len(shapes)):
             if k == j:
-                columns.append(reach.access_all(r, shapes[j], placed, others, hidden_cells))
+                columns.append(
+                    [MANIPULABLE] * len(placed)
+                    if r == placed_from
+                    else reach.access_all(r, shapes[j], placed, others, hidden_cells)
+                )
             elif base[(r, k)] == MANIPULABLE:
                 blocked = reach.blocks_all(r, shapes[k], poses[k], shapes[j], placed)
                 columns.append([BLOCKED if b else MANIPULABLE for b in blocked])

@@ -60,14 +60,16 @@ class CorridorReach:
         self._corridors: BoundedCache = BoundedCache(cache_entries)
         # The same masks as Python ints (bit k = floor cell k): `a & b` on ints is the hot test
         # of `access`, a few hundred times faster than numpy on arrays this small.
-        self._object_bits: BoundedCache = BoundedCache(cache_entries)
+        # Per shape (and robot pose): the many placements of one object are asked in a row, and a
+        # table per shape hashes only the placement, not the shape with it.
+        self._cache_entries = cache_entries
+        self._object_tables: dict[Shape, BoundedCache] = {}
         self._corridor_bits: BoundedCache = BoundedCache(cache_entries)
         self._hidden_bits: BoundedCache = BoundedCache(1024)
         # By array identity (the array kept alive beside its bits, so its id is not reused): the
         # search hands the same read-only hidden-cell arrays over and over.
         self._hidden_by_id: BoundedCache = BoundedCache(1024)
-        self._approaches: BoundedCache = BoundedCache(cache_entries)
-        self._last_object: tuple = (None, None, 0)
+        self._approach_tables: dict[tuple[int, Shape], BoundedCache] = {}
         self._hands: BoundedCache = BoundedCache(cache_entries)
         self._push_ways: BoundedCache = BoundedCache(cache_entries)
         self._push_way_bits_cache: BoundedCache = BoundedCache(cache_entries)
@@ -170,16 +172,20 @@ class CorridorReach:
         )
 
     def object_bits(self, shape: Shape, pose: Pose2) -> int:
-        # The search asks about one moved object against every other in a row: the last answer
-        # is kept by identity, which needs no hashing.
-        last = self._last_object
-        if last[1] is pose and last[0] is shape:
-            return last[2]
-        key = (shape, placement_key(shape, pose))
-        hit = self._object_bits.get(key)
+        """`object_mask` as an int (bit k = floor cell k)."""
+        return self._object_bits_in(self._object_table(shape), shape, pose)
+
+    def _object_table(self, shape: Shape) -> BoundedCache:
+        table = self._object_tables.get(shape)
+        if table is None:
+            table = self._object_tables[shape] = BoundedCache(self._cache_entries)
+        return table
+
+    def _object_bits_in(self, table: BoundedCache, shape: Shape, pose: Pose2) -> int:
+        key = placement_key(shape, pose)
+        hit = table.get(key)
         if hit is None:
-            hit = self._object_bits.put(key, mask_bits(self.object_mask(shape, pose)))
-        self._last_object = (shape, pose, hit)
+            hit = table.put(key, mask_bits(self.object_mask(shape, pose)))
         return hit
 
     def corridor_bits(
@@ -208,12 +214,21 @@ class CorridorReach:
         """What `access` and `blocks` ask of an object at a pose from a robot pose, under one key:
         [in reach, the corridor's bits, the corridor's bits up to the far side] (the last two
         computed when first asked)."""
-        key = (robot_pose, shape, placement_key(shape, pose))
-        hit = self._approaches.get(key)
+        return self._approach_in(self._approach_table(robot_pose, shape), robot_pose, shape, pose)
+
+    def _approach_table(self, robot_pose: int, shape: Shape) -> BoundedCache:
+        key = (robot_pose, shape)
+        table = self._approach_tables.get(key)
+        if table is None:
+            table = self._approach_tables[key] = BoundedCache(self._cache_entries)
+        return table
+
+    def _approach_in(self, table: BoundedCache, robot_pose: int, shape: Shape, pose: Pose2) -> list:
+        key = placement_key(shape, pose)
+        hit = table.get(key)
         if hit is None:
-            hit = self._approaches.put(
-                key, [self.arm.in_reach(self.robot_poses[robot_pose], pose.x_m, pose.y_m), _UNSET, _UNSET]
-            )
+            robot = self.robot_poses[robot_pose]
+            hit = table.put(key, [self.arm.in_reach(robot, pose.x_m, pose.y_m), _UNSET, _UNSET])
         return hit
 
     def _corridor_of(self, approach: list, robot_pose: int, shape: Shape, pose: Pose2) -> int | None:
@@ -239,8 +254,40 @@ class CorridorReach:
         others: Sequence[tuple[Shape, Pose2]],
         hidden_cells: np.ndarray,
     ) -> list[int]:
-        obstacles, hidden = self._obstacle_bits(others), self.hidden_bits(hidden_cells)
-        return [self._access(robot_pose, shape, pose, obstacles, hidden) for pose in poses]
+        return self._access_among(robot_pose, shape, poses, self._obstacle_bits(others), self.hidden_bits(hidden_cells))
+
+    def _access_among(
+        self, robot_pose: int, shape: Shape, poses: Sequence[Pose2], obstacles: int, hidden: int
+    ) -> list[int]:
+        """The access class of the object at each of `poses` among obstacle and hidden cells (bits)."""
+        table = self._approach_table(robot_pose, shape)
+        disc = isinstance(shape, Cylinder)
+        out = []
+        # one loop with the lookups inlined: it runs over every placement of every expansion
+        for pose in poses:
+            approach = table.get((pose.x_m, pose.y_m) if disc else pose)
+            if approach is None:
+                approach = self._approach_in(table, robot_pose, shape, pose)
+            if not approach[0]:
+                out.append(OUT_OF_REACH)
+                continue
+            corridor = approach[1]
+            if corridor is _UNSET:
+                corridor = self._corridor_of(approach, robot_pose, shape, pose)
+            if corridor is None or corridor & obstacles:
+                out.append(BLOCKED)
+                continue
+            if hidden:
+                near = approach[2]
+                if near is _UNSET:
+                    near = approach[2] = self.corridor_bits(
+                        robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape), past_far_side=False
+                    )
+                if near & hidden:
+                    out.append(BLOCKED)
+                    continue
+            out.append(MANIPULABLE)
+        return out
 
     def _obstacle_bits(self, others: Sequence[tuple[Shape, Pose2]]) -> int:
         """The union of the others' grown floor cells: a corridor is blocked when it meets any."""
@@ -250,20 +297,7 @@ class CorridorReach:
         return bits
 
     def _access(self, robot_pose: int, shape: Shape, pose: Pose2, obstacles: int, hidden: int) -> int:
-        approach = self._approach(robot_pose, shape, pose)
-        if not approach[0]:
-            return OUT_OF_REACH
-        corridor = self._corridor_of(approach, robot_pose, shape, pose)
-        if corridor is None or corridor & obstacles:
-            return BLOCKED
-        if hidden:
-            if approach[2] is _UNSET:
-                approach[2] = self.corridor_bits(
-                    robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape), past_far_side=False
-                )
-            if approach[2] & hidden:
-                return BLOCKED
-        return MANIPULABLE
+        return self._access_among(robot_pose, shape, (pose,), obstacles, hidden)[0]
 
     def hand_corridor_mask(self, robot_pose: int, x_m: float, y_m: float, fingertips: bool = True) -> np.ndarray | None:
         """The closed hand's radial approach to put its centre at (x, y), as a push makes it: its
@@ -302,7 +336,8 @@ class CorridorReach:
         way = self._push_way_bits(robot_pose, shape, pose, direction)
         if way is None:
             return [False] * len(other_poses)
-        return [bool(way & self.object_bits(other, p)) for p in other_poses]
+        table = self._object_table(other)
+        return [bool(way & self._object_bits_in(table, other, p)) for p in other_poses]
 
     def _push_way_bits(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int) -> int | None:
         key = (robot_pose, shape, pose, direction)
@@ -363,7 +398,8 @@ class CorridorReach:
         corridor = self._corridor_of(self._approach(robot_pose, shape, pose), robot_pose, shape, pose)
         if corridor is None:
             return [False] * len(other_poses)
-        return [bool(corridor & self.object_bits(other, p)) for p in other_poses]
+        table = self._object_table(other)
+        return [bool(corridor & self._object_bits_in(table, other, p)) for p in other_poses]
 
     def push_clear(
         self,

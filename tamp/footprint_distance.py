@@ -25,12 +25,15 @@ def footprint_distance(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Po
         circ, cpose, poly_shape, ppose = (
             (shape_a, pose_a, shape_b, pose_b) if ca else (shape_b, pose_b, shape_a, pose_a)
         )
-        poly = footprint_vertices(poly_shape, ppose)
-        centre = (cpose.x_m, cpose.y_m)
-        if point_in_convex(centre, poly):
-            return 0.0
-        return max(0.0, point_polygon_distance(centre, poly) - circ.radius_m)
+        return polygon_disc_distance(footprint_vertices(poly_shape, ppose), (cpose.x_m, cpose.y_m), circ.radius_m)
     return convex_polygon_distance(footprint_vertices(shape_a, pose_a), footprint_vertices(shape_b, pose_b))
+
+
+def polygon_disc_distance(poly: Vertices, centre: tuple[float, float], radius_m: float) -> float:
+    """Distance between a convex polygon and a disc; 0 when they touch or overlap."""
+    if point_in_convex(centre, poly):
+        return 0.0
+    return max(0.0, point_polygon_distance(centre, poly) - radius_m)
 
 
 def footprints_closer_than(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Pose2, gap_m: float) -> bool:
@@ -39,6 +42,11 @@ def footprints_closer_than(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b
     if isinstance(shape_a, Cylinder) or isinstance(shape_b, Cylinder):
         return footprint_distance(shape_a, pose_a, shape_b, pose_b) < gap_m
     pa, pb = list(footprint_vertices(shape_a, pose_a)), list(footprint_vertices(shape_b, pose_b))
+    return polygons_closer_than(pa, pb, gap_m)
+
+
+def polygons_closer_than(pa: list[tuple[float, float]], pb: list[tuple[float, float]], gap_m: float) -> bool:
+    """`footprints_closer_than` of two convex polygons given by their vertices."""
     if _polygons_intersect(pa, pb):
         return 0.0 < gap_m
     return _vertex_closer_than(pa, pb, gap_m) or _vertex_closer_than(pb, pa, gap_m)
@@ -51,13 +59,20 @@ def _vertex_closer_than(points: list[tuple[float, float]], poly: list[tuple[floa
     if gap_m <= 0.0:
         return False
     bound = gap_m * gap_m * (1.0 + 1e-9)
+    # A point outside an edge's bounding box grown by (a hair more than) the gap is farther than
+    # the gap from the edge, whatever the rounding below: skipped, the answer unchanged.
+    reach = gap_m * (1.0 + 1e-6)
     n = len(poly)
     for i in range(n):
         ax, ay = poly[i]
         bx, by = poly[(i + 1) % n]
+        x_lo, x_hi = (ax - reach, bx + reach) if ax < bx else (bx - reach, ax + reach)
+        y_lo, y_hi = (ay - reach, by + reach) if ay < by else (by - reach, ay + reach)
         abx, aby = bx - ax, by - ay
         denom = abx * abx + aby * aby
         for px, py in points:
+            if px < x_lo or px > x_hi or py < y_lo or py > y_hi:
+                continue
             t = 0.0 if denom == 0 else min(1.0, max(0.0, ((px - ax) * abx + (py - ay) * aby) / denom))
             dx, dy = px - (ax + t * abx), py - (ay + t * aby)
             d = dx * dx + dy * dy

@@ -37,10 +37,20 @@ class Pose2:
 
 def canonical_pose(x_m: float, y_m: float, yaw_deg: float) -> Pose2:
     """A pose rounded to micrometres and microdegrees, so equal poses hash equal."""
+    return Pose2(*canonical_xy(x_m, y_m), canonical_yaw(yaw_deg))
+
+
+def canonical_xy(x_m: float, y_m: float) -> tuple[float, float]:
+    """`canonical_pose`'s position: rounded to micrometres, no negative zero."""
+    return round(float(x_m), 6) + 0.0, round(float(y_m), 6) + 0.0
+
+
+def canonical_yaw(yaw_deg: float) -> float:
+    """`canonical_pose`'s yaw: in [0, 360), rounded to microdegrees, no negative zero."""
     yaw = round(float(yaw_deg) % 360.0, 6)
     if yaw >= 360.0:
         yaw = 0.0
-    return Pose2(round(float(x_m), 6) + 0.0, round(float(y_m), 6) + 0.0, yaw + 0.0)
+    return yaw + 0.0
 
 
 def rotation2(yaw_rad: float) -> np.ndarray:

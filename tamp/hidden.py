@@ -12,6 +12,7 @@ sliver is not recognised (benchmarks/reveal_detector.py measures where it is).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -127,7 +128,7 @@ class HiddenPoses:
             self.min_seen_cells[mask],
         )
 
-    @property
+    @functools.cached_property
     def thesis_rule(self) -> bool:
         """Whether one seen cell reveals every pose (the thesis's perfect detector)."""
         return bool((self.min_seen_cells <= 1).all())

@@ -19,8 +19,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tamp.footprint_distance import footprint_distance, footprints_closer_than
-from tamp.geometry import Box, Cylinder, Pose2, Shape, canonical_pose, local_vertices
+from tamp.footprint_distance import (
+    footprint_distance,
+    polygon_disc_distance,
+    polygons_closer_than,
+)
+from tamp.geometry import Box, Cylinder, Pose2, Shape, canonical_pose, footprint_vertices, local_vertices
 
 if TYPE_CHECKING:
     from tamp.robot_file import RobotSpec
@@ -217,14 +221,6 @@ class ArmGeometry:
         """Floor distance from the closed hand (`hand_footprint`) to an object's footprint."""
         return min(footprint_distance(b, p, shape, pose) for b, p in self.hand_footprint(x_m, y_m, yaw_rad, upright))
 
-    def hand_closer_than(
-        self, x_m: float, y_m: float, yaw_rad: float, shape: Shape, pose: Pose2, gap_m: float, upright: bool = False
-    ) -> bool:
-        """`hand_distance_m(...) < gap_m`, stopping at the first part of the hand that is."""
-        return any(
-            footprints_closer_than(b, p, shape, pose, gap_m) for b, p in self.hand_footprint(x_m, y_m, yaw_rad, upright)
-        )
-
     @functools.lru_cache(maxsize=4096)  # noqa: B019 - frozen, hashable self and arguments
     def push_contact(
         self, robot: Pose2, shape: Shape, pose: Pose2, direction: int, gap_m: float = PUSH_GAP_M
@@ -237,12 +233,29 @@ class ArmGeometry:
         sx, sy = self._shoulder(robot)
         rho = math.hypot(pose.x_m - sx, pose.y_m - sy)
         radial = math.atan2(pose.y_m - sy, pose.x_m - sx)
+        # `hand_distance_m(...) < gap`, stopping at the first part of the hand that is closer, with
+        # the object's side computed once: the bisection asks it about 30 times
+        disc = (pose.x_m, pose.y_m, shape.radius_m) if isinstance(shape, Cylinder) else None
+        target = None if disc else list(footprint_vertices(shape, pose))
+        hand = [(local_vertices(b), p) for b, p in self.hand_footprint(0.0, 0.0, 0.0, self.push_upright)]
 
         def closer(delta: float, gap: float) -> bool:
             a = radial - direction * delta
-            return self.hand_closer_than(
-                sx + rho * math.cos(a), sy + rho * math.sin(a), a, shape, pose, gap, self.push_upright
-            )
+            x, y = sx + rho * math.cos(a), sy + rho * math.sin(a)
+            # the arithmetic of hand_footprint and footprint_vertices, to the bit
+            c, s = math.cos(a), math.sin(a)
+            yaw = math.radians(math.degrees(a))
+            c2, s2 = math.cos(yaw), math.sin(yaw)
+            for local, at in hand:
+                mid = at.x_m
+                px, py = x + c * mid, y + s * mid
+                poly = [(u * c2 + v * -s2 + px, u * s2 + v * c2 + py) for u, v in local]
+                if disc is None:
+                    if polygons_closer_than(poly, target, gap):
+                        return True
+                elif polygon_disc_distance(tuple(poly), (disc[0], disc[1]), disc[2]) < gap:
+                    return True
+            return False
 
         def first(at_least_m: float) -> float:
             # The smallest turn away from the object that leaves the hand this far from it

@@ -12,8 +12,17 @@ import numpy as np
 
 from tamp.cache import BoundedCache
 from tamp.corridor_reach import inside_workspace, mask_bits
-from tamp.geometry import Pose2, Shape, footprint_contains, grid_footprint_mask, placement_key
-from tamp.manipulation import ArmGeometry
+from tamp.geometry import (
+    Cylinder,
+    Pose2,
+    Shape,
+    canonical_xy,
+    canonical_yaw,
+    footprint_contains,
+    grid_footprint_mask,
+    placement_key,
+)
+from tamp.manipulation import ArmGeometry, snap_yaw
 from tamp.world import Workspace
 
 _UNSET = object()
@@ -47,7 +56,8 @@ class PlacementGrid:
         self._cells = workspace.cell_xy()
         self._kernels: dict[tuple, np.ndarray] = {}
         self._sites = BoundedCache(4096)
-        self._site_cache = BoundedCache(cache_entries)
+        self._cache_entries = cache_entries
+        self._site_tables: dict[Shape, BoundedCache] = {}
         self._reachable: dict[int, list] = {}
         self._footprint_bits_cache = BoundedCache(cache_entries)
         self._footprint_cache = BoundedCache(cache_entries)
@@ -55,45 +65,58 @@ class PlacementGrid:
     def sites(self, robot_pose: int, shape: Shape, rel_yaw_deg: float) -> list[tuple[Pose2, int]]:
         """Grid placements in reach and inside the shelf, each with the floor cells within the
         placement clearance (bits of the flat cell index): the part of `placements` that does not
-        depend on the other objects, computed once per (robot pose, shape, held orientation)."""
+        depend on the other objects, computed once per (robot pose, shape, held orientation).
+        Each pose is `ArmGeometry.place_pose` of its site."""
         key = (robot_pose, shape, rel_yaw_deg)
         hit = self._sites.get(key)
         if hit is not None:
             return hit
-        robot = self.robot_poses[robot_pose]
+        step = self.arm.yaw_step_deg
+        cells_of = self._site_cells_table(shape)
+        disc = isinstance(shape, Cylinder)
         hit = []
-        for ix, iy, x, y in self._reachable_sites(robot_pose):
-            pose = self.arm.place_pose(robot, rel_yaw_deg, x, y)
-            cells = self._site_cells(shape, pose, ix, iy)
+        for ix, iy, x, y, approach_deg in self._reachable_sites(robot_pose):
+            yaw = canonical_yaw(snap_yaw(approach_deg + rel_yaw_deg, step))
+            site = (ix, iy) if disc else (ix, iy, yaw)
+            cells = cells_of.get(site, _UNSET)
+            pose = Pose2(x, y, yaw)
+            if cells is _UNSET:
+                cells = cells_of.put(site, self._site_cells(shape, pose, ix, iy))
             if cells is not None:
                 hit.append((pose, cells))
         self._sites.put(key, hit)
         return hit
 
-    def _reachable_sites(self, robot_pose: int) -> list[tuple[int, int, float, float]]:
-        """The placement grid's cells (ix, iy, x, y) in the arm's reach from a robot pose."""
+    def _reachable_sites(self, robot_pose: int) -> list[tuple[int, int, float, float, float]]:
+        """The placement grid's cells (ix, iy, x, y, approach yaw in degrees) in the arm's reach
+        from a robot pose, x and y canonical (`geometry.canonical_pose`)."""
         hit = self._reachable.get(robot_pose)
         if hit is None:
             robot = self.robot_poses[robot_pose]
-            hit = self._reachable[robot_pose] = [s for s in self._place_grid if self.arm.in_reach(robot, s[2], s[3])]
+            hit = self._reachable[robot_pose] = [
+                (ix, iy, *canonical_xy(x, y), self.arm.approach_yaw_deg(robot, x, y))
+                for ix, iy, x, y in self._place_grid
+                if self.arm.in_reach(robot, x, y)
+            ]
         return hit
+
+    def _site_cells_table(self, shape: Shape) -> BoundedCache:
+        table = self._site_tables.get(shape)
+        if table is None:
+            table = self._site_tables[shape] = BoundedCache(self._cache_entries)
+        return table
 
     def _site_cells(self, shape: Shape, pose: Pose2, ix: int, iy: int) -> int | None:
         """The cells within the placement clearance of a placement on the grid (None if it is not
         inside the shelf by the wall clearance): a function of the shape, the cell and the yaw."""
-        key = (shape, placement_key(shape, pose))
-        hit = self._site_cache.get(key, _UNSET)
-        if hit is _UNSET:
-            hit = None
-            if inside_workspace(self.workspace, shape, pose, self.wall_clearance_m):
-                nx, ny = self.workspace.shape[:2]
-                k = self._kernel(shape, pose.yaw_deg) + np.array([ix, iy])
-                k = k[(k[:, 0] >= 0) & (k[:, 0] < nx) & (k[:, 1] >= 0) & (k[:, 1] < ny)]  # outside is never blocked
-                flat = np.zeros(nx * ny, dtype=bool)
-                flat[k[:, 0] * ny + k[:, 1]] = True
-                hit = mask_bits(flat)
-            self._site_cache.put(key, hit)
-        return hit
+        if not inside_workspace(self.workspace, shape, pose, self.wall_clearance_m):
+            return None
+        nx, ny = self.workspace.shape[:2]
+        k = self._kernel(shape, pose.yaw_deg) + np.array([ix, iy])
+        k = k[(k[:, 0] >= 0) & (k[:, 0] < nx) & (k[:, 1] >= 0) & (k[:, 1] < ny)]  # outside is never blocked
+        flat = np.zeros(nx * ny, dtype=bool)
+        flat[k[:, 0] * ny + k[:, 1]] = True
+        return mask_bits(flat)
 
     def _kernel(self, shape: Shape, yaw_deg: float) -> np.ndarray:
         """Cell offsets within the placement clearance of a footprint centred on a cell centre."""

@@ -18,29 +18,27 @@ UNSEEABLE = 10_000
 """The count of a cell no candidate pose sees even with the shelf empty."""
 
 
-def _kth_smallest(ht: HiddenPoses, cell_counts: np.ndarray, n_objects: int) -> np.ndarray:
-    """(N_HT,) per pose the `min_seen_cells`-th smallest of the per-cell removal counts over its
-    footprint: seeing that many cells needs at least as many objects away as its costliest one,
-    so it bounds k_min from below (exactly when one cell is enough)."""
-    values = cell_counts.ravel()[ht.cells]
-    k = np.full(ht.n, UNSEEABLE, dtype=np.int64)
-    open_ = np.ones(ht.n, dtype=bool)
-    for t in range(n_objects + 1):  # counts are 0..n_objects or UNSEEABLE
-        enough = np.add.reduceat((values <= t).astype(np.int32), ht.cell_start) >= ht.min_seen_cells
-        k[open_ & enough] = t
-        open_ &= ~enough
-        if not open_.any():
-            break
-    return k
-
-
 class RemovalBound:
-    """k_min of every possible target pose, per object arrangement."""
+    """k_min of every possible target pose, per object arrangement.
+
+    Only the floor cells some possible pose covers matter, so the per-object masks are kept on
+    those cells alone, for all robot poses in one array."""
 
     def __init__(self, visibility: VisibilityModel, hidden: HiddenPoses, n_poses: int, cache_entries: int) -> None:
         self.visibility, self.hidden, self.n_poses = visibility, hidden, n_poses
         self._counts = BoundedCache(cache_entries)
-        self._blockers = BoundedCache(cache_entries // 50)  # about 12 kB each
+        self._blockers = BoundedCache(cache_entries // 50)
+        band = hidden.band
+        self._n_band = band.stop - band.start
+        self._cells, self._local = np.unique(hidden.cells, return_inverse=True)  # HT's cells; each pose cell's index
+        # (robot poses, HT's cells, band layers): which voxels the empty shelf shows
+        self._static = np.stack(
+            [visibility.static_visible(r)[:, :, band].reshape(-1, self._n_band)[self._cells] for r in range(n_poses)]
+        )
+        # Per pose, the m-th smallest count over its cells (m = min_seen_cells), from a histogram
+        # of counts per (robot pose, pose): the first count whose cumulative number reaches m.
+        self._runs = np.repeat(np.arange(hidden.n), np.diff(np.append(hidden.cell_start, len(hidden.cells))))
+        self._min_seen = hidden.min_seen_cells[None, :, None]
 
     def counts(self, poses: tuple[Pose2, ...], objects: Sequence[tuple[Shape, Pose2]]) -> np.ndarray:
         """(N_HT,) k_min: the fewest objects to take away before some candidate pose sees the pose
@@ -48,34 +46,45 @@ class RemovalBound:
         hit = self._counts.get(poses)
         if hit is not None:
             return hit
-        vis, ht = self.visibility, self.hidden
-        band = ht.band
-        best = None
-        for r in range(self.n_poses):
-            count = np.zeros(vis.grid_shape[:2] + (band.stop - band.start,), dtype=np.int16)
-            for shape, pose in objects:
-                count += self.band_blocker(r, shape, pose)
-            count = np.where(vis.static_visible(r)[:, :, band], count, np.int16(UNSEEABLE)).min(axis=2)
-            if ht.thesis_rule:
-                # One seen cell reveals: the least count over the footprint, then over robot poses.
-                best = count if best is None else np.minimum(best, count)
-            else:
-                k_r = _kth_smallest(ht, count, len(objects))
-                best = k_r if best is None else np.minimum(best, k_r)
-        k = (ht.min_over_cells(best) if ht.thesis_rule else best).astype(np.int64)
-        self._counts.put(poses, k)
-        return k
+        ht = self.hidden
+        if ht.n == 0:
+            return self._counts.put(poses, np.zeros(0, dtype=np.int64))
+        # counts are 0..n_objects; `unseen` stands for a cell no robot pose sees with the shelf empty
+        unseen = len(objects) + 1
+        count = np.zeros(self._static.shape, dtype=np.int8 if unseen < 127 else np.int32)
+        for shape, pose in objects:
+            count += self.band_blocker(shape, pose)
+        cell_count = np.where(self._static, count, count.dtype.type(unseen)).min(axis=2)  # (robot poses, cells)
+        if ht.thesis_rule:
+            # one seen cell reveals: the least count over robot poses and the footprint
+            k = np.minimum.reduceat(cell_count.min(axis=0)[self._local], ht.cell_start).astype(np.int64)
+        else:
+            # per pose the min_seen_cells-th smallest count over its footprint: seeing that many
+            # cells needs at least as many objects away as its costliest one, so it bounds k_min
+            # from below (exactly when one cell is enough); then the least over robot poses
+            n_rows = self.n_poses * ht.n
+            rows = np.arange(self.n_poses)[:, None] * ht.n + self._runs[None, :]
+            keys = rows * (unseen + 1) + cell_count[:, self._local]
+            hist = np.bincount(keys.ravel(), minlength=n_rows * (unseen + 1)).reshape(self.n_poses, ht.n, unseen + 1)
+            k = (hist.cumsum(axis=2) >= self._min_seen).argmax(axis=2).min(axis=0)
+        k[k == unseen] = UNSEEABLE
+        return self._counts.put(poses, k)
 
-    def band_blocker(self, robot_pose: int, shape: Shape, pose: Pose2) -> np.ndarray:
-        """1 where an object hides or fills a reveal-band voxel from a robot pose (uint8, to be counted)."""
-        key = (robot_pose, shape, placement_key(shape, pose))
+    def band_blocker(self, shape: Shape, pose: Pose2) -> np.ndarray:
+        """1 where an object hides or fills a reveal-band voxel of HT's cells, per robot pose
+        (int8, to be counted; (robot poses, cells, band layers))."""
+        key = (shape, placement_key(shape, pose))
         hit = self._blockers.get(key)
         if hit is None:
             vis, band = self.visibility, self.hidden.band
+            occupied = vis.occupancy(shape, pose)[:, :, band]
             hit = self._blockers.put(
                 key,
-                (vis.shadow_layers(robot_pose, shape, pose, band) | vis.occupancy(shape, pose)[:, :, band]).astype(
-                    np.uint8
-                ),
+                np.stack(
+                    [
+                        (vis.shadow_layers(r, shape, pose, band) | occupied).reshape(-1, self._n_band)[self._cells]
+                        for r in range(self.n_poses)
+                    ]
+                ).astype(np.int8),
             )
         return hit

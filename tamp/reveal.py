@@ -19,7 +19,7 @@ import numpy as np
 
 from tamp.cache import BoundedCache
 from tamp.geometry import Pose2, Shape, placement_key
-from tamp.hidden import HiddenPoses, bits_from_mask
+from tamp.hidden import HiddenPoses, RevealState, bits_from_mask
 from tamp.visibility import VisibilityModel
 
 
@@ -79,6 +79,27 @@ class RevealModel:
             np.frombuffer(seen.to_bytes(self._n_bytes, "little"), dtype=np.uint8), count=n, bitorder="little"
         ).view(bool)
         return bits_from_mask(self.hidden.revealed_by_cells(cells))
+
+    def revealed_counts(self, visible: int, blocked: Sequence[int], among: int) -> np.ndarray:
+        """For each mask of `blocked`, how many HT poses of the bitset `among` the seen band voxels
+        `visible & ~mask` reveal: `(revealed(visible & ~mask) & among).bit_count()` for all masks
+        in one pass, as the search asks it of every placement of one object."""
+        out = np.zeros(len(blocked), dtype=np.int64)
+        if not among or not blocked or self.n_band == 0:
+            return out
+        poses = self.hidden.subset(RevealState(among, self.hidden.n).mask())
+        m, n = self._cell_mask, self.n_cells
+        rows = []
+        for mask in blocked:
+            v = visible & ~mask
+            seen = 0
+            for layer in range(self.n_band):
+                seen |= (v >> (layer * n)) & m
+            rows.append(seen.to_bytes(self._n_bytes, "little"))
+        raw = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(len(blocked), self._n_bytes)
+        cells = np.unpackbits(raw, axis=1, count=n, bitorder="little")
+        counts = np.add.reduceat(cells[:, poses.cells], poses.cell_start, axis=1, dtype=np.int32)
+        return (counts >= poses.min_seen_cells).sum(axis=1)
 
     def reveal_bits(self, robot_pose: int, objects: Sequence[tuple[Shape, Pose2]]) -> int:
         """HT poses seen from a robot pose with these objects: `revealed(visible(...))`."""

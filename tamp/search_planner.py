@@ -139,12 +139,12 @@ class ObjectSearch:
     def successors(self, node: Node, g: float, elapsed_s: float) -> Iterator[Edge[Node]]:
         objects = tuple(self.objects(node.poses))
         lazy = self.timer.lazy
-        hidden = () if lazy else self.hidden_boxes(node)
         for action, child in self.actions(node):
+            # a timer that is not lazy times the action alone (fixed times): no hidden boxes
             t = (
                 self.timer.lower_bound_s(node.robot_pose, action, objects)
                 if lazy
-                else self.timer.time_s(node.robot_pose, action, objects, hidden)
+                else self.timer.time_s(node.robot_pose, action, objects)
             )
             if t is None:
                 continue
@@ -267,12 +267,19 @@ class ObjectSearch:
         return out
 
     def _acs_moved(
-        self, base: dict[tuple[int, int], int], poses: tuple[Pose2, ...], j: int, placed: Sequence[Pose2], revealed: int
+        self,
+        base: dict[tuple[int, int], int],
+        poses: tuple[Pose2, ...],
+        j: int,
+        placed: Sequence[Pose2],
+        revealed: int,
+        placed_from: int = -1,
     ) -> list[tuple[int, ...]]:
         """ACS (4.6) after object j moved to each of `placed`, from the ACS without j (the same as
-        the full check): per robot pose and object, one batched question over all placements."""
+        the full check): per robot pose and object, one batched question over all placements.
+        `placed_from`: the robot pose `placements` chose them from (`access_columns`)."""
         columns = access_columns(
-            self.reach, self.n_poses, self.shapes, poses, j, placed, base, self.hidden_cells(revealed)
+            self.reach, self.n_poses, self.shapes, poses, j, placed, base, self.hidden_cells(revealed), placed_from
         )
         columns += self._push_columns(poses, j, placed, base["push_entries"])
         return list(zip(*columns)) if columns else [() for _ in placed]
@@ -344,7 +351,9 @@ class ObjectSearch:
             base = self._acs_without(node.poses, j, held_bits)
             return [
                 ((), acs)
-                for acs in self._acs_moved(base, node.poses, j, [child.poses[j] for _, child in children], held_bits)
+                for acs in self._acs_moved(
+                    base, node.poses, j, [child.poses[j] for _, child in children], held_bits, node.robot_pose
+                )
             ]
 
         return self._sample(children, j, classes)
@@ -402,62 +411,44 @@ class ObjectSearch:
         classes: dict[object, list[int]] = {}
         for i, k in enumerate(keys):
             classes.setdefault(k, []).append(i)
-        occlusion: dict[int, int] = {}
-        views = self.views_without(children[0][1].poses, j)
-
-        def occ(i: int) -> int:
-            if i not in occlusion:
-                occlusion[i] = self.occlusion(children[i][1], j, views)
-            return occlusion[i]
+        occlusion = self.occlusions([child for _, child in children], j)
 
         def order(i: int) -> tuple:
             pose = children[i][1].poses[j]
-            return (occ(i), -pose.x_m, pose.y_m, pose.yaw_deg)
+            return (occlusion[i], -pose.x_m, pose.y_m, pose.yaw_deg)
 
-        def representative(members: list[int]) -> int:
-            # min of `order`; occlusion is never negative, so scanning by the tie-break order
-            # may stop at the first member that hides nothing.
-            members = sorted(members, key=lambda i: order(i)[1:])
-            best = None
-            for i in members:
-                if best is None or order(i) < order(best):
-                    best = i
-                if occ(best) == 0:
-                    break
-            return best
-
-        kept = [representative(members) for members in classes.values()]  # insertion order: deterministic
+        kept = [min(members, key=order) for members in classes.values()]  # insertion order: deterministic
         if self.options.widen:
+            # objects manipulable from no robot pose, per child
             n = len(self.shapes)
-
-            def stuck(i: int) -> int:
-                acs = keys[i][1]
-                return sum(1 for k in range(n) if all(acs[r * n + k] != MANIPULABLE for r in range(self.n_poses)))
-
-            best_kept = min(stuck(i) for i in kept)
-            freeing = [i for i in range(len(children)) if stuck(i) < best_kept]
+            access = np.array([k[1][: self.n_poses * n] for k in keys]).reshape(len(keys), self.n_poses, n)
+            stuck = (access != MANIPULABLE).all(axis=1).sum(axis=1).tolist()
+            best_kept = min(stuck[i] for i in kept)
+            freeing = [i for i in range(len(children)) if stuck[i] < best_kept]
             if freeing:
-                kept.append(min(freeing, key=lambda i: (stuck(i), order(i))))
+                kept.append(min(freeing, key=lambda i: (stuck[i], order(i))))
         return [children[i] for i in kept]
 
-    def occlusion(self, child: Node, j: int, views: Sequence[tuple[int, int]] | None = None) -> int:
-        """How many remaining HT poses object j hides at its new pose, summed over robot poses.
-
-        `views` (`views_without(child.poses, j)`) is shared by all of j's placements: only j's
-        own mask changes between them."""
-        remaining = self.all_bits & ~child.revealed
-        if not remaining:
-            return 0
-        total = 0
-        for r, (without, visible) in enumerate(views or self.views_without(child.poses, j)):
-            key = (r, child.poses)
-            with_obj = self._reveal_cache.get(key)
-            if with_obj is None:
-                with_obj = self._reveal_cache.put(
-                    key, self.reveal.revealed(visible & ~self.reveal.blocked(r, self.shapes[j], child.poses[j]))
-                )
-            total += (without & ~with_obj & remaining).bit_count()
-        return total
+    def occlusions(self, children: Sequence[Node], j: int) -> list[int]:
+        """How many remaining HT poses object j hides at its pose in each child, summed over robot
+        poses. The children differ in j's pose (and a push's reveal state) only, so the views
+        without j are shared and each robot pose's question is asked of all placements at once."""
+        views = self.views_without(children[0].poses, j)
+        out = [0] * len(children)
+        by_state: dict[int, list[int]] = {}
+        for i, child in enumerate(children):
+            by_state.setdefault(child.revealed, []).append(i)
+        for revealed, members in by_state.items():
+            remaining = self.all_bits & ~revealed
+            total = np.zeros(len(members), dtype=np.int64)
+            for r, (without, visible) in enumerate(views):
+                among = without & remaining
+                if among:
+                    blocked = [self.reveal.blocked(r, self.shapes[j], children[i].poses[j]) for i in members]
+                    total += among.bit_count() - self.reveal.revealed_counts(visible, blocked, among)
+            for i, t in zip(members, total.tolist()):
+                out[i] = t
+        return out
 
     def views_without(self, poses: tuple[Pose2, ...], j: int) -> list[tuple[int, int]]:
         """Per robot pose, the HT poses revealed and the band voxels seen with object j out of the shelf."""

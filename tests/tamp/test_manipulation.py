@@ -127,3 +127,30 @@ def test_the_upright_hand_is_its_height_wide_across_a_push():
     assert ARM.push_hand_width_m == 0.14 and upright.push_hand_width_m == 0.05
     assert ARM.hand_distance_m(0.8, 0.0, 0.0, bottle, at) == pytest.approx(0.01, abs=1e-9)
     assert upright.hand_distance_m(0.8, 0.0, 0.0, bottle, at, upright=True) == pytest.approx(0.055, abs=1e-9)
+
+
+@pytest.mark.parametrize("upright", [False, True])
+@pytest.mark.parametrize(
+    "shape",
+    [Box((0.22, 0.12, 0.2)), Cylinder(0.07, 0.2), Box((0.14, 0.14, 0.2))],
+    ids=["wide box", "wide bottle", "square box"],
+)
+def test_a_push_starts_the_gap_clear_of_the_object_and_no_farther(shape, upright):
+    # Checked against the hand's own distance (hand_distance_m): at the start the hand is at
+    # least the gap from the object, and a turn of a tenth of a millimetre back towards it is not.
+    arm = dataclasses.replace(ARM, push_upright=upright)
+    sx, sy = arm.shoulder_xy(ROBOT)
+    for direction in (1, -1):
+        for yaw in (0.0, 20.0, 45.0):
+            pose = Pose2(0.75, 0.05 * direction, yaw)
+            x, y, _ = arm.push_contact(ROBOT, shape, pose, direction)
+            rho = math.hypot(pose.x_m - sx, pose.y_m - sy)
+            a = math.atan2(y - sy, x - sx)
+            assert math.hypot(x - sx, y - sy) == pytest.approx(rho, abs=1e-12)  # on the object's arc
+            gap = arm.hand_distance_m(x, y, a, shape, pose, upright)
+            assert gap >= 0.01 - 1e-9
+            back = a + direction * 1e-4 / rho
+            closer = arm.hand_distance_m(
+                sx + rho * math.cos(back), sy + rho * math.sin(back), back, shape, pose, upright
+            )
+            assert closer < 0.01

@@ -40,8 +40,10 @@ def test_acs_from_the_parent_equals_the_full_check(scene_paths, name):
                 continue
             base = search._acs_without(node.poses, j, node.revealed)
             placed = search.placements(r, search.shapes, node.poses, j, rel, search.hidden_cells(node.revealed))[:40]
-            # All placements in one batched question, each against the full check of its own.
+            # All placements in one batched question, each against the full check of its own; the
+            # placements come from pose r, so their column from r needs no asking.
             batched = search._acs_moved(base, node.poses, j, placed, node.revealed)
+            assert search._acs_moved(base, node.poses, j, placed, node.revealed, placed_from=r) == batched
             assert len(batched) == len(placed)
             for pose, acs in zip(placed, batched):
                 poses = node.poses[:j] + (pose,) + node.poses[j + 1 :]
