@@ -29,7 +29,7 @@ from tamp.world import load_scene  # noqa: E402
 PARTS = {
     "placements": "placements",  # reach of every placement grid site
     "classes": "_acs_moved",  # accessibility class of each candidate
-    "occlusion": "occlusion",  # how much each candidate hides
+    "occlusion": "occlusions",  # how much each candidate hides
     "views": "reveal_bits",
     "heuristic": "heuristic",
     "corridors": "corridor_mask",  # approach corridors rasterised (cold)
