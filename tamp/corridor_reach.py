@@ -220,7 +220,9 @@ class CorridorReach:
         key = (robot_pose, shape)
         table = self._approach_tables.get(key)
         if table is None:
-            table = self._approach_tables[key] = BoundedCache(self._cache_entries)
+            # a quarter of the bound per table: a search asks a few shapes from a few robot poses,
+            # and each entry holds up to two corridors
+            table = self._approach_tables[key] = BoundedCache(max(1024, self._cache_entries // 4))
         return table
 
     def _approach_in(self, table: BoundedCache, robot_pose: int, shape: Shape, pose: Pose2) -> list:
