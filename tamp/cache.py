@@ -24,3 +24,19 @@ class BoundedCache(OrderedDict):
         if len(self) > self.max_entries:
             self.popitem(last=False)
         return value
+
+
+class CacheTables:
+    """One BoundedCache per key (a shape; a robot pose and a shape), made on first use: the search
+    asks about many placements of one object in a row, and a table of its own hashes the placement
+    alone, not the shape with it."""
+
+    def __init__(self, entries_each: int) -> None:
+        self.entries_each = entries_each
+        self._tables: dict[Hashable, BoundedCache] = {}
+
+    def of(self, key: Hashable) -> BoundedCache:
+        table = self._tables.get(key)
+        if table is None:
+            table = self._tables[key] = BoundedCache(self.entries_each)
+        return table

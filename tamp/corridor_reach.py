@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH
-from tamp.cache import BoundedCache
+from tamp.cache import BoundedCache, CacheTables
 from tamp.geometry import (
     Cylinder,
     Pose2,
@@ -60,16 +60,14 @@ class CorridorReach:
         self._corridors: BoundedCache = BoundedCache(cache_entries)
         # The same masks as Python ints (bit k = floor cell k): `a & b` on ints is the hot test
         # of `access`, a few hundred times faster than numpy on arrays this small.
-        # Per shape (and robot pose): the many placements of one object are asked in a row, and a
-        # table per shape hashes only the placement, not the shape with it.
-        self._cache_entries = cache_entries
-        self._object_tables: dict[Shape, BoundedCache] = {}
+        self._object_tables = CacheTables(cache_entries)  # by shape
         self._corridor_bits: BoundedCache = BoundedCache(cache_entries)
         self._hidden_bits: BoundedCache = BoundedCache(1024)
         # By array identity (the array kept alive beside its bits, so its id is not reused): the
         # search hands the same read-only hidden-cell arrays over and over.
         self._hidden_by_id: BoundedCache = BoundedCache(1024)
-        self._approach_tables: dict[tuple[int, Shape], BoundedCache] = {}
+        # by (robot pose, shape); a quarter of the bound each, as an entry holds up to two corridors
+        self._approach_tables = CacheTables(max(1024, cache_entries // 4))
         self._hands: BoundedCache = BoundedCache(cache_entries)
         self._push_ways: BoundedCache = BoundedCache(cache_entries)
         self._push_way_bits_cache: BoundedCache = BoundedCache(cache_entries)
@@ -173,13 +171,7 @@ class CorridorReach:
 
     def object_bits(self, shape: Shape, pose: Pose2) -> int:
         """`object_mask` as an int (bit k = floor cell k)."""
-        return self._object_bits_in(self._object_table(shape), shape, pose)
-
-    def _object_table(self, shape: Shape) -> BoundedCache:
-        table = self._object_tables.get(shape)
-        if table is None:
-            table = self._object_tables[shape] = BoundedCache(self._cache_entries)
-        return table
+        return self._object_bits_in(self._object_tables.of(shape), shape, pose)
 
     def _object_bits_in(self, table: BoundedCache, shape: Shape, pose: Pose2) -> int:
         key = placement_key(shape, pose)
@@ -214,16 +206,7 @@ class CorridorReach:
         """What `access` and `blocks` ask of an object at a pose from a robot pose, under one key:
         [in reach, the corridor's bits, the corridor's bits up to the far side] (the last two
         computed when first asked)."""
-        return self._approach_in(self._approach_table(robot_pose, shape), robot_pose, shape, pose)
-
-    def _approach_table(self, robot_pose: int, shape: Shape) -> BoundedCache:
-        key = (robot_pose, shape)
-        table = self._approach_tables.get(key)
-        if table is None:
-            # a quarter of the bound per table: a search asks a few shapes from a few robot poses,
-            # and each entry holds up to two corridors
-            table = self._approach_tables[key] = BoundedCache(max(1024, self._cache_entries // 4))
-        return table
+        return self._approach_in(self._approach_tables.of((robot_pose, shape)), robot_pose, shape, pose)
 
     def _approach_in(self, table: BoundedCache, robot_pose: int, shape: Shape, pose: Pose2) -> list:
         key = placement_key(shape, pose)
@@ -262,7 +245,7 @@ class CorridorReach:
         self, robot_pose: int, shape: Shape, poses: Sequence[Pose2], obstacles: int, hidden: int
     ) -> list[int]:
         """The access class of the object at each of `poses` among obstacle and hidden cells (bits)."""
-        table = self._approach_table(robot_pose, shape)
+        table = self._approach_tables.of((robot_pose, shape))
         disc = isinstance(shape, Cylinder)
         out = []
         # one loop with the lookups inlined: it runs over every placement of every expansion
@@ -338,7 +321,7 @@ class CorridorReach:
         way = self._push_way_bits(robot_pose, shape, pose, direction)
         if way is None:
             return [False] * len(other_poses)
-        table = self._object_table(other)
+        table = self._object_tables.of(other)
         return [bool(way & self._object_bits_in(table, other, p)) for p in other_poses]
 
     def _push_way_bits(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int) -> int | None:
@@ -400,7 +383,7 @@ class CorridorReach:
         corridor = self._corridor_of(self._approach(robot_pose, shape, pose), robot_pose, shape, pose)
         if corridor is None:
             return [False] * len(other_poses)
-        table = self._object_table(other)
+        table = self._object_tables.of(other)
         return [bool(corridor & self._object_bits_in(table, other, p)) for p in other_poses]
 
     def push_clear(

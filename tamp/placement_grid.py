@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from tamp.cache import BoundedCache
+from tamp.cache import BoundedCache, CacheTables
 from tamp.corridor_reach import inside_workspace, mask_bits
 from tamp.geometry import (
     Cylinder,
@@ -56,8 +56,7 @@ class PlacementGrid:
         self._cells = workspace.cell_xy()
         self._kernels: dict[tuple, np.ndarray] = {}
         self._sites = BoundedCache(4096)
-        self._cache_entries = cache_entries
-        self._site_tables: dict[Shape, BoundedCache] = {}
+        self._site_tables = CacheTables(cache_entries)  # by shape: each site's cells, keyed by (cell, yaw)
         self._reachable: dict[int, list] = {}
         self._footprint_bits_cache = BoundedCache(cache_entries)
         self._footprint_cache = BoundedCache(cache_entries)
@@ -72,7 +71,7 @@ class PlacementGrid:
         if hit is not None:
             return hit
         step = self.arm.yaw_step_deg
-        cells_of = self._site_cells_table(shape)
+        cells_of = self._site_tables.of(shape)
         disc = isinstance(shape, Cylinder)
         hit = []
         for ix, iy, x, y, approach_deg in self._reachable_sites(robot_pose):
@@ -99,12 +98,6 @@ class PlacementGrid:
                 if self.arm.in_reach(robot, x, y)
             ]
         return hit
-
-    def _site_cells_table(self, shape: Shape) -> BoundedCache:
-        table = self._site_tables.get(shape)
-        if table is None:
-            table = self._site_tables[shape] = BoundedCache(self._cache_entries)
-        return table
 
     def _site_cells(self, shape: Shape, pose: Pose2, ix: int, iy: int) -> int | None:
         """The cells within the placement clearance of a placement on the grid (None if it is not
