@@ -98,12 +98,17 @@ class CoalReach:
         pose: Pose2,
         others: Sequence[tuple[Shape, Pose2]],
         hidden_cells: np.ndarray,
+        grasping: bool = False,
     ) -> int:
         sweep = self._sweep(robot_pose, shape, pose)
         if sweep is None:
             return OUT_OF_REACH
         mask = self.corridor.corridor_mask(
-            robot_pose, shape, pose, to_far_side=not self.corridor.arm.is_large(shape), past_far_side=False
+            robot_pose,
+            shape,
+            pose,
+            to_far_side=self.corridor.reaches_past_near_side(shape, grasping),
+            past_far_side=False,
         )
         if mask is not None and (mask & hidden_cells).any():
             return BLOCKED
@@ -121,8 +126,9 @@ class CoalReach:
         poses: Sequence[Pose2],
         others: Sequence[tuple[Shape, Pose2]],
         hidden_cells: np.ndarray,
+        grasping: bool = False,
     ) -> list[int]:
-        return [self.access(robot_pose, shape, pose, others, hidden_cells) for pose in poses]
+        return [self.access(robot_pose, shape, pose, others, hidden_cells, grasping) for pose in poses]
 
     def push_blocks(
         self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_pose: Pose2

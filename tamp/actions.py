@@ -197,8 +197,11 @@ class ReachChecker(Protocol):
         pose: Pose2,
         others: Sequence[tuple[Shape, Pose2]],
         hidden_cells: np.ndarray,
+        grasping: bool = False,
     ) -> int:
-        """OUT_OF_REACH, BLOCKED or MANIPULABLE for grasping or pushing the object at `pose`."""
+        """OUT_OF_REACH, BLOCKED or MANIPULABLE for grasping or pushing the object at `pose`; with
+        `grasping`, for grasping it: the fingers reach in past a large object's near side, where
+        its push stops (for a small object the two are the same)."""
         ...
 
     def push_clear(
@@ -233,6 +236,7 @@ class ReachChecker(Protocol):
         poses: Sequence[Pose2],
         others: Sequence[tuple[Shape, Pose2]],
         hidden_cells: np.ndarray,
+        grasping: bool = False,
     ) -> list[int]:
         """`access` of the object at each of `poses` among the same others: what the search asks
         of every placement of one object."""

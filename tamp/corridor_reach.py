@@ -202,11 +202,19 @@ class CorridorReach:
             self._hidden_by_id.put(id(hidden_cells), (hidden_cells, hit))
         return hit
 
-    def _approach(self, robot_pose: int, shape: Shape, pose: Pose2) -> list:
+    def reaches_past_near_side(self, shape: Shape, grasping: bool = False) -> bool:
+        """Whether the hand goes in past the object's near side: a grasp's fingers do, whatever the
+        object's size; a large object's access is its push's, which stops at its side."""
+        return grasping or not self.arm.is_large(shape)
+
+    def _approach(self, robot_pose: int, shape: Shape, pose: Pose2, grasping: bool = False) -> list:
         """What `access` and `blocks` ask of an object at a pose from a robot pose, under one key:
         [in reach, the corridor's bits, the corridor's bits up to the far side] (the last two
         computed when first asked)."""
-        return self._approach_in(self._approach_tables.of((robot_pose, shape)), robot_pose, shape, pose)
+        return self._approach_in(self._table(robot_pose, shape, grasping), robot_pose, shape, pose)
+
+    def _table(self, robot_pose: int, shape: Shape, grasping: bool) -> BoundedCache:
+        return self._approach_tables.of((robot_pose, shape, self.reaches_past_near_side(shape, grasping)))
 
     def _approach_in(self, table: BoundedCache, robot_pose: int, shape: Shape, pose: Pose2) -> list:
         key = placement_key(shape, pose)
@@ -216,9 +224,13 @@ class CorridorReach:
             hit = table.put(key, [self.arm.in_reach(robot, pose.x_m, pose.y_m), _UNSET, _UNSET])
         return hit
 
-    def _corridor_of(self, approach: list, robot_pose: int, shape: Shape, pose: Pose2) -> int | None:
+    def _corridor_of(
+        self, approach: list, robot_pose: int, shape: Shape, pose: Pose2, grasping: bool = False
+    ) -> int | None:
         if approach[1] is _UNSET:
-            approach[1] = self.corridor_bits(robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape))
+            approach[1] = self.corridor_bits(
+                robot_pose, shape, pose, to_far_side=self.reaches_past_near_side(shape, grasping)
+            )
         return approach[1]
 
     def access(
@@ -228,8 +240,11 @@ class CorridorReach:
         pose: Pose2,
         others: Sequence[tuple[Shape, Pose2]],
         hidden_cells: np.ndarray,
+        grasping: bool = False,
     ) -> int:
-        return self._access(robot_pose, shape, pose, self._obstacle_bits(others), self.hidden_bits(hidden_cells))
+        return self._access_among(
+            robot_pose, shape, (pose,), self._obstacle_bits(others), self.hidden_bits(hidden_cells), grasping
+        )[0]
 
     def access_all(
         self,
@@ -238,14 +253,18 @@ class CorridorReach:
         poses: Sequence[Pose2],
         others: Sequence[tuple[Shape, Pose2]],
         hidden_cells: np.ndarray,
+        grasping: bool = False,
     ) -> list[int]:
-        return self._access_among(robot_pose, shape, poses, self._obstacle_bits(others), self.hidden_bits(hidden_cells))
+        return self._access_among(
+            robot_pose, shape, poses, self._obstacle_bits(others), self.hidden_bits(hidden_cells), grasping
+        )
 
     def _access_among(
-        self, robot_pose: int, shape: Shape, poses: Sequence[Pose2], obstacles: int, hidden: int
+        self, robot_pose: int, shape: Shape, poses: Sequence[Pose2], obstacles: int, hidden: int, grasping: bool
     ) -> list[int]:
         """The access class of the object at each of `poses` among obstacle and hidden cells (bits)."""
-        table = self._approach_tables.of((robot_pose, shape))
+        to_far_side = self.reaches_past_near_side(shape, grasping)
+        table = self._table(robot_pose, shape, grasping)
         disc = isinstance(shape, Cylinder)
         out = []
         # one loop with the lookups inlined: it runs over every placement of every expansion
@@ -258,7 +277,7 @@ class CorridorReach:
                 continue
             corridor = approach[1]
             if corridor is _UNSET:
-                corridor = self._corridor_of(approach, robot_pose, shape, pose)
+                corridor = self._corridor_of(approach, robot_pose, shape, pose, grasping)
             if corridor is None or corridor & obstacles:
                 out.append(BLOCKED)
                 continue
@@ -266,7 +285,7 @@ class CorridorReach:
                 near = approach[2]
                 if near is _UNSET:
                     near = approach[2] = self.corridor_bits(
-                        robot_pose, shape, pose, to_far_side=not self.arm.is_large(shape), past_far_side=False
+                        robot_pose, shape, pose, to_far_side=to_far_side, past_far_side=False
                     )
                 if near & hidden:
                     out.append(BLOCKED)
@@ -280,9 +299,6 @@ class CorridorReach:
         for s, p in others:
             bits |= self.object_bits(s, p)
         return bits
-
-    def _access(self, robot_pose: int, shape: Shape, pose: Pose2, obstacles: int, hidden: int) -> int:
-        return self._access_among(robot_pose, shape, (pose,), obstacles, hidden)[0]
 
     def hand_corridor_mask(self, robot_pose: int, x_m: float, y_m: float, fingertips: bool = True) -> np.ndarray | None:
         """The closed hand's radial approach to put its centre at (x, y), as a push makes it: its

@@ -328,7 +328,9 @@ class GraspSearch:
             if self._access(node, j) != MANIPULABLE:
                 continue
             rel = self.arm.grasp(robot, self.shapes[j], node.poses[j])
-            if rel is not None:
+            if rel is not None and (
+                not self.arm.is_large(self.shapes[j]) or self._access(node, j, grasping=True) == MANIPULABLE
+            ):
                 children = [
                     (GraspPlace(j, p), GraspNode(node.robot_pose, _replace(node.poses, j, p)))
                     for p in self._placements(node, j, rel)
@@ -338,9 +340,9 @@ class GraspSearch:
                 out.extend(self._sample(self._pushes(node, j)))
         return out
 
-    def _access(self, node: GraspNode, j: int) -> int:
+    def _access(self, node: GraspNode, j: int, grasping: bool = False) -> int:
         return self.reach.access(
-            node.robot_pose, self.shapes[j], node.poses[j], self.objects(node.poses, j), self._none
+            node.robot_pose, self.shapes[j], node.poses[j], self.objects(node.poses, j), self._none, grasping
         )
 
     def _placements(self, node: GraspNode, j: int, rel: float) -> list[Pose2]:

@@ -206,9 +206,9 @@ class ObjectSearch:
             hit = self._hidden_boxes_cache.put(key, cell_boxes(cells, scene.workspace, scene.target.shape.height_m))
         return hit
 
-    def access(self, robot_pose: int, poses: tuple[Pose2, ...], j: int, revealed: int) -> int:
+    def access(self, robot_pose: int, poses: tuple[Pose2, ...], j: int, revealed: int, grasping: bool = False) -> int:
         return self.reach.access(
-            robot_pose, self.shapes[j], poses[j], self.objects(poses, j), self.hidden_cells(revealed)
+            robot_pose, self.shapes[j], poses[j], self.objects(poses, j), self.hidden_cells(revealed), grasping
         )
 
     def accessibility_state(self, poses: tuple[Pose2, ...], revealed: int) -> tuple[int, ...]:
@@ -333,13 +333,15 @@ class ObjectSearch:
         for s, p in others:
             blocked |= self.grid.footprint_bits(s, p)
         free = [pose for pose, cells in self.grid.sites(robot_pose, shape, rel_yaw_deg) if not cells & blocked]
-        access = self.reach.access_all(robot_pose, shape, free, others, hidden)
+        # the hand puts the object down as it grasped it, fingers in past its near side
+        access = self.reach.access_all(robot_pose, shape, free, others, hidden, grasping=True)
         return [pose for pose, a in zip(free, access) if a == MANIPULABLE]
 
     def _grasp_place(self, node: Node, j: int) -> list[tuple[Action, Node]]:
         robot = self.problem.robot_poses.poses[node.robot_pose]
         rel = self.arm.grasp(robot, self.shapes[j], node.poses[j])
-        if rel is None:
+        large = self.arm.is_large(self.shapes[j])
+        if rel is None or (large and self.access(node.robot_pose, node.poses, j, node.revealed, True) != MANIPULABLE):
             return []
         held_bits = node.revealed | self.reveal_bits(node.robot_pose, node.poses, skip=j)
         children = []
@@ -352,7 +354,13 @@ class ObjectSearch:
             return [
                 ((), acs)
                 for acs in self._acs_moved(
-                    base, node.poses, j, [child.poses[j] for _, child in children], held_bits, node.robot_pose
+                    base,
+                    node.poses,
+                    j,
+                    [child.poses[j] for _, child in children],
+                    held_bits,
+                    # a large object's class is its push's, which its grasp's placements do not imply
+                    -1 if large else node.robot_pose,
                 )
             ]
 

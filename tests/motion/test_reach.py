@@ -89,6 +89,51 @@ def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(scene_and_re
     assert admitted_but_refused <= 3
 
 
+@pytest.mark.parametrize("robot_pose", first_fast([0, 2]))
+def test_a_large_objects_grasp_is_judged_by_its_fingers_not_by_its_push(scene_and_reach, robot_pose):
+    # A box too wide for the open gripper to surround is pushed from its side, but it is grasped
+    # across its narrow side with the fingers in past its near face: a neighbour beside it blocks
+    # the grasp, not the push. Judged by the motion layer's own grasp (coal and OMPL) over a grid
+    # of neighbours, the grasp's corridor admits what the fingers can make; the push's would not.
+    from motion.timing import MotionTimes
+    from tamp.actions import GraspPlace
+    from tamp.corridor_reach import CorridorReach
+    from tamp.footprint_distance import footprint_distance
+    from tamp.geometry import Box
+    from tamp.manipulation import ArmGeometry
+
+    scene, problem, _ = scene_and_reach
+    poses, ws = problem.robot_poses.poses, scene.workspace
+    arm = ArmGeometry.from_spec(scene.robot)
+    corridor = CorridorReach(ws, arm, poses)
+    timer = MotionTimes.from_spec(scene.robot, poses, ws, 0)
+    none = np.zeros(ws.shape[:2], dtype=bool)
+    box, bottle = Box((0.058, 0.103, 0.2)), Cylinder(0.02, 0.15)
+    assert arm.is_large(box)
+    grasped = Pose2(0.80, 0.0, 70.0 if robot_pose == 0 else 110.0)  # its narrow side to the hand
+    admitted = {False: 0, True: 0}
+    refused = {False: 0, True: 0}
+    for dx in np.arange(-0.06, 0.08, 0.02):
+        for dy in np.arange(-0.10, 0.105, 0.01):
+            other = Pose2(round(grasped.x_m + dx, 3), round(grasped.y_m + dy, 3), 0.0)
+            if footprint_distance(box, grasped, bottle, other) < 0.003:
+                continue
+            access = {
+                g: corridor.access(robot_pose, box, grasped, [(bottle, other)], none, grasping=g) for g in admitted
+            }
+            if MANIPULABLE not in access.values():
+                continue
+            paths, failed = timer.arm_plan(
+                robot_pose, GraspPlace(1, Pose2(0.70, -0.2, 90.0)), ((bottle, other), (box, grasped))
+            )
+            for grasping, a in access.items():
+                admitted[grasping] += a == MANIPULABLE
+                refused[grasping] += a == MANIPULABLE and failed == "grasp"
+    assert admitted[True] > 40
+    assert refused[True] <= 1  # a sliver thinner than a floor cell (test_coal_access_classes)
+    assert refused[False] >= 4  # the neighbours beside the box the fingers would touch
+
+
 @pytest.mark.parametrize("robot_pose", [0, 1, 2])
 def test_a_bottle_right_in_front_of_another_is_grasped_without_touching_it(scene_and_reach, robot_pose):
     # The neighbour stands 1 cm behind the grasped bottle along the approach. The fingertips stop

@@ -106,7 +106,10 @@ def _replay(scene, plan_dict):
             ):
                 to = action.place if isinstance(action, GraspPlace) else action.to
                 if np.allclose(to.as_list(), a["to"]):
-                    assert search.access(node.robot_pose, node.poses, action.obj, node.revealed) == MANIPULABLE
+                    grasping = isinstance(action, GraspPlace)  # the fingers in past a large object's near side
+                    assert (
+                        search.access(node.robot_pose, node.poses, action.obj, node.revealed, grasping) == MANIPULABLE
+                    )
                     match = child
         assert match is not None, f"action {a} is not feasible where it stands"
         assert match.revealed.bit_count() - node.revealed.bit_count() == round(a["revealed"] * problem.hidden.n)
