@@ -37,12 +37,12 @@ from bridge.recording import (
 )
 from perception.render import T_world_optical
 from perception.tracker import WorldTracker
-from tamp.errors import LogError
+from tamp.errors import LogError, SceneError
 from tamp.geometry import Pose2
 from tamp.plan import Plan
 from tamp.problem import SearchProblem
 from tamp.visibility import T_world_base
-from tamp.world import CONFIG_DIR, RobotPoses, Scene, scene_from_dict
+from tamp.world import CONFIG_DIR, RobotPoses, Scene, SceneObject, Target, scene_from_dict, scene_to_dict
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,6 +163,8 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
         _, points, rgb = _cloud(log, msg)
         base = Pose2(*v["base"])
         T = T_world_optical(template.robot.head_camera, base)
+        if v["view"] > 0:
+            tracker.remember(_remembered(v, template, tracker, log.path))
         _, scene, _, _ = tracker.perceive(points, rgb, T)
         if v["view"] == 0:
             tracker.pose_index(base)  # the start, as the runtime places it
@@ -258,6 +260,7 @@ def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expan
         obs, scene, _, _ = tracker.perceive(points, rgb, T)
         current = tracker.pose_index(base)
         tracker.look(scene, base, points, T)
+        tracker.remember(scene.objects)
     problem, plan = plan_view(
         scene,
         RobotPoses(tracker.poses.poses, current),
@@ -269,3 +272,16 @@ def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expan
         on_expand,
     )
     return Replanned(problem, plan, clouds[-1].log_time_ns / 1e9, len(clouds), None, tuple(notes))
+
+
+def _remembered(view: dict, template: Scene, tracker: WorldTracker, source: Path) -> tuple[SceneObject, ...]:
+    """The objects the run's world model kept from before a view (`WorldTracker.remembered`, as
+    recorded with the view; a recording made before the world model kept any has none)."""
+    objects = view.get("remembered", [])
+    if not objects:
+        return ()
+    cell = dataclasses.replace(template, workspace=tracker.workspace, objects=(), target=Target(template.target.shape))
+    try:
+        return scene_from_dict({**scene_to_dict(cell), "objects": objects}, source, robot=template.robot).objects
+    except SceneError as exc:
+        raise LogError(source, f"view {view['view']}: its remembered objects: {exc.field}: {exc.rule}") from None

@@ -17,7 +17,7 @@ from bridge.schema import Keys
 from perception.render import T_world_optical
 from tamp.geometry import Pose2
 from tamp.visibility import T_world_base
-from tamp.world import Scene, Workspace, scene_to_dict
+from tamp.world import Scene, Workspace, scene_to_dict, shape_to_dict
 
 log = logging.getLogger("tamp.runtime")
 
@@ -76,17 +76,18 @@ class RunRecorder:
         T_base_optical = T_world_optical(template.robot.head_camera, Pose2(0.0, 0.0, 0.0))
         self.recording.tf(0, [(foxglove.BASE_FRAME, "head_camera_optical", T_base_optical)], static=True)
 
-    def view(self, index: int, look, robot_pose: int, workspace: Workspace) -> None:
-        """View `index` (a runtime `Look`): its pose, the world model made of it, and Foxglove's
-        scene and cloud."""
+    def view(self, index: int, look, robot_pose: int, workspace: Workspace, remembered: tuple = ()) -> None:
+        """View `index` (a runtime `Look`): its pose, the world model made of it, the objects the
+        world model kept from before it (`WorldTracker.remembered`, which `tamp replan` restores),
+        and Foxglove's scene and cloud."""
         if not self.recording.active:
             return
         try:
-            self._write_view(index, look, robot_pose, workspace)
+            self._write_view(index, look, robot_pose, workspace, remembered)
         except Exception:  # a recording must never stop the robot's task
             log.exception("recording view %d failed", index)
 
-    def _write_view(self, index: int, look, robot_pose: int, workspace: Workspace) -> None:
+    def _write_view(self, index: int, look, robot_pose: int, workspace: Workspace, remembered: tuple) -> None:
         t = self.clock()
         self.json(
             "/tamp/view",
@@ -98,6 +99,9 @@ class RunRecorder:
                 "robot_pose": robot_pose,
                 "target_seen": look.obs.target_pose is not None,
                 "cloud_sha1": cloud_digest(look.points_optical),
+                "remembered": [
+                    {"id": o.id, "shape": shape_to_dict(o.shape), "pose": o.pose.as_list()} for o in remembered
+                ],
             },
             t,
         )

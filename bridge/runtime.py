@@ -43,7 +43,7 @@ from tamp.actions import Move, describe
 from tamp.errors import DriverError, NoPlanFound, TampError
 from tamp.geometry import Pose2
 from tamp.plan import Plan, PlanStep
-from tamp.world import RobotPoses, Scene
+from tamp.world import RobotPoses, Scene, SceneObject
 
 log = logging.getLogger("tamp.runtime")
 LOOKAHEAD_PLANS = 3
@@ -219,6 +219,11 @@ class Runtime:
                 self._status("done")
                 return
             self._status("check")
+            if outcome.predicted is not None:
+                # Where the plan put things (a grasp plan's objects end with the target): a view
+                # that cannot see them keeps them there.
+                moved = outcome.predicted[: len(outcome.predicted) - int(grasping_plan)]
+                self.tracker.remember([SceneObject(f"object_{k + 1}", s, p) for k, (s, p) in enumerate(moved)])
             previous = look
             look = self._observe()
             if isinstance(step.action, Move):
@@ -303,7 +308,8 @@ class Runtime:
         self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)
         self._previous = look
         self.memory.viewed(self.current, look.objects)
-        self.recorder.view(self._views, look, self.current, self.workspace)
+        self.recorder.view(self._views, look, self.current, self.workspace, self.tracker.remembered)
+        self.tracker.remember(look.scene.objects)
         self._views += 1
 
     def _plan(self, scene: Scene, grasping: bool) -> Plan:

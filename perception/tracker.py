@@ -1,6 +1,8 @@
 """The world model over a run's views (thesis 4.4): the first view fixes the shelf cell, the
 voxel grid and the robot pose candidates; every view gives the objects and the target if it is
-in sight, and adds what it saw empty to the space no later plan needs to look at again.
+in sight, and adds what it saw empty to the space no later plan needs to look at again. An
+object an earlier view saw stays in the world model while later views cannot see where it
+stands (hidden behind a nearer one): an arm planned without it would sweep through it.
 
 The runtime and `tamp replan` both go through this class, so replaying a run's clouds with
 the poses it placed them at rebuilds its world model bit for bit.
@@ -8,16 +10,19 @@ the poses it placed them at rebuilds its world model bit for bit.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from perception.render import TARGET_RGB, T_world_optical, camera_for
 from perception.workspace import WorkspacePrior
 from perception.world_model import Observation, observe, scene_from_observation, target_model
-from tamp.geometry import Pose2, canonical_pose
+from tamp.footprint_distance import footprint_distance
+from tamp.geometry import Pose2, canonical_pose, footprint_polygon
 from tamp.problem import visibility_model
-from tamp.world import RobotPoses, Scene, Workspace, robot_pose_candidates
+from tamp.world import RobotPoses, Scene, SceneObject, Workspace, robot_pose_candidates
 
 DEPTH_TOLERANCE_M = 0.003
 """A voxel is seen empty when its pixel measured a surface at least this far behind its centre, m
@@ -25,6 +30,12 @@ DEPTH_TOLERANCE_M = 0.003
 it that the centre may be inside the surface's object, leaves the voxel unknown."""
 SAME_POSE_M = 0.01
 """A robot within this of a candidate stands at that candidate, m."""
+SAME_OBJECT_M = 0.01
+"""A perceived object within this of a remembered one is that object seen again (its footprint
+distance, m): the view's own estimate replaces the memory."""
+SEEN_THROUGH_FRACTION = 0.5
+"""A remembered object is gone when a view measured surfaces behind at least this fraction of the
+points sampled inside it."""
 
 
 class WorldTracker:
@@ -41,6 +52,9 @@ class WorldTracker:
         self.seen: np.ndarray | None = None
         """Voxels (nx, ny, nl) some view has seen empty."""
         self._target = None
+        self.remembered: tuple[SceneObject, ...] = ()
+        """What the next view keeps where it cannot see: the objects of the last view that entered
+        the world model, or where the robot has since put them."""
 
     def place(self, points_optical: np.ndarray, T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A cloud's valid points in the world frame, and the mask of them in the (h, w) image."""
@@ -75,10 +89,73 @@ class WorldTracker:
         if self.workspace is None:
             self.workspace = obs.workspace
         scene = scene_from_observation(obs, self.template, name=f"{self.template.name}-run")
+        scene = self._with_remembered(scene, points_optical, T_world_camera)
         if self.poses is None:
             p = self.template.robot.planning
             self.poses = robot_pose_candidates(self.workspace, scene.objects, p.n_poses, p.d_wr_m)
         return obs, scene, points_world, rgb[ok]
+
+    def remember(self, objects: Sequence[SceneObject]) -> None:
+        """The objects later views keep where they cannot see: a view's that entered the world
+        model (`perceive`'s scene), or where an action put them."""
+        self.remembered = tuple(objects)
+
+    def _with_remembered(self, scene: Scene, points_optical: np.ndarray, T_world_camera: np.ndarray) -> Scene:
+        """The scene with every remembered object this view neither perceived again (no perceived
+        object or target within SAME_OBJECT_M of it) nor saw through."""
+        placed = [(o.shape, o.pose) for o in scene.objects]
+        if scene.target.pose is not None:
+            placed.append((scene.target.shape, scene.target.pose))
+        kept = [
+            o
+            for o in self.remembered
+            if all(footprint_distance(o.shape, o.pose, s, p) > SAME_OBJECT_M for s, p in placed)
+            and not self._seen_through(o, points_optical, T_world_camera)
+        ]
+        if not kept:
+            return scene
+        n = len(scene.objects)
+        objects = scene.objects + tuple(SceneObject(f"object_{n + k + 1}", o.shape, o.pose) for k, o in enumerate(kept))
+        return dataclasses.replace(
+            scene,
+            objects=objects,
+            description=f"{scene.description}; {len(kept)} more kept from earlier views, hidden in this one",
+        )
+
+    def _seen_through(self, obj: SceneObject, points_optical: np.ndarray, T_world_camera: np.ndarray) -> bool:
+        """Whether the view measured surfaces behind most points inside the object (its footprint's
+        centre and halfway to each vertex, at a quarter, half and three quarters of its height):
+        the object is no longer there. Points out of the image or in front of a surface count
+        as not seen through."""
+        poly = footprint_polygon(obj.shape, obj.pose)
+        centre = poly.mean(axis=0)
+        xy = np.vstack([centre, centre + 0.5 * (poly - centre)])
+        floor_z = self.workspace.min_m[2]
+        z = floor_z + obj.shape.height_m * np.array([0.25, 0.5, 0.75])
+        points = np.column_stack([np.tile(xy, (len(z), 1)), np.repeat(z, len(xy))])
+        depth, measured = self._measured(points, points_optical, T_world_camera)
+        with np.errstate(invalid="ignore"):
+            behind = np.isfinite(measured) & (measured > depth + DEPTH_TOLERANCE_M)
+        return bool(behind.sum() >= SEEN_THROUGH_FRACTION * len(points))
+
+    def _measured(
+        self, points_world: np.ndarray, points_optical: np.ndarray, T_world_camera: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each point's depth in the camera and the depth its pixel measured (NaN where there is
+        none or the point is out of the image)."""
+        cam = self.template.robot.head_camera
+        T = np.linalg.inv(T_world_camera)
+        p = points_world @ T[:3, :3].T + T[:3, 3]
+        z = p[:, 2]
+        h, w = points_optical.shape[:2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # open3d casts pixel (u, v) through its centre (u + 0.5, v + 0.5).
+            u = np.floor(cam.fx_px * p[:, 0] / z + cam.cx_px).astype(int)
+            v = np.floor(cam.fy_px * p[:, 1] / z + cam.cy_px).astype(int)
+        inside = (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        measured = np.full(len(z), np.nan)
+        measured[inside] = points_optical[v[inside], u[inside], 2]
+        return z, measured
 
     def forget(self) -> None:
         """Drop the space earlier views saw empty (the next `look` starts it again)."""
@@ -121,20 +198,10 @@ class WorldTracker:
     def _occluded(self, visible: np.ndarray, points_optical: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
         """Voxels among `visible` whose pixel measured a surface in front of, or within
         DEPTH_TOLERANCE_M behind, the voxel's centre."""
-        ws, cam = self.workspace, self.template.robot.head_camera
+        ws = self.workspace
         i, j, k = np.nonzero(visible)
         centres = np.column_stack([ws.centres(0)[i], ws.centres(1)[j], ws.centres(2)[k]])
-        T = np.linalg.inv(T_world_camera)
-        p = centres @ T[:3, :3].T + T[:3, 3]
-        z = p[:, 2]
-        h, w = points_optical.shape[:2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # open3d casts pixel (u, v) through its centre (u + 0.5, v + 0.5).
-            u = np.floor(cam.fx_px * p[:, 0] / z + cam.cx_px).astype(int)
-            v = np.floor(cam.fy_px * p[:, 1] / z + cam.cy_px).astype(int)
-        inside = (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-        measured = np.full(len(z), np.nan)
-        measured[inside] = points_optical[v[inside], u[inside], 2]
+        z, measured = self._measured(centres, points_optical, T_world_camera)
         out = np.zeros_like(visible)
         with np.errstate(invalid="ignore"):
             hit = np.isfinite(measured) & (measured < z + DEPTH_TOLERANCE_M)
