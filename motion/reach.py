@@ -17,6 +17,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from motion.approach import Approaches
 from motion.collision import ARM_LINKS, board_boxes, coal_shape, object_transform, pre_shaped_gap_m
 from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizontal_ik
 from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH
@@ -71,6 +72,18 @@ class CoalReach:
         self._boards = [(coal.Box(*size), _translation(centre)) for size, centre in board_boxes(workspace)]
         self._shapes: dict[Shape, object] = {}
         self._data = robot.model.createData()
+        # where the motion layer's grasp puts the gripper centre: short of a deep object's centre
+        # and of the back board (Approaches.grasp_shift)
+        self._approaches = Approaches(
+            robot,
+            robot_poses,
+            workspace,
+            corridor.arm,
+            grasp_height_fraction,
+            max_grasp_height_m,
+            approach_offset_m,
+            clearance_m,
+        )
 
     @classmethod
     def from_spec(cls, spec: RobotSpec, robot_poses: Sequence[Pose2], workspace: Workspace) -> CoalReach:
@@ -164,26 +177,32 @@ class CoalReach:
         if not self.corridor.push_clear(robot_pose, shape, start, direction, path, others, hidden_cells):
             return False
         for p in path:
-            sweep = self._sweep(robot_pose, shape, p)
-            if sweep is None or self._hits_boards(robot_pose, shape, p, sweep):
+            sweep = self._sweep(robot_pose, shape, p, to_grasp=False)
+            if sweep is None or self._hits_boards(robot_pose, shape, p, sweep, to_grasp=False):
                 return False
         return True
 
     # -- internals -----------------------------------------------------------------------------
 
-    def _sweep(self, robot_pose: int, shape: Shape, pose: Pose2) -> _Sweep | None:
-        key = (robot_pose, shape, pose)
+    def _sweep(self, robot_pose: int, shape: Shape, pose: Pose2, to_grasp: bool = True) -> _Sweep | None:
+        """The arm along the horizontal approach to the motion layer's grasp of the object
+        (`to_grasp`), or to its centre (the arm reaching a pose of a push's arc)."""
+        key = (robot_pose, shape, pose, to_grasp)
         if key in self._sweeps:
             return self._sweeps[key]
         T_world = T_world_base(self.robot_poses[robot_pose])
         z = self.workspace.min_m[2] + grasp_height_m(
             shape.height_m, self.grasp_height_fraction, self.max_grasp_height_m
         )
+        point = np.array([pose.x_m, pose.y_m, z])
+        if to_grasp:
+            u, shift = self._approaches.grasp_shift(robot_pose, shape, pose)
+            point[:2] -= u * shift
         kin = self.robot.kinematics
         approach = horizontal_approach(
             kin,
             np.linalg.inv(T_world),
-            np.array([pose.x_m, pose.y_m, z]),
+            point,
             self.workspace.min_m[0] - self.approach_offset_m,
         )
         sweep = None
@@ -220,8 +239,8 @@ class CoalReach:
             out.append((g.geometry, T, _bounding_radius(g.geometry)))
         return out
 
-    def _hits_boards(self, robot_pose: int, shape: Shape, pose: Pose2, sweep: _Sweep) -> bool:
-        key = ("boards", robot_pose, shape, pose)
+    def _hits_boards(self, robot_pose: int, shape: Shape, pose: Pose2, sweep: _Sweep, to_grasp: bool = True) -> bool:
+        key = ("boards", robot_pose, shape, pose, to_grasp)
         hit = self._hits.get(key)
         if hit is None:
             hit = any(self._collide(sweep, box, T, float(np.linalg.norm(box.halfSide))) for box, T in self._boards)

@@ -89,6 +89,30 @@ def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(scene_and_re
     assert admitted_but_refused <= 3
 
 
+def test_coal_refuses_no_grasp_near_the_back_board_that_the_arm_can_make(scene_and_reach):
+    # Coal's reach sweeps the arm to where the motion layer's grasp stops (short of the back
+    # board), not to the object's centre: a target in the deepest row is not declared ungraspable
+    # while the arm can grasp it (g's draw 13 of the closed loop: x = 0.94 m, 12 mm from the board).
+    from motion.timing import MotionTimes
+    from tamp.actions import GraspTarget
+
+    scene, problem, reach = scene_and_reach
+    poses, ws = problem.robot_poses.poses, scene.workspace
+    timer = MotionTimes.from_spec(scene.robot, poses, ws, 0)
+    none = np.zeros(ws.shape[:2], dtype=bool)
+    bottle = Cylinder(0.033, 0.12)
+    graspable = refused = 0
+    for x in np.arange(0.90, ws.max_m[0] - bottle.radius_m, 0.01):
+        for robot_pose, y in ((0, 0.15), (1, 0.0), (2, -0.15)):
+            target = Pose2(round(float(x), 3), y, 0.0)
+            if timer.evaluate(robot_pose, GraspTarget(), ((bottle, target),)) is None:
+                continue
+            graspable += 1
+            refused += reach.access(robot_pose, bottle, target, [], none) != MANIPULABLE
+    assert graspable >= 9  # up to x = 0.94 m from every pose
+    assert refused == 0
+
+
 @pytest.mark.parametrize("robot_pose", first_fast([0, 2]))
 def test_a_large_objects_grasp_is_judged_by_its_fingers_not_by_its_push(scene_and_reach, robot_pose):
     # A box too wide for the open gripper to surround is pushed from its side, but it is grasped
