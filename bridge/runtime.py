@@ -92,9 +92,10 @@ class Runtime:
     ) -> None:
         self.session, self.keys, self.template, self.options = session, keys, template, options
         self.robot = template.robot
-        self.client = DriverClient(session, keys, on_stream=self._on_stream, on_command=self._on_command)
         self.clock = clock or (lambda: self.client.robot_time_s)
+        # The recorder before the client: the driver's streams arrive as soon as it subscribes.
         self.recorder = RunRecorder(recording, self.clock, keys)
+        self.client = DriverClient(session, keys, on_stream=self._on_stream, on_command=self._on_command)
         self.on_event = on_event or (lambda _: None)
         self.report = RunReport()
         self.tracker = WorldTracker(template, options.seed, options.prior_margin_m)
