@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
 from motion.reach import CoalReach
+from motion.timing import MotionTimes
 from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH
+from tamp.corridor_reach import CorridorReach
 from tamp.geometry import Cylinder, Pose2
+from tamp.manipulation import ArmGeometry
 from tamp.planner import PlanOptions, plan_scene
 from tamp.problem import build_problem
 from tamp.world import load_scene
@@ -19,6 +24,36 @@ def scene_and_reach():
     scene = load_scene(ROOT / "configs/scenes/g.yaml")
     problem = build_problem(scene)
     return scene, problem, CoalReach.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace)
+
+
+@dataclass(frozen=True, eq=False)
+class Cell:
+    """Scene g's cell and the models the tests compare: the floor-grid corridor and the motion layer."""
+
+    scene: object
+    poses: tuple
+    workspace: object
+    arm: ArmGeometry
+    corridor: CorridorReach
+    timer: MotionTimes
+    none: np.ndarray
+    """No possible target pose left: an empty floor mask."""
+
+
+@pytest.fixture(scope="module")
+def cell(scene_and_reach):
+    scene, problem, _ = scene_and_reach
+    poses, ws = problem.robot_poses.poses, scene.workspace
+    arm = ArmGeometry.from_spec(scene.robot)
+    return Cell(
+        scene,
+        poses,
+        ws,
+        arm,
+        CorridorReach(ws, arm, poses),
+        MotionTimes.from_spec(scene.robot, poses, ws, 0),
+        np.zeros(ws.shape[:2], dtype=bool),
+    )
 
 
 def test_coal_access_classes(scene_and_reach):
@@ -53,21 +88,14 @@ def test_plan_with_coal_reach_is_valid(scene_and_reach):
 
 
 @pytest.mark.parametrize("robot_pose", first_fast([0, 1, 2]))
-def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(scene_and_reach, robot_pose):
+def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(cell, robot_pose):
     # A bottle to grasp and a neighbour around it on a 1 cm grid: wherever the floor-grid corridor
     # says the bottle can be grasped, the motion layer (IK, coal, the pre-shaped fingers reaching
     # past the grasp point) must make that grasp. The other way round the corridor may be stricter.
-    from motion.timing import MotionTimes
     from tamp.actions import GraspTarget
-    from tamp.corridor_reach import CorridorReach
     from tamp.footprint_distance import footprint_distance
-    from tamp.manipulation import ArmGeometry
 
-    scene, problem, _ = scene_and_reach
-    poses, ws = problem.robot_poses.poses, scene.workspace
-    corridor = CorridorReach(ws, ArmGeometry.from_spec(scene.robot), poses)
-    timer = MotionTimes.from_spec(scene.robot, poses, ws, 0)
-    none = np.zeros(ws.shape[:2], dtype=bool)
+    ws, corridor, timer, none = cell.workspace, cell.corridor, cell.timer, cell.none
     bottle, grasped = Cylinder(0.033, 0.22), Pose2(0.74, -0.03, 0.0)
     free = admitted_but_refused = 0
     for dx in np.arange(-0.02, 0.125, 0.01):
@@ -89,17 +117,14 @@ def test_the_geometric_corridor_admits_no_grasp_the_arm_cannot_make(scene_and_re
     assert admitted_but_refused <= 3
 
 
-def test_coal_refuses_no_grasp_near_the_back_board_that_the_arm_can_make(scene_and_reach):
+def test_coal_refuses_no_grasp_near_the_back_board_that_the_arm_can_make(scene_and_reach, cell):
     # Coal's reach sweeps the arm to where the motion layer's grasp stops (short of the back
     # board), not to the object's centre: a target in the deepest row is not declared ungraspable
     # while the arm can grasp it (g's draw 13 of the closed loop: x = 0.94 m, 12 mm from the board).
-    from motion.timing import MotionTimes
     from tamp.actions import GraspTarget
 
-    scene, problem, reach = scene_and_reach
-    poses, ws = problem.robot_poses.poses, scene.workspace
-    timer = MotionTimes.from_spec(scene.robot, poses, ws, 0)
-    none = np.zeros(ws.shape[:2], dtype=bool)
+    reach = scene_and_reach[2]
+    ws, timer, none = cell.workspace, cell.timer, cell.none
     bottle = Cylinder(0.033, 0.12)
     graspable = refused = 0
     for x in np.arange(0.90, ws.max_m[0] - bottle.radius_m, 0.01):
@@ -114,24 +139,16 @@ def test_coal_refuses_no_grasp_near_the_back_board_that_the_arm_can_make(scene_a
 
 
 @pytest.mark.parametrize("robot_pose", first_fast([0, 2]))
-def test_a_large_objects_grasp_is_judged_by_its_fingers_not_by_its_push(scene_and_reach, robot_pose):
+def test_a_large_objects_grasp_is_judged_by_its_fingers_not_by_its_push(cell, robot_pose):
     # A box too wide for the open gripper to surround is pushed from its side, but it is grasped
     # across its narrow side with the fingers in past its near face: a neighbour beside it blocks
     # the grasp, not the push. Judged by the motion layer's own grasp (coal and OMPL) over a grid
     # of neighbours, the grasp's corridor admits what the fingers can make; the push's would not.
-    from motion.timing import MotionTimes
     from tamp.actions import GraspPlace
-    from tamp.corridor_reach import CorridorReach
     from tamp.footprint_distance import footprint_distance
     from tamp.geometry import Box
-    from tamp.manipulation import ArmGeometry
 
-    scene, problem, _ = scene_and_reach
-    poses, ws = problem.robot_poses.poses, scene.workspace
-    arm = ArmGeometry.from_spec(scene.robot)
-    corridor = CorridorReach(ws, arm, poses)
-    timer = MotionTimes.from_spec(scene.robot, poses, ws, 0)
-    none = np.zeros(ws.shape[:2], dtype=bool)
+    arm, corridor, timer, none = cell.arm, cell.corridor, cell.timer, cell.none
     box, bottle = Box((0.058, 0.103, 0.2)), Cylinder(0.02, 0.15)
     assert arm.is_large(box)
     grasped = Pose2(0.80, 0.0, 70.0 if robot_pose == 0 else 110.0)  # its narrow side to the hand
@@ -159,28 +176,21 @@ def test_a_large_objects_grasp_is_judged_by_its_fingers_not_by_its_push(scene_an
 
 
 @pytest.mark.parametrize("robot_pose", [0, 1, 2])
-def test_a_bottle_right_in_front_of_another_is_grasped_without_touching_it(scene_and_reach, robot_pose):
+def test_a_bottle_right_in_front_of_another_is_grasped_without_touching_it(cell, robot_pose):
     # The neighbour stands 1 cm behind the grasped bottle along the approach. The fingertips stop
     # inside the grasped bottle's far side, so the corridor admits the grasp and the motion layer
     # makes it; at the grasp they are within the bottle (by forward kinematics).
     import math
 
-    from motion.timing import MotionTimes
     from tamp.actions import GraspTarget
-    from tamp.corridor_reach import CorridorReach
-    from tamp.manipulation import ArmGeometry
     from tamp.visibility import T_world_base
 
-    scene, problem, _ = scene_and_reach
-    poses, ws = problem.robot_poses.poses, scene.workspace
-    arm = ArmGeometry.from_spec(scene.robot)
-    corridor = CorridorReach(ws, arm, poses)
-    timer = MotionTimes.from_spec(scene.robot, poses, ws, 0)
+    poses, arm, corridor, timer = cell.poses, cell.arm, cell.corridor, cell.timer
     bottle, grasped = Cylinder(0.033, 0.22), Pose2(0.76, 0.0, 0.0)
     yaw = math.radians(arm.approach_yaw_deg(poses[robot_pose], grasped.x_m, grasped.y_m))
     d = 2 * bottle.radius_m + 0.01
     behind = Pose2(round(grasped.x_m + d * math.cos(yaw), 4), round(grasped.y_m + d * math.sin(yaw), 4), 0.0)
-    none = np.zeros(ws.shape[:2], dtype=bool)
+    none = cell.none
     assert corridor.access(robot_pose, bottle, grasped, [(bottle, behind)], none) == MANIPULABLE
     paths, failed = timer.arm_plan(robot_pose, GraspTarget(), ((bottle, behind), (bottle, grasped)))
     assert failed is None
