@@ -1,6 +1,8 @@
 """A coal-backed `ReachChecker` (thesis 4.2.4): out of reach = no IK solution for the horizontal
 grasp; blocked = the horizontal approach (pre-grasp to grasp, fingers pre-shaped) collides
-with a board or another object, or crosses a still-possible target pose.
+with a board or another object, or crosses a still-possible target pose. The approach ends
+where the motion layer's grasp does (`Approaches.grasp_shift`: short of a deep object's centre
+and of the back board), so a grasp the arm can make is not refused here.
 
 The approach of each (robot pose, object, pose) is sampled once: the world poses of the
 arm's collision geometries along it are cached, and each obstacle is then checked against
