@@ -42,7 +42,7 @@ from tamp.geometry import Pose2
 from tamp.plan import Plan
 from tamp.problem import SearchProblem
 from tamp.visibility import T_world_base
-from tamp.world import CONFIG_DIR, RobotPoses, Scene, SceneObject, Target, scene_from_dict, scene_to_dict
+from tamp.world import CONFIG_DIR, RobotPoses, Scene, Target, scene_from_dict, scene_to_dict
 
 
 @dataclass(frozen=True, eq=False)
@@ -260,7 +260,7 @@ def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expan
         obs, scene, _, _ = tracker.perceive(points, rgb, T)
         current = tracker.pose_index(base)
         tracker.look(scene, base, points, T)
-        tracker.remember(scene.objects)
+        tracker.remember([(o.shape, o.pose) for o in scene.objects])
     problem, plan = plan_view(
         scene,
         RobotPoses(tracker.poses.poses, current),
@@ -274,7 +274,7 @@ def _replan_bag(log: RunLog, at_s, template, overrides, topics: Topics, on_expan
     return Replanned(problem, plan, clouds[-1].log_time_ns / 1e9, len(clouds), None, tuple(notes))
 
 
-def _remembered(view: dict, template: Scene, tracker: WorldTracker, source: Path) -> tuple[SceneObject, ...]:
+def _remembered(view: dict, template: Scene, tracker: WorldTracker, source: Path) -> tuple:
     """The objects the run's world model kept from before a view (`WorldTracker.remembered`, as
     recorded with the view; a recording made before the world model kept any has none)."""
     objects = view.get("remembered", [])
@@ -282,6 +282,7 @@ def _remembered(view: dict, template: Scene, tracker: WorldTracker, source: Path
         return ()
     cell = dataclasses.replace(template, workspace=tracker.workspace, objects=(), target=Target(template.target.shape))
     try:
-        return scene_from_dict({**scene_to_dict(cell), "objects": objects}, source, robot=template.robot).objects
+        kept = scene_from_dict({**scene_to_dict(cell), "objects": objects}, source, robot=template.robot).objects
+        return tuple((o.shape, o.pose) for o in kept)
     except SceneError as exc:
         raise LogError(source, f"view {view['view']}: its remembered objects: {exc.field}: {exc.rule}") from None

@@ -43,7 +43,7 @@ from tamp.actions import Move, describe
 from tamp.errors import DriverError, NoPlanFound, TampError
 from tamp.geometry import Pose2
 from tamp.plan import Plan, PlanStep
-from tamp.world import RobotPoses, Scene, SceneObject
+from tamp.world import RobotPoses, Scene
 
 log = logging.getLogger("tamp.runtime")
 LOOKAHEAD_PLANS = 3
@@ -223,8 +223,7 @@ class Runtime:
             if outcome.predicted is not None:
                 # Where the plan put things (a grasp plan's objects end with the target): a view
                 # that cannot see them keeps them there.
-                moved = outcome.predicted[: len(outcome.predicted) - int(grasping_plan)]
-                self.tracker.remember([SceneObject(f"object_{k + 1}", s, p) for k, (s, p) in enumerate(moved)])
+                self.tracker.remember(outcome.predicted[: len(outcome.predicted) - int(grasping_plan)])
             previous = look
             look = self._observe()
             if isinstance(step.action, Move):
@@ -310,7 +309,7 @@ class Runtime:
         self._previous = look
         self.memory.viewed(self.current, look.objects)
         self.recorder.view(self._views, look, self.current, self.workspace, self.tracker.remembered)
-        self.tracker.remember(look.scene.objects)
+        self.tracker.remember(look.objects)
         self._views += 1
 
     def _plan(self, scene: Scene, grasping: bool) -> Plan:

@@ -20,7 +20,7 @@ from perception.render import TARGET_RGB, T_world_optical, camera_for
 from perception.workspace import WorkspacePrior
 from perception.world_model import Observation, observe, scene_from_observation, target_model
 from tamp.footprint_distance import footprint_distance
-from tamp.geometry import Pose2, canonical_pose, footprint_polygon
+from tamp.geometry import Pose2, Shape, canonical_pose, footprint_polygon
 from tamp.problem import visibility_model
 from tamp.world import RobotPoses, Scene, SceneObject, Workspace, robot_pose_candidates
 
@@ -95,10 +95,10 @@ class WorldTracker:
             self.poses = robot_pose_candidates(self.workspace, scene.objects, p.n_poses, p.d_wr_m)
         return obs, scene, points_world, rgb[ok]
 
-    def remember(self, objects: Sequence[SceneObject]) -> None:
+    def remember(self, objects: Sequence[tuple[Shape, Pose2]]) -> None:
         """The objects later views keep where they cannot see: a view's that entered the world
         model (`perceive`'s scene), or where an action put them."""
-        self.remembered = tuple(objects)
+        self.remembered = tuple(SceneObject(f"object_{k + 1}", s, p) for k, (s, p) in enumerate(objects))
 
     def _with_remembered(self, scene: Scene, points_optical: np.ndarray, T_world_camera: np.ndarray) -> Scene:
         """The scene with every remembered object this view neither perceived again (no perceived

@@ -76,7 +76,7 @@ def test_an_object_a_later_view_cannot_see_stays_until_a_view_sees_through_its_p
         frame, T, _ = head_view(world, base)
         _, scene, _, _ = tracker.perceive(frame.points, frame.rgb, T)
         tracker.look(scene, base, frame.points, T)
-        tracker.remember(scene.objects)
+        tracker.remember([(o.shape, o.pose) for o in scene.objects])
         return scene
 
     def near(scene, obj):
