@@ -16,7 +16,8 @@ system-deps:
 		$$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null; \
 	fi
 
-$(STAMP): pyproject.toml
+# setup.py builds the compiled geometry kernels; a changed kernel source is rebuilt by the install.
+$(STAMP): pyproject.toml setup.py tamp/_geometry_kernels.c
 	$(MAKE) system-deps
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
@@ -51,4 +52,4 @@ bench: $(STAMP) system-deps bytecode
 	$(BIN)/python benchmarks/results.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache build *.egg-info
+	rm -rf $(VENV) .pytest_cache build *.egg-info tamp/*.so

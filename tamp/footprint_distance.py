@@ -8,6 +8,11 @@ import math
 
 from tamp.geometry import Cylinder, Pose2, Shape, Vertices, footprint_vertices
 
+try:  # the compiled kernel (setup.py); the Python version below gives the same answers
+    from tamp._geometry_kernels import polygons_closer_than as _compiled_closer_than
+except ImportError:  # pragma: no cover - a build without a C compiler
+    _compiled_closer_than = None
+
 
 def footprints_overlap(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b: Pose2, gap_m: float = 0.0) -> bool:
     """True when the footprints touch, overlap, or are closer than `gap_m`."""
@@ -47,6 +52,22 @@ def footprints_closer_than(shape_a: Shape, pose_a: Pose2, shape_b: Shape, pose_b
 
 def polygons_closer_than(pa: list[tuple[float, float]], pb: list[tuple[float, float]], gap_m: float) -> bool:
     """`footprints_closer_than` of two convex polygons given by their vertices."""
+    if _compiled_closer_than is not None:
+        return _compiled_closer_than(pa, pb, gap_m)
+    return polygons_closer_than_py(pa, pb, gap_m)
+
+
+def polygons_closer_than_py(pa: list[tuple[float, float]], pb: list[tuple[float, float]], gap_m: float) -> bool:
+    """`polygons_closer_than` in Python: the compiled kernel's reference."""
+    if gap_m <= 0.0:
+        return False  # nothing is closer than no gap, not even an overlap (0 < gap)
+    # Bounding boxes apart by more than the gap (and far more than rounding): neither do the
+    # polygons overlap nor does a vertex come within the gap of an edge. The answer is the same.
+    reach = gap_m * (1.0 + 1e-6) + 1e-9
+    ax, ay = [p[0] for p in pa], [p[1] for p in pa]
+    bx, by = [p[0] for p in pb], [p[1] for p in pb]
+    if min(ax) > max(bx) + reach or min(bx) > max(ax) + reach or min(ay) > max(by) + reach or min(by) > max(ay) + reach:
+        return False
     if _polygons_intersect(pa, pb):
         return 0.0 < gap_m
     return _vertex_closer_than(pa, pb, gap_m) or _vertex_closer_than(pb, pa, gap_m)

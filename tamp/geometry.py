@@ -12,6 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+try:  # the compiled kernels (setup.py); their Python versions below give the same bits
+    from tamp import _geometry_kernels as _compiled
+except ImportError:  # pragma: no cover - a build without a C compiler
+    _compiled = None
+
 CIRCLE_SEGMENTS = 64
 """Vertices of the polygon that stands for a circle where a polygon is needed (drawing, meshes)."""
 
@@ -170,16 +175,33 @@ def footprint_contains(shape: Shape, pose: Pose2, xy: np.ndarray, margin_m: floa
 
 def polygon_contains(poly: np.ndarray, xy: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
     """Points inside a convex counter-clockwise polygon grown by `margin_m` (by its edge lines)."""
-    inside = np.ones(np.shape(xy)[:-1], dtype=bool)
-    n = len(poly)
-    for i in range(n):
-        a, b = poly[i], poly[(i + 1) % n]
-        e = b - a
-        length = math.hypot(e[0], e[1])
-        # Signed distance to the left of the edge; inside means >= -margin.
-        d = (e[0] * (xy[..., 1] - a[1]) - e[1] * (xy[..., 0] - a[0])) / length
-        inside &= d >= -margin_m - 1e-12
-    return inside
+    xy = np.asarray(xy, dtype=float)
+    return _polygon_unions([np.asarray(poly, dtype=float)], [range(1)], xy.reshape(-1, 2), -margin_m - 1e-12)[
+        0
+    ].reshape(xy.shape[:-1])
+
+
+def _polygon_unions(polys: list[np.ndarray], groups: list, points: np.ndarray, threshold: float) -> np.ndarray:
+    """Per group of the polygons (indices into `polys`), which of the points (n, 2) lie inside one
+    of them: for every edge of it, the signed distance to its left >= `threshold`. (groups, n) bools."""
+    out = np.zeros((len(groups), len(points)), dtype=bool)
+    if _compiled is not None:
+        polys = [p if p.flags.c_contiguous and p.dtype == np.float64 else np.ascontiguousarray(p, float) for p in polys]
+        _compiled.polygon_unions(np.ascontiguousarray(points, dtype=float), polys, list(groups), threshold, out)
+        return out
+    verts = np.concatenate(polys)
+    e = np.concatenate([np.concatenate((p[1:], p[:1])) for p in polys]) - verts
+    length = np.array([math.hypot(ex, ey) for ex, ey in e.tolist()])
+    starts = np.cumsum([0] + [len(p) for p in polys])
+    x, y = points[:, 0].reshape(1, -1), points[:, 1].reshape(1, -1)
+    # Signed distance to the left of each edge (one row per edge).
+    d = (e[:, :1] * (y - verts[:, 1:]) - e[:, 1:] * (x - verts[:, :1])) / length[:, None]
+    ok = d >= threshold
+    each = [ok[starts[k] : starts[k + 1]].all(axis=0) for k in range(len(polys))]
+    for g, group in enumerate(groups):
+        for k in group:
+            out[g] |= each[k]
+    return out
 
 
 def grid_polygon_mask(poly: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -200,30 +222,16 @@ def grid_polygon_unions(polys: list[np.ndarray], groups: list, cells: np.ndarray
     """`grid_polygons_mask` of each group of the polygons (indices into `polys`), the same bits,
     from one evaluation of every edge over the cells in the bounding box of them all."""
     nx, ny = cells.shape[:2]
-    outs = [np.zeros((nx, ny), dtype=bool) for _ in groups]
+    outs = np.zeros((len(groups), nx, ny), dtype=bool)
     verts = np.concatenate(polys)
     lo, hi = verts.min(axis=0), verts.max(axis=0)
     window = _window(cells, lo[0], hi[0], lo[1], hi[1])
-    if window is None:
-        return outs
-    i0, i1, j0, j1 = window
-    cells_in = cells[i0:i1, j0:j1]
-    a = verts
-    b = np.concatenate([np.concatenate((p[1:], p[:1])) for p in polys])
-    e = b - a
-    length = np.array([math.hypot(ex, ey) for ex, ey in e.tolist()])
-    x, y = cells_in[..., 0].reshape(1, -1), cells_in[..., 1].reshape(1, -1)
-    # The same arithmetic per edge and point as polygon_contains, for all edges at once.
-    d = (e[:, :1] * (y - a[:, 1:]) - e[:, 1:] * (x - a[:, :1])) / length[:, None]
-    ok = d >= -1e-12
-    starts = np.cumsum([0] + [len(p) for p in polys])
-    each = [ok[starts[k] : starts[k + 1]].all(axis=0) for k in range(len(polys))]
-    for out, group in zip(outs, groups):
-        union = np.zeros(ok.shape[1], dtype=bool)
-        for k in group:
-            union |= each[k]
-        out[i0:i1, j0:j1] = union.reshape(cells_in.shape[:-1])
-    return outs
+    if window is not None:
+        i0, i1, j0, j1 = window
+        # The same arithmetic per edge and point as polygon_contains.
+        inside = _polygon_unions(polys, groups, cells[i0:i1, j0:j1].reshape(-1, 2), -1e-12)
+        outs[:, i0:i1, j0:j1] = inside.reshape(len(groups), i1 - i0, j1 - j0)
+    return list(outs)
 
 
 def grid_footprint_mask(shape: Shape, pose: Pose2, cells: np.ndarray, margin_m: float = 0.0) -> np.ndarray:

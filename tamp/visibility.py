@@ -22,6 +22,11 @@ from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon, grid_footpr
 from tamp.robot_file import CameraSpec
 from tamp.world import Workspace
 
+try:  # the compiled shadow kernel (setup.py); the numpy version below gives the same bits
+    from tamp import _geometry_kernels as _compiled
+except ImportError:  # pragma: no cover - a build without a C compiler
+    _compiled = None
+
 
 @dataclass(frozen=True)
 class PinholeCamera:
@@ -144,6 +149,10 @@ class VisibilityModel:
         self._static = tuple(self._static_visible(T) for T in self.T_world_camera)
         self._shadows = BoundedCache(cache_entries)
         self._polars: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        nx, ny, nl = self.grid_shape
+        # C-contiguous per floor cell, for the compiled kernel: the centre's xy, each layer's z
+        self._cell_xy_flat = np.ascontiguousarray(self._points.reshape(nx * ny, nl, 3)[:, 0, :2])
+        self._layer_z_flat = np.ascontiguousarray(self._points.reshape(nx * ny, nl, 3)[:, :, 2])
         self._occupancy = BoundedCache(cache_entries)
         self.shadow_computations = 0
 
@@ -179,7 +188,7 @@ class VisibilityModel:
             self._shadows.move_to_end(key)
             return hit
         self.shadow_computations += 1
-        sh = self._shadow_grid(self.camera_centre(robot_pose), shape, pose, self._wedge(robot_pose, shape, pose))
+        sh = self._shadow_of(robot_pose, shape, pose)
         sh.setflags(write=False)
         self._shadows.put(key, sh)
         return sh
@@ -196,8 +205,7 @@ class VisibilityModel:
         if full is not None:
             return full[:, :, layers]
         self.shadow_computations += 1
-        wedge = self._wedge(robot_pose, shape, pose)
-        sh = self._shadow_grid(self.camera_centre(robot_pose), shape, pose, wedge, layers)
+        sh = self._shadow_of(robot_pose, shape, pose, layers)
         sh.setflags(write=False)
         self._shadows.put(key, sh)
         return sh
@@ -237,22 +245,59 @@ class VisibilityModel:
 
     # -- internals ---------------------------------------------------------------------------
 
+    def _shadow_of(self, robot_pose: int, shape: Shape, pose: Pose2, layers: slice = slice(None)) -> np.ndarray:
+        """The object's shadow over the grid's `layers`, (nx, ny, layers), from the compiled kernel
+        or numpy (the same bits)."""
+        nx, ny, nl = self.grid_shape
+        start, stop, step = layers.indices(nl)
+        if _compiled is None or step != 1:
+            centre = self.camera_centre(robot_pose)
+            return self._shadow_grid(centre, shape, pose, self._wedge(robot_pose, shape, pose), layers)
+        out = np.empty((nx * ny, max(0, stop - start)), dtype=bool)
+        angle, dist, _ = self._polar(robot_pose)
+        cx, cy, cz = (float(v) for v in self.camera_centre(robot_pose))
+        bounds = self._wedge_bounds(robot_pose, shape, pose)
+        disc = (pose.x_m, pose.y_m, shape.radius_m) if isinstance(shape, Cylinder) else None
+        edges = [] if disc else _edge_lines(footprint_polygon(shape, pose), cx, cy, 0.0)
+        floor = self.workspace.min_m[2]
+        _compiled.shadow_cells(
+            self._cell_xy_flat,
+            self._layer_z_flat,
+            start,
+            (cx, cy, cz),
+            disc,
+            np.array(edges, dtype=float).reshape(-1, 3),
+            floor,
+            floor + shape.height_m,
+            None if bounds is None else (angle, dist) + bounds,
+            out,
+        )
+        return out.reshape(nx, ny, -1)
+
     def _wedge(self, robot_pose: int, shape: Shape, pose: Pose2) -> np.ndarray:
         """Flat indices of the floor cells an object could shadow from a robot pose: within the
         angle it subtends at the camera (plus a margin far above rounding) and not nearer to the
         camera than the object; every other cell's segment misses its footprint."""
-        angle, dist, centre = self._polar(robot_pose)
+        angle, dist, _ = self._polar(robot_pose)
+        bounds = self._wedge_bounds(robot_pose, shape, pose)
+        if bounds is None:
+            return np.arange(len(angle))  # the camera over the object: no wedge to bound it
+        towards, half, nearest = bounds
+        off = np.abs((angle - towards + math.pi) % (2 * math.pi) - math.pi)
+        return np.nonzero((off <= half) & (dist >= nearest))[0]
+
+    def _wedge_bounds(self, robot_pose: int, shape: Shape, pose: Pose2) -> tuple[float, float, float] | None:
+        """`_wedge` as (bearing of the object, half its angle, least distance), None when the
+        camera is over the object."""
+        _, _, centre = self._polar(robot_pose)
         dx, dy = pose.x_m - centre[0], pose.y_m - centre[1]
         d = math.hypot(dx, dy)
         reach = (
             shape.radius_m if isinstance(shape, Cylinder) else max(math.hypot(x, y) for x, y in local_vertices(shape))
         )
         if d <= reach + 1e-6:
-            return np.arange(len(angle))  # the camera over the object: no wedge to bound it
-        half = math.asin(reach / d) + 1e-6
-        towards = math.atan2(dy, dx)
-        off = np.abs((angle - towards + math.pi) % (2 * math.pi) - math.pi)
-        return np.nonzero((off <= half) & (dist >= d - reach - 1e-6))[0]
+            return None
+        return float(math.atan2(dy, dx)), math.asin(reach / d) + 1e-6, float(d - reach - 1e-6)
 
     def _polar(self, robot_pose: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bearing and distance of every floor cell's centre from the camera (xy), per robot pose."""
@@ -372,18 +417,23 @@ def height_interval(cz: float, pz: np.ndarray, z0: float, z1: float) -> tuple[np
 def footprint_interval(
     centre_xy: np.ndarray, points_xy: np.ndarray, shape: Shape, pose: Pose2, margin_m: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Parameters s where the 2D segment centre -> point lies inside the footprint (empty: lo >= hi)."""
-    dxy = points_xy - centre_xy
+    """Parameters s where the 2D segment centre -> point lies inside the footprint (empty: lo >= hi).
+
+    Products are summed one by one, never by `@`: a matrix product's rounding depends on the BLAS
+    kernel the machine picks (fused multiply-adds or not), and the shadows, hence the plans, must
+    not; the compiled shadow kernel makes the same operations."""
+    cx, cy = float(centre_xy[0]), float(centre_xy[1])
+    dx, dy = points_xy[:, 0] - cx, points_xy[:, 1] - cy
     n = len(points_xy)
     lo = np.full(n, -np.inf)
     hi = np.full(n, np.inf)
     if isinstance(shape, Cylinder):
-        a_vec = centre_xy - np.array([pose.x_m, pose.y_m])
+        ax, ay = cx - pose.x_m, cy - pose.y_m
         r = shape.radius_m + margin_m
-        qa = np.einsum("ij,ij->i", dxy, dxy)
-        qb = 2.0 * dxy @ a_vec
-        qc = float(a_vec @ a_vec) - r * r
-        disc = qb * qb - 4.0 * qa * qc
+        qa = dx * dx + dy * dy
+        qb = (2.0 * dx) * ax + (2.0 * dy) * ay
+        qc = (ax * ax + ay * ay) - r * r
+        disc = qb * qb - (4.0 * qa) * qc
         ok = (disc >= 0) & (qa > 0)
         root = np.sqrt(np.where(ok, disc, 0.0))
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -395,14 +445,8 @@ def footprint_interval(
             lo = np.where(vertical, -np.inf if inside else np.inf, lo)
             hi = np.where(vertical, np.inf if inside else -np.inf, hi)
         return lo, hi
-    poly = footprint_polygon(shape, pose)
-    m = len(poly)
-    for i in range(m):
-        a, b = poly[i], poly[(i + 1) % m]
-        e = b - a
-        normal = np.array([e[1], -e[0]]) / math.hypot(e[0], e[1])  # outward for a CCW polygon
-        q = float(normal @ (a - centre_xy)) + margin_m
-        nd = dxy @ normal
+    for nx, ny, q in _edge_lines(footprint_polygon(shape, pose), cx, cy, margin_m):
+        nd = dx * nx + dy * ny
         with np.errstate(divide="ignore", invalid="ignore"):
             s = q / nd
         lo = np.where(nd < 0, np.maximum(lo, s), lo)
@@ -410,3 +454,18 @@ def footprint_interval(
         if q < 0:
             hi = np.where(nd == 0, -np.inf, hi)
     return lo, hi
+
+
+def _edge_lines(poly: np.ndarray, cx: float, cy: float, margin_m: float) -> list[tuple[float, float, float]]:
+    """Per edge of a counter-clockwise polygon: its outward unit normal and the offset q of its
+    line (grown by `margin_m`) from the point (cx, cy) along it, as plain floats."""
+    pts = poly.tolist()
+    m = len(pts)
+    out = []
+    for i in range(m):
+        (ax, ay), (bx, by) = pts[i], pts[(i + 1) % m]
+        ex, ey = bx - ax, by - ay
+        length = math.hypot(ex, ey)
+        nx, ny = ey / length, -ex / length
+        out.append((nx, ny, (nx * (ax - cx) + ny * (ay - cy)) + margin_m))
+    return out

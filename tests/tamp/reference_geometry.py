@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon, polygon_contains, rotation2
+from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon, rotation2
 
 
 def width_across(shape: Shape, rel_yaw_deg: float) -> float:
@@ -81,3 +81,17 @@ def _polygons_intersect(pa: np.ndarray, pb: np.ndarray) -> bool:
             if a.max() < b.min() or b.max() < a.min():
                 return False
     return True
+
+
+def polygon_contains(poly: np.ndarray, xy: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+    """`tamp.geometry.polygon_contains`, one edge at a time."""
+    inside = np.ones(np.shape(xy)[:-1], dtype=bool)
+    n = len(poly)
+    for i in range(n):
+        a, b = poly[i], poly[(i + 1) % n]
+        e = b - a
+        length = math.hypot(e[0], e[1])
+        # Signed distance to the left of the edge; inside means >= -margin.
+        d = (e[0] * (xy[..., 1] - a[1]) - e[1] * (xy[..., 0] - a[0])) / length
+        inside &= d >= -margin_m - 1e-12
+    return inside

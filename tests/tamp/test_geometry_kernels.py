@@ -37,6 +37,22 @@ def test_footprint_distance_agrees_with_the_numpy_reference():
     assert 0 < touching < 3000  # both overlapping and apart pairs were drawn
 
 
+def test_the_compiled_closer_than_answers_as_its_python_version():
+    from tamp._geometry_kernels import polygons_closer_than
+
+    rng = np.random.default_rng(17)
+    close = 0
+    for _ in range(3000):
+        a, b = SHAPES[1 + rng.integers(len(SHAPES) - 1)], SHAPES[1 + rng.integers(len(SHAPES) - 1)]
+        pa, pb = list(footprint_vertices(a, _pose(rng))), list(footprint_vertices(b, _pose(rng)))
+        d = fd.convex_polygon_distance(pa, pb)
+        for gap in (0.0, 1e-4, 0.02, d, float(np.nextafter(d, 1.0)), float(np.nextafter(d, -1.0)), 2 * d + 1e-3):
+            expected = fd.polygons_closer_than_py(pa, pb, gap)
+            assert polygons_closer_than(pa, pb, gap) == expected == (d < gap), (pa, pb, gap)
+            close += expected
+    assert close > 1000
+
+
 def test_closer_than_answers_as_the_distance_does_even_at_ties():
     rng = np.random.default_rng(7)
     close = 0
@@ -58,6 +74,36 @@ def test_hand_computed_distances():
     assert fd.footprint_distance(box, Pose2(0.0, 0.0), box, Pose2(0.3, 0.3)) == pytest.approx(0.2 * math.sqrt(2))
     assert fd.footprint_distance(Cylinder(0.05, 0.1), Pose2(0.2, 0.0), box, Pose2(0.0, 0.0)) == pytest.approx(0.1)
     assert fd.footprint_distance(Cylinder(0.05, 0.1), Pose2(0.02, 0.0), box, Pose2(0.0, 0.0)) == 0.0
+
+
+def test_the_compiled_kernels_are_built():
+    # `pip install` builds them (setup.py); without them the planner runs its Python kernels, slower.
+    from tamp import _geometry_kernels
+
+    assert {"polygon_unions", "polygons_closer_than"} <= set(dir(_geometry_kernels))
+
+
+@pytest.mark.parametrize("kernel", ["compiled", "python"])
+def test_polygon_containment_equals_the_edge_by_edge_reference(kernel, monkeypatch):
+    from tamp import geometry
+    from tamp.geometry import polygon_contains
+
+    if kernel == "python":
+        monkeypatch.setattr(geometry, "_compiled", None)
+    rng = np.random.default_rng(13)
+    inside = 0
+    for _ in range(500):
+        shape = SHAPES[1 + rng.integers(len(SHAPES) - 1)]
+        poly = footprint_polygon(shape, _pose(rng))
+        xy = rng.uniform((0.5, -0.35), (1.1, 0.35), (int(rng.integers(1, 6)), int(rng.integers(1, 40)), 2))
+        xy[0, 0] = poly[0]  # a vertex, and a point on an edge: where the tolerance decides
+        xy[-1, -1] = (poly[1] + poly[2]) / 2
+        for margin in (0.0, 0.01, -0.003):
+            got = polygon_contains(poly, xy, margin)
+            assert got.shape == xy.shape[:-1]
+            assert np.array_equal(got, ref.polygon_contains(poly, xy, margin))
+            inside += int(got.sum())
+    assert inside > 0
 
 
 @pytest.mark.parametrize("shape", SHAPES[1:], ids=["box", "square", "prism"])
@@ -111,3 +157,31 @@ def test_windowed_grid_masks_equal_the_whole_grid(shape):
         assert np.array_equal(pair, union)
         assert np.array_equal(first, polygon_contains(poly, cells))
     assert covered > 0
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=["cylinder", "box", "square", "prism"])
+def test_compiled_shadows_equal_the_numpy_shadows(shape, monkeypatch):
+    from tamp import visibility
+    from tamp.problem import visibility_model
+    from tamp.world import load_scene, robot_pose_candidates
+    from tests.conftest import SCENES
+
+    scene = load_scene(SCENES[0])
+    poses = robot_pose_candidates(scene.workspace, scene.objects, 3, scene.robot.planning.d_wr_m)
+    rng = np.random.default_rng(19)
+    cases = [(int(rng.integers(3)), _pose(rng)) for _ in range(60)]
+    # Poses on voxel-centre planes too, where a segment grazes a face.
+    cases += [
+        (r, Pose2(0.645 + 0.01 * int(rng.integers(30)), -0.2 + 0.01 * int(rng.integers(40)), 90.0)) for r in range(3)
+    ]
+
+    def shadows() -> list[np.ndarray]:
+        vis = visibility_model(scene, poses, n_layers=scene.workspace.shape[2])
+        whole = [vis.shadow(r, shape, pose) for r, pose in cases]
+        return whole + [vis.shadow_layers(r, shape, pose, slice(3, 9)) for r, pose in cases]
+
+    compiled = shadows()
+    monkeypatch.setattr(visibility, "_compiled", None)
+    numpy_made = shadows()
+    assert all(np.array_equal(a, b) for a, b in zip(compiled, numpy_made))
+    assert sum(int(a.sum()) for a in compiled) > 0

@@ -1,0 +1,462 @@
+/* Compiled versions of the planner's two hottest geometry kernels, bit for bit the arithmetic of
+ * their Python versions (tamp/geometry.py: polygon_contains, grid_polygon_unions;
+ * tamp/footprint_distance.py: polygons_closer_than), which stay the reference and the fallback.
+ *
+ * The same IEEE double operations in the same order give the same bits: the build turns off
+ * floating-point contraction (no fused multiply-add), and every length that Python takes with
+ * math.hypot is computed by the caller and passed in, since C's hypot may round otherwise.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+/* A read-only (or writable) C-contiguous buffer of `itemsize`-byte items, or NULL with an error. */
+static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t itemsize, int writable, const char *name) {
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0) return -1;
+    if (view->itemsize != itemsize) {
+        PyErr_Format(PyExc_TypeError, "%s: items of %zd bytes expected, got %zd", name, itemsize, view->itemsize);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+static PyObject *math_hypot; /* math.hypot: edge lengths exactly as the Python kernel takes them */
+
+#define MAX_VERTS 64
+
+/* polygon_unions(points, polys, groups, threshold, out)
+ *
+ * points: N x 2 float64; polys: a list of convex counter-clockwise polygons, each a C-contiguous
+ * n x 2 float64 array; groups: a list of sequences of polygon indices; out: G x N uint8.
+ * out[g][n] = 1 when point n lies inside some polygon of group g: for every edge a -> b, with
+ * e = b - a, the signed distance to its left (ex (y - ay) - ey (x - ax)) / |e| >= threshold,
+ * |e| from math.hypot.
+ */
+typedef struct {
+    double ax, ay, ex, ey, length;
+} Edge;
+
+static PyObject *polygon_unions(PyObject *self, PyObject *args) {
+    PyObject *o_points, *o_polys, *o_groups, *o_out;
+    double threshold;
+    if (!PyArg_ParseTuple(args, "OO!O!dO", &o_points, &PyList_Type, &o_polys, &PyList_Type, &o_groups, &threshold,
+                          &o_out))
+        return NULL;
+    const Py_ssize_t n_polys = PyList_GET_SIZE(o_polys), n_groups = PyList_GET_SIZE(o_groups);
+    Py_ssize_t n_edges = 0, *starts = NULL, *members = NULL, *mstarts = NULL, n_members = 0;
+    Edge *edges = NULL;
+    Py_buffer b_points, b_out;
+    int got = 0;
+    PyObject *result = NULL;
+    if (get_buffer(o_points, &b_points, 8, 0, "points") < 0) return NULL;
+    got = 1;
+    if (get_buffer(o_out, &b_out, 1, 1, "out") < 0) goto done;
+    got = 2;
+    starts = PyMem_Malloc((n_polys + 1) * sizeof(Py_ssize_t));
+    edges = PyMem_Malloc((n_polys * MAX_VERTS + 1) * sizeof(Edge));
+    mstarts = PyMem_Malloc((n_groups + 1) * sizeof(Py_ssize_t));
+    if (!starts || !edges || !mstarts) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    starts[0] = 0;
+    for (Py_ssize_t k = 0; k < n_polys; k++) {
+        Py_buffer b_poly;
+        if (get_buffer(PyList_GET_ITEM(o_polys, k), &b_poly, 8, 0, "polygon") < 0) goto done;
+        const double *v = (const double *)b_poly.buf;
+        const Py_ssize_t n = b_poly.len / 16;
+        if (n < 1 || n > MAX_VERTS || b_poly.len != n * 16) {
+            PyBuffer_Release(&b_poly);
+            PyErr_Format(PyExc_ValueError, "polygon_unions: a polygon of 1 to %d (x, y) vertices expected", MAX_VERTS);
+            goto done;
+        }
+        for (Py_ssize_t i = 0; i < n; i++) {
+            const Py_ssize_t j = (i + 1) % n;
+            Edge *e = &edges[n_edges + i];
+            e->ax = v[2 * i];
+            e->ay = v[2 * i + 1];
+            e->ex = v[2 * j] - e->ax;
+            e->ey = v[2 * j + 1] - e->ay;
+            PyObject *h = PyObject_CallFunction(math_hypot, "dd", e->ex, e->ey);
+            e->length = h ? PyFloat_AsDouble(h) : -1.0;
+            Py_XDECREF(h);
+            if (PyErr_Occurred()) {
+                PyBuffer_Release(&b_poly);
+                goto done;
+            }
+        }
+        PyBuffer_Release(&b_poly);
+        n_edges += n;
+        starts[k + 1] = n_edges;
+    }
+    mstarts[0] = 0;
+    for (Py_ssize_t g = 0; g < n_groups; g++) {
+        Py_ssize_t size = PyObject_Length(PyList_GET_ITEM(o_groups, g));
+        if (size < 0) goto done;
+        n_members += size;
+        mstarts[g + 1] = n_members;
+    }
+    members = PyMem_Malloc((n_members + 1) * sizeof(Py_ssize_t));
+    if (!members) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t g = 0; g < n_groups; g++) {
+        PyObject *fast = PySequence_Fast(PyList_GET_ITEM(o_groups, g), "a group must be a sequence of indices");
+        if (!fast) goto done;
+        for (Py_ssize_t m = 0; m < PySequence_Fast_GET_SIZE(fast); m++) {
+            const Py_ssize_t k = PyNumber_AsSsize_t(PySequence_Fast_GET_ITEM(fast, m), PyExc_IndexError);
+            if (k == -1 && PyErr_Occurred()) {
+                Py_DECREF(fast);
+                goto done;
+            }
+            if (k < 0 || k >= n_polys) {
+                Py_DECREF(fast);
+                PyErr_SetString(PyExc_IndexError, "polygon_unions: a group names no polygon");
+                goto done;
+            }
+            members[mstarts[g] + m] = k;
+        }
+        Py_DECREF(fast);
+    }
+    const Py_ssize_t n = b_points.len / 16;
+    if (b_out.len != n_groups * n) {
+        PyErr_SetString(PyExc_ValueError, "polygon_unions: out must be groups x points");
+        goto done;
+    }
+    {
+        const double *pts = (const double *)b_points.buf;
+        unsigned char *out = (unsigned char *)b_out.buf;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t g = 0; g < n_groups; g++) {
+            unsigned char *row = out + g * n;
+            for (Py_ssize_t p = 0; p < n; p++) {
+                const double x = pts[2 * p], y = pts[2 * p + 1];
+                unsigned char in_any = 0;
+                for (Py_ssize_t m = mstarts[g]; m < mstarts[g + 1] && !in_any; m++) {
+                    const Py_ssize_t k = members[m];
+                    unsigned char in_all = 1;
+                    for (Py_ssize_t v = starts[k]; v < starts[k + 1] && in_all; v++) {
+                        const Edge *e = &edges[v];
+                        const double d = (e->ex * (y - e->ay) - e->ey * (x - e->ax)) / e->length;
+                        in_all = d >= threshold;
+                    }
+                    in_any = in_all;
+                }
+                row[p] = in_any;
+            }
+        }
+        Py_END_ALLOW_THREADS
+    }
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    PyMem_Free(members);
+    PyMem_Free(mstarts);
+    PyMem_Free(edges);
+    PyMem_Free(starts);
+    if (got > 1) PyBuffer_Release(&b_out);
+    PyBuffer_Release(&b_points);
+    return result;
+}
+
+#define MAX_VERTS 64
+
+/* A sequence of (x, y) pairs into xs, ys; the count, or -1 with an error. */
+static Py_ssize_t read_vertices(PyObject *seq, double *xs, double *ys) {
+    PyObject *fast = PySequence_Fast(seq, "vertices must be a sequence of (x, y)");
+    if (fast == NULL) return -1;
+    Py_ssize_t n = PySequence_Fast_GET_SIZE(fast);
+    if (n < 1 || n > MAX_VERTS) {
+        Py_DECREF(fast);
+        PyErr_Format(PyExc_ValueError, "between 1 and %d vertices expected, got %zd", MAX_VERTS, n);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *pt = PySequence_Fast(PySequence_Fast_GET_ITEM(fast, i), "a vertex must be (x, y)");
+        if (pt == NULL || PySequence_Fast_GET_SIZE(pt) != 2) {
+            Py_XDECREF(pt);
+            Py_DECREF(fast);
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "a vertex must be (x, y)");
+            return -1;
+        }
+        xs[i] = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(pt, 0));
+        ys[i] = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(pt, 1));
+        Py_DECREF(pt);
+        if (PyErr_Occurred()) {
+            Py_DECREF(fast);
+            return -1;
+        }
+    }
+    Py_DECREF(fast);
+    return n;
+}
+
+/* Python's min and max of two floats: the first unless the second is strictly beyond it. */
+static inline double py_min(double a, double b) { return b < a ? b : a; }
+static inline double py_max(double a, double b) { return b > a ? b : a; }
+
+/* footprint_distance._polygons_intersect: no edge normal of either polygon separates them. */
+static int polygons_intersect(const double *ax, const double *ay, Py_ssize_t na, const double *bx, const double *by,
+                              Py_ssize_t nb) {
+    for (int side = 0; side < 2; side++) {
+        const double *px = side ? bx : ax, *py = side ? by : ay;
+        const Py_ssize_t n = side ? nb : na;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            const Py_ssize_t j = (i + 1) % n;
+            const double ex = px[j] - px[i], ey = py[j] - py[i];
+            double a_lo = 0, a_hi = 0, b_lo = 0, b_hi = 0;
+            for (Py_ssize_t k = 0; k < na; k++) {
+                const double s = -ey * ax[k] + ex * ay[k];
+                a_lo = k ? py_min(a_lo, s) : s;
+                a_hi = k ? py_max(a_hi, s) : s;
+            }
+            for (Py_ssize_t k = 0; k < nb; k++) {
+                const double s = -ey * bx[k] + ex * by[k];
+                b_lo = k ? py_min(b_lo, s) : s;
+                b_hi = k ? py_max(b_hi, s) : s;
+            }
+            if (a_hi < b_lo || b_hi < a_lo) return 0;
+        }
+    }
+    return 1;
+}
+
+/* footprint_distance._vertex_closer_than: some point within the gap of an edge of the polygon. */
+static int vertex_closer_than(const double *qx, const double *qy, Py_ssize_t nq, const double *px, const double *py,
+                              Py_ssize_t n, double gap) {
+    if (gap <= 0.0) return 0;
+    const double bound = gap * gap * (1.0 + 1e-9);
+    const double reach = gap * (1.0 + 1e-6);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const double ax = px[i], ay = py[i], bx = px[(i + 1) % n], by = py[(i + 1) % n];
+        double x_lo, x_hi, y_lo, y_hi;
+        if (ax < bx) {
+            x_lo = ax - reach;
+            x_hi = bx + reach;
+        } else {
+            x_lo = bx - reach;
+            x_hi = ax + reach;
+        }
+        if (ay < by) {
+            y_lo = ay - reach;
+            y_hi = by + reach;
+        } else {
+            y_lo = by - reach;
+            y_hi = ay + reach;
+        }
+        const double abx = bx - ax, aby = by - ay;
+        const double denom = abx * abx + aby * aby;
+        for (Py_ssize_t k = 0; k < nq; k++) {
+            const double x = qx[k], y = qy[k];
+            if (x < x_lo || x > x_hi || y < y_lo || y > y_hi) continue;
+            const double t = denom == 0 ? 0.0 : py_min(1.0, py_max(0.0, ((x - ax) * abx + (y - ay) * aby) / denom));
+            const double dx = x - (ax + t * abx), dy = y - (ay + t * aby);
+            const double d = dx * dx + dy * dy;
+            if (d < bound && sqrt(d) < gap) return 1;
+        }
+    }
+    return 0;
+}
+
+/* polygons_closer_than(pa, pb, gap): footprint_distance.polygons_closer_than. */
+static PyObject *polygons_closer_than(PyObject *self, PyObject *args) {
+    PyObject *o_a, *o_b;
+    double gap;
+    if (!PyArg_ParseTuple(args, "OOd", &o_a, &o_b, &gap)) return NULL;
+    if (gap <= 0.0) Py_RETURN_FALSE;
+    double ax[MAX_VERTS], ay[MAX_VERTS], bx[MAX_VERTS], by[MAX_VERTS];
+    const Py_ssize_t na = read_vertices(o_a, ax, ay);
+    if (na < 0) return NULL;
+    const Py_ssize_t nb = read_vertices(o_b, bx, by);
+    if (nb < 0) return NULL;
+    const double reach = gap * (1.0 + 1e-6) + 1e-9;
+    double a_x0 = ax[0], a_x1 = ax[0], a_y0 = ay[0], a_y1 = ay[0];
+    double b_x0 = bx[0], b_x1 = bx[0], b_y0 = by[0], b_y1 = by[0];
+    for (Py_ssize_t k = 1; k < na; k++) {
+        a_x0 = py_min(a_x0, ax[k]);
+        a_x1 = py_max(a_x1, ax[k]);
+        a_y0 = py_min(a_y0, ay[k]);
+        a_y1 = py_max(a_y1, ay[k]);
+    }
+    for (Py_ssize_t k = 1; k < nb; k++) {
+        b_x0 = py_min(b_x0, bx[k]);
+        b_x1 = py_max(b_x1, bx[k]);
+        b_y0 = py_min(b_y0, by[k]);
+        b_y1 = py_max(b_y1, by[k]);
+    }
+    if (a_x0 > b_x1 + reach || b_x0 > a_x1 + reach || a_y0 > b_y1 + reach || b_y0 > a_y1 + reach) Py_RETURN_FALSE;
+    if (polygons_intersect(ax, ay, na, bx, by, nb)) Py_RETURN_TRUE; /* 0 < gap */
+    if (vertex_closer_than(ax, ay, na, bx, by, nb, gap) || vertex_closer_than(bx, by, nb, ax, ay, na, gap))
+        Py_RETURN_TRUE;
+    Py_RETURN_FALSE;
+}
+
+/* shadow_cells(points_xy, layer_z, layer_start, centre, disc, edges, z0, z1, wedge, out)
+ *
+ * visibility.VisibilityModel's shadow of one object: which layers of each floor cell it hides
+ * from the camera. points_xy: C x 2 float64 (the cells' centres); layer_z: C x NL float64 (the
+ * height of each layer's centre); out: C x L uint8, layers layer_start .. layer_start + L - 1;
+ * centre: (cx, cy, cz); disc: (x, y, r) of a cylinder, or None; edges: E x 3 float64 of a
+ * polygon, (nx, ny, q) per edge as visibility._edge_lines gives them (ignored for a disc); the
+ * object spans z0..z1. wedge: (bearing C, distance C, towards, half, nearest) as _wedge_bounds
+ * gives it: a cell outside the wedge is not shadowed; None: no wedge.
+ * The arithmetic is _wedge's, footprint_interval's, height_interval's and _hit's, operation by
+ * operation (numpy's maximum, minimum and remainder included).
+ */
+static inline double np_max(double a, double b) { return a >= b ? a : b; }
+static inline double np_min(double a, double b) { return a <= b ? a : b; }
+
+/* numpy.remainder(a, b) for b > 0: the sign of the divisor. */
+static inline double np_remainder(double a, double b) {
+    double mod = fmod(a, b);
+    if (mod) {
+        if ((b < 0) != (mod < 0)) mod += b;
+    } else {
+        mod = copysign(0.0, b);
+    }
+    return mod;
+}
+
+static PyObject *shadow_cells(PyObject *self, PyObject *args) {
+    PyObject *o_pts, *o_z, *o_disc, *o_edges, *o_wedge, *o_out;
+    Py_ssize_t layer_start;
+    double cx, cy, cz, z0, z1;
+    if (!PyArg_ParseTuple(args, "OOn(ddd)OOddOO", &o_pts, &o_z, &layer_start, &cx, &cy, &cz, &o_disc, &o_edges, &z0,
+                          &z1, &o_wedge, &o_out))
+        return NULL;
+    const int is_disc = o_disc != Py_None, has_wedge = o_wedge != Py_None;
+    double disc_x = 0, disc_y = 0, disc_r = 0, towards = 0, half = 0, nearest = 0;
+    PyObject *o_angle = NULL, *o_dist = NULL;
+    if (is_disc && !PyArg_ParseTuple(o_disc, "ddd", &disc_x, &disc_y, &disc_r)) return NULL;
+    if (has_wedge && !PyArg_ParseTuple(o_wedge, "OOddd", &o_angle, &o_dist, &towards, &half, &nearest)) return NULL;
+    Py_buffer b_pts, b_z, b_edges, b_out, b_angle, b_dist;
+    int got = 0;
+    if (get_buffer(o_pts, &b_pts, 8, 0, "points_xy") < 0) goto fail;
+    got = 1;
+    if (get_buffer(o_z, &b_z, 8, 0, "layer_z") < 0) goto fail;
+    got = 2;
+    if (get_buffer(o_edges, &b_edges, 8, 0, "edges") < 0) goto fail;
+    got = 3;
+    if (get_buffer(o_out, &b_out, 1, 1, "out") < 0) goto fail;
+    got = 4;
+    if (has_wedge) {
+        if (get_buffer(o_angle, &b_angle, 8, 0, "bearing") < 0) goto fail;
+        got = 5;
+        if (get_buffer(o_dist, &b_dist, 8, 0, "distance") < 0) goto fail;
+        got = 6;
+    }
+    {
+        const double *pts = (const double *)b_pts.buf, *zs = (const double *)b_z.buf;
+        const double *edges = (const double *)b_edges.buf;
+        const double *angle = has_wedge ? (const double *)b_angle.buf : NULL;
+        const double *dist = has_wedge ? (const double *)b_dist.buf : NULL;
+        unsigned char *out = (unsigned char *)b_out.buf;
+        const Py_ssize_t n = b_pts.len / 16, n_edges = b_edges.len / 24;
+        const Py_ssize_t n_all = n ? b_z.len / 8 / n : 0, layers = n ? b_out.len / n : 0;
+        if (b_z.len != n * n_all * 8 || b_out.len != n * layers || layer_start < 0 || layer_start + layers > n_all ||
+            (!is_disc && n_edges < 1) || (has_wedge && (b_angle.len != n * 8 || b_dist.len != n * 8))) {
+            PyErr_SetString(PyExc_ValueError, "shadow_cells: inconsistent sizes");
+            goto fail;
+        }
+        const int inside_z = z0 <= cz && cz <= z1;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t p = 0; p < n; p++) {
+            unsigned char *row = out + p * layers;
+            int shadowed = 1;
+            if (has_wedge) {
+                const double off = fabs(np_remainder(angle[p] - towards + M_PI, 2 * M_PI) - M_PI);
+                shadowed = off <= half && dist[p] >= nearest;
+            }
+            const double dx = pts[2 * p] - cx, dy = pts[2 * p + 1] - cy;
+            double lo = -INFINITY, hi = INFINITY;
+            if (!shadowed) {
+            } else if (is_disc) {
+                const double ax = cx - disc_x, ay = cy - disc_y;
+                const double qa = dx * dx + dy * dy;
+                const double qb = (2.0 * dx) * ax + (2.0 * dy) * ay;
+                const double qc = (ax * ax + ay * ay) - disc_r * disc_r;
+                const double disc = qb * qb - (4.0 * qa) * qc;
+                if (qa == 0) {
+                    lo = qc <= 0 ? -INFINITY : INFINITY;
+                    hi = qc <= 0 ? INFINITY : -INFINITY;
+                } else if (disc >= 0) {
+                    const double root = sqrt(disc);
+                    lo = (-qb - root) / (2 * qa);
+                    hi = (-qb + root) / (2 * qa);
+                } else {
+                    lo = INFINITY;
+                    hi = -INFINITY;
+                }
+            } else {
+                for (Py_ssize_t e = 0; e < n_edges; e++) {
+                    const double nx = edges[3 * e], ny = edges[3 * e + 1], q = edges[3 * e + 2];
+                    const double nd = dx * nx + dy * ny;
+                    if (nd < 0) lo = np_max(lo, q / nd);
+                    else if (nd > 0) hi = np_min(hi, q / nd);
+                    else if (q < 0) hi = -INFINITY;
+                }
+            }
+            /* Only cells whose segment meets the footprint before the cell can be shadowed. */
+            if (!shadowed || !(np_min(hi, 1.0) - np_max(lo, 0.0) > 1e-9 && lo < 1.0 - 1e-9)) {
+                for (Py_ssize_t l = 0; l < layers; l++) row[l] = 0;
+                continue;
+            }
+            for (Py_ssize_t l = 0; l < layers; l++) {
+                const double dz = zs[p * n_all + layer_start + l] - cz;
+                double z_lo, z_hi;
+                if (dz == 0) {
+                    z_lo = inside_z ? -INFINITY : INFINITY;
+                    z_hi = inside_z ? INFINITY : -INFINITY;
+                } else {
+                    const double s_a = (z0 - cz) / dz, s_b = (z1 - cz) / dz;
+                    z_lo = np_min(s_a, s_b);
+                    z_hi = np_max(s_a, s_b);
+                }
+                const double h_lo = np_max(np_max(lo, z_lo), 0.0), h_hi = np_min(np_min(hi, z_hi), 1.0);
+                row[l] = (h_hi - h_lo > 1e-9) && (h_lo < 1.0 - 1e-9);
+            }
+        }
+        Py_END_ALLOW_THREADS
+    }
+    if (got > 5) PyBuffer_Release(&b_dist);
+    if (got > 4) PyBuffer_Release(&b_angle);
+    PyBuffer_Release(&b_out);
+    PyBuffer_Release(&b_edges);
+    PyBuffer_Release(&b_z);
+    PyBuffer_Release(&b_pts);
+    Py_RETURN_NONE;
+fail:
+    if (got > 5) PyBuffer_Release(&b_dist);
+    if (got > 4) PyBuffer_Release(&b_angle);
+    if (got > 3) PyBuffer_Release(&b_out);
+    if (got > 2) PyBuffer_Release(&b_edges);
+    if (got > 1) PyBuffer_Release(&b_z);
+    if (got > 0) PyBuffer_Release(&b_pts);
+    return NULL;
+}
+
+static PyMethodDef methods[] = {
+    {"polygon_unions", polygon_unions, METH_VARARGS,
+     "Points inside each group's union of convex polygons (see tamp.geometry.grid_polygon_unions)."},
+    {"polygons_closer_than", polygons_closer_than, METH_VARARGS,
+     "Whether two convex polygons are closer than a gap (tamp.footprint_distance.polygons_closer_than)."},
+    {"shadow_cells", shadow_cells, METH_VARARGS,
+     "Which layers of each cell an object hides from the camera (tamp.visibility, _shadow_grid)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_geometry_kernels",
+                                    "Compiled geometry kernels of the planner (see tamp/geometry.py).", -1, methods,
+                                    NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__geometry_kernels(void) {
+    PyObject *math = PyImport_ImportModule("math");
+    if (math == NULL) return NULL;
+    math_hypot = PyObject_GetAttrString(math, "hypot");
+    Py_DECREF(math);
+    if (math_hypot == NULL) return NULL;
+    return PyModule_Create(&module);
+}
