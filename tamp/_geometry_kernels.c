@@ -9,6 +9,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <string.h>
 
 /* A read-only (or writable) C-contiguous buffer of `itemsize`-byte items, or NULL with an error. */
 static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t itemsize, int writable, const char *name) {
@@ -438,6 +439,253 @@ fail:
     return NULL;
 }
 
+/* removal_counts(count, seen, unseen, local, cell_start, min_seen, thesis_rule, out)
+ *
+ * removal_bound.RemovalBound.counts from the summed blockers: count: R x C x L int32, how many
+ * objects hide or fill each reveal-band voxel of HT's cells per robot pose; seen: R x C x L uint8,
+ * whether the empty shelf shows it; unseen: the count of a voxel it does not; local: M int64,
+ * the cell of each pose's footprint entry (pose i's entries cell_start[i] .. cell_start[i+1]-1,
+ * the last to M); min_seen: N int64; out: N int64, k_min of each pose (unseen: no pose sees it).
+ * A cell's count is its least over the layers; under the thesis's rule (one cell reveals) k_min
+ * is the least over robot poses and the pose's cells (numpy.minimum.reduceat's, an empty run
+ * giving its first entry); otherwise, per robot pose the min_seen-th smallest count over the
+ * pose's cells (0 if it has fewer cells, as argmax of all-false gives), then the least over
+ * robot poses. Integers only: exact.
+ */
+static PyObject *removal_counts(PyObject *self, PyObject *args) {
+    PyObject *o_count, *o_seen, *o_local, *o_start, *o_min, *o_out;
+    int unseen, thesis_rule;
+    Py_ssize_t n_robot, n_cells, n_layers;
+    if (!PyArg_ParseTuple(args, "OO(nnn)iOOOpO", &o_count, &o_seen, &n_robot, &n_cells, &n_layers, &unseen, &o_local,
+                          &o_start, &o_min, &thesis_rule, &o_out))
+        return NULL;
+    Py_buffer b_count, b_seen, b_local, b_start, b_min, b_out;
+    int got = 0;
+    int *cell_count = NULL, *hist = NULL;
+    PyObject *result = NULL;
+    if (get_buffer(o_count, &b_count, 4, 0, "count") < 0) return NULL;
+    got = 1;
+    if (get_buffer(o_seen, &b_seen, 1, 0, "seen") < 0) goto done;
+    got = 2;
+    if (get_buffer(o_local, &b_local, 8, 0, "local") < 0) goto done;
+    got = 3;
+    if (get_buffer(o_start, &b_start, 8, 0, "cell_start") < 0) goto done;
+    got = 4;
+    if (get_buffer(o_min, &b_min, 8, 0, "min_seen") < 0) goto done;
+    got = 5;
+    if (get_buffer(o_out, &b_out, 8, 1, "out") < 0) goto done;
+    got = 6;
+    const Py_ssize_t n_voxels = n_robot * n_cells * n_layers, m = b_local.len / 8, n = b_start.len / 8;
+    const int *count = (const int *)b_count.buf;
+    const unsigned char *seen = (const unsigned char *)b_seen.buf;
+    const long long *local = (const long long *)b_local.buf, *start = (const long long *)b_start.buf;
+    const long long *min_seen = (const long long *)b_min.buf;
+    long long *out = (long long *)b_out.buf;
+    if (n_robot < 1 || n_layers < 1 || unseen < 0 || b_count.len != n_voxels * 4 || b_seen.len != n_voxels ||
+        b_min.len != n * 8 || b_out.len != n * 8) {
+        PyErr_SetString(PyExc_ValueError, "removal_counts: inconsistent sizes");
+        goto done;
+    }
+    for (Py_ssize_t e = 0; e < m; e++) {
+        if (local[e] < 0 || local[e] >= n_cells) {
+            PyErr_SetString(PyExc_IndexError, "removal_counts: a footprint entry names no cell");
+            goto done;
+        }
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (start[i] < 0 || start[i] > m || (start[i] == m && (thesis_rule || m == 0))) {
+            PyErr_SetString(PyExc_IndexError, "removal_counts: a pose's entries start outside them");
+            goto done;
+        }
+    }
+    cell_count = PyMem_Malloc((n_robot * n_cells + 1) * sizeof(int));
+    hist = PyMem_Malloc(((Py_ssize_t)unseen + 2) * sizeof(int));
+    if (!cell_count || !hist) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t rc = 0; rc < n_robot * n_cells; rc++) {
+        int least = 0;
+        for (Py_ssize_t l = 0; l < n_layers; l++) {
+            const Py_ssize_t v = rc * n_layers + l;
+            const int c = seen[v] ? count[v] : unseen;
+            least = l ? (c < least ? c : least) : c;
+        }
+        cell_count[rc] = least;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const Py_ssize_t lo = start[i], hi = i + 1 < n ? start[i + 1] : m;
+        long long best = 0;
+        if (thesis_rule) {
+            /* numpy.minimum.reduceat over the least count of each cell over the robot poses */
+            const Py_ssize_t end = hi > lo ? hi : lo + 1;
+            for (Py_ssize_t e = lo; e < end; e++) {
+                int least = cell_count[local[e]];
+                for (Py_ssize_t r = 1; r < n_robot; r++) {
+                    const int c = cell_count[r * n_cells + local[e]];
+                    least = c < least ? c : least;
+                }
+                best = e == lo ? least : (least < best ? least : best);
+            }
+        } else {
+            for (Py_ssize_t r = 0; r < n_robot; r++) {
+                for (int v = 0; v <= unseen; v++) hist[v] = 0;
+                for (Py_ssize_t e = lo; e < hi; e++) {
+                    const int c = cell_count[r * n_cells + local[e]];
+                    if (c >= 0 && c <= unseen) hist[c]++;
+                }
+                long long kth = 0, total = 0; /* the first count whose cumulative number reaches min_seen */
+                for (int v = 0; v <= unseen; v++) {
+                    total += hist[v];
+                    if (total >= min_seen[i]) {
+                        kth = v;
+                        break;
+                    }
+                }
+                best = r == 0 ? kth : (kth < best ? kth : best);
+            }
+        }
+        out[i] = best;
+    }
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    PyMem_Free(hist);
+    PyMem_Free(cell_count);
+    if (got > 5) PyBuffer_Release(&b_out);
+    if (got > 4) PyBuffer_Release(&b_min);
+    if (got > 3) PyBuffer_Release(&b_start);
+    if (got > 2) PyBuffer_Release(&b_local);
+    if (got > 1) PyBuffer_Release(&b_seen);
+    PyBuffer_Release(&b_count);
+    return result;
+}
+
+/* revealed_counts(visible, masks, n_cells, n_band, cells, cell_start, min_seen, out)
+ *
+ * reveal.RevealModel.revealed_counts: visible and each of masks are little-endian bitsets of
+ * band voxels (bytes; bit l * n_cells + c is band layer l of floor cell c); for each mask, the
+ * seen voxels are visible & ~mask, a cell is seen when one of its layers is, and a pose is
+ * revealed when at least min_seen[i] of its footprint entries (cells[cell_start[i]] .. up to the
+ * next start, the last to the end; numpy.add.reduceat's, an empty run giving its first entry)
+ * are seen; out[m] counts the revealed poses. Bits only: exact.
+ */
+static PyObject *revealed_counts(PyObject *self, PyObject *args) {
+    Py_buffer b_vis, b_cells, b_start, b_min, b_out;
+    PyObject *o_masks, *o_cells, *o_start, *o_min, *o_out;
+    Py_ssize_t n_cells, n_band;
+    if (!PyArg_ParseTuple(args, "y*O!nnOOOO", &b_vis, &PyList_Type, &o_masks, &n_cells, &n_band, &o_cells, &o_start,
+                          &o_min, &o_out))
+        return NULL;
+    int got = 1;
+    PyObject *result = NULL;
+    Py_ssize_t *slot = NULL, *unique = NULL, *entry_slot = NULL, *bit_byte = NULL;
+    unsigned char *bit_shift = NULL, *seen = NULL;
+    if (get_buffer(o_cells, &b_cells, 8, 0, "cells") < 0) goto done;
+    got = 2;
+    if (get_buffer(o_start, &b_start, 8, 0, "cell_start") < 0) goto done;
+    got = 3;
+    if (get_buffer(o_min, &b_min, 8, 0, "min_seen") < 0) goto done;
+    got = 4;
+    if (get_buffer(o_out, &b_out, 8, 1, "out") < 0) goto done;
+    got = 5;
+    const Py_ssize_t n_masks = PyList_GET_SIZE(o_masks), m = b_cells.len / 8, n = b_start.len / 8;
+    const long long *cells = (const long long *)b_cells.buf, *start = (const long long *)b_start.buf;
+    const long long *min_seen = (const long long *)b_min.buf;
+    long long *out = (long long *)b_out.buf;
+    const Py_ssize_t n_bytes = (n_cells * n_band + 7) / 8;
+    if (n_cells < 0 || n_band < 0 || b_min.len != n * 8 || b_out.len != n_masks * 8) {
+        PyErr_SetString(PyExc_ValueError, "revealed_counts: inconsistent sizes");
+        goto done;
+    }
+    for (Py_ssize_t e = 0; e < m; e++) {
+        if (cells[e] < 0 || cells[e] >= n_cells) {
+            PyErr_SetString(PyExc_IndexError, "revealed_counts: a footprint entry names no cell");
+            goto done;
+        }
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (start[i] < 0 || start[i] >= m) {
+            PyErr_SetString(PyExc_IndexError, "revealed_counts: a pose's entries start outside them");
+            goto done;
+        }
+    }
+    /* The distinct cells of the footprints, each entry's among them, and each of their band
+     * voxels' byte and bit: per mask, only those are looked at. */
+    slot = PyMem_Malloc((n_cells + 1) * sizeof(Py_ssize_t));
+    unique = PyMem_Malloc((m + 1) * sizeof(Py_ssize_t));
+    entry_slot = PyMem_Malloc((m + 1) * sizeof(Py_ssize_t));
+    if (!slot || !unique || !entry_slot) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t c = 0; c < n_cells; c++) slot[c] = -1;
+    Py_ssize_t n_unique = 0;
+    for (Py_ssize_t e = 0; e < m; e++) {
+        const Py_ssize_t c = cells[e];
+        if (slot[c] < 0) {
+            slot[c] = n_unique;
+            unique[n_unique++] = c;
+        }
+        entry_slot[e] = slot[c];
+    }
+    bit_byte = PyMem_Malloc((n_unique * n_band + 1) * sizeof(Py_ssize_t));
+    bit_shift = PyMem_Malloc(n_unique * n_band + 1);
+    seen = PyMem_Malloc(n_unique + 1);
+    if (!bit_byte || !bit_shift || !seen) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t u = 0; u < n_unique; u++) {
+        for (Py_ssize_t l = 0; l < n_band; l++) {
+            const Py_ssize_t bit = l * n_cells + unique[u];
+            bit_byte[u * n_band + l] = bit >> 3;
+            bit_shift[u * n_band + l] = (unsigned char)(bit & 7);
+        }
+    }
+    const unsigned char *vis = (const unsigned char *)b_vis.buf;
+    for (Py_ssize_t k = 0; k < n_masks; k++) {
+        PyObject *mask = PyList_GET_ITEM(o_masks, k);
+        if (!PyBytes_Check(mask) || PyBytes_GET_SIZE(mask) < n_bytes || b_vis.len < n_bytes) {
+            PyErr_SetString(PyExc_ValueError, "revealed_counts: visible and masks must be bytes of the band's voxels");
+            goto done;
+        }
+        const unsigned char *mb = (const unsigned char *)PyBytes_AS_STRING(mask);
+        for (Py_ssize_t u = 0; u < n_unique; u++) {
+            unsigned char any = 0;
+            for (Py_ssize_t l = 0; l < n_band && !any; l++) {
+                const Py_ssize_t b = bit_byte[u * n_band + l];
+                any = ((vis[b] & (unsigned char)~mb[b]) >> bit_shift[u * n_band + l]) & 1;
+            }
+            seen[u] = any;
+        }
+        long long revealed = 0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            const Py_ssize_t lo = start[i], hi = i + 1 < n ? start[i + 1] : m;
+            const Py_ssize_t end = hi > lo ? hi : lo + 1;
+            long long count = 0;
+            for (Py_ssize_t e = lo; e < end; e++) count += seen[entry_slot[e]];
+            revealed += count >= min_seen[i];
+        }
+        out[k] = revealed;
+    }
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    PyMem_Free(seen);
+    PyMem_Free(bit_shift);
+    PyMem_Free(bit_byte);
+    PyMem_Free(entry_slot);
+    PyMem_Free(unique);
+    PyMem_Free(slot);
+    if (got > 4) PyBuffer_Release(&b_out);
+    if (got > 3) PyBuffer_Release(&b_min);
+    if (got > 2) PyBuffer_Release(&b_start);
+    if (got > 1) PyBuffer_Release(&b_cells);
+    PyBuffer_Release(&b_vis);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"polygon_unions", polygon_unions, METH_VARARGS,
      "Points inside each group's union of convex polygons (see tamp.geometry.grid_polygon_unions)."},
@@ -445,6 +693,10 @@ static PyMethodDef methods[] = {
      "Whether two convex polygons are closer than a gap (tamp.footprint_distance.polygons_closer_than)."},
     {"shadow_cells", shadow_cells, METH_VARARGS,
      "Which layers of each cell an object hides from the camera (tamp.visibility, _shadow_grid)."},
+    {"removal_counts", removal_counts, METH_VARARGS,
+     "k_min of every possible target pose from the summed blockers (tamp.removal_bound.RemovalBound.counts)."},
+    {"revealed_counts", revealed_counts, METH_VARARGS,
+     "How many possible target poses each mask leaves revealed (tamp.reveal.RevealModel.revealed_counts)."},
     {NULL, NULL, 0, NULL},
 };
 

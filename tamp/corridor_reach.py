@@ -180,6 +180,17 @@ class CorridorReach:
             hit = table.put(key, mask_bits(self.object_mask(shape, pose)))
         return hit
 
+    def _object_bits_all(self, shape: Shape, poses: Sequence[Pose2]) -> list[int]:
+        """`object_bits` at each of `poses`, the lookups inlined: the search asks it of every
+        placement of an object against every other object's corridor."""
+        table = self._object_tables.of(shape)
+        disc = isinstance(shape, Cylinder)
+        out = []
+        for pose in poses:
+            bits = table.get((pose.x_m, pose.y_m) if disc else pose)
+            out.append(self._object_bits_in(table, shape, pose) if bits is None else bits)
+        return out
+
     def corridor_bits(
         self, robot_pose: int, shape: Shape, pose: Pose2, to_far_side: bool = True, past_far_side: bool = True
     ) -> int | None:
@@ -337,8 +348,7 @@ class CorridorReach:
         way = self._push_way_bits(robot_pose, shape, pose, direction)
         if way is None:
             return [False] * len(other_poses)
-        table = self._object_tables.of(other)
-        return [bool(way & self._object_bits_in(table, other, p)) for p in other_poses]
+        return [bool(way & bits) for bits in self._object_bits_all(other, other_poses)]
 
     def _push_way_bits(self, robot_pose: int, shape: Shape, pose: Pose2, direction: int) -> int | None:
         key = (robot_pose, shape, pose, direction)
@@ -399,8 +409,7 @@ class CorridorReach:
         corridor = self._corridor_of(self._approach(robot_pose, shape, pose), robot_pose, shape, pose)
         if corridor is None:
             return [False] * len(other_poses)
-        table = self._object_tables.of(other)
-        return [bool(corridor & self._object_bits_in(table, other, p)) for p in other_poses]
+        return [bool(corridor & bits) for bits in self._object_bits_all(other, other_poses)]
 
     def push_clear(
         self,

@@ -14,6 +14,11 @@ from tamp.geometry import Pose2, Shape, placement_key
 from tamp.hidden import HiddenPoses
 from tamp.visibility import VisibilityModel
 
+try:  # the compiled kernel (setup.py); the numpy version below gives the same counts
+    from tamp import _geometry_kernels as _compiled
+except ImportError:  # pragma: no cover - a build without a C compiler
+    _compiled = None
+
 UNSEEABLE = 10_000
 """The count of a cell no candidate pose sees even with the shelf empty."""
 
@@ -39,6 +44,11 @@ class RemovalBound:
         # of counts per (robot pose, pose): the first count whose cumulative number reaches m.
         self._runs = np.repeat(np.arange(hidden.n), np.diff(np.append(hidden.cell_start, len(hidden.cells))))
         self._min_seen = hidden.min_seen_cells[None, :, None]
+        # the same as contiguous arrays for the compiled kernel
+        self._static_bytes = np.ascontiguousarray(self._static).view(np.uint8)
+        self._local_entries = np.ascontiguousarray(self._local, dtype=np.int64)
+        self._cell_start = np.ascontiguousarray(hidden.cell_start, dtype=np.int64)
+        self._min_seen_entries = np.ascontiguousarray(hidden.min_seen_cells, dtype=np.int64)
 
     def counts(self, poses: tuple[Pose2, ...], objects: Sequence[tuple[Shape, Pose2]]) -> np.ndarray:
         """(N_HT,) k_min: the fewest objects to take away before some candidate pose sees the pose
@@ -51,9 +61,24 @@ class RemovalBound:
             return self._counts.put(poses, np.zeros(0, dtype=np.int64))
         # counts are 0..n_objects; `unseen` stands for a cell no robot pose sees with the shelf empty
         unseen = len(objects) + 1
-        count = np.zeros(self._static.shape, dtype=np.int8 if unseen < 127 else np.int32)
+        count = np.zeros(self._static.shape, dtype=np.int32 if _compiled or unseen >= 127 else np.int8)
         for shape, pose in objects:
             count += self.band_blocker(shape, pose)
+        if _compiled is not None:
+            k = np.empty(ht.n, dtype=np.int64)
+            _compiled.removal_counts(
+                count,
+                self._static_bytes,
+                self._static.shape,
+                unseen,
+                self._local_entries,
+                self._cell_start,
+                self._min_seen_entries,
+                ht.thesis_rule,
+                k,
+            )
+            k[k == unseen] = UNSEEABLE
+            return self._counts.put(poses, k)
         cell_count = np.where(self._static, count, count.dtype.type(unseen)).min(axis=2)  # (robot poses, cells)
         if ht.thesis_rule:
             # one seen cell reveals: the least count over robot poses and the footprint

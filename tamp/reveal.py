@@ -22,6 +22,11 @@ from tamp.geometry import Pose2, Shape, placement_key
 from tamp.hidden import HiddenPoses, RevealState, bits_from_mask
 from tamp.visibility import VisibilityModel
 
+try:  # the compiled kernel (setup.py); the Python version below gives the same counts
+    from tamp import _geometry_kernels as _compiled
+except ImportError:  # pragma: no cover - a build without a C compiler
+    _compiled = None
+
 
 def _bits(mask: np.ndarray) -> int:
     """A (n_cells, n_band) bool array as an int, layer-major: bit l * n_cells + c."""
@@ -88,6 +93,19 @@ class RevealModel:
         if not among or not blocked or self.n_band == 0:
             return out
         poses = self.hidden.subset(RevealState(among, self.hidden.n).mask())
+        if _compiled is not None and len(poses.cells):
+            n_bytes = (self.n_cells * self.n_band + 7) // 8
+            _compiled.revealed_counts(
+                visible.to_bytes(n_bytes, "little"),
+                [mask.to_bytes(n_bytes, "little") for mask in blocked],
+                self.n_cells,
+                self.n_band,
+                np.ascontiguousarray(poses.cells, dtype=np.int64),
+                np.ascontiguousarray(poses.cell_start, dtype=np.int64),
+                np.ascontiguousarray(poses.min_seen_cells, dtype=np.int64),
+                out,
+            )
+            return out
         m, n = self._cell_mask, self.n_cells
         rows = []
         for mask in blocked:

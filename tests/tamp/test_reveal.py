@@ -53,6 +53,34 @@ def test_bitset_views_agree_with_voxel_views_under_the_thesis_rule_too(scene_pat
     assert checked > 0
 
 
+@pytest.mark.parametrize("kernel", ["compiled", "python"])
+@pytest.mark.parametrize("rule", ["thesis", "robot file"])
+@pytest.mark.parametrize("name", ["c", "g"])
+def test_revealed_counts_are_the_counts_of_each_view(scene_paths, name, rule, kernel, monkeypatch):
+    # What the search asks of every placement of one object: how many of the still-possible poses
+    # the view reveals with that object's mask taken away, all placements at once.
+    from tamp import reveal
+
+    if kernel == "python":
+        monkeypatch.setattr(reveal, "_compiled", None)
+    scene = load_scene(scene_paths[name])
+    problem = build_problem(scene.with_reveal_min_area(0.0) if rule == "thesis" else scene)
+    model = RevealModel(problem.visibility, problem.hidden)
+    rng = np.random.default_rng(29)
+    arrangements = list(_arrangements(problem, rng, 6))
+    compared = 0
+    for objects in arrangements:
+        for r in range(len(problem.robot_poses.poses)):
+            visible = model.visible(r, objects[1:])
+            masks = [model.blocked(r, s, p) for s, p in arrangements[0]] + [0]
+            everything = (1 << problem.hidden.n) - 1
+            among = everything if rng.random() < 0.5 else int(rng.integers(1, 2**62)) & everything
+            expected = [(model.revealed(visible & ~mask) & among).bit_count() for mask in masks]
+            assert model.revealed_counts(visible, masks, among).tolist() == expected
+            compared += sum(expected)
+    assert compared > 0
+
+
 def test_the_default_rule_reveals_a_subset_of_what_one_voxel_reveals(scene_paths):
     """Needing 6 cm^2 of a pose's footprint seen never reveals more than one voxel does, and
     leaves out the poses seen by a sliver (a cell or two of their footprint)."""

@@ -192,3 +192,30 @@ def test_grasp_planner_known_optima(scene_paths):
     )
     # Beside the approach from the start but in the way of the others: no manipulation at all.
     assert _grasp_time(scene, [SceneObject("b", bottle, Pose2(0.80, 0.12, 0.0))], target) == (80.0, ["GraspTarget"])
+
+
+@pytest.mark.parametrize("rule", ["thesis", "robot file"])
+@pytest.mark.parametrize("name", ["c", "i"])
+def test_compiled_removal_counts_equal_the_numpy_counts(scene_paths, name, rule, monkeypatch):
+    from tamp import removal_bound
+
+    scene = load_scene(scene_paths[name])
+    scene = scene.with_reveal_min_area(0.0) if rule == "thesis" else scene
+    rng = np.random.default_rng(23)
+    n = len(scene.objects)
+    # Arrangements a search meets: objects taken out of the shelf, one or more at a time.
+    kept = [range(n)] + [sorted(rng.choice(n, size=int(rng.integers(1, n)), replace=False).tolist()) for _ in range(12)]
+
+    def counts() -> list[np.ndarray]:
+        search = _search(scene)
+        start = search.start().poses
+        return [
+            search.removal.counts(tuple(start[i] for i in ks), [(search.shapes[i], start[i]) for i in ks])
+            for ks in kept
+        ]
+
+    compiled = counts()
+    monkeypatch.setattr(removal_bound, "_compiled", None)
+    expected = counts()
+    assert all(np.array_equal(a, b) for a, b in zip(compiled, expected))
+    assert any(int((a > 0).sum()) for a in compiled)
