@@ -25,7 +25,7 @@ static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t itemsize, int w
 
 static PyObject *math_hypot; /* math.hypot: edge lengths exactly as the Python kernel takes them */
 
-#define MAX_VERTS 64
+#define MAX_VERTS 64 /* the most vertices of a polygon the kernels take */
 
 /* polygon_unions(points, polys, groups, threshold, out)
  *
@@ -162,8 +162,6 @@ done:
     PyBuffer_Release(&b_points);
     return result;
 }
-
-#define MAX_VERTS 64
 
 /* A sequence of (x, y) pairs into xs, ys; the count, or -1 with an error. */
 static Py_ssize_t read_vertices(PyObject *seq, double *xs, double *ys) {
