@@ -23,6 +23,27 @@ static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t itemsize, int w
     return 0;
 }
 
+/* The buffers a kernel holds, released together on every way out. */
+#define MAX_BUFFERS 8
+typedef struct {
+    Py_buffer views[MAX_BUFFERS];
+    int n;
+} Buffers;
+
+/* get_buffer into the next view of `held`: the view, or NULL with an error. */
+static Py_buffer *take(Buffers *held, PyObject *obj, Py_ssize_t itemsize, int writable, const char *name) {
+    if (held->n == MAX_BUFFERS) {
+        PyErr_SetString(PyExc_RuntimeError, "too many buffers");
+        return NULL;
+    }
+    if (get_buffer(obj, &held->views[held->n], itemsize, writable, name) < 0) return NULL;
+    return &held->views[held->n++];
+}
+
+static void release(Buffers *held) {
+    while (held->n > 0) PyBuffer_Release(&held->views[--held->n]);
+}
+
 static PyObject *math_hypot; /* math.hypot: edge lengths exactly as the Python kernel takes them */
 
 #define MAX_VERTS 64 /* the most vertices of a polygon the kernels take */
@@ -48,13 +69,12 @@ static PyObject *polygon_unions(PyObject *self, PyObject *args) {
     const Py_ssize_t n_polys = PyList_GET_SIZE(o_polys), n_groups = PyList_GET_SIZE(o_groups);
     Py_ssize_t n_edges = 0, *starts = NULL, *members = NULL, *mstarts = NULL, n_members = 0;
     Edge *edges = NULL;
-    Py_buffer b_points, b_out;
-    int got = 0;
+    Buffers held = {.n = 0};
     PyObject *result = NULL;
-    if (get_buffer(o_points, &b_points, 8, 0, "points") < 0) return NULL;
-    got = 1;
-    if (get_buffer(o_out, &b_out, 1, 1, "out") < 0) goto done;
-    got = 2;
+    Py_buffer *b_points = take(&held, o_points, 8, 0, "points");
+    if (!b_points) return NULL;
+    Py_buffer *b_out = take(&held, o_out, 1, 1, "out");
+    if (!b_out) goto done;
     starts = PyMem_Malloc((n_polys + 1) * sizeof(Py_ssize_t));
     edges = PyMem_Malloc((n_polys * MAX_VERTS + 1) * sizeof(Edge));
     mstarts = PyMem_Malloc((n_groups + 1) * sizeof(Py_ssize_t));
@@ -122,14 +142,14 @@ static PyObject *polygon_unions(PyObject *self, PyObject *args) {
         }
         Py_DECREF(fast);
     }
-    const Py_ssize_t n = b_points.len / 16;
-    if (b_out.len != n_groups * n) {
+    const Py_ssize_t n = b_points->len / 16;
+    if (b_out->len != n_groups * n) {
         PyErr_SetString(PyExc_ValueError, "polygon_unions: out must be groups x points");
         goto done;
     }
     {
-        const double *pts = (const double *)b_points.buf;
-        unsigned char *out = (unsigned char *)b_out.buf;
+        const double *pts = (const double *)b_points->buf;
+        unsigned char *out = (unsigned char *)b_out->buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t g = 0; g < n_groups; g++) {
             unsigned char *row = out + g * n;
@@ -158,8 +178,7 @@ done:
     PyMem_Free(mstarts);
     PyMem_Free(edges);
     PyMem_Free(starts);
-    if (got > 1) PyBuffer_Release(&b_out);
-    PyBuffer_Release(&b_points);
+    release(&held);
     return result;
 }
 
@@ -331,32 +350,32 @@ static PyObject *shadow_cells(PyObject *self, PyObject *args) {
     PyObject *o_angle = NULL, *o_dist = NULL;
     if (is_disc && !PyArg_ParseTuple(o_disc, "ddd", &disc_x, &disc_y, &disc_r)) return NULL;
     if (has_wedge && !PyArg_ParseTuple(o_wedge, "OOddd", &o_angle, &o_dist, &towards, &half, &nearest)) return NULL;
-    Py_buffer b_pts, b_z, b_edges, b_out, b_angle, b_dist;
-    int got = 0;
-    if (get_buffer(o_pts, &b_pts, 8, 0, "points_xy") < 0) goto fail;
-    got = 1;
-    if (get_buffer(o_z, &b_z, 8, 0, "layer_z") < 0) goto fail;
-    got = 2;
-    if (get_buffer(o_edges, &b_edges, 8, 0, "edges") < 0) goto fail;
-    got = 3;
-    if (get_buffer(o_out, &b_out, 1, 1, "out") < 0) goto fail;
-    got = 4;
+    Buffers held = {.n = 0};
+    Py_buffer *b_pts = take(&held, o_pts, 8, 0, "points_xy");
+    if (!b_pts) goto fail;
+    Py_buffer *b_z = take(&held, o_z, 8, 0, "layer_z");
+    if (!b_z) goto fail;
+    Py_buffer *b_edges = take(&held, o_edges, 8, 0, "edges");
+    if (!b_edges) goto fail;
+    Py_buffer *b_out = take(&held, o_out, 1, 1, "out");
+    if (!b_out) goto fail;
+    Py_buffer *b_angle = NULL, *b_dist = NULL;
     if (has_wedge) {
-        if (get_buffer(o_angle, &b_angle, 8, 0, "bearing") < 0) goto fail;
-        got = 5;
-        if (get_buffer(o_dist, &b_dist, 8, 0, "distance") < 0) goto fail;
-        got = 6;
+        b_angle = take(&held, o_angle, 8, 0, "bearing");
+        if (!b_angle) goto fail;
+        b_dist = take(&held, o_dist, 8, 0, "distance");
+        if (!b_dist) goto fail;
     }
     {
-        const double *pts = (const double *)b_pts.buf, *zs = (const double *)b_z.buf;
-        const double *edges = (const double *)b_edges.buf;
-        const double *angle = has_wedge ? (const double *)b_angle.buf : NULL;
-        const double *dist = has_wedge ? (const double *)b_dist.buf : NULL;
-        unsigned char *out = (unsigned char *)b_out.buf;
-        const Py_ssize_t n = b_pts.len / 16, n_edges = b_edges.len / 24;
-        const Py_ssize_t n_all = n ? b_z.len / 8 / n : 0, layers = n ? b_out.len / n : 0;
-        if (b_z.len != n * n_all * 8 || b_out.len != n * layers || layer_start < 0 || layer_start + layers > n_all ||
-            (!is_disc && n_edges < 1) || (has_wedge && (b_angle.len != n * 8 || b_dist.len != n * 8))) {
+        const double *pts = (const double *)b_pts->buf, *zs = (const double *)b_z->buf;
+        const double *edges = (const double *)b_edges->buf;
+        const double *angle = has_wedge ? (const double *)b_angle->buf : NULL;
+        const double *dist = has_wedge ? (const double *)b_dist->buf : NULL;
+        unsigned char *out = (unsigned char *)b_out->buf;
+        const Py_ssize_t n = b_pts->len / 16, n_edges = b_edges->len / 24;
+        const Py_ssize_t n_all = n ? b_z->len / 8 / n : 0, layers = n ? b_out->len / n : 0;
+        if (b_z->len != n * n_all * 8 || b_out->len != n * layers || layer_start < 0 || layer_start + layers > n_all ||
+            (!is_disc && n_edges < 1) || (has_wedge && (b_angle->len != n * 8 || b_dist->len != n * 8))) {
             PyErr_SetString(PyExc_ValueError, "shadow_cells: inconsistent sizes");
             goto fail;
         }
@@ -420,20 +439,10 @@ static PyObject *shadow_cells(PyObject *self, PyObject *args) {
         }
         Py_END_ALLOW_THREADS
     }
-    if (got > 5) PyBuffer_Release(&b_dist);
-    if (got > 4) PyBuffer_Release(&b_angle);
-    PyBuffer_Release(&b_out);
-    PyBuffer_Release(&b_edges);
-    PyBuffer_Release(&b_z);
-    PyBuffer_Release(&b_pts);
+    release(&held);
     Py_RETURN_NONE;
 fail:
-    if (got > 5) PyBuffer_Release(&b_dist);
-    if (got > 4) PyBuffer_Release(&b_angle);
-    if (got > 3) PyBuffer_Release(&b_out);
-    if (got > 2) PyBuffer_Release(&b_edges);
-    if (got > 1) PyBuffer_Release(&b_z);
-    if (got > 0) PyBuffer_Release(&b_pts);
+    release(&held);
     return NULL;
 }
 
@@ -457,30 +466,29 @@ static PyObject *removal_counts(PyObject *self, PyObject *args) {
     if (!PyArg_ParseTuple(args, "OO(nnn)iOOOpO", &o_count, &o_seen, &n_robot, &n_cells, &n_layers, &unseen, &o_local,
                           &o_start, &o_min, &thesis_rule, &o_out))
         return NULL;
-    Py_buffer b_count, b_seen, b_local, b_start, b_min, b_out;
-    int got = 0;
+    Buffers held = {.n = 0};
     int *cell_count = NULL, *hist = NULL;
     PyObject *result = NULL;
-    if (get_buffer(o_count, &b_count, 4, 0, "count") < 0) return NULL;
-    got = 1;
-    if (get_buffer(o_seen, &b_seen, 1, 0, "seen") < 0) goto done;
-    got = 2;
-    if (get_buffer(o_local, &b_local, 8, 0, "local") < 0) goto done;
-    got = 3;
-    if (get_buffer(o_start, &b_start, 8, 0, "cell_start") < 0) goto done;
-    got = 4;
-    if (get_buffer(o_min, &b_min, 8, 0, "min_seen") < 0) goto done;
-    got = 5;
-    if (get_buffer(o_out, &b_out, 8, 1, "out") < 0) goto done;
-    got = 6;
-    const Py_ssize_t n_voxels = n_robot * n_cells * n_layers, m = b_local.len / 8, n = b_start.len / 8;
-    const int *count = (const int *)b_count.buf;
-    const unsigned char *seen = (const unsigned char *)b_seen.buf;
-    const long long *local = (const long long *)b_local.buf, *start = (const long long *)b_start.buf;
-    const long long *min_seen = (const long long *)b_min.buf;
-    long long *out = (long long *)b_out.buf;
-    if (n_robot < 1 || n_layers < 1 || unseen < 0 || b_count.len != n_voxels * 4 || b_seen.len != n_voxels ||
-        b_min.len != n * 8 || b_out.len != n * 8) {
+    Py_buffer *b_count = take(&held, o_count, 4, 0, "count");
+    if (!b_count) return NULL;
+    Py_buffer *b_seen = take(&held, o_seen, 1, 0, "seen");
+    if (!b_seen) goto done;
+    Py_buffer *b_local = take(&held, o_local, 8, 0, "local");
+    if (!b_local) goto done;
+    Py_buffer *b_start = take(&held, o_start, 8, 0, "cell_start");
+    if (!b_start) goto done;
+    Py_buffer *b_min = take(&held, o_min, 8, 0, "min_seen");
+    if (!b_min) goto done;
+    Py_buffer *b_out = take(&held, o_out, 8, 1, "out");
+    if (!b_out) goto done;
+    const Py_ssize_t n_voxels = n_robot * n_cells * n_layers, m = b_local->len / 8, n = b_start->len / 8;
+    const int *count = (const int *)b_count->buf;
+    const unsigned char *seen = (const unsigned char *)b_seen->buf;
+    const long long *local = (const long long *)b_local->buf, *start = (const long long *)b_start->buf;
+    const long long *min_seen = (const long long *)b_min->buf;
+    long long *out = (long long *)b_out->buf;
+    if (n_robot < 1 || n_layers < 1 || unseen < 0 || b_count->len != n_voxels * 4 || b_seen->len != n_voxels ||
+        b_min->len != n * 8 || b_out->len != n * 8) {
         PyErr_SetString(PyExc_ValueError, "removal_counts: inconsistent sizes");
         goto done;
     }
@@ -550,12 +558,7 @@ static PyObject *removal_counts(PyObject *self, PyObject *args) {
 done:
     PyMem_Free(hist);
     PyMem_Free(cell_count);
-    if (got > 5) PyBuffer_Release(&b_out);
-    if (got > 4) PyBuffer_Release(&b_min);
-    if (got > 3) PyBuffer_Release(&b_start);
-    if (got > 2) PyBuffer_Release(&b_local);
-    if (got > 1) PyBuffer_Release(&b_seen);
-    PyBuffer_Release(&b_count);
+    release(&held);
     return result;
 }
 
@@ -569,30 +572,31 @@ done:
  * are seen; out[m] counts the revealed poses. Bits only: exact.
  */
 static PyObject *revealed_counts(PyObject *self, PyObject *args) {
-    Py_buffer b_vis, b_cells, b_start, b_min, b_out;
-    PyObject *o_masks, *o_cells, *o_start, *o_min, *o_out;
+    Buffers held = {.n = 0};
+    PyObject *o_vis, *o_masks, *o_cells, *o_start, *o_min, *o_out;
     Py_ssize_t n_cells, n_band;
-    if (!PyArg_ParseTuple(args, "y*O!nnOOOO", &b_vis, &PyList_Type, &o_masks, &n_cells, &n_band, &o_cells, &o_start,
+    if (!PyArg_ParseTuple(args, "OO!nnOOOO", &o_vis, &PyList_Type, &o_masks, &n_cells, &n_band, &o_cells, &o_start,
                           &o_min, &o_out))
         return NULL;
-    int got = 1;
     PyObject *result = NULL;
     Py_ssize_t *slot = NULL, *unique = NULL, *entry_slot = NULL, *bit_byte = NULL;
     unsigned char *bit_shift = NULL, *seen = NULL;
-    if (get_buffer(o_cells, &b_cells, 8, 0, "cells") < 0) goto done;
-    got = 2;
-    if (get_buffer(o_start, &b_start, 8, 0, "cell_start") < 0) goto done;
-    got = 3;
-    if (get_buffer(o_min, &b_min, 8, 0, "min_seen") < 0) goto done;
-    got = 4;
-    if (get_buffer(o_out, &b_out, 8, 1, "out") < 0) goto done;
-    got = 5;
-    const Py_ssize_t n_masks = PyList_GET_SIZE(o_masks), m = b_cells.len / 8, n = b_start.len / 8;
-    const long long *cells = (const long long *)b_cells.buf, *start = (const long long *)b_start.buf;
-    const long long *min_seen = (const long long *)b_min.buf;
-    long long *out = (long long *)b_out.buf;
+    Py_buffer *b_vis = take(&held, o_vis, 1, 0, "visible");
+    if (!b_vis) goto done;
+    Py_buffer *b_cells = take(&held, o_cells, 8, 0, "cells");
+    if (!b_cells) goto done;
+    Py_buffer *b_start = take(&held, o_start, 8, 0, "cell_start");
+    if (!b_start) goto done;
+    Py_buffer *b_min = take(&held, o_min, 8, 0, "min_seen");
+    if (!b_min) goto done;
+    Py_buffer *b_out = take(&held, o_out, 8, 1, "out");
+    if (!b_out) goto done;
+    const Py_ssize_t n_masks = PyList_GET_SIZE(o_masks), m = b_cells->len / 8, n = b_start->len / 8;
+    const long long *cells = (const long long *)b_cells->buf, *start = (const long long *)b_start->buf;
+    const long long *min_seen = (const long long *)b_min->buf;
+    long long *out = (long long *)b_out->buf;
     const Py_ssize_t n_bytes = (n_cells * n_band + 7) / 8;
-    if (n_cells < 0 || n_band < 0 || b_min.len != n * 8 || b_out.len != n_masks * 8) {
+    if (n_cells < 0 || n_band < 0 || b_min->len != n * 8 || b_out->len != n_masks * 8) {
         PyErr_SetString(PyExc_ValueError, "revealed_counts: inconsistent sizes");
         goto done;
     }
@@ -641,10 +645,10 @@ static PyObject *revealed_counts(PyObject *self, PyObject *args) {
             bit_shift[u * n_band + l] = (unsigned char)(bit & 7);
         }
     }
-    const unsigned char *vis = (const unsigned char *)b_vis.buf;
+    const unsigned char *vis = (const unsigned char *)b_vis->buf;
     for (Py_ssize_t k = 0; k < n_masks; k++) {
         PyObject *mask = PyList_GET_ITEM(o_masks, k);
-        if (!PyBytes_Check(mask) || PyBytes_GET_SIZE(mask) < n_bytes || b_vis.len < n_bytes) {
+        if (!PyBytes_Check(mask) || PyBytes_GET_SIZE(mask) < n_bytes || b_vis->len < n_bytes) {
             PyErr_SetString(PyExc_ValueError, "revealed_counts: visible and masks must be bytes of the band's voxels");
             goto done;
         }
@@ -676,11 +680,7 @@ done:
     PyMem_Free(entry_slot);
     PyMem_Free(unique);
     PyMem_Free(slot);
-    if (got > 4) PyBuffer_Release(&b_out);
-    if (got > 3) PyBuffer_Release(&b_min);
-    if (got > 2) PyBuffer_Release(&b_start);
-    if (got > 1) PyBuffer_Release(&b_cells);
-    PyBuffer_Release(&b_vis);
+    release(&held);
     return result;
 }
 
