@@ -4,6 +4,7 @@ print, exit or wire packages."""
 
 from __future__ import annotations
 
+import gc
 import sys
 from pathlib import Path
 
@@ -388,6 +389,11 @@ def main() -> None:
     except KeyboardInterrupt:
         err.print("interrupted")
         sys.exit(130)
+    finally:
+        # The process ends here and its memory goes back to the OS as a whole: frozen objects are
+        # left out of the interpreter's final garbage collection, which otherwise walks every
+        # cached corridor and view (a quarter of a second after a short plan).
+        gc.freeze()
 
 
 if __name__ == "__main__":
