@@ -23,6 +23,7 @@ from tamp.problem import SearchProblem, build_problem
 from tamp.robot_file import RobotSpec
 from tamp.search import Edge, ExpandEvent, Limits, SearchResult, astar
 from tamp.search_planner import Node, ObjectSearch, SearchOptions
+from tamp.stuck import describe as describe_never
 from tamp.world import Scene
 
 PLANNERS = ("proposed", "greedy", "astar")
@@ -95,6 +96,11 @@ def plan_scene(
     else:
         result = astar(search, limits, on_expand)
     names = [o.id for o in scene.objects]
+    if search.never.bits:
+        # No plan reveals all of HT; the search's plan for the rest is what an executive can do.
+        reason = describe_never(search.never, search.n_ht, names)
+        partial = result.edges if result.success else result.partial
+        result = dataclasses.replace(result, edges=[], success=False, reason=reason, partial=partial)
     actions = _planned(result.edges, search, names, timer)
     partial = () if result.success else _planned(result.partial, search, names, timer)
     steps = _steps(
@@ -109,6 +115,8 @@ def plan_scene(
         "limit": result.limit,
         "hidden_poses": problem.hidden.n,
         "hidden_poses_unobservable": problem.unobservable,
+        "hidden_poses_never_revealed": search.never.bits.bit_count(),
+        "stuck_objects": [names[k] for k in search.never.stuck],
         "motion_plans": timer.motion_plans,
     }
     found = grasp = None

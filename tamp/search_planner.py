@@ -42,6 +42,7 @@ from tamp.problem import SearchProblem
 from tamp.removal_bound import RemovalBound
 from tamp.reveal import RevealModel
 from tamp.search import Edge
+from tamp.stuck import NeverRevealed, never_revealed
 
 CACHE_ENTRIES = 200_000
 """Most entries of each per-question cache of the search (a memory guard)."""
@@ -73,6 +74,8 @@ class SearchOptions:
     """Least free distance between a placed object and the boards."""
     widen: bool = True
     """Also keep, per class, the representative that frees the most blocked objects (beyond the thesis)."""
+    settle_never_revealed: bool = True
+    """Settle from the start the poses no plan reveals (`tamp.stuck`); False: the thesis's goal, all of HT."""
 
 
 class ObjectSearch:
@@ -113,7 +116,13 @@ class ObjectSearch:
         self._manip_cache = BoundedCache(CACHE_ENTRIES)
         self.removal = RemovalBound(problem.visibility, problem.hidden, self.n_poses, CACHE_ENTRIES)
         self._t_min = timer.min_action_s()
-        self.start_node = Node(problem.robot_poses.start, tuple(o.pose for o in problem.scene.objects), 0)
+        start = tuple(o.pose for o in problem.scene.objects)
+        self.never = NeverRevealed()
+        if options.settle_never_revealed:
+            self.never = never_revealed(self, start)
+        self._hidden_cells_cache = BoundedCache(CACHE_ENTRIES)  # asked with `never` unknown
+        # Poses no plan reveals are settled from the start (`tamp.stuck`): the goal is the rest.
+        self.start_node = Node(problem.robot_poses.start, start, self.never.bits)
 
     # -- the search.Problem protocol ---------------------------------------------------------
 
@@ -166,7 +175,10 @@ class ObjectSearch:
 
     def reveal_bits(self, robot_pose: int, poses: tuple[Pose2, ...], skip: int = -1) -> int:
         """HT poses seen from a robot pose with these objects (object `skip` out of the shelf)."""
-        present = poses if skip < 0 else poses[:skip] + (None,) + poses[skip + 1 :]
+        return self.revealed_with(robot_pose, poses if skip < 0 else poses[:skip] + (None,) + poses[skip + 1 :])
+
+    def revealed_with(self, robot_pose: int, present: tuple[Pose2 | None, ...]) -> int:
+        """HT poses seen from a robot pose with the objects whose pose is not None."""
         key = (robot_pose, present)
         hit = self._reveal_cache.get(key)
         if hit is None:
@@ -184,10 +196,11 @@ class ObjectSearch:
         return hit
 
     def hidden_cells(self, revealed: int) -> np.ndarray:
-        """Floor cells of the still-possible target poses: obstacles for the arm (4.2.4)."""
+        """Floor cells of the still-possible target poses: obstacles for the arm (4.2.4), those no
+        plan reveals included."""
         hit = self._hidden_cells_cache.get(revealed)
         if hit is None:
-            hit = self.problem.hidden.cell_mask(~RevealState(revealed, self.n_ht).mask())
+            hit = self.problem.hidden.cell_mask(~RevealState(revealed & ~self.never.bits, self.n_ht).mask())
             hit.setflags(write=False)  # shared: callers copy before they change it
             self._hidden_cells_cache.put(revealed, hit)
         return hit
