@@ -181,6 +181,8 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
             nodes_generated=s["nodes_generated"],
             branching_factor=s["branching_factor"],
             hidden_poses=s["hidden_poses"],
+            # proven, not run out of limits: every sequence searched, or poses no plan reveals
+            no_plan_exists=not plan.success and (s["limit"] is None or s["hidden_poses_never_revealed"] > 0),
         )
         return row
     row.update(_grasp_trial(scene, spec))
@@ -223,8 +225,14 @@ def _p95(values: Iterable[float]) -> float | None:
     return v[min(len(v) - 1, math.ceil(0.95 * len(v)) - 1)]
 
 
+def _successes(rows: list[dict[str, Any]]) -> str:
+    none = sum(bool(r.get("no_plan_exists")) for r in rows)
+    return f"{sum(r['success'] for r in rows)} / {len(rows)}" + (f" ({none} without a plan)" if none else "")
+
+
 def summarise(rows: list[dict[str, Any]], planners: list[str]) -> str:
-    """Table 5-2 (successes per scene and planner), then medians over successful trials, as Markdown."""
+    """Table 5-2 (successes per scene and planner; "k without a plan": failed trials proven to have
+    none, `no_plan_exists`), then medians over successful trials, as Markdown."""
     scenes = sorted({r["scene"] for r in rows})
     mode = rows[0]["mode"] if rows else "search"
     time_key, time_label = (
@@ -234,12 +242,7 @@ def summarise(rows: list[dict[str, Any]], planners: list[str]) -> str:
     for sc in scenes + ["all"]:
         sel = [r for r in rows if sc == "all" or r["scene"] == sc]
         lines.append(
-            f"| {sc} | "
-            + " | ".join(
-                f"{sum(r['success'] for r in sel if r['planner'] == p)} / {sum(1 for r in sel if r['planner'] == p)}"
-                for p in planners
-            )
-            + " |"
+            f"| {sc} | " + " | ".join(_successes([r for r in sel if r["planner"] == p]) for p in planners) + " |"
         )
     lines += [
         "",

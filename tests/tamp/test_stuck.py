@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from tamp.benchmark import trial_scene
+from tamp.benchmark import TrialSpec, run_trial, summarise, trial_scene
 from tamp.corridor_reach import CorridorReach
 from tamp.manipulation import ArmGeometry
 from tamp.planner import PlanOptions, fixed_times, plan_scene
@@ -64,3 +64,10 @@ def test_a_plan_says_what_can_never_be_revealed_and_reveals_the_rest(wedged_tray
 @pytest.mark.parametrize("name", list("abcdefghi"))
 def test_nothing_is_stuck_in_the_shipped_scenes(scene_paths, name):
     assert _search(load_scene(scene_paths[name])).never.bits == 0
+
+
+def test_the_benchmark_counts_a_draw_no_plan_exists_for_apart(scene_paths):
+    spec = TrialSpec(str(scene_paths["i"]), 7, "proposed", 0, SAFETY_S, 20, max_expansions=200, reveal_min_area_m2=0)
+    row = run_trial(spec)
+    assert not row["success"] and row["no_plan_exists"]
+    assert "| i | 0 / 1 (1 without a plan) |" in summarise([row], ["proposed"])
