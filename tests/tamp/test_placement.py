@@ -14,6 +14,7 @@ from tamp.placement import random_placement
 from tamp.planner import target_index
 from tamp.problem import build_problem
 from tamp.world import load_scene
+from tests.conftest import BUDGET, SAFETY_S
 
 
 @pytest.mark.parametrize("name", ["b", "g", "i"])
@@ -61,7 +62,9 @@ def test_grasp_mode_target_is_visible(scene_paths):
 
 def test_trial_rows_and_table(scene_paths):
     rows = [
-        run_trial(TrialSpec(str(scene_paths["a"]), t, p, 0, 30.0, 20)) for t in range(2) for p in ("proposed", "greedy")
+        run_trial(TrialSpec(str(scene_paths["a"]), t, p, 0, SAFETY_S, 20, max_expansions=BUDGET))
+        for t in range(2)
+        for p in ("proposed", "greedy")
     ]
     assert all(r["success"] for r in rows)
     table = summarise(rows, ["proposed", "greedy"])
@@ -71,7 +74,9 @@ def test_trial_rows_and_table(scene_paths):
     # A failed row counts in the denominator only.
     failed = dict(rows[0], success=False, expected_time_s=None)
     assert "| a | 1 / 2 |" in summarise([failed, rows[2]], ["proposed"])
-    grasp = run_trial(TrialSpec(str(scene_paths["a"]), 0, "proposed", 0, 30.0, 20, mode="grasp"))
+    grasp = run_trial(
+        TrialSpec(str(scene_paths["a"]), 0, "proposed", 0, SAFETY_S, 20, mode="grasp", max_expansions=BUDGET)
+    )
     assert grasp["success"] and grasp["grasp_time_s"] >= 80.0 and math.isfinite(grasp["planning_time_s"])
 
 
