@@ -459,6 +459,17 @@ fail:
  * pose's cells (0 if it has fewer cells, as argmax of all-false gives), then the least over
  * robot poses. Integers only: exact.
  */
+/* Whether every footprint entry names a cell in [0, n_cells); else an IndexError naming the kernel. */
+static int entries_in_range(const long long *entries, Py_ssize_t m, Py_ssize_t n_cells, const char *kernel) {
+    for (Py_ssize_t e = 0; e < m; e++) {
+        if (entries[e] < 0 || entries[e] >= n_cells) {
+            PyErr_Format(PyExc_IndexError, "%s: a footprint entry names no cell", kernel);
+            return 0;
+        }
+    }
+    return 1;
+}
+
 static PyObject *removal_counts(PyObject *self, PyObject *args) {
     PyObject *o_count, *o_seen, *o_local, *o_start, *o_min, *o_out;
     int unseen, thesis_rule;
@@ -492,12 +503,7 @@ static PyObject *removal_counts(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_ValueError, "removal_counts: inconsistent sizes");
         goto done;
     }
-    for (Py_ssize_t e = 0; e < m; e++) {
-        if (local[e] < 0 || local[e] >= n_cells) {
-            PyErr_SetString(PyExc_IndexError, "removal_counts: a footprint entry names no cell");
-            goto done;
-        }
-    }
+    if (!entries_in_range(local, m, n_cells, "removal_counts")) goto done;
     for (Py_ssize_t i = 0; i < n; i++) {
         if (start[i] < 0 || start[i] > m || (start[i] == m && (thesis_rule || m == 0))) {
             PyErr_SetString(PyExc_IndexError, "removal_counts: a pose's entries start outside them");
@@ -600,12 +606,7 @@ static PyObject *revealed_counts(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_ValueError, "revealed_counts: inconsistent sizes");
         goto done;
     }
-    for (Py_ssize_t e = 0; e < m; e++) {
-        if (cells[e] < 0 || cells[e] >= n_cells) {
-            PyErr_SetString(PyExc_IndexError, "revealed_counts: a footprint entry names no cell");
-            goto done;
-        }
-    }
+    if (!entries_in_range(cells, m, n_cells, "revealed_counts")) goto done;
     for (Py_ssize_t i = 0; i < n; i++) {
         if (start[i] < 0 || start[i] >= m) {
             PyErr_SetString(PyExc_IndexError, "revealed_counts: a pose's entries start outside them");
