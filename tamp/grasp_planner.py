@@ -347,11 +347,11 @@ class GraspSearch:
 
     def _placements(self, node: GraspNode, j: int, rel: float) -> list[Pose2]:
         # The target counts as an object here; no hidden poses are left.
-        return self.search.placements(node.robot_pose, self.shapes, node.poses, j, rel, self._none)
+        return self.search.moves.placements(node.robot_pose, self.shapes, node.poses, j, rel, self._none)
 
     def _pushes(self, node: GraspNode, j: int) -> list[tuple[Action, GraspNode]]:
         # The target counts as an object here; no hidden poses are left.
-        pushes = self.search.pushes(node.robot_pose, self.shapes, node.poses, j, self._none)
+        pushes = self.search.moves.pushes(node.robot_pose, self.shapes, node.poses, j, self._none)
         return [(p, GraspNode(node.robot_pose, _replace(node.poses, j, p.to))) for p in pushes]
 
     def _sample(self, children: list[tuple[Action, GraspNode]]) -> list[tuple[Action, GraspNode]]:

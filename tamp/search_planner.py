@@ -28,15 +28,14 @@ from tamp.actions import (
     ActionTimer,
     GraspPlace,
     Move,
-    PushAside,
     ReachChecker,
     access_columns,
 )
 from tamp.cache import BoundedCache
-from tamp.corridor_reach import farthest_push_deg, inside_workspace, mask_bits
 from tamp.geometry import Pose2, Shape
 from tamp.hidden import RevealState, cell_boxes
 from tamp.manipulation import ArmGeometry
+from tamp.object_moves import ObjectMoves
 from tamp.placement_grid import PlacementGrid
 from tamp.problem import SearchProblem
 from tamp.removal_bound import RemovalBound
@@ -108,6 +107,7 @@ class ObjectSearch:
             options.wall_clearance_m,
             CACHE_ENTRIES,
         )
+        self.moves = ObjectMoves(ws, problem.robot_poses.poses, arm, self.grid, reach)
         self.reveal = RevealModel(problem.visibility, problem.hidden)
         self._reveal_cache = BoundedCache(CACHE_ENTRIES)
         self._visible_cache = BoundedCache(CACHE_ENTRIES // 10)
@@ -326,30 +326,6 @@ class ObjectSearch:
                 out.extend(self._push_aside(node, j))
         return out
 
-    def placements(
-        self,
-        robot_pose: int,
-        shapes: Sequence[Shape],
-        poses: Sequence[Pose2],
-        j: int,
-        rel_yaw_deg: float,
-        hidden: np.ndarray,
-    ) -> list[Pose2]:
-        """Feasible placement poses of held object j from a robot pose, in grid order.
-
-        Free of the other objects by the placement clearance, of the still-possible target
-        poses' cells, inside the shelf, and reachable through a clear approach corridor.
-        """
-        shape = shapes[j]
-        others = [(s, p) for k, (s, p) in enumerate(zip(shapes, poses)) if k != j]
-        blocked = mask_bits(hidden)
-        for s, p in others:
-            blocked |= self.grid.footprint_bits(s, p)
-        free = [pose for pose, cells in self.grid.sites(robot_pose, shape, rel_yaw_deg) if not cells & blocked]
-        # the hand puts the object down as it grasped it, fingers in past its near side
-        access = self.reach.access_all(robot_pose, shape, free, others, hidden, grasping=True)
-        return [pose for pose, a in zip(free, access) if a == MANIPULABLE]
-
     def _grasp_place(self, node: Node, j: int) -> list[tuple[Action, Node]]:
         robot = self.problem.robot_poses.poses[node.robot_pose]
         rel = self.arm.grasp(robot, self.shapes[j], node.poses[j])
@@ -358,7 +334,8 @@ class ObjectSearch:
             return []
         held_bits = node.revealed | self.reveal_bits(node.robot_pose, node.poses, skip=j)
         children = []
-        for pose in self.placements(node.robot_pose, self.shapes, node.poses, j, rel, self.hidden_cells(held_bits)):
+        hidden = self.hidden_cells(held_bits)
+        for pose in self.moves.placements(node.robot_pose, self.shapes, node.poses, j, rel, hidden):
             poses = _replace(node.poses, j, pose)
             children.append((GraspPlace(j, pose), Node(node.robot_pose, poses, held_bits)))
 
@@ -379,31 +356,9 @@ class ObjectSearch:
 
         return self._sample(children, j, classes)
 
-    def pushes(
-        self, robot_pose: int, shapes: Sequence[Shape], poses: Sequence[Pose2], j: int, hidden: np.ndarray
-    ) -> list[PushAside]:
-        """Feasible push-asides of object j (3.4.3): inside the shelf all along the arc, and clear."""
-        robot = self.problem.robot_poses.poses[robot_pose]
-        shape = shapes[j]
-        others = [(s, p) for k, (s, p) in enumerate(zip(shapes, poses)) if k != j]
-        ws = self.problem.scene.workspace
-        out = []
-        for direction in (1, -1):
-            angles = list(self.arm.push_angles_deg)
-            farthest = farthest_push_deg(self.arm, ws, robot, shape, poses[j], direction)
-            if farthest is not None and farthest not in angles:
-                angles.append(farthest)
-            for angle in angles:
-                path = self.arm.push_path(robot, shape, poses[j], direction, angle)
-                if all(inside_workspace(ws, shape, p) for p in path) and self.reach.push_clear(
-                    robot_pose, shape, poses[j], direction, path, others, hidden
-                ):
-                    out.append(PushAside(j, direction, angle, path[-1]))
-        return out
-
     def _push_aside(self, node: Node, j: int) -> list[tuple[Action, Node]]:
         children = []
-        for push in self.pushes(node.robot_pose, self.shapes, node.poses, j, self.hidden_cells(node.revealed)):
+        for push in self.moves.pushes(node.robot_pose, self.shapes, node.poses, j, self.hidden_cells(node.revealed)):
             poses = _replace(node.poses, j, push.to)
             children.append(
                 (push, Node(node.robot_pose, poses, node.revealed | self.reveal_bits(node.robot_pose, poses)))

@@ -76,7 +76,7 @@ def _movable(search: ObjectSearch, poses: tuple[Pose2, ...], j: int, stuck: set[
             return True
         if large:
             alone = [j, *sorted(stuck)]
-            if search.pushes(r, [search.shapes[k] for k in alone], [poses[k] for k in alone], 0, hidden):
+            if search.moves.pushes(r, [search.shapes[k] for k in alone], [poses[k] for k in alone], 0, hidden):
                 return True
     return False
 

@@ -96,7 +96,8 @@ def test_a_push_carries_the_object_along_the_arc():
     objects = ((box.shape, box.pose),)
     robot_pose = 0
     world.base = world.odom = problem.robot_poses.poses[robot_pose]
-    pushes = search.pushes(robot_pose, [box.shape], [box.pose], 0, np.zeros(scene.workspace.shape[:2], dtype=bool))
+    free = np.zeros(scene.workspace.shape[:2], dtype=bool)
+    pushes = search.moves.pushes(robot_pose, [box.shape], [box.pose], 0, free)
     push = next(p for p in pushes if timer.evaluate(robot_pose, p, objects) is not None)
     _run(world, timer, robot_pose, push, objects, scene.robot.gripper.spread_max_m, 0.0)
     end = world.objects["box"][1]
@@ -130,10 +131,10 @@ def test_a_box_near_a_side_board_is_pushed_away_from_it_with_the_hand_upright():
     )
     assert search.arm.push_upright and search.arm.push_hand_width_m == 0.05 and flat_arm.push_hand_width_m == 0.14
     for r in range(len(problem.robot_poses.poses)):
-        assert not [p for p in flat.pushes(r, [shape], [pose], 0, free) if p.direction > 0]
+        assert not [p for p in flat.moves.pushes(r, [shape], [pose], 0, free) if p.direction > 0]
     robot_pose = 0
     world.base = world.odom = problem.robot_poses.poses[robot_pose]
-    pushes = [p for p in search.pushes(robot_pose, [shape], [pose], 0, free) if p.direction > 0]
+    pushes = [p for p in search.moves.pushes(robot_pose, [shape], [pose], 0, free) if p.direction > 0]
     assert pushes
     push = max(pushes, key=lambda p: p.angle_deg)
     assert timer.evaluate(robot_pose, push, objects) is not None

@@ -39,7 +39,8 @@ def test_acs_from_the_parent_equals_the_full_check(scene_paths, name):
             if rel is None:
                 continue
             base = search._acs_without(node.poses, j, node.revealed)
-            placed = search.placements(r, search.shapes, node.poses, j, rel, search.hidden_cells(node.revealed))[:40]
+            hidden = search.hidden_cells(node.revealed)
+            placed = search.moves.placements(r, search.shapes, node.poses, j, rel, hidden)[:40]
             # All placements in one batched question, each against the full check of its own; the
             # placements come from pose r, so their column from r needs no asking.
             batched = search._acs_moved(base, node.poses, j, placed, node.revealed)
@@ -147,7 +148,7 @@ def test_a_wide_object_is_also_pushed_as_far_as_the_shelf_allows(scene_paths):
     checked = 0
     for r in range(search.n_poses):
         robot = search.problem.robot_poses.poses[r]
-        pushes = search.pushes(r, search.shapes, (box.pose,), 0, none)
+        pushes = search.moves.pushes(r, search.shapes, (box.pose,), 0, none)
         for direction in (1, -1):
             inside = [
                 a
