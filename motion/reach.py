@@ -160,6 +160,16 @@ class CoalReach:
     ) -> list[bool]:
         return [self.blocks(robot_pose, shape, pose, other, p) for p in other_poses]
 
+    def in_the_way(
+        self, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray
+    ) -> tuple[int | None, ...]:
+        return tuple(
+            sum(1 << k for k, (s, p) in enumerate(others) if self.blocks(r, shape, pose, s, p))
+            if self.access(r, shape, pose, [], hidden_cells) == MANIPULABLE
+            else None
+            for r in range(len(self.robot_poses))
+        )
+
     def blocks(self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_pose: Pose2) -> bool:
         sweep = self._sweep(robot_pose, shape, pose)
         return sweep is not None and self._hits_object(robot_pose, shape, pose, sweep, other, other_pose)

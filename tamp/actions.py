@@ -248,6 +248,14 @@ class ReachChecker(Protocol):
         """`blocks` with `other` at each of `other_poses`."""
         ...
 
+    def in_the_way(
+        self, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray
+    ) -> tuple[int | None, ...]:
+        """Per robot pose, which of `others` are in the way of grasping or pushing the object at
+        `pose` (bit k: others[k], as `blocks` says), or None where nothing moved would let the arm
+        at it (out of reach, a board, or `hidden_cells` in its way)."""
+        ...
+
     def push_blocks_all(
         self, robot_pose: int, shape: Shape, pose: Pose2, direction: int, other: Shape, other_poses: Sequence[Pose2]
     ) -> list[bool]:

@@ -403,6 +403,20 @@ class CorridorReach:
         corridor = self._corridor_of(self._approach(robot_pose, shape, pose), robot_pose, shape, pose)
         return corridor is not None and bool(corridor & self.object_bits(other, other_pose))
 
+    def in_the_way(
+        self, shape: Shape, pose: Pose2, others: Sequence[tuple[Shape, Pose2]], hidden_cells: np.ndarray
+    ) -> tuple[int | None, ...]:
+        bits = [self.object_bits(s, p) for s, p in others]
+        hidden = self.hidden_bits(hidden_cells)
+        out: list[int | None] = []
+        for r in range(len(self.robot_poses)):
+            if self._access_among(r, shape, (pose,), 0, hidden, False)[0] != MANIPULABLE:
+                out.append(None)
+                continue
+            corridor = self._corridor_of(self._approach(r, shape, pose), r, shape, pose)
+            out.append(sum(1 << k for k, b in enumerate(bits) if corridor & b))
+        return tuple(out)
+
     def blocks_all(
         self, robot_pose: int, shape: Shape, pose: Pose2, other: Shape, other_poses: Sequence[Pose2]
     ) -> list[bool]:

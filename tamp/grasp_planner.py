@@ -31,6 +31,7 @@ from tamp.geometry import Pose2, Shape, grid_footprint_mask, grid_polygon_mask
 from tamp.manipulation import ArmGeometry
 from tamp.search import Edge
 from tamp.search_planner import ObjectSearch, _replace
+from tamp.stuck import movable_from
 
 _UNSET = object()
 """A cache's "not computed yet" (None is an answer: not movable from there)."""
@@ -262,12 +263,8 @@ class GraspSearch:
         key = (robot_pose, shape, pose)
         hit = self._movable.get(key)
         if hit is None:
-            robot = self.search.problem.robot_poses.poses[robot_pose]
-            hit = self._movable.put(
-                key,
-                self.reach.access(robot_pose, shape, pose, [], self._none) == MANIPULABLE
-                and (self.arm.is_large(shape) or self.arm.grasp(robot, shape, pose) is not None),
-            )
+            # a large object pushed against a board may have no push left
+            hit = self._movable.put(key, movable_from(self.search, robot_pose, shape, pose, [], self._none))
         return hit
 
     def _manipulation_bound(self, shape: Shape, pose: Pose2) -> float:

@@ -22,6 +22,34 @@ except ImportError:  # pragma: no cover - a build without a C compiler
 UNSEEABLE = 10_000
 """The count of a cell no candidate pose sees even with the shelf empty."""
 
+MAX_MASK_OBJECTS = 16
+"""Most objects whose subsets `mask_costs` tabulates; with more, prerequisites are left out."""
+
+
+def mask_costs(prerequisites: Sequence[int | None]) -> tuple[np.ndarray, int]:
+    """For every set of objects (index bit k: object k), a lower bound on the manipulations that
+    take them all away: their number plus the least prerequisite among them (`tamp.blockers`),
+    then the largest over its subsets, so that a larger set never costs less (which the
+    several-cells rule relies on). Returns (2^n int32 costs, the cost of a set no plan takes
+    away: one with an object that never moves, None)."""
+    n = len(prerequisites)
+    size = np.zeros(1, dtype=np.int32)
+    least = np.full(1, n + 1, dtype=np.int32)  # the empty set's, replaced by 0 below
+    never = np.zeros(1, dtype=bool)
+    for d_k in prerequisites:
+        size = np.concatenate([size, size + 1])
+        least = np.concatenate([least, np.minimum(least, 0 if d_k is None else d_k)])
+        never = np.concatenate([never, np.ones_like(never) if d_k is None else never])
+    least[0] = 0
+    cost = size + least
+    for k in range(n):
+        # a set with object k costs at least the set without it
+        view = cost.reshape(-1, 2, 1 << k)
+        np.maximum(view[:, 1, :], view[:, 0, :], out=view[:, 1, :])
+    unseen = int(cost.max()) + 1
+    cost[never] = unseen
+    return cost, unseen
+
 
 class RemovalBound:
     """k_min of every possible target pose, per object arrangement.
@@ -33,6 +61,7 @@ class RemovalBound:
         self.visibility, self.hidden, self.n_poses = visibility, hidden, n_poses
         self._counts = BoundedCache(cache_entries)
         self._blockers = BoundedCache(cache_entries // 50)
+        self._mask_costs = BoundedCache(cache_entries // 50)
         band = hidden.band
         self._n_band = band.stop - band.start
         self._cells, self._local = np.unique(hidden.cells, return_inverse=True)  # HT's cells; each pose cell's index
@@ -50,20 +79,43 @@ class RemovalBound:
         self._cell_start = np.ascontiguousarray(hidden.cell_start, dtype=np.int64)
         self._min_seen_entries = np.ascontiguousarray(hidden.min_seen_cells, dtype=np.int64)
 
-    def counts(self, poses: tuple[Pose2, ...], objects: Sequence[tuple[Shape, Pose2]]) -> np.ndarray:
+    def counts(
+        self,
+        poses: tuple[Pose2, ...],
+        objects: Sequence[tuple[Shape, Pose2]],
+        prerequisites: tuple[int | None, ...] | None = None,
+    ) -> np.ndarray:
         """(N_HT,) k_min: the fewest objects to take away before some candidate pose sees the pose
-        (`objects` are the objects at `poses`, which key the cache)."""
-        hit = self._counts.get(poses)
+        (`objects` are the objects at `poses`, which key the cache).
+
+        With `prerequisites` (`tamp.blockers.prerequisite_moves`, one per object), the fewest
+        manipulations instead: taking away a set of objects also needs the prerequisites of the
+        first of them, and a set with an object that never moves is never taken away (UNSEEABLE)."""
+        costs = None
+        if prerequisites is not None and any(d != 0 for d in prerequisites) and len(objects) <= MAX_MASK_OBJECTS:
+            tabled = self._mask_costs.get(prerequisites)
+            if tabled is None:
+                tabled = self._mask_costs.put(prerequisites, mask_costs(prerequisites))
+            costs, unseen = tabled
+        key = poses if costs is None else (poses, prerequisites)
+        hit = self._counts.get(key)
         if hit is not None:
             return hit
         ht = self.hidden
         if ht.n == 0:
-            return self._counts.put(poses, np.zeros(0, dtype=np.int64))
-        # counts are 0..n_objects; `unseen` stands for a cell no robot pose sees with the shelf empty
-        unseen = len(objects) + 1
-        count = np.zeros(self._static.shape, dtype=np.int32 if _compiled or unseen >= 127 else np.int8)
-        for shape, pose in objects:
-            count += self.band_blocker(shape, pose)
+            return self._counts.put(key, np.zeros(0, dtype=np.int64))
+        if costs is not None:
+            # which objects hide or fill each voxel, as a bitmask, then the cost of taking them away
+            mask = np.zeros(self._static.shape, dtype=np.int32)
+            for k, (shape, pose) in enumerate(objects):
+                mask |= np.left_shift(self.band_blocker(shape, pose), k, dtype=np.int32)
+            count = costs[mask]
+        else:
+            # counts are 0..n_objects; `unseen` stands for a cell no robot pose sees with the shelf empty
+            unseen = len(objects) + 1
+            count = np.zeros(self._static.shape, dtype=np.int32 if _compiled or unseen >= 127 else np.int8)
+            for shape, pose in objects:
+                count += self.band_blocker(shape, pose)
         if _compiled is not None:
             k = np.empty(ht.n, dtype=np.int64)
             _compiled.removal_counts(
@@ -78,7 +130,7 @@ class RemovalBound:
                 k,
             )
             k[k == unseen] = UNSEEABLE
-            return self._counts.put(poses, k)
+            return self._counts.put(key, k)
         cell_count = np.where(self._static, count, count.dtype.type(unseen)).min(axis=2)  # (robot poses, cells)
         if ht.thesis_rule:
             # one seen cell reveals: the least count over robot poses and the footprint
@@ -93,7 +145,7 @@ class RemovalBound:
             hist = np.bincount(keys.ravel(), minlength=n_rows * (unseen + 1)).reshape(self.n_poses, ht.n, unseen + 1)
             k = (hist.cumsum(axis=2) >= self._min_seen).argmax(axis=2).min(axis=0)
         k[k == unseen] = UNSEEABLE
-        return self._counts.put(poses, k)
+        return self._counts.put(key, k)
 
     def band_blocker(self, shape: Shape, pose: Pose2) -> np.ndarray:
         """1 where an object hides or fills a reveal-band voxel of HT's cells, per robot pose

@@ -240,6 +240,11 @@ def astar(
             h = problem.heuristic(child, g, t)
             if math.isfinite(h):
                 heapq.heappush(heap, (g + h, -(rec.depth + 1), len(records) - 1))
+            elif progress is not None and edge.exact:
+                # No way to the goal from here, but its path may still be the most revealing one.
+                p = progress(child)
+                if (p, -g) > best[:2]:
+                    best = (p, -g, len(records) - 1)
     stats.planning_time_s = clock() - t0
     return failed(f"no action sequence of at most {limits.max_depth} actions reaches the goal")
 

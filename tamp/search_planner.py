@@ -17,6 +17,7 @@ dominates f_fs and is admissible (moving one object changes any k_min by at most
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
@@ -31,17 +32,18 @@ from tamp.actions import (
     ReachChecker,
     access_columns,
 )
+from tamp.blockers import blocker_table, prerequisite_moves
 from tamp.cache import BoundedCache
-from tamp.geometry import Pose2, Shape
+from tamp.geometry import Pose2, Shape, placement_key
 from tamp.hidden import RevealState, cell_boxes
 from tamp.manipulation import ArmGeometry
 from tamp.object_moves import ObjectMoves
 from tamp.placement_grid import PlacementGrid
 from tamp.problem import SearchProblem
-from tamp.removal_bound import RemovalBound
+from tamp.removal_bound import UNSEEABLE, RemovalBound
 from tamp.reveal import RevealModel
 from tamp.search import Edge
-from tamp.stuck import NeverRevealed, never_revealed
+from tamp.stuck import NeverRevealed, movable_among, never_revealed
 
 CACHE_ENTRIES = 200_000
 """Most entries of each per-question cache of the search (a memory guard)."""
@@ -75,6 +77,8 @@ class SearchOptions:
     """Also keep, per class, the representative that frees the most blocked objects (beyond the thesis)."""
     settle_never_revealed: bool = True
     """Settle from the start the poses no plan reveals (`tamp.stuck`); False: the thesis's goal, all of HT."""
+    prerequisite_bound: bool = True
+    """Add to the heuristic's removal bound the moves the objects in the way need first (`tamp.blockers`)."""
 
 
 class ObjectSearch:
@@ -121,6 +125,8 @@ class ObjectSearch:
         if options.settle_never_revealed:
             self.never = never_revealed(self, start)
         self._hidden_cells_cache = BoundedCache(CACHE_ENTRIES)  # asked with `never` unknown
+        self._prerequisites_cache = BoundedCache(CACHE_ENTRIES)
+        self._movable_cache = BoundedCache(CACHE_ENTRIES)
         # Poses no plan reveals are settled from the start (`tamp.stuck`): the goal is the rest.
         self.start_node = Node(problem.robot_poses.start, start, self.never.bits)
 
@@ -440,13 +446,43 @@ class ObjectSearch:
         """`RemovalBound.counts` of the objects at `poses`."""
         return self.removal.counts(poses, self.objects(poses))
 
+    def prerequisites(self, poses: tuple[Pose2, ...]) -> tuple[int | None, ...]:
+        """Per object, the fewest manipulations of others before the arm can reach it from any robot
+        pose (`tamp.blockers`); None for an object that never moves."""
+        hit = self._prerequisites_cache.get(poses)
+        if hit is None:
+            permanent = self.hidden_cells(self.all_bits)
+            movable = [self.movable_alone(j, pose) for j, pose in enumerate(poses)]
+            blockers = blocker_table(self.reach, self.n_poses, self.shapes, poses, permanent, movable)
+            hit = self._prerequisites_cache.put(poses, prerequisite_moves(blockers))
+        return hit
+
+    def movable_alone(self, j: int, pose: Pose2) -> bool:
+        """Whether some robot pose grasps or pushes object j at `pose` with the shelf otherwise empty
+        and no cell hidden but those no plan reveals: a large object pushed against a board may
+        have no push left, and then it never moves again."""
+        key = (j, placement_key(self.shapes[j], pose))
+        hit = self._movable_cache.get(key)
+        if hit is None:
+            hit = self._movable_cache.put(key, movable_among(self, j, pose, [], self.hidden_cells(self.all_bits)))
+        return hit
+
+    def manipulation_counts(self, poses: tuple[Pose2, ...]) -> np.ndarray:
+        """Per HT pose, the fewest manipulations before some robot pose can see it: k_min with the
+        prerequisites of the objects in the way (`RemovalBound.counts`)."""
+        if not self.options.prerequisite_bound:
+            return self.removal_counts(poses)
+        return self.removal.counts(poses, self.objects(poses), self.prerequisites(poses))
+
     def _removal_weight(self, node: Node) -> float:
         """sum over unrevealed poses of the least time before the pose can be seen, / N_HT: one
-        action for a pose some pose could see now, else k_min manipulations of at least the
-        cheapest manipulation bound among the objects."""
-        k = self.removal_counts(node.poses)
+        action for a pose some pose could see now, else that many manipulations (objects in the
+        way and the moves they need first) of at least the cheapest manipulation bound."""
+        k = self.manipulation_counts(node.poses)
         if node.revealed:
             k = k[~RevealState(node.revealed, self.n_ht).mask()]
+        if (k >= UNSEEABLE).any():
+            return math.inf  # a pose only objects that never move hide: no plan from here reveals it
         t_manip = self._manipulation_bound(node.poses)
         weights = np.where(k == 0, self._t_min, k * max(t_manip, self._t_min))
         return float(weights.sum()) / self.n_ht

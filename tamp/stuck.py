@@ -17,8 +17,11 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from tamp.actions import MANIPULABLE
-from tamp.geometry import Pose2
+from tamp.blockers import blocker_table, self_blocking
+from tamp.geometry import Pose2, Shape
 
 if TYPE_CHECKING:  # the search builds its own and hands itself over
     from tamp.search_planner import ObjectSearch
@@ -36,8 +39,14 @@ class NeverRevealed:
 
 def never_revealed(search: ObjectSearch, poses: tuple[Pose2, ...]) -> NeverRevealed:
     """The stuck objects among those at `poses` (the start), found to a fixed point (a stuck object
-    is an obstacle to the others' approaches), and the HT poses only they hide."""
-    stuck: set[int] = set()
+    is an obstacle to the others' approaches), and the HT poses only they hide, or that no robot
+    pose sees even with the shelf empty. The fixed point starts from the objects that stand in
+    each other's way from every robot pose (`tamp.blockers.self_blocking`), which no relaxation
+    of one object at a time finds."""
+    none_hidden = np.zeros(search.problem.scene.workspace.shape[:2], dtype=bool)
+    blockers = blocker_table(search.reach, search.n_poses, search.shapes, poses, none_hidden)
+    mutual = self_blocking(blockers)
+    stuck: set[int] = {j for j in range(len(poses)) if mutual >> j & 1}
     changed = True
     while changed:
         changed = False
@@ -45,8 +54,6 @@ def never_revealed(search: ObjectSearch, poses: tuple[Pose2, ...]) -> NeverRevea
             if j not in stuck and not _movable(search, poses, j, stuck):
                 stuck.add(j)
                 changed = True
-    if not stuck:
-        return NeverRevealed()
     return NeverRevealed(search.all_bits & ~_revealable(search, poses, stuck), tuple(sorted(stuck)))
 
 
@@ -64,27 +71,46 @@ def _movable(search: ObjectSearch, poses: tuple[Pose2, ...], j: int, stuck: set[
     """Whether some robot pose could grasp or push object j with only the stuck objects beside it
     and only the poses they and j hide still possible (placements not asked: any would do)."""
     hidden = search.hidden_cells(_revealable(search, poses, stuck | {j}))
-    others = [(search.shapes[k], poses[k]) for k in sorted(stuck)]
-    shape, pose = search.shapes[j], poses[j]
+    return movable_among(search, j, poses[j], [(search.shapes[k], poses[k]) for k in sorted(stuck)], hidden)
+
+
+def movable_among(
+    search: ObjectSearch, j: int, pose: Pose2, others: list[tuple[Shape, Pose2]], hidden_cells: np.ndarray
+) -> bool:
+    """Whether some robot pose could grasp or push object j at `pose` among `others` and hidden cells."""
+    return any(movable_from(search, r, search.shapes[j], pose, others, hidden_cells) for r in range(search.n_poses))
+
+
+def movable_from(
+    search: ObjectSearch,
+    robot_pose: int,
+    shape: Shape,
+    pose: Pose2,
+    others: list[tuple[Shape, Pose2]],
+    hidden_cells: np.ndarray,
+) -> bool:
+    """Whether the object at `pose` can be grasped or pushed from a robot pose among `others` and
+    hidden cells (where it would be put is not asked: any placement would do)."""
+    if search.reach.access(robot_pose, shape, pose, others, hidden_cells) != MANIPULABLE:
+        return False
     large = search.arm.is_large(shape)
-    for r, robot in enumerate(search.problem.robot_poses.poses):
-        if search.reach.access(r, shape, pose, others, hidden) != MANIPULABLE:
-            continue
-        if search.arm.grasp(robot, shape, pose) is not None and (
-            not large or search.reach.access(r, shape, pose, others, hidden, True) == MANIPULABLE
-        ):
-            return True
-        if large:
-            alone = [j, *sorted(stuck)]
-            if search.moves.pushes(r, [search.shapes[k] for k in alone], [poses[k] for k in alone], 0, hidden):
-                return True
-    return False
+    robot = search.problem.robot_poses.poses[robot_pose]
+    if search.arm.grasp(robot, shape, pose) is not None and (
+        not large or search.reach.access(robot_pose, shape, pose, others, hidden_cells, True) == MANIPULABLE
+    ):
+        return True
+    return large and bool(
+        search.moves.pushes(
+            robot_pose, [shape, *(s for s, _ in others)], [pose, *(p for _, p in others)], 0, hidden_cells
+        )
+    )
 
 
 def describe(never: NeverRevealed, n_ht: int, names: list[str]) -> str:
     """One line: how many poses no plan reveals, and which objects nothing can move."""
+    head = f"{never.bits.bit_count()} of the {n_ht} possible target poses can never be revealed: "
+    if not never.stuck:
+        return head + "no robot pose sees them even with the shelf empty"
     stuck = ", ".join(names[k] for k in never.stuck)
-    return (
-        f"{never.bits.bit_count()} of the {n_ht} possible target poses can never be revealed: "
-        f"{stuck} can be neither grasped nor pushed from any robot pose"
-    )
+    rest = "even with every object but these out of the way"
+    return head + f"{stuck} can be neither grasped nor pushed from any robot pose, {rest}"

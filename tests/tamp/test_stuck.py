@@ -38,13 +38,17 @@ def test_the_exhaustive_search_never_moves_a_stuck_object_nor_reveals_what_it_al
     assert never.bits.bit_count() > 0
     # The search for all of HT, every placement kept, unaware of the stuck tray: nowhere in the
     # nodes it expands has the tray moved or a pose it was said to hide been revealed.
-    blind = _search(wedged_tray, sampling=False, settle_never_revealed=False)
+    blind = _search(wedged_tray, sampling=False, settle_never_revealed=False, prerequisite_bound=False)
     tray = names.index("tray")
     expanded = []
     result = astar(blind, Limits(time_limit_s=SAFETY_S, max_expansions=400), expanded.append)
     assert not result.success and len(expanded) == 400
     assert all(e.node.poses[tray] == wedged_tray.objects[tray].pose for e in expanded)
     assert all(e.node.revealed & never.bits == 0 for e in expanded)
+    # The heuristic's prerequisite bound knows the tray never moves: a search for all of HT ends at once.
+    aware = _search(wedged_tray, sampling=False, settle_never_revealed=False)
+    result = astar(aware, Limits(time_limit_s=SAFETY_S, max_expansions=400))
+    assert not result.success and result.stats.expanded == 0
 
 
 def test_a_plan_says_what_can_never_be_revealed_and_reveals_the_rest(wedged_tray):
