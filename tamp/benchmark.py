@@ -181,8 +181,10 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
             nodes_generated=s["nodes_generated"],
             branching_factor=s["branching_factor"],
             hidden_poses=s["hidden_poses"],
-            # proven, not run out of limits: every sequence searched, or poses no plan reveals
-            no_plan_exists=not plan.success and (s["limit"] is None or s["hidden_poses_never_revealed"] > 0),
+            # proven, not run out of limits: poses no plan reveals, or every sequence searched by the
+            # exhaustive search (the sampling and greedy planners leave actions out, so theirs proves nothing)
+            no_plan_exists=not plan.success
+            and (s["hidden_poses_never_revealed"] > 0 or (s["limit"] is None and spec.planner == "astar")),
         )
         return row
     row.update(_grasp_trial(scene, spec))
@@ -225,24 +227,32 @@ def _p95(values: Iterable[float]) -> float | None:
     return v[min(len(v) - 1, math.ceil(0.95 * len(v)) - 1)]
 
 
-def _successes(rows: list[dict[str, Any]]) -> str:
-    none = sum(bool(r.get("no_plan_exists")) for r in rows)
+def _successes(rows: list[dict[str, Any]], proven: set[tuple]) -> str:
+    none = sum(not r["success"] and _draw(r) in proven for r in rows)
     return f"{sum(r['success'] for r in rows)} / {len(rows)}" + (f" ({none} without a plan)" if none else "")
 
 
+def _draw(row: dict[str, Any]) -> tuple:
+    return (row["scene"], row["trial"], row["seed"])
+
+
 def summarise(rows: list[dict[str, Any]], planners: list[str]) -> str:
-    """Table 5-2 (successes per scene and planner; "k without a plan": failed trials proven to have
-    none, `no_plan_exists`), then medians over successful trials, as Markdown."""
+    """Table 5-2 (successes per scene and planner; "k without a plan": failed trials whose draw some
+    row proved to have none, `no_plan_exists`), then medians over successful trials, as Markdown."""
     scenes = sorted({r["scene"] for r in rows})
     mode = rows[0]["mode"] if rows else "search"
     time_key, time_label = (
         ("expected_time_s", "expected time s") if mode == "search" else ("grasp_time_s", "time to grasp s")
     )
     lines = ["| scene | " + " | ".join(planners) + " |", "|---|" + "---|" * len(planners)]
+    # a draw one planner proved to have no plan has none for the others either
+    proven = {_draw(r) for r in rows if r.get("no_plan_exists")}
     for sc in scenes + ["all"]:
         sel = [r for r in rows if sc == "all" or r["scene"] == sc]
         lines.append(
-            f"| {sc} | " + " | ".join(_successes([r for r in sel if r["planner"] == p]) for p in planners) + " |"
+            f"| {sc} | "
+            + " | ".join(_successes([r for r in sel if r["planner"] == p], proven) for p in planners)
+            + " |"
         )
     lines += [
         "",

@@ -75,3 +75,27 @@ def test_the_benchmark_counts_a_draw_no_plan_exists_for_apart(scene_paths):
     row = run_trial(spec)
     assert not row["success"] and row["no_plan_exists"]
     assert "| i | 0 / 1 (1 without a plan) |" in summarise([row], ["proposed"])
+
+
+def test_only_a_proof_counts_a_draw_without_a_plan(scene_paths):
+    # g's draw 1 (seed 0): the greedy planner's one path ends without revealing all, which proves
+    # nothing; exhaustive A* plans it. Within 2 actions, A* searches every sequence and finds none.
+    def rows(max_actions: int) -> list[dict]:
+        return [
+            run_trial(
+                TrialSpec(
+                    str(scene_paths["g"]), 1, p, 0, SAFETY_S, max_actions, max_expansions=2000, reveal_min_area_m2=0
+                )
+            )
+            for p in ("greedy", "astar")
+        ]
+
+    greedy, astar = rows(20)
+    assert not greedy["success"] and not greedy["no_plan_exists"] and astar["success"]
+    assert "| g | 0 / 1 | 1 / 1 |" in summarise([greedy, astar], ["greedy", "astar"])
+    greedy, astar = rows(2)
+    assert not astar["success"] and astar["no_plan_exists"] and astar["reason"].startswith("no action sequence")
+    assert not greedy["success"] and not greedy["no_plan_exists"]
+    # the draw A* proved has no plan for the greedy planner either
+    table = summarise([greedy, astar], ["greedy", "astar"])
+    assert "| g | 0 / 1 (1 without a plan) | 0 / 1 (1 without a plan) |" in table
