@@ -201,21 +201,53 @@ class MotionTimes:
         return min([self.min_manipulation_s()] + moves)
 
     def manipulation_lower_bound_s(self, robot_pose: int, shape: Shape, pose: Pose2) -> float:
-        """A grasp-and-place goes home -> this object's pre-grasp -> grasp, then at least the least
-        pre-grasp -> home move back; a push enters elsewhere, so pushable objects get the general bound."""
+        """The least time of any grasp-and-place or push of this object from a robot pose.
+
+        A grasp-and-place makes nine motions, whose overheads are known, and its first four are
+        this object's own (home -> pre-grasp -> grasp -> lifted -> back out), straight-line times
+        of fixed joint targets; wherever it is put, the last goes from a pre-place to home, at least
+        the least pre-grasp move. A push (a large object's other way) makes six motions, two of
+        them from and to home."""
         key = (robot_pose, shape, pose)
         hit = self._manip_bounds.get(key)
         if hit is None:
-            hit = self.min_manipulation_s()
+            general = self.min_manipulation_s()
+            min_pre = self._min_pre_grasp_s()
+            pushable = self.hand is None or self.hand.is_large(shape)
+            push = self._push_lower_bound_s(robot_pose, shape, pose) if pushable else math.inf
+            grasp_place = math.inf
             pre, grasp = self.approaches.approach(robot_pose, shape, pose)
-            if pre is not None and grasp is not None and 2 * shape.bounding_radius_m <= self.spread_max_m:
-                o = self.overheads
-                own = segment_time_s(self.home, pre, self.arm_limits) + segment_time_s(pre, grasp, self.arm_limits)
-                hit = max(
-                    hit, own + self._min_pre_grasp_s() + o.relocalize_s + 4 * o.settle_s + min(o.gripper_s, o.observe_s)
+            pre_up, grasp_up = self.approaches.approach(robot_pose, shape, pose, self.lift_m)
+            fits = 2 * shape.bounding_radius_m <= self.spread_max_m
+            if fits and all(q is not None for q in (pre, grasp, pre_up, grasp_up)):
+                own = sum(
+                    segment_time_s(a, b, self.arm_limits)
+                    for a, b in ((self.home, pre), (pre, grasp), (grasp, grasp_up), (grasp_up, pre_up))
                 )
+                grasp_place = own + min_pre + self._overheads(GraspPlace(0, pose), 9)
+            least = min(grasp_place, push)
+            # neither from here: the search never asks, and the least over robot poses stays finite
+            hit = max(general, least) if math.isfinite(least) else general
             self._manip_bounds[key] = hit
         return hit
+
+    def _push_lower_bound_s(self, robot_pose: int, shape: Shape, pose: Pose2) -> float:
+        """A push's six motions: home -> beside the object -> at its side -> across the gap to it,
+        its own fixed joint targets, then the arc and the way back, the last at least the least
+        pre-grasp move; inf when neither side can be reached."""
+        best = math.inf
+        for direction in (1, -1):
+            side = self.approaches.push_side(robot_pose, shape, pose, direction)
+            if side is None:
+                continue
+            pre, contact, gap_rad = side
+            touch = contact.copy()
+            touch[0] += direction * gap_rad
+            own = sum(
+                segment_time_s(a, b, self.arm_limits) for a, b in ((self.home, pre), (pre, contact), (contact, touch))
+            )
+            best = min(best, own + self._min_pre_grasp_s() + self._overheads(PushAside(0, direction, 0.0, pose), 6))
+        return best
 
     def _min_pre_grasp_s(self) -> float:
         """A lower bound on home -> any pre-grasp: the least straight-move time over a 1 cm grid of

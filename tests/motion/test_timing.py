@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from motion.timing import MotionTimes
-from tamp.actions import Move
+from tamp.actions import Move, PushAside
 from tamp.corridor_reach import CorridorReach
 from tamp.geometry import Pose2
 from tamp.manipulation import ArmGeometry
@@ -40,7 +42,7 @@ def test_lower_bound_never_exceeds_the_real_time(world, kind):
     timer = _timers(scene, problem)[kind]
     node = search.start()
     objects = tuple(search.objects(node.poses))
-    checked = feasible = 0
+    checked = feasible = manipulations = 0
     for r in range(search.n_poses):
         probe = type(node)(r, node.poses, node.revealed)
         for action, _ in search.actions(probe)[:25]:
@@ -48,11 +50,16 @@ def test_lower_bound_never_exceeds_the_real_time(world, kind):
             t = timer.time_s(r, action, objects)
             checked += 1
             assert lb >= 0
+            if not isinstance(action, Move):
+                # the object's own bound holds for each of its manipulations, wherever it is put
+                own = timer.manipulation_lower_bound_s(r, *objects[action.obj])
+                assert timer.min_manipulation_s() <= own <= lb + 1e-9, (action, own, lb)
+                manipulations += 1
             if t is not None:
                 feasible += 1
                 assert lb <= t + 1e-9, (action, lb, t)
                 assert timer.time_s(r, action, objects) == t  # cached, the same answer
-    assert checked > 20 and feasible > 5
+    assert checked > 20 and feasible > 5 and manipulations > 10
     assert timer.min_action_s() <= min(
         timer.lower_bound_s(0, Move(1), objects), timer.lower_bound_s(1, Move(0), objects)
     )
@@ -131,3 +138,28 @@ def test_a_base_move_is_planned_once_whatever_stands_in_the_shelf(world):
     assert timer.evaluate(1, Move(0), moved) == first and timer.evaluate(1, Move(0), ()) == first
     assert timer.motion_plans == 1
     assert timer.evaluate(1, Move(2), objects) is not None and timer.motion_plans == 2
+
+
+def test_a_large_object_s_own_bound_holds_for_each_of_its_pushes():
+    # g's box alone in the shelf: pushed either way from every robot pose, too wide to grasp.
+    base = load_scene(ROOT / "configs/scenes/g.yaml")
+    scene = dataclasses.replace(base, objects=tuple(o for o in base.objects if o.id == "box"))
+    problem = build_problem(scene)
+    arm = ArmGeometry.from_spec(scene.robot)
+    search = ObjectSearch(
+        problem, fixed_times(scene.robot), CorridorReach(scene.workspace, arm, problem.robot_poses.poses), arm
+    )
+    timer = _timers(scene, problem)["motion"]
+    node = search.start()
+    objects = tuple(search.objects(node.poses))
+    pushes = 0
+    for r in range(search.n_poses):
+        own = timer.manipulation_lower_bound_s(r, *objects[0])
+        assert own > timer.min_manipulation_s()  # its own motions count, not the least of any action
+        for action, _ in search.actions(type(node)(r, node.poses, node.revealed)):
+            if isinstance(action, PushAside):
+                t = timer.time_s(r, action, objects)
+                assert own <= timer.lower_bound_s(r, action, objects) + 1e-9
+                assert t is None or own <= t + 1e-9
+                pushes += 1
+    assert pushes >= 6
