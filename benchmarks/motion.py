@@ -1,5 +1,6 @@
 """Motion-layer numbers: collision checks per second, arm and base planning times, and the
-planner with motion-planned times on the nine scenes against fixed times.
+planner with motion-planned times against fixed times on the nine scenes and on `configs/cells`
+(a narrow fridge, a deep cupboard, a 3 cm target).
 
 Run: `.venv/bin/python benchmarks/motion.py [LIMIT_S]`.
 """
@@ -72,11 +73,13 @@ def main() -> None:
 
     print(f"\nplanner, proposed, time limit {limit:g} s: motion-planned times against the thesis's fixed times")
     print(
-        f"{'scene':6} {'ok':3} {'plan s':>7} {'E[T] s':>8} {'generated':>9} {'motion plans':>12} {'share':>6} | "
+        f"{'scene':13} {'ok':3} {'plan s':>7} {'E[T] s':>8} {'generated':>9} {'motion plans':>12} {'share':>6} | "
         f"{'fixed: ok':9} {'plan s':>7} {'E[T] s':>8} same actions"
     )
     shares, times = [], []
-    for path in sorted((ROOT / "configs/scenes").glob("*.yaml")):
+    # the nine shipped scenes, then cells of other sizes and a smaller target no rule was tuned on
+    paths = sorted((ROOT / "configs/scenes").glob("*.yaml")) + sorted((ROOT / "configs/cells").glob("*.yaml"))
+    for path in paths:
         scene = load_scene(path)
         problem = build_problem(scene)
         timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace)
@@ -90,7 +93,7 @@ def main() -> None:
         em = f"{m.expected_time_s:8.1f}" if m.success else f"{'-':>8}"
         ef = f"{f.expected_time_s:8.1f}" if f.success else f"{'-':>8}"
         print(
-            f"{scene.name:6} {'yes' if m.success else 'no':3} {s['planning_time_s']:7.2f} {em} "
+            f"{scene.name:13} {'yes' if m.success else 'no':3} {s['planning_time_s']:7.2f} {em} "
             f"{s['nodes_generated']:9d} {s['motion_plans']:12d} {share:6.1%} | {'yes' if f.success else 'no':9} "
             f"{f.stats['planning_time_s']:7.2f} {ef} {'yes' if same else 'no'}",
             flush=True,

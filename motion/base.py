@@ -114,6 +114,15 @@ def path_duration_s(path: list[Pose2], limits: BaseLimits) -> float:
     return sum(turn_drive_turn_s(a, b, limits) for a, b in zip(path, path[1:]))
 
 
+def straight_path_free(a: Pose2, b: Pose2, workspace: Workspace, limits: BaseLimits) -> bool:
+    """Whether the base drives from a to b in a straight line (what `plan_base_path` then returns)."""
+
+    def valid_xy(x: float, y: float) -> bool:
+        return base_free(x, y, workspace, limits.footprint_radius_m)
+
+    return valid_xy(a.x_m, a.y_m) and valid_xy(b.x_m, b.y_m) and _straight_free(a, b, valid_xy)
+
+
 def _straight_free(a: Pose2, b: Pose2, valid_xy) -> bool:
     n = max(1, int(math.ceil(math.hypot(b.x_m - a.x_m, b.y_m - a.y_m) / 0.01)))
     return all(valid_xy(a.x_m + (b.x_m - a.x_m) * k / n, a.y_m + (b.y_m - a.y_m) * k / n) for k in range(n + 1))

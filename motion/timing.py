@@ -25,7 +25,7 @@ import numpy as np
 
 from motion.approach import Approaches
 from motion.arm import JointLimits, path_time_s, plan_joint_path, segment_time_s
-from motion.base import BaseLimits, path_duration_s, plan_base_path
+from motion.base import BaseLimits, path_duration_s, plan_base_path, straight_path_free
 from motion.base import lower_bound_s as base_lower_bound_s
 from motion.collision import CollisionWorld
 from motion.robot import RobotModel, horizontal_ik
@@ -174,10 +174,11 @@ class MotionTimes:
 
     def lower_bound_s(self, robot_pose: int, action: Action, objects: Objects) -> float:
         if isinstance(action, Move):
-            return (
-                base_lower_bound_s(self.robot_poses[robot_pose], self.robot_poses[action.to_pose], self.base_limits)
-                + self.overheads.observe_s
-            )
+            a, b = self.robot_poses[robot_pose], self.robot_poses[action.to_pose]
+            if straight_path_free(a, b, self.workspace, self.base_limits):
+                # the base path planner drives straight where it can: the bound is the time
+                return path_duration_s([a, b], self.base_limits) + self.overheads.observe_s
+            return base_lower_bound_s(a, b, self.base_limits) + self.overheads.observe_s
         script = self._script(robot_pose, action, objects)
         if script is None:
             return 0.0

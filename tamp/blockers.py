@@ -63,24 +63,30 @@ def self_blocking(blockers: Blockers) -> int:
     return members
 
 
-def prerequisite_moves(blockers: Blockers) -> tuple[int | None, ...]:
+def prerequisite_moves(
+    blockers: Blockers, weights: Sequence[float] | None = None
+) -> tuple[int | None, ...] | tuple[float | None, ...]:
     """Per object j, a lower bound on the manipulations of other objects before the arm can reach
-    it; None for an object that never moves (`self_blocking`).
+    it; None for an object that never moves (`self_blocking`). With `weights` (each object's least
+    manipulation time), a lower bound on their time instead.
 
     To reach j from r every blocker must move, and the first of them only after its own
     prerequisites, which are moves of objects outside the blockers: d(j) >= min over r of
-    (|B_r(j)| + the least d(b), b in B_r(j)), 0 if some pose has no blocker. Iterating from d = 0
-    keeps every iterate below the true counts."""
+    (the blockers' weights + the least d(b), b in B_r(j)), 0 if some pose has no blocker. The
+    objects counted are distinct and each is first moved from where it stands, so each weight is
+    its own. Iterating from d = 0 keeps every iterate below the true values."""
     n = len(blockers)
+    w = [1] * n if weights is None else list(weights)
+    cap = sum(w)
     stuck = self_blocking(blockers)
-    d: list[int | None] = [None if stuck >> j & 1 else 0 for j in range(n)]
+    d: list = [None if stuck >> j & 1 else 0 for j in range(n)]
     for _ in range(n):
-        new: list[int | None] = []
+        new: list = []
         for j, row in enumerate(blockers):
             if d[j] is None:
                 new.append(None)
                 continue
-            best = n
+            best = cap
             for b in row:
                 if b is None or b & stuck:
                     continue  # this pose never reaches j: a stuck blocker never moves
@@ -88,7 +94,7 @@ def prerequisite_moves(blockers: Blockers) -> tuple[int | None, ...]:
                     best = 0
                     break
                 members = [k for k in range(n) if b >> k & 1]
-                best = min(best, len(members) + min(d[k] or 0 for k in members))
+                best = min(best, sum(w[k] for k in members) + min(d[k] for k in members))
             new.append(best)
         if new == d:
             break

@@ -23,32 +23,37 @@ UNSEEABLE = 10_000
 """The count of a cell no candidate pose sees even with the shelf empty."""
 
 MAX_MASK_OBJECTS = 16
-"""Most objects whose subsets `mask_costs` tabulates; with more, prerequisites are left out."""
+"""Most objects whose subsets `mask_costs` tabulates; with more, the search leaves prerequisites out."""
 
 
-def mask_costs(prerequisites: Sequence[int | None]) -> tuple[np.ndarray, int]:
-    """For every set of objects (index bit k: object k), a lower bound on the manipulations that
-    take them all away: their number plus the least prerequisite among them (`tamp.blockers`),
-    then the largest over its subsets, so that a larger set never costs less (which the
-    several-cells rule relies on). Returns (2^n int32 costs, the cost of a set no plan takes
-    away: one with an object that never moves, None)."""
+def mask_costs(
+    prerequisites: Sequence[float | None], weights: Sequence[float] | None = None, unit: float = 1.0
+) -> tuple[np.ndarray, int]:
+    """For every set of objects (index bit k: object k), a lower bound on what taking them all away
+    costs: their weights (1 each: their number) plus the least prerequisite among them
+    (`tamp.blockers`), then the largest over its subsets, so that a larger set never costs less
+    (which the several-cells rule relies on), in whole `unit`s rounded down. Returns (2^n int32
+    costs, the cost of a set no plan takes away: one with an object that never moves, None)."""
     n = len(prerequisites)
-    size = np.zeros(1, dtype=np.int32)
-    least = np.full(1, n + 1, dtype=np.int32)  # the empty set's, replaced by 0 below
+    w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
+    total = np.zeros(1)
+    least = np.full(1, np.inf)  # the empty set's, replaced by 0 below
     never = np.zeros(1, dtype=bool)
-    for d_k in prerequisites:
-        size = np.concatenate([size, size + 1])
-        least = np.concatenate([least, np.minimum(least, 0 if d_k is None else d_k)])
+    for k, d_k in enumerate(prerequisites):
+        total = np.concatenate([total, total + w[k]])
+        least = np.concatenate([least, np.minimum(least, 0.0 if d_k is None else d_k)])
         never = np.concatenate([never, np.ones_like(never) if d_k is None else never])
-    least[0] = 0
-    cost = size + least
+    least[0] = 0.0
+    cost = total + least
     for k in range(n):
         # a set with object k costs at least the set without it
         view = cost.reshape(-1, 2, 1 << k)
         np.maximum(view[:, 1, :], view[:, 0, :], out=view[:, 1, :])
-    unseen = int(cost.max()) + 1
-    cost[never] = unseen
-    return cost, unseen
+    # whole units, rounded down (a hair of float noise up), below the sentinel of the unseeable
+    units = np.minimum(np.floor(cost / unit + 1e-9), UNSEEABLE - 2).astype(np.int32)
+    unseen = int(units.max()) + 1
+    units[never] = unseen
+    return units, unseen
 
 
 class RemovalBound:
@@ -83,21 +88,25 @@ class RemovalBound:
         self,
         poses: tuple[Pose2, ...],
         objects: Sequence[tuple[Shape, Pose2]],
-        prerequisites: tuple[int | None, ...] | None = None,
+        prerequisites: tuple[float | None, ...] | None = None,
+        weights: tuple[float, ...] | None = None,
+        unit: float = 1.0,
     ) -> np.ndarray:
         """(N_HT,) k_min: the fewest objects to take away before some candidate pose sees the pose
         (`objects` are the objects at `poses`, which key the cache).
 
-        With `prerequisites` (`tamp.blockers.prerequisite_moves`, one per object), the fewest
-        manipulations instead: taking away a set of objects also needs the prerequisites of the
-        first of them, and a set with an object that never moves is never taken away (UNSEEABLE)."""
+        With `prerequisites` (`tamp.blockers.prerequisite_moves`, one per object), the least time
+        of the manipulations instead, in whole `unit`s: each object in the way at its `weights`,
+        and the prerequisites of the first of them; a set with an object that never moves is never
+        taken away (UNSEEABLE)."""
         costs = None
-        if prerequisites is not None and any(d != 0 for d in prerequisites) and len(objects) <= MAX_MASK_OBJECTS:
-            tabled = self._mask_costs.get(prerequisites)
+        if prerequisites is not None:
+            question = (prerequisites, weights, unit)
+            tabled = self._mask_costs.get(question)
             if tabled is None:
-                tabled = self._mask_costs.put(prerequisites, mask_costs(prerequisites))
+                tabled = self._mask_costs.put(question, mask_costs(prerequisites, weights, unit))
             costs, unseen = tabled
-        key = poses if costs is None else (poses, prerequisites)
+        key = poses if costs is None else (poses, prerequisites, weights, unit)
         hit = self._counts.get(key)
         if hit is not None:
             return hit

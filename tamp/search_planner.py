@@ -40,13 +40,17 @@ from tamp.manipulation import ArmGeometry
 from tamp.object_moves import ObjectMoves
 from tamp.placement_grid import PlacementGrid
 from tamp.problem import SearchProblem
-from tamp.removal_bound import UNSEEABLE, RemovalBound
+from tamp.removal_bound import MAX_MASK_OBJECTS, UNSEEABLE, RemovalBound
 from tamp.reveal import RevealModel
 from tamp.search import Edge
 from tamp.stuck import NeverRevealed, movable_among, never_revealed
 
 CACHE_ENTRIES = 200_000
 """Most entries of each per-question cache of the search (a memory guard)."""
+
+UNITS_PER_MANIPULATION = 8
+"""The heuristic counts manipulation time in whole eighths of the cheapest object's: rounding down
+loses at most that much per pose, and the several-cells rule's histogram stays small."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -446,15 +450,20 @@ class ObjectSearch:
         """`RemovalBound.counts` of the objects at `poses`."""
         return self.removal.counts(poses, self.objects(poses))
 
-    def prerequisites(self, poses: tuple[Pose2, ...]) -> tuple[int | None, ...]:
-        """Per object, the fewest manipulations of others before the arm can reach it from any robot
-        pose (`tamp.blockers`); None for an object that never moves."""
+    def prerequisites(self, poses: tuple[Pose2, ...]) -> tuple[tuple[float | None, ...], tuple[float, ...]]:
+        """Per object, the least time of the manipulations of others before the arm can reach it
+        from any robot pose (`tamp.blockers`; None for an object that never moves), and its own
+        least manipulation time, from where it stands."""
         hit = self._prerequisites_cache.get(poses)
         if hit is None:
             permanent = self.hidden_cells(self.all_bits)
             movable = [self.movable_alone(j, pose) for j, pose in enumerate(poses)]
             blockers = blocker_table(self.reach, self.n_poses, self.shapes, poses, permanent, movable)
-            hit = self._prerequisites_cache.put(poses, prerequisite_moves(blockers))
+            weights = tuple(
+                max(self._t_min, min(self.timer.manipulation_lower_bound_s(r, s, p) for r in range(self.n_poses)))
+                for s, p in zip(self.shapes, poses)
+            )
+            hit = self._prerequisites_cache.put(poses, (prerequisite_moves(blockers, weights), weights))
         return hit
 
     def movable_alone(self, j: int, pose: Pose2) -> bool:
@@ -467,24 +476,30 @@ class ObjectSearch:
             hit = self._movable_cache.put(key, movable_among(self, j, pose, [], self.hidden_cells(self.all_bits)))
         return hit
 
-    def manipulation_counts(self, poses: tuple[Pose2, ...]) -> np.ndarray:
-        """Per HT pose, the fewest manipulations before some robot pose can see it: k_min with the
-        prerequisites of the objects in the way (`RemovalBound.counts`)."""
-        if not self.options.prerequisite_bound:
-            return self.removal_counts(poses)
-        return self.removal.counts(poses, self.objects(poses), self.prerequisites(poses))
+    def manipulation_counts(self, poses: tuple[Pose2, ...]) -> tuple[np.ndarray, float]:
+        """Per HT pose, a lower bound on the time of the manipulations before some robot pose can
+        see it, in whole units of the returned unit (s): k_min, each object in the way at its own
+        least manipulation time, with the prerequisites of the objects in the way (`tamp.blockers`)."""
+        t_manip = max(self._manipulation_bound(poses), self._t_min)
+        if not self.options.prerequisite_bound or len(poses) > MAX_MASK_OBJECTS:
+            return self.removal_counts(poses), t_manip
+        prerequisites, weights = self.prerequisites(poses)
+        if all(d == 0 for d in prerequisites) and len(set(weights)) == 1:
+            # every object in the way costs the same and needs nothing moved first: the count
+            return self.removal_counts(poses), weights[0]
+        unit = min(weights) / UNITS_PER_MANIPULATION
+        return self.removal.counts(poses, self.objects(poses), prerequisites, weights, unit), unit
 
     def _removal_weight(self, node: Node) -> float:
         """sum over unrevealed poses of the least time before the pose can be seen, / N_HT: one
         action for a pose some pose could see now, else that many manipulations (objects in the
         way and the moves they need first) of at least the cheapest manipulation bound."""
-        k = self.manipulation_counts(node.poses)
+        k, unit = self.manipulation_counts(node.poses)
         if node.revealed:
             k = k[~RevealState(node.revealed, self.n_ht).mask()]
         if (k >= UNSEEABLE).any():
             return math.inf  # a pose only objects that never move hide: no plan from here reveals it
-        t_manip = self._manipulation_bound(node.poses)
-        weights = np.where(k == 0, self._t_min, k * max(t_manip, self._t_min))
+        weights = np.where(k == 0, self._t_min, np.maximum(k * unit, self._t_min))
         return float(weights.sum()) / self.n_ht
 
     def _manipulation_bound(self, poses: tuple[Pose2, ...]) -> float:

@@ -47,6 +47,20 @@ def test_prerequisites_of_hand_made_blocker_tables(table, stuck, moves):
     assert prerequisite_moves(table) == moves
 
 
+def test_weighted_prerequisites_count_each_blocker_at_its_own_time():
+    # 2 behind 1 behind 0 from one pose; from the other 2 has 0 alone in its way
+    table = ((0, 0), (A, A), (B, A))
+    assert prerequisite_moves(table, (10.0, 30.0, 5.0)) == (0, 10.0, 10.0)
+    # a heavy blocker: through 1 (30 s, itself after 0) or past 0 (10 s) alone
+    assert prerequisite_moves(((0, 0), (A, A), (B, B)), (10.0, 30.0, 5.0)) == (0, 10.0, 40.0)
+
+
+def test_weighted_set_costs_are_whole_units_rounded_down():
+    costs, unseen = mask_costs((0.0, 10.0), (10.0, 30.0), unit=4.0)
+    # {0}: 10 s -> 2 units; {1}: 30 + 10 -> 10; {0, 1}: 40 + 0, at least {1}'s -> 10
+    assert costs.tolist() == [0, 2, 10, 10] and unseen == 11
+
+
 def test_the_cost_of_taking_sets_away_is_their_size_plus_the_least_prerequisite_and_never_less_for_more():
     costs, unseen = mask_costs((0, 2, None))
     # {0}: 1; {1}: 1 + 2; {0, 1}: 2 + 0, raised to {1}'s 3; any set with object 2 is never taken away
@@ -69,10 +83,11 @@ def test_the_bound_keeps_the_optimum_of_the_exhaustive_search_and_expands_fewer_
     with_bound = _search(scene, sampling=False, placement_step_m=0.07)
     without = _search(scene, sampling=False, placement_step_m=0.07, prerequisite_bound=False)
     start = with_bound.start()
-    assert with_bound.prerequisites(start.poses) == (0, 1, 2)
-    k = with_bound.manipulation_counts(start.poses)
-    assert k.max() == 3 and with_bound.removal_counts(start.poses).max() == 1
-    assert (k >= with_bound.removal_counts(start.poses)).all()
+    # fixed times: a bottle's grasp-and-place takes 80 s, so the last needs 160 s of others first
+    assert with_bound.prerequisites(start.poses) == ((0, 80, 160), (80, 80, 80))
+    k, unit = with_bound.manipulation_counts(start.poses)
+    assert k.max() * unit == 240 and with_bound.removal_counts(start.poses).max() == 1
+    assert (k * unit >= 80 * with_bound.removal_counts(start.poses)).all()
     limits = Limits(time_limit_s=SAFETY_S, max_depth=6, max_expansions=5000)
     a, b = astar(with_bound, limits), astar(without, limits)
     assert a.success and b.success
@@ -120,5 +135,5 @@ def test_a_box_pushed_against_the_side_board_never_moves_again(scene_paths):
     assert search.movable_alone(box, scene.objects[box].pose)
     assert not search.movable_alone(box, pushed)
     poses = tuple(pushed if k == box else o.pose for k, o in enumerate(scene.objects))
-    assert search.prerequisites(poses)[box] is None
+    assert search.prerequisites(poses)[0][box] is None
     assert np.isinf(search.heuristic(dataclasses.replace(search.start(), poses=poses), 0.0, 0.0))
