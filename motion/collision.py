@@ -100,7 +100,7 @@ class CollisionWorld:
         object's far side into them (the thesis's model, 4.2.4; `CorridorReach` agrees)."""
         self.robot = robot
         model = robot.model
-        gm = pin.buildGeomFromUrdfString(model, robot.urdf_text, pin.GeometryType.COLLISION)
+        gm = robot.collision_model.copy()  # its own objects and placements: the URDF is parsed once
         T_base_world = np.linalg.inv(T_world_base)
         arm_ids = [i for i, g in enumerate(gm.geometryObjects) if g.name.rsplit("_", 1)[0] in ARM_LINKS]
         if finger_gap_m is not None:
