@@ -40,6 +40,7 @@ from tamp.manipulation import ArmGeometry
 from tamp.object_moves import ObjectMoves
 from tamp.placement_grid import PlacementGrid
 from tamp.problem import SearchProblem
+from tamp.push_only import pushes_clear
 from tamp.removal_bound import MAX_MASK_OBJECTS, UNSEEABLE, RemovalBound
 from tamp.reveal import RevealModel
 from tamp.search import Edge
@@ -47,6 +48,9 @@ from tamp.stuck import NeverRevealed, movable_among, never_revealed
 
 CACHE_ENTRIES = 200_000
 """Most entries of each per-question cache of the search (a memory guard)."""
+
+_UNSET = object()
+"""A cache's "not asked yet" (None is an answer)."""
 
 UNITS_PER_MANIPULATION = 8
 """The heuristic counts manipulation time in whole eighths of the cheapest object's: rounding down
@@ -126,11 +130,15 @@ class ObjectSearch:
         self._t_min = timer.min_action_s()
         start = tuple(o.pose for o in problem.scene.objects)
         self.never = NeverRevealed()
+        self._push_moves_cache = BoundedCache(CACHE_ENTRIES)
         if options.settle_never_revealed:
             self.never = never_revealed(self, start)
-        self._hidden_cells_cache = BoundedCache(CACHE_ENTRIES)  # asked with `never` unknown
+        # asked with `never` unknown: hidden cells again, and the pushes with fewer cells in the way
+        self._hidden_cells_cache = BoundedCache(CACHE_ENTRIES)
+        self._push_moves_cache = BoundedCache(CACHE_ENTRIES)
         self._prerequisites_cache = BoundedCache(CACHE_ENTRIES)
         self._movable_cache = BoundedCache(CACHE_ENTRIES)
+        self._pushes_clear_cache = BoundedCache(CACHE_ENTRIES)
         # Poses no plan reveals are settled from the start (`tamp.stuck`): the goal is the rest.
         self.start_node = Node(problem.robot_poses.start, start, self.never.bits)
 
@@ -466,6 +474,57 @@ class ObjectSearch:
             hit = self._prerequisites_cache.put(poses, (prerequisite_moves(blockers, weights), weights))
         return hit
 
+    def push_moves(self, j: int, pose: Pose2, hidden_bits: int = 0) -> tuple[Pose2, ...] | None:
+        """Where pushes from any robot pose take object j from `pose`, the shelf otherwise empty and
+        hidden only the HT poses `hidden_bits` and those no plan reveals; None where it can be
+        grasped (`tamp.push_only`)."""
+        key = (j, placement_key(self.shapes[j], pose), hidden_bits)
+        hit = self._push_moves_cache.get(key, _UNSET)
+        if hit is _UNSET:
+            never = self.hidden_cells(self.all_bits & ~hidden_bits)
+            shape, ends = self.shapes[j], []
+            for r, robot in enumerate(self.problem.robot_poses.poses):
+                if self.arm.grasp(robot, shape, pose) is not None and (
+                    self.reach.access(r, shape, pose, [], never, True) == MANIPULABLE
+                ):
+                    ends = None
+                    break
+                if self.reach.access(r, shape, pose, [], never) == MANIPULABLE:
+                    ends += [p.to for p in self.moves.pushes(r, [shape], [pose], 0, never) if p.to not in ends]
+            hit = self._push_moves_cache.put(key, None if ends is None else tuple(ends))
+        return hit
+
+    def hidden_alone(self, j: int, pose: Pose2) -> int:
+        """The HT poses no robot pose reveals with object j at `pose` alone in the shelf."""
+        present = tuple(pose if k == j else None for k in range(len(self.shapes)))
+        bits = 0
+        for r in range(self.n_poses):
+            bits |= self.revealed_with(r, present)
+        return self.all_bits & ~bits
+
+    def _pushes_stall(self, node: Node, prerequisites: tuple[float | None, ...]) -> bool:
+        """Whether some object only pushes move keeps a still-hidden pose hidden whatever it is
+        pushed through (`tamp.push_only`): then no plan from here reveals all."""
+        for j, shape in enumerate(self.shapes):
+            if prerequisites[j] is None or not self.arm.is_large(shape):
+                continue
+            pose = node.poses[j]
+            now = ~node.revealed & self.all_bits & self.hidden_alone(j, pose)
+            if not now:
+                continue
+            key = (j, placement_key(shape, pose), now)
+            clear = self._pushes_clear_cache.get(key)
+            if clear is None:
+                clear = self._pushes_clear_cache.put(
+                    key,
+                    pushes_clear(
+                        pose, now, lambda p, h, j=j: self.push_moves(j, p, h), lambda p, j=j: self.hidden_alone(j, p)
+                    ),
+                )
+            if not clear:
+                return True
+        return False
+
     def movable_alone(self, j: int, pose: Pose2) -> bool:
         """Whether some robot pose grasps or pushes object j at `pose` with the shelf otherwise empty
         and no cell hidden but those no plan reveals: a large object pushed against a board may
@@ -499,6 +558,8 @@ class ObjectSearch:
             k = k[~RevealState(node.revealed, self.n_ht).mask()]
         if (k >= UNSEEABLE).any():
             return math.inf  # a pose only objects that never move hide: no plan from here reveals it
+        if self.options.prerequisite_bound and self._pushes_stall(node, self.prerequisites(node.poses)[0]):
+            return math.inf
         weights = np.where(k == 0, self._t_min, np.maximum(k * unit, self._t_min))
         return float(weights.sum()) / self.n_ht
 

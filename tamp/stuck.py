@@ -22,6 +22,7 @@ import numpy as np
 from tamp.actions import MANIPULABLE
 from tamp.blockers import blocker_table, self_blocking
 from tamp.geometry import Pose2, Shape
+from tamp.push_only import least_left
 
 if TYPE_CHECKING:  # the search builds its own and hands itself over
     from tamp.search_planner import ObjectSearch
@@ -35,6 +36,9 @@ class NeverRevealed:
     """The HT poses (a bitset over HT) no sequence of actions reveals."""
     stuck: tuple[int, ...] = ()
     """Indices of the objects no robot pose can grasp or push, in scene order."""
+    pushed_only: tuple[int, ...] = ()
+    """Objects only pushes move, every sequence of which keeps some poses hidden: of those, the
+    fewest some sequence leaves are in `bits` (given up; another plan may give up others)."""
 
 
 def never_revealed(search: ObjectSearch, poses: tuple[Pose2, ...]) -> NeverRevealed:
@@ -54,7 +58,21 @@ def never_revealed(search: ObjectSearch, poses: tuple[Pose2, ...]) -> NeverRevea
             if j not in stuck and not _movable(search, poses, j, stuck):
                 stuck.add(j)
                 changed = True
-    return NeverRevealed(search.all_bits & ~_revealable(search, poses, stuck), tuple(sorted(stuck)))
+    bits = search.all_bits & ~_revealable(search, poses, stuck)
+    pushed_only = []
+    for j, shape in enumerate(search.shapes):
+        if j in stuck or not search.arm.is_large(shape):
+            continue
+        left = least_left(
+            poses[j],
+            ~bits & search.all_bits & search.hidden_alone(j, poses[j]),
+            lambda pose, hidden, j=j: search.push_moves(j, pose, hidden),
+            lambda pose, j=j: search.hidden_alone(j, pose),
+        )
+        if left:
+            bits |= left
+            pushed_only.append(j)
+    return NeverRevealed(bits, tuple(sorted(stuck)), tuple(pushed_only))
 
 
 def _revealable(search: ObjectSearch, poses: tuple[Pose2, ...], present: Iterable[int]) -> int:
@@ -109,8 +127,12 @@ def movable_from(
 def describe(never: NeverRevealed, n_ht: int, names: list[str]) -> str:
     """One line: how many poses no plan reveals, and which objects nothing can move."""
     head = f"{never.bits.bit_count()} of the {n_ht} possible target poses can never be revealed: "
-    if not never.stuck:
-        return head + "no robot pose sees them even with the shelf empty"
-    stuck = ", ".join(names[k] for k in never.stuck)
-    rest = "even with every object but these out of the way"
-    return head + f"{stuck} can be neither grasped nor pushed from any robot pose, {rest}"
+    why = []
+    if never.stuck:
+        stuck = ", ".join(names[k] for k in never.stuck)
+        rest = "even with every object but these out of the way"
+        why.append(f"{stuck} can be neither grasped nor pushed from any robot pose, {rest}")
+    if never.pushed_only:
+        pushed = ", ".join(names[k] for k in never.pushed_only)
+        why.append(f"{pushed} can only be pushed, and every way of pushing keeps some hidden (the fewest are given up)")
+    return head + ("; ".join(why) if why else "no robot pose sees them even with the shelf empty")
