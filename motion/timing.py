@@ -60,6 +60,15 @@ GRASP_MOTIONS = ("home to pre-grasp", "approach", "lift", "retreat with object")
 """The motions that reach, close on and lift an object: when one fails, no placement helps."""
 
 
+BOUND_CACHE_ENTRIES = 200_000
+"""Most action lower bounds kept (a memory guard: the cache is emptied past it)."""
+
+
+def _moved(action: Action, objects: Objects) -> int:
+    """The index of the object an arm action moves: the grasp planner puts the target last."""
+    return len(tuple(objects)) - 1 if isinstance(action, GraspTarget) else action.obj
+
+
 class MotionTimes:
     """Motion-planned action times with admissible lower bounds and a cache."""
 
@@ -109,6 +118,7 @@ class MotionTimes:
         """The gripper's geometry as the planner models it: grasps stop and pushes start where it says."""
         self._min_pre_s: float | None = None
         self._manip_bounds: dict[tuple, float] = {}
+        self._bounds: dict[tuple, float] = {}
         self._cache: dict[tuple, MotionTime | None] = {}
         self._worlds: dict[tuple, CollisionWorld] = {}
         self.approaches = Approaches(
@@ -173,6 +183,21 @@ class MotionTimes:
     # -- the ActionTimer protocol --------------------------------------------------------------
 
     def lower_bound_s(self, robot_pose: int, action: Action, objects: Objects) -> float:
+        # The bound's joint targets are the manipulated object's and its destination's alone: the
+        # other objects are only obstacles, which straight-line times do not see.
+        key = (
+            (robot_pose, action)
+            if isinstance(action, Move)
+            else (robot_pose, action, tuple(objects)[_moved(action, objects)])
+        )
+        hit = self._bounds.get(key)
+        if hit is None:
+            if len(self._bounds) > BOUND_CACHE_ENTRIES:
+                self._bounds.clear()
+            hit = self._bounds[key] = self._lower_bound_of(robot_pose, action, objects)
+        return hit
+
+    def _lower_bound_of(self, robot_pose: int, action: Action, objects: Objects) -> float:
         if isinstance(action, Move):
             a, b = self.robot_poses[robot_pose], self.robot_poses[action.to_pose]
             if straight_path_free(a, b, self.workspace, self.base_limits):
@@ -406,10 +431,7 @@ class MotionTimes:
     def _script(self, robot_pose: int, action: Action, objects: Objects):
         """The motions of an arm action: (name, q_from, q_to, (obstacles, held), free_space)."""
         objects = tuple(objects)
-        if isinstance(action, GraspTarget):
-            j = len(objects) - 1  # the grasp planner puts the target last
-        else:
-            j = action.obj
+        j = _moved(action, objects)
         shape, pose = objects[j]
         others = objects[:j] + objects[j + 1 :]
         pre, grasp = self.approaches.approach(robot_pose, shape, pose)
