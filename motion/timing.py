@@ -29,6 +29,7 @@ from motion.base import BaseLimits, path_duration_s, plan_base_path, straight_pa
 from motion.base import lower_bound_s as base_lower_bound_s
 from motion.collision import CollisionWorld
 from motion.robot import RobotModel, horizontal_ik
+from motion.scripts import Objects, action_script, moved_object
 from tamp.actions import Action, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.footprint_distance import footprints_overlap
 from tamp.geometry import Pose2, Shape
@@ -36,8 +37,6 @@ from tamp.manipulation import ArmGeometry, squeeze
 from tamp.robot_file import RobotSpec
 from tamp.visibility import T_world_base
 from tamp.world import Workspace
-
-Objects = tuple[tuple[Shape, Pose2], ...]
 
 
 @dataclass(frozen=True)
@@ -62,11 +61,6 @@ GRASP_MOTIONS = ("home to pre-grasp", "approach", "lift", "retreat with object")
 
 BOUND_CACHE_ENTRIES = 200_000
 """Most action lower bounds kept (a memory guard: the cache is emptied past it)."""
-
-
-def _moved(action: Action, objects: Objects) -> int:
-    """The index of the object an arm action moves: the grasp planner puts the target last."""
-    return len(tuple(objects)) - 1 if isinstance(action, GraspTarget) else action.obj
 
 
 class MotionTimes:
@@ -188,7 +182,7 @@ class MotionTimes:
         key = (
             (robot_pose, action)
             if isinstance(action, Move)
-            else (robot_pose, action, tuple(objects)[_moved(action, objects)])
+            else (robot_pose, action, tuple(objects)[moved_object(action, objects)])
         )
         hit = self._bounds.get(key)
         if hit is None:
@@ -429,78 +423,7 @@ class MotionTimes:
         return extra + o.gripper_s
 
     def _script(self, robot_pose: int, action: Action, objects: Objects):
-        """The motions of an arm action: (name, q_from, q_to, (obstacles, held), free_space)."""
-        objects = tuple(objects)
-        j = _moved(action, objects)
-        shape, pose = objects[j]
-        others = objects[:j] + objects[j + 1 :]
-        pre, grasp = self.approaches.approach(robot_pose, shape, pose)
-        pre_up, grasp_up = self.approaches.approach(robot_pose, shape, pose, self.lift_m)
-        if pre is None or grasp is None or pre_up is None or grasp_up is None:
-            return None
-        held = self.approaches.held(shape, pose, robot_pose)
-        if isinstance(action, (GraspPlace, Place)):
-            place_pre, place_q = self.approaches.approach(robot_pose, shape, action.place)
-            place_pre_up, place_up = self.approaches.approach(robot_pose, shape, action.place, self.lift_m)
-            if place_pre is None or place_q is None or place_pre_up is None or place_up is None:
-                return None
-            placed = others + ((shape, action.place),)
-            held_place = self.approaches.held(shape, action.place, robot_pose)
-            # The object is lifted straight up off the floor before it moves and lowered straight
-            # down at the end: those two short segments sweep only its own volume.
-            grasp_part = [
-                ("home to pre-grasp", self.home, pre, (objects, None), True),
-                ("approach", pre, grasp, (others, None, ((shape, pose),)), False),
-                ("lift", grasp, grasp_up, (others, None), False),
-                ("retreat with object", grasp_up, pre_up, (others, held), False),
-            ]
-            if isinstance(action, Place):
-                grasp_part = []  # held since the grasp planner began: it waits at home with the object
-            start = pre_up if grasp_part else self.home
-            return grasp_part + [
-                ("to pre-place", start, place_pre_up, (others, held), True),
-                ("approach to place", place_pre_up, place_up, (others, held_place), False),
-                ("lower", place_up, place_q, (others, None), False),
-                ("retreat", place_q, place_pre, (others, None, ((shape, action.place),)), False),
-                ("home", place_pre, self.home, (placed, None), True),
-            ]
-        if isinstance(action, PushAside):
-            # The gripper enters beside the object on the side it pushes from, then the shoulder
-            # yaw sweeps the arc; the object moves with it, so the sweep checks the others only.
-            side = self.approaches.push_side(robot_pose, shape, pose, action.direction)
-            if side is None:
-                return None
-            pre_side, start_q, gap_rad = side
-            end_q = start_q.copy()
-            # The hand starts a gap short of the object: sweep the gap, then the push itself.
-            end_q[0] += action.direction * (math.radians(action.angle_deg) + gap_rad)
-            # At the end it backs off to where a push of the object as it now stands would start
-            # (its yaw has not turned with the arc, so that is not simply the gap back), then
-            # retreats radially past the object's side.
-            end_side = self.approaches.push_side(robot_pose, shape, action.to, action.direction)
-            if end_side is None:
-                return None
-            back, off_q, _ = end_side
-            if action.direction * (off_q[0] - end_q[0]) > 0:
-                off_q = end_q.copy()  # already clear where the push ended
-                back = back.copy()
-                back[0] = off_q[0]
-            pushed = others + ((shape, action.to),)
-            return [
-                ("home to pre-push", self.home, pre_side, (objects, None), True),
-                ("approach", pre_side, start_q, (objects, None), False),
-                ("push arc", start_q, end_q, (others, None), False),
-                ("back off", end_q, off_q, (others, None), False),
-                ("retreat", off_q, back, (pushed, None), False),
-                ("home", back, self.home, (pushed, None), True),
-            ]
-        return [
-            ("home to pre-grasp", self.home, pre, (objects, None), True),
-            ("approach", pre, grasp, (others, None, ((shape, pose),)), False),
-            ("lift", grasp, grasp_up, (others, None), False),
-            ("retreat with target", grasp_up, pre_up, (others, held), False),
-            ("home", pre_up, self.home, (others, held), True),
-        ]
+        return action_script(self.approaches, self.home, self.lift_m, robot_pose, action, objects)
 
     def finger_gap_m(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
         """`Approaches.finger_gap_m`: how far the runtime opens the fingers for this action."""

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from tamp.corridor_reach import CorridorReach, inside_workspace
+from tamp.corridor_reach import CorridorReach
 from tamp.errors import TampError
 from tamp.footprint_distance import footprint_distance
 from tamp.geometry import canonical_pose
@@ -32,7 +32,7 @@ from tamp.random_cells import suite_scene
 from tamp.robot_file import load_robot, with_reveal_min_area
 from tamp.search import Limits, astar
 from tamp.search_planner import ObjectSearch, SearchOptions
-from tamp.world import Placement, Scene, Target, load_scene
+from tamp.world import Placement, Scene, Target, inside_workspace, load_scene
 
 
 @dataclass(frozen=True)

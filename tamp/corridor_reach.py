@@ -16,14 +16,13 @@ from tamp.geometry import (
     Cylinder,
     Pose2,
     Shape,
-    footprint_vertices,
     grid_footprint_mask,
     grid_polygon_mask,
     grid_polygon_unions,
     placement_key,
 )
 from tamp.manipulation import ArmGeometry, back_board_shift_m, depth_along, width_across
-from tamp.world import Workspace
+from tamp.world import Workspace, inside_workspace
 
 _UNSET = object()
 """A cache's "not computed yet" (None is an answer: a corridor across a board)."""
@@ -491,21 +490,3 @@ def farthest_push_deg(
             break
         best = float(angle)
     return best
-
-
-def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2, margin_m: float = 0.0) -> bool:
-    """The footprint fits between the boards, `margin_m` clear of them."""
-    if isinstance(shape, Cylinder):
-        r = shape.radius_m
-        lo, hi = (pose.x_m - r, pose.y_m - r), (pose.x_m + r, pose.y_m + r)
-    else:
-        poly = footprint_vertices(shape, pose)
-        xs, ys = [p[0] for p in poly], [p[1] for p in poly]
-        lo, hi = (min(xs), min(ys)), (max(xs), max(ys))
-    m = margin_m
-    return (
-        workspace.min_m[0] + m <= lo[0]
-        and workspace.min_m[1] + m <= lo[1]
-        and hi[0] <= workspace.max_m[0] - m
-        and hi[1] <= workspace.max_m[1] - m
-    )

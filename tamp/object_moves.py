@@ -9,11 +9,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from tamp.actions import MANIPULABLE, PushAside, ReachChecker
-from tamp.corridor_reach import farthest_push_deg, inside_workspace, mask_bits
+from tamp.corridor_reach import farthest_push_deg, mask_bits
 from tamp.geometry import Pose2, Shape
 from tamp.manipulation import ArmGeometry
 from tamp.placement_grid import PlacementGrid
-from tamp.world import Workspace
+from tamp.world import Workspace, inside_workspace
 
 
 class ObjectMoves:

@@ -15,12 +15,11 @@ from collections import Counter
 
 import numpy as np
 
-from tamp.corridor_reach import inside_workspace
 from tamp.errors import TampError
 from tamp.footprint_distance import footprint_distance
 from tamp.geometry import Pose2, canonical_pose, distinct_yaws_deg
 from tamp.problem import build_problem
-from tamp.world import Placement, Scene, SceneObject, Target
+from tamp.world import Placement, Scene, SceneObject, Target, inside_workspace
 
 
 class PlacementFailed(TampError):

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from tamp.cache import BoundedCache, CacheTables
-from tamp.corridor_reach import inside_workspace, mask_bits
+from tamp.corridor_reach import mask_bits
 from tamp.geometry import (
     Cylinder,
     Pose2,
@@ -23,7 +23,7 @@ from tamp.geometry import (
     placement_key,
 )
 from tamp.manipulation import ArmGeometry, snap_yaw
-from tamp.world import Workspace
+from tamp.world import Workspace, inside_workspace
 
 _UNSET = object()
 """A cache's "not computed yet" (None is an answer: a site outside the shelf)."""

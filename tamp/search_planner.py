@@ -32,25 +32,21 @@ from tamp.actions import (
     ReachChecker,
     access_columns,
 )
-from tamp.blockers import blocker_table, prerequisite_moves
 from tamp.cache import BoundedCache
-from tamp.geometry import Pose2, Shape, placement_key
+from tamp.geometry import Pose2, Shape
 from tamp.hidden import RevealState, cell_boxes
 from tamp.manipulation import ArmGeometry
 from tamp.object_moves import ObjectMoves
+from tamp.object_ways import ObjectWays
 from tamp.placement_grid import PlacementGrid
 from tamp.problem import SearchProblem
-from tamp.push_only import pushes_clear
 from tamp.removal_bound import MAX_MASK_OBJECTS, UNSEEABLE, RemovalBound
 from tamp.reveal import RevealModel
 from tamp.search import Edge
-from tamp.stuck import NeverRevealed, movable_among, never_revealed
+from tamp.stuck import NeverRevealed, never_revealed
 
 CACHE_ENTRIES = 200_000
 """Most entries of each per-question cache of the search (a memory guard)."""
-
-_UNSET = object()
-"""A cache's "not asked yet" (None is an answer)."""
 
 UNITS_PER_MANIPULATION = 8
 """The heuristic counts manipulation time in whole eighths of the cheapest object's: rounding down
@@ -130,15 +126,12 @@ class ObjectSearch:
         self._t_min = timer.min_action_s()
         start = tuple(o.pose for o in problem.scene.objects)
         self.never = NeverRevealed()
-        self._push_moves_cache = BoundedCache(CACHE_ENTRIES)
+        self.ways = ObjectWays(self, CACHE_ENTRIES)
         if options.settle_never_revealed:
             self.never = never_revealed(self, start)
         # asked with `never` unknown: hidden cells again, and the pushes with fewer cells in the way
         self._hidden_cells_cache = BoundedCache(CACHE_ENTRIES)
-        self._push_moves_cache = BoundedCache(CACHE_ENTRIES)
-        self._prerequisites_cache = BoundedCache(CACHE_ENTRIES)
-        self._movable_cache = BoundedCache(CACHE_ENTRIES)
-        self._pushes_clear_cache = BoundedCache(CACHE_ENTRIES)
+        self.ways = ObjectWays(self, CACHE_ENTRIES)
         # Poses no plan reveals are settled from the start (`tamp.stuck`): the goal is the rest.
         self.start_node = Node(problem.robot_poses.start, start, self.never.bits)
 
@@ -458,83 +451,6 @@ class ObjectSearch:
         """`RemovalBound.counts` of the objects at `poses`."""
         return self.removal.counts(poses, self.objects(poses))
 
-    def prerequisites(self, poses: tuple[Pose2, ...]) -> tuple[tuple[float | None, ...], tuple[float, ...]]:
-        """Per object, the least time of the manipulations of others before the arm can reach it
-        from any robot pose (`tamp.blockers`; None for an object that never moves), and its own
-        least manipulation time, from where it stands."""
-        hit = self._prerequisites_cache.get(poses)
-        if hit is None:
-            permanent = self.hidden_cells(self.all_bits)
-            movable = [self.movable_alone(j, pose) for j, pose in enumerate(poses)]
-            blockers = blocker_table(self.reach, self.n_poses, self.shapes, poses, permanent, movable)
-            weights = tuple(
-                max(self._t_min, min(self.timer.manipulation_lower_bound_s(r, s, p) for r in range(self.n_poses)))
-                for s, p in zip(self.shapes, poses)
-            )
-            hit = self._prerequisites_cache.put(poses, (prerequisite_moves(blockers, weights), weights))
-        return hit
-
-    def push_moves(self, j: int, pose: Pose2, hidden_bits: int = 0) -> tuple[Pose2, ...] | None:
-        """Where pushes from any robot pose take object j from `pose`, the shelf otherwise empty and
-        hidden only the HT poses `hidden_bits` and those no plan reveals; None where it can be
-        grasped (`tamp.push_only`)."""
-        key = (j, placement_key(self.shapes[j], pose), hidden_bits)
-        hit = self._push_moves_cache.get(key, _UNSET)
-        if hit is _UNSET:
-            never = self.hidden_cells(self.all_bits & ~hidden_bits)
-            shape, ends = self.shapes[j], []
-            for r, robot in enumerate(self.problem.robot_poses.poses):
-                if self.arm.grasp(robot, shape, pose) is not None and (
-                    self.reach.access(r, shape, pose, [], never, True) == MANIPULABLE
-                ):
-                    ends = None
-                    break
-                if self.reach.access(r, shape, pose, [], never) == MANIPULABLE:
-                    ends += [p.to for p in self.moves.pushes(r, [shape], [pose], 0, never) if p.to not in ends]
-            hit = self._push_moves_cache.put(key, None if ends is None else tuple(ends))
-        return hit
-
-    def hidden_alone(self, j: int, pose: Pose2) -> int:
-        """The HT poses no robot pose reveals with object j at `pose` alone in the shelf."""
-        present = tuple(pose if k == j else None for k in range(len(self.shapes)))
-        bits = 0
-        for r in range(self.n_poses):
-            bits |= self.revealed_with(r, present)
-        return self.all_bits & ~bits
-
-    def _pushes_stall(self, node: Node, prerequisites: tuple[float | None, ...]) -> bool:
-        """Whether some object only pushes move keeps a still-hidden pose hidden whatever it is
-        pushed through (`tamp.push_only`): then no plan from here reveals all."""
-        for j, shape in enumerate(self.shapes):
-            if prerequisites[j] is None or not self.arm.is_large(shape):
-                continue
-            pose = node.poses[j]
-            now = ~node.revealed & self.all_bits & self.hidden_alone(j, pose)
-            if not now:
-                continue
-            key = (j, placement_key(shape, pose), now)
-            clear = self._pushes_clear_cache.get(key)
-            if clear is None:
-                clear = self._pushes_clear_cache.put(
-                    key,
-                    pushes_clear(
-                        pose, now, lambda p, h, j=j: self.push_moves(j, p, h), lambda p, j=j: self.hidden_alone(j, p)
-                    ),
-                )
-            if not clear:
-                return True
-        return False
-
-    def movable_alone(self, j: int, pose: Pose2) -> bool:
-        """Whether some robot pose grasps or pushes object j at `pose` with the shelf otherwise empty
-        and no cell hidden but those no plan reveals: a large object pushed against a board may
-        have no push left, and then it never moves again."""
-        key = (j, placement_key(self.shapes[j], pose))
-        hit = self._movable_cache.get(key)
-        if hit is None:
-            hit = self._movable_cache.put(key, movable_among(self, j, pose, [], self.hidden_cells(self.all_bits)))
-        return hit
-
     def manipulation_counts(self, poses: tuple[Pose2, ...]) -> tuple[np.ndarray, float]:
         """Per HT pose, a lower bound on the time of the manipulations before some robot pose can
         see it, in whole units of the returned unit (s): k_min, each object in the way at its own
@@ -542,7 +458,7 @@ class ObjectSearch:
         t_manip = max(self._manipulation_bound(poses), self._t_min)
         if not self.options.prerequisite_bound or len(poses) > MAX_MASK_OBJECTS:
             return self.removal_counts(poses), t_manip
-        prerequisites, weights = self.prerequisites(poses)
+        prerequisites, weights = self.ways.prerequisites(poses)
         if all(d == 0 for d in prerequisites) and len(set(weights)) == 1:
             # every object in the way costs the same and needs nothing moved first: the count
             return self.removal_counts(poses), weights[0]
@@ -558,7 +474,7 @@ class ObjectSearch:
             k = k[~RevealState(node.revealed, self.n_ht).mask()]
         if (k >= UNSEEABLE).any():
             return math.inf  # a pose only objects that never move hide: no plan from here reveals it
-        if self.options.prerequisite_bound and self._pushes_stall(node, self.prerequisites(node.poses)[0]):
+        if self.options.prerequisite_bound and self.ways.pushes_stall(node.poses, node.revealed):
             return math.inf
         weights = np.where(k == 0, self._t_min, np.maximum(k * unit, self._t_min))
         return float(weights.sum()) / self.n_ht

@@ -65,9 +65,9 @@ def never_revealed(search: ObjectSearch, poses: tuple[Pose2, ...]) -> NeverRevea
             continue
         left = least_left(
             poses[j],
-            ~bits & search.all_bits & search.hidden_alone(j, poses[j]),
-            lambda pose, hidden, j=j: search.push_moves(j, pose, hidden),
-            lambda pose, j=j: search.hidden_alone(j, pose),
+            ~bits & search.all_bits & search.ways.hidden_alone(j, poses[j]),
+            lambda pose, hidden, j=j: search.ways.push_moves(j, pose, hidden),
+            lambda pose, j=j: search.ways.hidden_alone(j, pose),
         )
         if left:
             bits |= left

@@ -25,7 +25,17 @@ from tamp.config_files import (
 )
 from tamp.errors import SceneError
 from tamp.footprint_distance import footprint_distance
-from tamp.geometry import Box, Cylinder, Pose2, Prism, Shape, canonical_pose, footprint_polygon, is_convex_ccw
+from tamp.geometry import (
+    Box,
+    Cylinder,
+    Pose2,
+    Prism,
+    Shape,
+    canonical_pose,
+    footprint_polygon,
+    footprint_vertices,
+    is_convex_ccw,
+)
 from tamp.robot_file import RobotSpec, load_robot, with_reveal_min_area
 
 SCENE_FORMAT = "tamp-scene/1"
@@ -91,6 +101,24 @@ class Workspace:
 
 # ---------------------------------------------------------------------------------------------
 # Scene
+
+
+def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2, margin_m: float = 0.0) -> bool:
+    """The footprint fits between the boards, `margin_m` clear of them."""
+    if isinstance(shape, Cylinder):
+        r = shape.radius_m
+        lo, hi = (pose.x_m - r, pose.y_m - r), (pose.x_m + r, pose.y_m + r)
+    else:
+        poly = footprint_vertices(shape, pose)
+        xs, ys = [p[0] for p in poly], [p[1] for p in poly]
+        lo, hi = (min(xs), min(ys)), (max(xs), max(ys))
+    m = margin_m
+    return (
+        workspace.min_m[0] + m <= lo[0]
+        and workspace.min_m[1] + m <= lo[1]
+        and hi[0] <= workspace.max_m[0] - m
+        and hi[1] <= workspace.max_m[1] - m
+    )
 
 
 @dataclass(frozen=True)

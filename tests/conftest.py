@@ -25,6 +25,21 @@ def first_fast(values, count: int = 1) -> list:
     return values[:count] + [pytest.param(v, marks=pytest.mark.slow) for v in values[count:]]
 
 
+def corridor_search(scene, **options):
+    """The object search of a scene with fixed times and the corridor reach checker; `options` are
+    `SearchOptions` fields."""
+    from tamp.corridor_reach import CorridorReach
+    from tamp.manipulation import ArmGeometry
+    from tamp.planner import fixed_times
+    from tamp.problem import build_problem
+    from tamp.search_planner import ObjectSearch, SearchOptions
+
+    problem = build_problem(scene)
+    arm = ArmGeometry.from_spec(scene.robot)
+    reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
+    return ObjectSearch(problem, fixed_times(scene.robot), reach, arm, SearchOptions(**options))
+
+
 @pytest.fixture(scope="session")
 def scene_paths() -> dict[str, Path]:
     return {p.stem: p for p in SCENES}

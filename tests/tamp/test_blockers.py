@@ -10,15 +10,11 @@ import pytest
 
 from tamp.benchmark import trial_scene
 from tamp.blockers import prerequisite_moves, self_blocking
-from tamp.corridor_reach import CorridorReach
-from tamp.manipulation import ArmGeometry
-from tamp.planner import PlanOptions, fixed_times, plan_scene
-from tamp.problem import build_problem
+from tamp.planner import PlanOptions, plan_scene
 from tamp.removal_bound import mask_costs
 from tamp.search import Limits, astar
-from tamp.search_planner import ObjectSearch, SearchOptions
 from tamp.world import load_scene
-from tests.conftest import SAFETY_S
+from tests.conftest import SAFETY_S, corridor_search
 
 A, B, C = 1, 2, 4  # bitmasks of objects 0, 1, 2
 
@@ -70,21 +66,14 @@ def test_the_cost_of_taking_sets_away_is_their_size_plus_the_least_prerequisite_
     assert costs.tolist() == [bin(m).count("1") for m in range(8)] and unseen == 4
 
 
-def _search(scene, **options) -> ObjectSearch:
-    problem = build_problem(scene)
-    arm = ArmGeometry.from_spec(scene.robot)
-    reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
-    return ObjectSearch(problem, fixed_times(scene.robot), reach, arm, SearchOptions(**options))
-
-
 def test_the_bound_keeps_the_optimum_of_the_exhaustive_search_and_expands_fewer_nodes(scene_paths):
     # Scene b's three bottles stand in a line from every robot pose: the last needs two others moved.
     scene = dataclasses.replace(load_scene(scene_paths["b"]), name="line")
-    with_bound = _search(scene, sampling=False, placement_step_m=0.07)
-    without = _search(scene, sampling=False, placement_step_m=0.07, prerequisite_bound=False)
+    with_bound = corridor_search(scene, sampling=False, placement_step_m=0.07)
+    without = corridor_search(scene, sampling=False, placement_step_m=0.07, prerequisite_bound=False)
     start = with_bound.start()
     # fixed times: a bottle's grasp-and-place takes 80 s, so the last needs 160 s of others first
-    assert with_bound.prerequisites(start.poses) == ((0, 80, 160), (80, 80, 80))
+    assert with_bound.ways.prerequisites(start.poses) == ((0, 80, 160), (80, 80, 80))
     k, unit = with_bound.manipulation_counts(start.poses)
     assert k.max() * unit == 240 and with_bound.removal_counts(start.poses).max() == 1
     assert (k * unit >= 80 * with_bound.removal_counts(start.poses)).all()
@@ -103,15 +92,15 @@ def pair_in_each_other_s_way(scene_paths):
     return trial_scene(load_scene(scene_paths["f"]).with_reveal_min_area(0), 3, 0, "search")
 
 
-def test_two_objects_in_each_other_s_way_never_move_in_the_exhaustive_search(pair_in_each_other_s_way):
+def test_two_objects_in_each_other_s_way_never_move_in_the_exhaustivecorridor_search(pair_in_each_other_s_way):
     scene = pair_in_each_other_s_way
     names = [o.id for o in scene.objects]
-    never = _search(scene).never
+    never = corridor_search(scene).never
     assert [names[k] for k in never.stuck] == ["snack", "bottle_1"]
     assert never.bits.bit_count() == 5
     # The search for all of HT, every placement kept and blind to both checks: in every node it
     # expands the pair stands where it stood and the poses said to be hidden for good stay hidden.
-    blind = _search(scene, sampling=False, settle_never_revealed=False, prerequisite_bound=False)
+    blind = corridor_search(scene, sampling=False, settle_never_revealed=False, prerequisite_bound=False)
     expanded = []
     result = astar(blind, Limits(time_limit_s=SAFETY_S, max_expansions=300), expanded.append)
     assert not result.success and len(expanded) == 300
@@ -129,11 +118,11 @@ def test_a_box_pushed_against_the_side_board_never_moves_again(scene_paths):
     # Draw 0 of scene g, seed 1, the thesis's rule: pushed to the right the box has no push left
     # and grasping it is too wide, so the one pose it then hides can never be revealed.
     scene = trial_scene(load_scene(scene_paths["g"]).with_reveal_min_area(0), 0, 1, "search")
-    search = _search(scene)
+    search = corridor_search(scene)
     box = [o.id for o in scene.objects].index("box")
     pushed = dataclasses.replace(scene.objects[box].pose, x_m=0.765212, y_m=-0.148333, yaw_deg=170.0)
-    assert search.movable_alone(box, scene.objects[box].pose)
-    assert not search.movable_alone(box, pushed)
+    assert search.ways.movable_alone(box, scene.objects[box].pose)
+    assert not search.ways.movable_alone(box, pushed)
     poses = tuple(pushed if k == box else o.pose for k, o in enumerate(scene.objects))
-    assert search.prerequisites(poses)[0][box] is None
+    assert search.ways.prerequisites(poses)[0][box] is None
     assert np.isinf(search.heuristic(dataclasses.replace(search.start(), poses=poses), 0.0, 0.0))

@@ -138,7 +138,8 @@ def test_a_push_needs_clear_only_the_way_its_hand_sweeps(scene_paths):
 def test_a_wide_object_is_also_pushed_as_far_as_the_shelf_allows(scene_paths):
     # g's box, alone: besides the fixed 10, 15, ... deg, each way the push that ends 1 cm short of
     # the side board, in whole degrees: the largest angle whose arc stays inside, by brute force.
-    from tamp.corridor_reach import PUSH_BOARD_MARGIN_M, inside_workspace
+    from tamp.corridor_reach import PUSH_BOARD_MARGIN_M
+    from tamp.world import inside_workspace
 
     scene = load_scene(scene_paths["g"])
     box = next(o for o in scene.objects if o.id == "box")

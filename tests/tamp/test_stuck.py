@@ -6,14 +6,10 @@ from __future__ import annotations
 import pytest
 
 from tamp.benchmark import TrialSpec, run_trial, summarise, trial_scene
-from tamp.corridor_reach import CorridorReach
-from tamp.manipulation import ArmGeometry
-from tamp.planner import PlanOptions, fixed_times, plan_scene
-from tamp.problem import build_problem
+from tamp.planner import PlanOptions, plan_scene
 from tamp.search import Limits, astar
-from tamp.search_planner import ObjectSearch, SearchOptions
 from tamp.world import load_scene
-from tests.conftest import SAFETY_S
+from tests.conftest import SAFETY_S, corridor_search
 
 
 @pytest.fixture(scope="module")
@@ -24,21 +20,14 @@ def wedged_tray(scene_paths):
     return trial_scene(load_scene(scene_paths["i"]).with_reveal_min_area(0), 7, 0, "search")
 
 
-def _search(scene, **options) -> ObjectSearch:
-    problem = build_problem(scene)
-    arm = ArmGeometry.from_spec(scene.robot)
-    reach = CorridorReach(scene.workspace, arm, problem.robot_poses.poses)
-    return ObjectSearch(problem, fixed_times(scene.robot), reach, arm, SearchOptions(**options))
-
-
 def test_the_exhaustive_search_never_moves_a_stuck_object_nor_reveals_what_it_alone_hides(wedged_tray):
-    never = _search(wedged_tray).never
+    never = corridor_search(wedged_tray).never
     names = [o.id for o in wedged_tray.objects]
     assert [names[k] for k in never.stuck] == ["tray"]
     assert never.bits.bit_count() > 0
     # The search for all of HT, every placement kept, unaware of the stuck tray: nowhere in the
     # nodes it expands has the tray moved or a pose it was said to hide been revealed.
-    blind = _search(wedged_tray, sampling=False, settle_never_revealed=False, prerequisite_bound=False)
+    blind = corridor_search(wedged_tray, sampling=False, settle_never_revealed=False, prerequisite_bound=False)
     tray = names.index("tray")
     expanded = []
     result = astar(blind, Limits(time_limit_s=SAFETY_S, max_expansions=400), expanded.append)
@@ -46,14 +35,14 @@ def test_the_exhaustive_search_never_moves_a_stuck_object_nor_reveals_what_it_al
     assert all(e.node.poses[tray] == wedged_tray.objects[tray].pose for e in expanded)
     assert all(e.node.revealed & never.bits == 0 for e in expanded)
     # The heuristic's prerequisite bound knows the tray never moves: a search for all of HT ends at once.
-    aware = _search(wedged_tray, sampling=False, settle_never_revealed=False)
+    aware = corridor_search(wedged_tray, sampling=False, settle_never_revealed=False)
     result = astar(aware, Limits(time_limit_s=SAFETY_S, max_expansions=400))
     assert not result.success and result.stats.expanded == 0
 
 
 def test_a_plan_says_what_can_never_be_revealed_and_reveals_the_rest(wedged_tray):
     plan = plan_scene(wedged_tray, PlanOptions(times="fixed", time_limit_s=SAFETY_S, max_expansions=200))
-    never = _search(wedged_tray).never
+    never = corridor_search(wedged_tray).never
     n = plan.stats["hidden_poses"]
     assert not plan.success
     assert plan.reason.startswith(f"{never.bits.bit_count()} of the {n} possible target poses can never be revealed")
@@ -67,7 +56,7 @@ def test_a_plan_says_what_can_never_be_revealed_and_reveals_the_rest(wedged_tray
 
 @pytest.mark.parametrize("name", list("abcdefghi"))
 def test_nothing_is_stuck_in_the_shipped_scenes(scene_paths, name):
-    assert _search(load_scene(scene_paths[name])).never.bits == 0
+    assert corridor_search(load_scene(scene_paths[name])).never.bits == 0
 
 
 def test_the_benchmark_counts_a_draw_no_plan_exists_for_apart(scene_paths):
