@@ -15,7 +15,7 @@ from tamp.blockers import blocker_table, prerequisite_moves
 from tamp.cache import BoundedCache
 from tamp.geometry import Pose2, placement_key
 from tamp.push_only import pushes_clear
-from tamp.stuck import movable_among
+from tamp.stuck import graspable_from, movable_among, revealable
 
 if TYPE_CHECKING:  # the search builds its own and hands itself over
     from tamp.search_planner import ObjectSearch
@@ -73,10 +73,8 @@ class ObjectWays:
         if hit is _UNSET:
             hidden = sr.hidden_cells(sr.all_bits & ~hidden_bits)
             shape, ends = sr.shapes[j], []
-            for r, robot in enumerate(sr.problem.robot_poses.poses):
-                if sr.arm.grasp(robot, shape, pose) is not None and (
-                    sr.reach.access(r, shape, pose, [], hidden, True) == MANIPULABLE
-                ):
+            for r in range(sr.n_poses):
+                if graspable_from(sr, r, shape, pose, [], hidden):
                     ends = None
                     break
                 if sr.reach.access(r, shape, pose, [], hidden) == MANIPULABLE:
@@ -87,11 +85,7 @@ class ObjectWays:
     def hidden_alone(self, j: int, pose: Pose2) -> int:
         """The HT poses no robot pose reveals with object j at `pose` alone in the shelf."""
         sr = self.search
-        present = tuple(pose if k == j else None for k in range(len(sr.shapes)))
-        bits = 0
-        for r in range(sr.n_poses):
-            bits |= sr.revealed_with(r, present)
-        return sr.all_bits & ~bits
+        return sr.all_bits & ~revealable(sr, tuple(pose for _ in sr.shapes), {j})
 
     def pushes_stall(self, poses: tuple[Pose2, ...], revealed: int) -> bool:
         """Whether some object only pushes move keeps a still-hidden pose hidden whatever it is

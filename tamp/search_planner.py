@@ -455,9 +455,8 @@ class ObjectSearch:
         """Per HT pose, a lower bound on the time of the manipulations before some robot pose can
         see it, in whole units of the returned unit (s): k_min, each object in the way at its own
         least manipulation time, with the prerequisites of the objects in the way (`tamp.blockers`)."""
-        t_manip = max(self._manipulation_bound(poses), self._t_min)
         if not self.options.prerequisite_bound or len(poses) > MAX_MASK_OBJECTS:
-            return self.removal_counts(poses), t_manip
+            return self.removal_counts(poses), max(self._manipulation_bound(poses), self._t_min)
         prerequisites, weights = self.ways.prerequisites(poses)
         if all(d == 0 for d in prerequisites) and len(set(weights)) == 1:
             # every object in the way costs the same and needs nothing moved first: the count

@@ -58,7 +58,7 @@ def never_revealed(search: ObjectSearch, poses: tuple[Pose2, ...]) -> NeverRevea
             if j not in stuck and not _movable(search, poses, j, stuck):
                 stuck.add(j)
                 changed = True
-    bits = search.all_bits & ~_revealable(search, poses, stuck)
+    bits = search.all_bits & ~revealable(search, poses, stuck)
     pushed_only = []
     for j, shape in enumerate(search.shapes):
         if j in stuck or not search.arm.is_large(shape):
@@ -75,7 +75,7 @@ def never_revealed(search: ObjectSearch, poses: tuple[Pose2, ...]) -> NeverRevea
     return NeverRevealed(bits, tuple(sorted(stuck)), tuple(pushed_only))
 
 
-def _revealable(search: ObjectSearch, poses: tuple[Pose2, ...], present: Iterable[int]) -> int:
+def revealable(search: ObjectSearch, poses: tuple[Pose2, ...], present: Iterable[int]) -> int:
     """The HT poses some robot pose reveals with only the objects `present` in the shelf."""
     keep = set(present)
     arrangement = tuple(p if k in keep else None for k, p in enumerate(poses))
@@ -88,7 +88,7 @@ def _revealable(search: ObjectSearch, poses: tuple[Pose2, ...], present: Iterabl
 def _movable(search: ObjectSearch, poses: tuple[Pose2, ...], j: int, stuck: set[int]) -> bool:
     """Whether some robot pose could grasp or push object j with only the stuck objects beside it
     and only the poses they and j hide still possible (placements not asked: any would do)."""
-    hidden = search.hidden_cells(_revealable(search, poses, stuck | {j}))
+    hidden = search.hidden_cells(revealable(search, poses, stuck | {j}))
     return movable_among(search, j, poses[j], [(search.shapes[k], poses[k]) for k in sorted(stuck)], hidden)
 
 
@@ -111,16 +111,31 @@ def movable_from(
     hidden cells (where it would be put is not asked: any placement would do)."""
     if search.reach.access(robot_pose, shape, pose, others, hidden_cells) != MANIPULABLE:
         return False
-    large = search.arm.is_large(shape)
-    robot = search.problem.robot_poses.poses[robot_pose]
-    if search.arm.grasp(robot, shape, pose) is not None and (
-        not large or search.reach.access(robot_pose, shape, pose, others, hidden_cells, True) == MANIPULABLE
-    ):
+    if graspable_from(search, robot_pose, shape, pose, others, hidden_cells):
         return True
-    return large and bool(
+    return search.arm.is_large(shape) and bool(
         search.moves.pushes(
             robot_pose, [shape, *(s for s, _ in others)], [pose, *(p for _, p in others)], 0, hidden_cells
         )
+    )
+
+
+def graspable_from(
+    search: ObjectSearch,
+    robot_pose: int,
+    shape: Shape,
+    pose: Pose2,
+    others: list[tuple[Shape, Pose2]],
+    hidden_cells: np.ndarray,
+) -> bool:
+    """Whether the fingers close on the object at `pose` from a robot pose: a grasp fits, and for a
+    large object the fingers' way in past its near side is clear too (the push's is asked apart)."""
+    robot = search.problem.robot_poses.poses[robot_pose]
+    if search.arm.grasp(robot, shape, pose) is None:
+        return False
+    return (
+        not search.arm.is_large(shape)
+        or search.reach.access(robot_pose, shape, pose, others, hidden_cells, True) == MANIPULABLE
     )
 
 
