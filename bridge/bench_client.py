@@ -76,18 +76,23 @@ def run_remote(
     connect_port: int | None,
     on_row: Callable[[], None],
     wait_s: float = 10.0,
+    min_workers: int = 1,
 ) -> list[dict[str, Any]]:
-    """Every trial, one thread per worker pulling from a shared queue; rows in spec order."""
+    """Every trial, one thread per worker pulling from a shared queue; rows in spec order. The first
+    trial waits for `min_workers` workers (at most `wait_s`); workers found later join."""
     import time
 
     with zenoh.open(loopback(listen_port=listen_port, connect_port=connect_port)) as session:
         deadline = time.monotonic() + wait_s
         ids = workers(session)
-        while not ids and time.monotonic() < deadline:
+        while len(ids) < min_workers and time.monotonic() < deadline:
             time.sleep(0.5)
             ids = workers(session)
-        if not ids:
-            raise TampError(f"tamp bench --via zenoh: no planner worker answered (tamp/worker/*) within {wait_s:.0f} s")
+        if len(ids) < min_workers:
+            raise TampError(
+                f"tamp bench --via zenoh: {len(ids)} of the {min_workers} planner workers asked for answered "
+                f"(tamp/worker/*) within {wait_s:.0f} s"
+            )
         todo: queue.Queue = queue.Queue()
         for k, spec in enumerate(specs):
             todo.put((k, spec))
@@ -107,10 +112,19 @@ def run_remote(
                     return
                 on_row()
 
-        threads = [threading.Thread(target=work, args=(w,)) for w in ids]
-        for t in threads:
-            t.start()
-        for t in threads:
+        # A worker that answers later (its liveliness token not yet seen at the first look) joins
+        # while trials are left: one thread per worker, started as each is found.
+        threads: dict[str, threading.Thread] = {}
+        while True:
+            for w in ids:
+                if w not in threads and not todo.empty():
+                    threads[w] = threading.Thread(target=work, args=(w,))
+                    threads[w].start()
+            if todo.empty() or errors:
+                break
+            time.sleep(0.5)
+            ids = workers(session)
+        for t in threads.values():
             t.join()
         if errors and len(rows) < len(specs):
             raise errors[0]

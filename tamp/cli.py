@@ -227,6 +227,9 @@ def bench(
     listen: int | None = typer.Option(
         None, "--listen", help="with --via zenoh: listen on this port for workers started with --connect"
     ),
+    min_workers: int = typer.Option(
+        1, "--workers", min=1, help="with --via zenoh: wait for this many planner workers before the first trial"
+    ),
 ) -> None:
     """Run the thesis's evaluation: Table 5-2 and Figures 5.3-5.5 (or 5.7-5.9 with --mode grasp)."""
     from concurrent.futures import ProcessPoolExecutor
@@ -298,7 +301,7 @@ def bench(
             from bridge.bench_client import run_remote
 
             try:
-                rows = run_remote(specs, listen, connect, lambda: progress.advance(task))
+                rows = run_remote(specs, listen, connect, lambda: progress.advance(task), min_workers=min_workers)
             except TampError as exc:
                 fail(exc)
         elif jobs > 1:

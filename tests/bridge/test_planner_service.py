@@ -91,6 +91,8 @@ def test_bench_via_zenoh_spreads_trials_over_two_worker_processes(tmp_path):
                         str(tmp_path),
                         "--max-expansions",
                         str(BUDGET),
+                        "--workers",
+                        "2",
                     ],
                     capture_output=True,
                     text=True,
