@@ -1,6 +1,7 @@
-/* Compiled versions of the planner's two hottest geometry kernels, bit for bit the arithmetic of
+/* Compiled versions of the planner's hottest geometry kernels, bit for bit the arithmetic of
  * their Python versions (tamp/geometry.py: polygon_contains, grid_polygon_unions;
- * tamp/footprint_distance.py: polygons_closer_than), which stay the reference and the fallback.
+ * tamp/footprint_distance.py: polygons_closer_than; tamp/corridor_span.py: corridor_masks; the
+ * shadow and reveal counts), which stay the reference and the fallback.
  *
  * The same IEEE double operations in the same order give the same bits: the build turns off
  * floating-point contraction (no fused multiply-add), and every length that Python takes with
@@ -685,7 +686,166 @@ done:
     return result;
 }
 
+/* corridor_cells(sx, sy, x, y, start_x, half, far, far_side, body_half, palm_far, palm_half,
+ *                finger_thickness, voxel, min_y, max_y, max_x, tolerance, cells)
+ *
+ * tamp.corridor_span.corridor_masks packed as bits (bit k: cell k of the flattened grid), the
+ * same polygons from the same arithmetic (CorridorSpan.rectangle and .band, corridor_polygons,
+ * crosses_board, grid_polygon_unions): (bytes of the whole corridor, bytes of its part up to the
+ * far side), each None where a vertex lies past a board by more than the tolerance.
+ */
+typedef struct {
+    double sx, sy, x, y, start_x;
+} Approach;
+
+static void rectangle(const Approach *a, double far, double h, double *v) {
+    const double dx = a->x - a->sx, dy = a->y - a->sy;
+    const double dist = sqrt(dx * dx + dy * dy);
+    const double ux = dx / dist, uy = dy / dist;
+    const double nx = -uy, ny = ux;
+    double t0 = ux > 1e-9 ? (a->start_x - a->sx) / ux : 0.0;
+    t0 = dist < t0 ? dist : t0; /* Python's min(t0, dist) */
+    t0 = t0 > 0.0 ? t0 : 0.0;   /* max(0.0, ...) */
+    const double ax = a->sx + ux * t0, ay = a->sy + uy * t0;
+    const double bx = a->sx + ux * (dist + far), by = a->sy + uy * (dist + far);
+    const double q[8] = {ax - nx * h, ay - ny * h, bx - nx * h, by - ny * h,
+                         bx + nx * h, by + ny * h, ax + nx * h, ay + ny * h};
+    memcpy(v, q, sizeof q);
+}
+
+static void band(const Approach *a, double a0, double a1, double c0, double c1, double *v) {
+    const double dx = a->x - a->sx, dy = a->y - a->sy;
+    const double dist = sqrt(dx * dx + dy * dy);
+    const double ux = dx / dist, uy = dy / dist;
+    const double nx = -uy, ny = ux;
+    const double x = a->x, y = a->y;
+    const double q[8] = {x + ux * a0 + nx * c0, y + uy * a0 + ny * c0, x + ux * a1 + nx * c0, y + uy * a1 + ny * c0,
+                         x + ux * a1 + nx * c1, y + uy * a1 + ny * c1, x + ux * a0 + nx * c1, y + uy * a0 + ny * c1};
+    memcpy(v, q, sizeof q);
+}
+
+#define CORRIDOR_POLYS 5
+
+/* The cells of the union of rectangles `members` (n of them, 4 vertices each in `v`, edge lengths
+ * in `len`) as a bytes object of the grid's bits, or None when one crosses a board. */
+static PyObject *union_bits(const double *v, const double *len, const int *members, int n, const double *cells,
+                            Py_ssize_t nx, Py_ssize_t ny, double min_y, double max_y, double max_x, double tol) {
+    double lo_x = INFINITY, hi_x = -INFINITY, lo_y = INFINITY, hi_y = -INFINITY;
+    for (int m = 0; m < n; m++) {
+        const double *p = v + 8 * members[m];
+        for (int i = 0; i < 4; i++) {
+            const double px = p[2 * i], py = p[2 * i + 1];
+            if (py < min_y - tol || py > max_y + tol || px > max_x + tol) Py_RETURN_NONE;
+            lo_x = px < lo_x ? px : lo_x;
+            hi_x = px > hi_x ? px : hi_x;
+            lo_y = py < lo_y ? py : lo_y;
+            hi_y = py > hi_y ? py : hi_y;
+        }
+    }
+    const Py_ssize_t n_bytes = (nx * ny + 7) / 8;
+    PyObject *out = PyBytes_FromStringAndSize(NULL, n_bytes);
+    if (!out) return NULL;
+    unsigned char *bits = (unsigned char *)PyBytes_AS_STRING(out);
+    memset(bits, 0, n_bytes);
+    /* The window of cells that may lie inside (tamp.geometry._window); the rest are outside. */
+    const double slack = 1e-6, x0 = cells[0], y0 = cells[1];
+    const double vx = nx > 1 ? cells[2 * ny] - x0 : 1.0, vy = ny > 1 ? cells[3] - y0 : 1.0;
+    double f;
+    f = floor((lo_x - slack - x0) / vx);
+    const Py_ssize_t i0 = f > 0 ? (Py_ssize_t)f : 0;
+    f = ceil((hi_x + slack - x0) / vx) + 1;
+    const Py_ssize_t i1 = f < (double)nx ? (Py_ssize_t)f : nx;
+    f = floor((lo_y - slack - y0) / vy);
+    const Py_ssize_t j0 = f > 0 ? (Py_ssize_t)f : 0;
+    f = ceil((hi_y + slack - y0) / vy) + 1;
+    const Py_ssize_t j1 = f < (double)ny ? (Py_ssize_t)f : ny;
+    const double threshold = -1e-12; /* grid_polygon_unions' */
+    for (Py_ssize_t i = i0; i < i1; i++) {
+        for (Py_ssize_t j = j0; j < j1; j++) {
+            const Py_ssize_t k = i * ny + j;
+            const double x = cells[2 * k], y = cells[2 * k + 1];
+            int in_any = 0;
+            for (int m = 0; m < n && !in_any; m++) {
+                const double *p = v + 8 * members[m];
+                const double *l = len + 4 * members[m];
+                int in_all = 1;
+                for (int e = 0; e < 4 && in_all; e++) {
+                    const int f2 = (e + 1) % 4;
+                    const double ax = p[2 * e], ay = p[2 * e + 1];
+                    const double ex = p[2 * f2] - ax, ey = p[2 * f2 + 1] - ay;
+                    in_all = (ex * (y - ay) - ey * (x - ax)) / l[e] >= threshold;
+                }
+                in_any = in_all;
+            }
+            if (in_any) bits[k >> 3] |= (unsigned char)(1u << (k & 7));
+        }
+    }
+    return out;
+}
+
+static PyObject *corridor_cells(PyObject *self, PyObject *args) {
+    Approach a;
+    double half, far, far_side, body_half, palm_far, palm_half, finger, voxel, min_y, max_y, max_x, tol;
+    PyObject *o_cells;
+    if (!PyArg_ParseTuple(args, "dddddddddddddddddO", &a.sx, &a.sy, &a.x, &a.y, &a.start_x, &half, &far, &far_side,
+                          &body_half, &palm_far, &palm_half, &finger, &voxel, &min_y, &max_y, &max_x, &tol, &o_cells))
+        return NULL;
+    Py_buffer b_cells;
+    if (get_buffer(o_cells, &b_cells, 8, 0, "cells") < 0) return NULL;
+    if (b_cells.ndim != 3 || b_cells.shape[2] != 2 || b_cells.shape[0] < 1 || b_cells.shape[1] < 1) {
+        PyBuffer_Release(&b_cells);
+        PyErr_SetString(PyExc_ValueError, "corridor_cells: cells must be nx x ny x 2 float64");
+        return NULL;
+    }
+    double v[8 * CORRIDOR_POLYS], len[4 * CORRIDOR_POLYS];
+    int n = 0;
+    rectangle(&a, far_side < far ? far_side : far, half, v + 8 * n++);
+    if (body_half >= 0) rectangle(&a, far_side, body_half, v + 8 * n++);
+    if (far > far_side) {
+        const double inner = half - finger > 0.0 ? half - finger : 0.0, edge = half + voxel / 2;
+        band(&a, far_side, far, inner, edge, v + 8 * n++);
+        band(&a, far_side, far, -edge, -inner, v + 8 * n++);
+    }
+    int near[2] = {0, -1}, n_near = 1;
+    {
+        double palm[8];
+        rectangle(&a, palm_far, palm_half, palm);
+        const double *p0 = v;
+        if ((palm[2] - palm[0]) * (p0[2] - p0[0]) + (palm[3] - palm[1]) * (p0[3] - p0[1]) > 1e-12) {
+            near[n_near++] = n;
+            memcpy(v + 8 * n++, palm, sizeof palm);
+        }
+    }
+    for (int k = 0; k < 4 * n; k++) {
+        const double *p = v + 8 * (k / 4);
+        const int e = k % 4, f2 = (e + 1) % 4;
+        PyObject *h = PyObject_CallFunction(math_hypot, "dd", p[2 * f2] - p[2 * e], p[2 * f2 + 1] - p[2 * e + 1]);
+        len[k] = h ? PyFloat_AsDouble(h) : -1.0;
+        Py_XDECREF(h);
+        if (PyErr_Occurred()) {
+            PyBuffer_Release(&b_cells);
+            return NULL;
+        }
+    }
+    const int all[CORRIDOR_POLYS] = {0, 1, 2, 3, 4};
+    const double *cells = (const double *)b_cells.buf;
+    const Py_ssize_t nx = b_cells.shape[0], ny = b_cells.shape[1];
+    PyObject *past = union_bits(v, len, all, n, cells, nx, ny, min_y, max_y, max_x, tol);
+    PyObject *up_to = past ? union_bits(v, len, near, n_near, cells, nx, ny, min_y, max_y, max_x, tol) : NULL;
+    PyBuffer_Release(&b_cells);
+    if (!up_to) {
+        Py_XDECREF(past);
+        return NULL;
+    }
+    PyObject *result = PyTuple_Pack(2, past, up_to);
+    Py_DECREF(past);
+    Py_DECREF(up_to);
+    return result;
+}
+
 static PyMethodDef methods[] = {
+    {"corridor_cells", corridor_cells, METH_VARARGS,
+     "An approach corridor's floor cells as bits (tamp.corridor_span.compiled_corridor_bits)."},
     {"polygon_unions", polygon_unions, METH_VARARGS,
      "Points inside each group's union of convex polygons (see tamp.geometry.grid_polygon_unions)."},
     {"polygons_closer_than", polygons_closer_than, METH_VARARGS,

@@ -12,16 +12,16 @@ import numpy as np
 
 from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH
 from tamp.cache import BoundedCache, CacheTables
+from tamp.corridor_span import compiled_corridor_bits, corridor_masks, corridor_span
 from tamp.geometry import (
     Cylinder,
     Pose2,
     Shape,
     grid_footprint_mask,
     grid_polygon_mask,
-    grid_polygon_unions,
     placement_key,
 )
-from tamp.manipulation import ArmGeometry, back_board_shift_m, depth_along, width_across
+from tamp.manipulation import ArmGeometry
 from tamp.world import Workspace, inside_workspace
 
 _UNSET = object()
@@ -98,75 +98,13 @@ class CorridorReach:
         hit = self._corridors.get(key, _UNSET)
         if hit is not _UNSET:
             return hit
-        robot = self.robot_poses[robot_pose]
-        approach = self.arm.approach_yaw_deg(robot, pose.x_m, pose.y_m)
-        rel = pose.yaw_deg - approach
-        # The gripper opens just past the object's width: the fingers' thickness plus the clearance.
-        half = min(
-            self.arm.palm_width_m / 2, width_across(shape, rel) / 2 + self.arm.finger_thickness_m + self.clearance_m
+        span = corridor_span(
+            self.arm, self.workspace, self.clearance_m, self.robot_poses[robot_pose], shape, pose, to_far_side
         )
-        shift = 0.0
-        if to_far_side:
-            # Where the motion layer's grasp stops: short of a deep object's centre, and short
-            # enough near the back board for the fingertips to keep their clearance from it.
-            ux = math.cos(math.radians(approach))
-            shift = max(
-                self.arm.grasp_shift_m(shape, rel),
-                back_board_shift_m(pose.x_m, ux, self.workspace.max_m[0], self.clearance_m, self.arm.fingertip_reach_m),
-            )
-        far = self.arm.fingertip_reach_m - shift if to_far_side else 0.0
-        # The whole width up to the fingertips or the object's far side; past it only the two
-        # fingers could reach on.
-        far_side = depth_along(shape, rel)[1]
-        polys = [self.arm.corridor(robot, pose.x_m, pose.y_m, min(far, far_side), half, self.workspace.min_m[0])]
-        if to_far_side and far < far_side:
-            # The fingertips stop inside the object; it is drawn back through its own width, which
-            # only a possible target pose touching it could meet (not counted, as above).
-            polys.append(
-                self.arm.corridor(
-                    robot,
-                    pose.x_m,
-                    pose.y_m,
-                    far_side,
-                    width_across(shape, rel) / 2 + self.clearance_m,
-                    self.workspace.min_m[0],
-                )
-            )
-        if far > far_side:
-            inner = max(0.0, half - self.arm.finger_thickness_m)
-            polys += [
-                self.arm.band(robot, pose.x_m, pose.y_m, (far_side, far), across)
-                for across in ((inner, half + self.workspace.voxel_m / 2), (-half - self.workspace.voxel_m / 2, -inner))
-            ]
-        # The palm behind the fingers is wider; it sweeps the approach up to its face.
-        palm = self.arm.corridor(
-            robot,
-            pose.x_m,
-            pose.y_m,
-            -(self.arm.palm_behind_m + shift),
-            self.arm.palm_width_m / 2 + self.clearance_m,
-            self.workspace.min_m[0],
-        )
-        near = [0]  # the polygons of the corridor up to the far side; the rest go past it
-        if np.dot(palm[1] - palm[0], polys[0][1] - polys[0][0]) > 1e-12:
-            near.append(len(polys))
-            polys.append(palm)
-        # Both corridors (past the far side and up to it) from one evaluation of their edges.
-        groups = {True: range(len(polys)), False: near}
-        clear = [past for past, group in groups.items() if not self._crosses_board([polys[k] for k in group])]
-        masks = dict(zip(clear, grid_polygon_unions(polys, [groups[past] for past in clear], self._cells)))
-        for past in (True, False):
-            self._corridors.put(key[:4] + (past,), masks.get(past))
-        return masks.get(past_far_side)
-
-    def _crosses_board(self, polys: list[np.ndarray]) -> bool:
-        ws, eps = self.workspace, BOARD_TOLERANCE_M
-        flat = [v for p in polys for v in p.tolist()]
-        return (
-            min(v[1] for v in flat) < ws.min_m[1] - eps
-            or max(v[1] for v in flat) > ws.max_m[1] + eps
-            or max(v[0] for v in flat) > ws.max_m[0] + eps
-        )
+        masks = corridor_masks(span, self.workspace, BOARD_TOLERANCE_M, self._cells)
+        for past, mask in zip((True, False), masks):
+            self._corridors.put(key[:4] + (past,), mask)
+        return masks[0] if past_far_side else masks[1]
 
     def object_bits(self, shape: Shape, pose: Pose2) -> int:
         """`object_mask` as an int (bit k = floor cell k)."""
@@ -196,8 +134,16 @@ class CorridorReach:
         key = (robot_pose, shape, placement_key(shape, pose), to_far_side, past_far_side)
         hit = self._corridor_bits.get(key, _UNSET)
         if hit is _UNSET:
-            mask = self.corridor_mask(robot_pose, shape, pose, to_far_side, past_far_side)
-            hit = self._corridor_bits.put(key, None if mask is None else mask_bits(mask))
+            span = corridor_span(
+                self.arm, self.workspace, self.clearance_m, self.robot_poses[robot_pose], shape, pose, to_far_side
+            )
+            both = compiled_corridor_bits(span, self.workspace, BOARD_TOLERANCE_M, self._cells)
+            if both is None:  # the Python reference
+                masks = corridor_masks(span, self.workspace, BOARD_TOLERANCE_M, self._cells)
+                both = tuple(None if m is None else mask_bits(m) for m in masks)
+            for past, bits in zip((True, False), both):
+                self._corridor_bits.put(key[:4] + (past,), bits)
+            hit = both[0] if past_far_side else both[1]
         return hit
 
     def hidden_bits(self, hidden_cells: np.ndarray) -> int:

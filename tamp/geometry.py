@@ -353,6 +353,12 @@ def local_vertices(shape: Shape) -> Vertices:
     return tuple((float(x), float(y)) for x, y in shape.local_polygon())
 
 
+@functools.lru_cache(maxsize=256)
+def footprint_reach_m(shape: Shape) -> float:
+    """The farthest footprint vertex's distance from the object's origin, m."""
+    return max(math.hypot(x, y) for x, y in local_vertices(shape))
+
+
 def placement_key(shape: Shape, pose: Pose2) -> object:
     """What a footprint's floor cells, shadows and approach corridors depend on: the pose, or for
     a cylinder its centre alone (a cache key; a disc's yaw changes none of them)."""

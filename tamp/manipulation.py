@@ -299,6 +299,10 @@ class ArmGeometry:
             robot.y_m + s * self.shoulder_x_m + c * self.shoulder_y_m,
         )
 
+    def shoulder(self, robot: Pose2) -> tuple[float, float]:
+        """The shoulder's (x, y) on the floor, m (`shoulder_xy` as floats)."""
+        return self._shoulder(robot)
+
     def approach_yaw_deg(self, robot: Pose2, x_m: float, y_m: float) -> float:
         sx, sy = self._shoulder(robot)
         return math.degrees(math.atan2(y_m - sy, x_m - sx))
@@ -353,20 +357,6 @@ class ArmGeometry:
             yaw_k = yaw if k == n else pose.yaw_deg + turn * k / n
             path.append(canonical_pose(sx + rho * math.cos(alpha + phi), sy + rho * math.sin(alpha + phi), yaw_k))
         return tuple(path)
-
-    def band(
-        self, robot: Pose2, x_m: float, y_m: float, along_m: tuple[float, float], across_m: tuple[float, float]
-    ) -> np.ndarray:
-        """A floor rectangle in the approach frame of (x, y): from `along_m[0]` to `along_m[1]`
-        beyond the point along the approach, from `across_m[0]` to `across_m[1]` to its left;
-        counter-clockwise vertices."""
-        s = self.shoulder_xy(robot)
-        d = np.array([x_m - s[0], y_m - s[1]])
-        u = d / float(np.linalg.norm(d))
-        n = np.array([-u[1], u[0]])
-        p = np.array([x_m, y_m])
-        (a0, a1), (c0, c1) = along_m, across_m
-        return np.array([p + u * a0 + n * c0, p + u * a1 + n * c0, p + u * a1 + n * c1, p + u * a0 + n * c1])
 
     def corridor(
         self, robot: Pose2, x_m: float, y_m: float, far_m: float, half_width_m: float, start_x_m: float

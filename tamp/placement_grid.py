@@ -54,7 +54,7 @@ class PlacementGrid:
             for iy in range(first, ny, stride)
         ]
         self._cells = workspace.cell_xy()
-        self._kernels: dict[tuple, np.ndarray] = {}
+        self._kernels: dict[tuple, SiteKernel] = {}
         self._sites = BoundedCache(4096)
         self._site_tables = CacheTables(cache_entries)  # by shape: each site's cells, keyed by (cell, yaw)
         self._reachable: dict[int, list] = {}
@@ -104,30 +104,14 @@ class PlacementGrid:
         inside the shelf by the wall clearance): a function of the shape, the cell and the yaw."""
         if not inside_workspace(self.workspace, shape, pose, self.wall_clearance_m):
             return None
-        nx, ny = self.workspace.shape[:2]
-        k = self._kernel(shape, pose.yaw_deg) + np.array([ix, iy])
-        k = k[(k[:, 0] >= 0) & (k[:, 0] < nx) & (k[:, 1] >= 0) & (k[:, 1] < ny)]  # outside is never blocked
-        flat = np.zeros(nx * ny, dtype=bool)
-        flat[k[:, 0] * ny + k[:, 1]] = True
-        return mask_bits(flat)
+        return self._kernel(shape, pose.yaw_deg).at(ix, iy)
 
-    def _kernel(self, shape: Shape, yaw_deg: float) -> np.ndarray:
-        """Cell offsets within the placement clearance of a footprint centred on a cell centre."""
+    def _kernel(self, shape: Shape, yaw_deg: float) -> SiteKernel:
         key = (shape, yaw_deg)
         hit = self._kernels.get(key)
         if hit is None:
-            v = self.workspace.voxel_m
-            reach = int(np.ceil((shape.bounding_radius_m + self.placement_clearance_m) / v)) + 1
-            r = np.arange(-reach, reach + 1)
-            dx, dy = np.meshgrid(r, r, indexing="ij")
-            inside = footprint_contains(
-                shape,
-                Pose2(0.0, 0.0, yaw_deg),
-                np.stack([dx, dy], axis=-1) * v,
-                margin_m=self.placement_clearance_m,
-            )
-            hit = np.stack([dx[inside], dy[inside]], axis=1)
-            self._kernels[key] = hit
+            offsets = kernel_offsets(shape, yaw_deg, self.workspace.voxel_m, self.placement_clearance_m)
+            hit = self._kernels[key] = SiteKernel(offsets, *self.workspace.shape[:2])
         return hit
 
     def footprint_bits(self, shape: Shape, pose: Pose2) -> int:
@@ -143,4 +127,56 @@ class PlacementGrid:
         if hit is None:
             hit = grid_footprint_mask(shape, pose, self._cells)
             self._footprint_cache.put(key, hit)
+        return hit
+
+
+def kernel_offsets(shape: Shape, yaw_deg: float, voxel_m: float, clearance_m: float) -> np.ndarray:
+    """Cell offsets (k, 2) within `clearance_m` of a footprint centred on a cell centre."""
+    reach = int(np.ceil((shape.bounding_radius_m + clearance_m) / voxel_m)) + 1
+    r = np.arange(-reach, reach + 1)
+    dx, dy = np.meshgrid(r, r, indexing="ij")
+    inside = footprint_contains(shape, Pose2(0.0, 0.0, yaw_deg), np.stack([dx, dy], axis=-1) * voxel_m, clearance_m)
+    return np.stack([dx[inside], dy[inside]], axis=1)
+
+
+def offset_cells(offsets: np.ndarray, ix: int, iy: int, nx: int, ny: int) -> int:
+    """The cells (ix, iy) + offsets inside an nx x ny grid as bits of the flat index ix * ny + iy."""
+    k = offsets + np.array([ix, iy])
+    k = k[(k[:, 0] >= 0) & (k[:, 0] < nx) & (k[:, 1] >= 0) & (k[:, 1] < ny)]  # outside is never blocked
+    flat = np.zeros(nx * ny, dtype=bool)
+    flat[k[:, 0] * ny + k[:, 1]] = True
+    return mask_bits(flat)
+
+
+class SiteKernel:
+    """`offset_cells` of one set of offsets at any cell, by shifting their bits: the offsets laid
+    out with the grid's row length, shifted to the cell and cut to the columns they can reach
+    there. A column offset past the grid's side lands in the next or previous row, in a column
+    that cut removes while the grid is wider than the offsets' span; otherwise `offset_cells`."""
+
+    def __init__(self, offsets: np.ndarray, nx: int, ny: int) -> None:
+        self._offsets, self._nx, self._ny = offsets, nx, ny
+        self._reach = int(np.abs(offsets).max()) if len(offsets) else 0
+        r = self._reach
+        self._shifts = ny > 2 * r
+        if self._shifts:
+            self._bits = sum(1 << int((dx + r) * ny + dy + r) for dx, dy in offsets.tolist())
+            self._columns: dict[int, int] = {}
+            self._rows = (1 << (nx * ny)) - 1
+
+    def at(self, ix: int, iy: int) -> int:
+        if not self._shifts:
+            return offset_cells(self._offsets, ix, iy, self._nx, self._ny)
+        r, ny = self._reach, self._ny
+        shift = (ix - r) * ny + iy - r
+        bits = self._bits << shift if shift >= 0 else self._bits >> -shift
+        return bits & self._columns_of(iy) & self._rows
+
+    def _columns_of(self, iy: int) -> int:
+        """Every row's columns iy - reach ... iy + reach inside the grid."""
+        hit = self._columns.get(iy)
+        if hit is None:
+            lo, hi = max(0, iy - self._reach), min(self._ny, iy + self._reach + 1)
+            row = ((1 << (hi - lo)) - 1) << lo
+            hit = self._columns[iy] = sum(row << (i * self._ny) for i in range(self._nx))
         return hit

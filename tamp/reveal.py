@@ -51,17 +51,26 @@ class RevealModel:
             for r in range(len(visibility.robot_poses))
         )
         self._blocked = BoundedCache(cache_entries)
+        self._filled_bits = BoundedCache(cache_entries)
 
     def blocked(self, robot_pose: int, shape: Shape, pose: Pose2) -> int:
         """Band voxels an object hides from a robot pose or fills."""
         key = (robot_pose, shape, placement_key(shape, pose))
         hit = self._blocked.get(key)
         if hit is None:
-            vis = self.visibility
-            mask = (
-                vis.shadow_layers(robot_pose, shape, pose, self._band) | vis.occupancy(shape, pose)[:, :, self._band]
-            ).reshape(self.n_cells, self.n_band)
-            hit = self._blocked.put(key, _bits(mask))
+            shadow = self.visibility.shadow_layers(robot_pose, shape, pose, self._band)
+            hit = self._blocked.put(key, _bits(shadow.reshape(self.n_cells, self.n_band)) | self._filled(shape, pose))
+        return hit
+
+    def _filled(self, shape: Shape, pose: Pose2) -> int:
+        """Band voxels inside the object (`VisibilityModel.occupancy` over the band), as bits."""
+        key = (shape, placement_key(shape, pose))
+        hit = self._filled_bits.get(key)
+        if hit is None:
+            below = min(self.visibility.workspace.layers_below(shape.height_m), self.visibility.n_layers)
+            layers = max(0, min(self.n_band, below - self._band.start))
+            cols = bits_from_mask(self.visibility.columns(shape, pose).ravel()) if layers else 0
+            hit = self._filled_bits.put(key, sum(cols << (layer * self.n_cells) for layer in range(layers)))
         return hit
 
     def visible(self, robot_pose: int, objects: Sequence[tuple[Shape, Pose2]]) -> int:

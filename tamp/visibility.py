@@ -173,12 +173,16 @@ class VisibilityModel:
             self._occupancy.move_to_end(key)
             return hit
         nl = self.workspace.layers_below(shape.height_m)
-        cols = grid_footprint_mask(shape, pose, self._cells)
+        cols = self.columns(shape, pose)
         occ = np.zeros(self.grid_shape, dtype=bool)
         occ[:, :, : min(nl, self.n_layers)] = cols[:, :, None]
         occ.setflags(write=False)
         self._occupancy.put(key, occ)
         return occ
+
+    def columns(self, shape: Shape, pose: Pose2) -> np.ndarray:
+        """(nx, ny) floor cells whose centre lies inside the footprint (`occupancy`'s columns)."""
+        return grid_footprint_mask(shape, pose, self._cells)
 
     def shadow(self, robot_pose: int, shape: Shape, pose: Pose2) -> np.ndarray:
         """(nx, ny, nl) voxels whose segment to the camera crosses this object before the voxel."""

@@ -8,6 +8,7 @@ naming the file, the field and the rule. What comes out are frozen, hashable val
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -33,6 +34,7 @@ from tamp.geometry import (
     Shape,
     canonical_pose,
     footprint_polygon,
+    footprint_reach_m,
     footprint_vertices,
     is_convex_ccw,
 )
@@ -59,7 +61,7 @@ class Workspace:
     voxel_m: float = 0.01
     """Edge of a cubic voxel."""
 
-    @property
+    @functools.cached_property  # a frozen, slot-less dataclass: the search asks it per placement
     def shape(self) -> tuple[int, int, int]:
         """Voxel counts along x, y, z."""
         return tuple(int(round((hi - lo) / self.voxel_m)) for lo, hi in zip(self.min_m, self.max_m))  # type: ignore[return-value]
@@ -105,14 +107,24 @@ class Workspace:
 
 def inside_workspace(workspace: Workspace, shape: Shape, pose: Pose2, margin_m: float = 0.0) -> bool:
     """The footprint fits between the boards, `margin_m` clear of them."""
+    m = margin_m
     if isinstance(shape, Cylinder):
         r = shape.radius_m
         lo, hi = (pose.x_m - r, pose.y_m - r), (pose.x_m + r, pose.y_m + r)
     else:
+        # Well inside by the farthest vertex's distance (and a nanometre for the rounding of the
+        # vertices' rotation): the vertices' test below would say so too.
+        r = footprint_reach_m(shape) + 1e-9
+        if (
+            workspace.min_m[0] + m <= pose.x_m - r
+            and workspace.min_m[1] + m <= pose.y_m - r
+            and pose.x_m + r <= workspace.max_m[0] - m
+            and pose.y_m + r <= workspace.max_m[1] - m
+        ):
+            return True
         poly = footprint_vertices(shape, pose)
         xs, ys = [p[0] for p in poly], [p[1] for p in poly]
         lo, hi = (min(xs), min(ys)), (max(xs), max(ys))
-    m = margin_m
     return (
         workspace.min_m[0] + m <= lo[0]
         and workspace.min_m[1] + m <= lo[1]

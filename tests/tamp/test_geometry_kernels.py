@@ -80,7 +80,7 @@ def test_the_compiled_kernels_are_built():
     # `pip install` builds them (setup.py); without them the planner runs its Python kernels, slower.
     from tamp import _geometry_kernels
 
-    assert {"polygon_unions", "polygons_closer_than"} <= set(dir(_geometry_kernels))
+    assert {"polygon_unions", "polygons_closer_than", "corridor_cells"} <= set(dir(_geometry_kernels))
 
 
 @pytest.mark.parametrize("kernel", ["compiled", "python"])
@@ -185,3 +185,72 @@ def test_compiled_shadows_equal_the_numpy_shadows(shape, monkeypatch):
     numpy_made = shadows()
     assert all(np.array_equal(a, b) for a, b in zip(compiled, numpy_made))
     assert sum(int(a.sum()) for a in compiled) > 0
+
+
+@pytest.mark.parametrize("name", ["a", "f", "i"])
+def test_compiled_corridor_cells_equal_the_polygon_reference(name, scene_paths):
+    # Every corridor of many random placements from every robot pose: grasps and pushes, bands
+    # past a shallow object's far side, palms, corridors across a board.
+    from tamp.corridor_reach import BOARD_TOLERANCE_M, mask_bits
+    from tamp.corridor_span import compiled_corridor_bits, corridor_masks, corridor_polygons, corridor_span
+    from tamp.manipulation import ArmGeometry
+    from tamp.problem import build_problem
+    from tamp.world import load_scene
+
+    scene = load_scene(scene_paths[name])
+    arm, ws = ArmGeometry.from_spec(scene.robot), scene.workspace
+    cells = ws.cell_xy()
+    shapes = [o.shape for o in scene.objects] + [scene.target.shape, Cylinder(0.015, 0.1), Box((0.03, 0.03, 0.1))]
+    rng = np.random.default_rng(5)
+    seen = {"crossing": 0, "bands": 0, "palm": 0}
+    robots = build_problem(scene).robot_poses.poses
+    for _ in range(200):
+        shape = shapes[rng.integers(len(shapes))]
+        pose = Pose2(*(float(v) for v in rng.uniform((ws.min_m[0], ws.min_m[1], 0), (ws.max_m[0], ws.max_m[1], 360))))
+        for robot in robots:
+            for grasping in (True, False):
+                span = corridor_span(arm, ws, 0.005, robot, shape, pose, grasping)
+                masks = corridor_masks(span, ws, BOARD_TOLERANCE_M, cells)
+                expected = tuple(None if m is None else mask_bits(m) for m in masks)
+                assert compiled_corridor_bits(span, ws, BOARD_TOLERANCE_M, cells) == expected
+                polys, near = corridor_polygons(span)
+                seen["crossing"] += expected[0] is None
+                seen["bands"] += span.far_m > span.far_side_m
+                seen["palm"] += len(near) == 2
+    assert all(n > 0 for n in seen.values()), seen
+
+
+def test_site_kernels_shifted_equal_their_offsets_placed_cell_by_cell():
+    from tamp.placement_grid import SiteKernel, kernel_offsets, offset_cells
+
+    rng = np.random.default_rng(2)
+    for nx, ny in [(35, 55), (20, 30), (12, 14), (40, 9)]:  # the last two narrower than the kernels
+        for shape in SHAPES:
+            for yaw in (0.0, 30.0, 90.0, 137.0):
+                offsets = kernel_offsets(shape, yaw, 0.01, 0.01)
+                kernel = SiteKernel(offsets, nx, ny)
+                for _ in range(40):
+                    ix, iy = int(rng.integers(-3, nx + 3)), int(rng.integers(-3, ny + 3))
+                    assert kernel.at(ix, iy) == offset_cells(offsets, ix, iy, nx, ny), (nx, ny, shape, yaw, ix, iy)
+
+
+def test_inside_the_workspace_by_vertices_near_and_far_from_the_boards(scene_paths):
+    from tamp.world import inside_workspace, load_scene
+
+    ws = load_scene(scene_paths["a"]).workspace
+    rng = np.random.default_rng(8)
+    answers = set()
+    for _ in range(3000):
+        shape = SHAPES[1 + rng.integers(len(SHAPES) - 1)]
+        pose = Pose2(*(float(v) for v in rng.uniform((ws.min_m[0], ws.min_m[1], 0), (ws.max_m[0], ws.max_m[1], 360))))
+        margin = float(rng.choice([0.0, 0.01]))
+        xs, ys = zip(*footprint_vertices(shape, pose))
+        expected = (
+            ws.min_m[0] + margin <= min(xs)
+            and ws.min_m[1] + margin <= min(ys)
+            and max(xs) <= ws.max_m[0] - margin
+            and max(ys) <= ws.max_m[1] - margin
+        )
+        assert inside_workspace(ws, shape, pose, margin) == expected
+        answers.add(expected)
+    assert answers == {True, False}
