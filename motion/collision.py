@@ -92,12 +92,15 @@ class CollisionWorld:
         finger_gap_m: float | None = None,
         straddled: Sequence[tuple[Shape, Pose2]] = (),
         keep_out: Sequence[tuple[Shape, Pose2]] = (),
+        segment_memo: dict | None = None,
     ) -> None:
         """`straddled`: objects the fingers may enclose (the one being grasped, or just set down):
         obstacles for every other link, palm included, which may touch them (STRADDLE_CONTACT_M).
         `keep_out`: where the target may still stand (upright boxes over its possible poses):
         obstacles for the arm and a held object, not for the fingertips, which may pass an
-        object's far side into them (the thesis's model, 4.2.4; `CorridorReach` agrees)."""
+        object's far side into them (the thesis's model, 4.2.4; `CorridorReach` agrees).
+        `segment_memo`: a dict shared by worlds of one robot, where `segment_free` keeps which
+        obstacles (by kind, shape and pose) a segment was found clear of."""
         self.robot = robot
         model = robot.model
         gm = robot.collision_model.copy()  # its own objects and placements: the URDF is parsed once
@@ -123,11 +126,14 @@ class CollisionWorld:
                 gm.addGeometryObject(pin.GeometryObject(f"board_{k}", 0, 0, pin.SE3(T_base_world @ T), coal.Box(*size)))
             )
         floor = workspace.min_m[2]
+        self._T_base_world, self._floor_m = T_base_world, floor
+        object_ids = []
         for k, (shape, pose) in enumerate(objects):
             T = T_base_world @ object_transform(shape, pose, floor)
-            obstacle_ids.append(
+            object_ids.append(
                 gm.addGeometryObject(pin.GeometryObject(f"object_{k}", 0, 0, pin.SE3(T), coal_shape(shape)))
             )
+        obstacle_ids += object_ids
         straddled_ids = []
         for k, (shape, pose) in enumerate(straddled):
             T = T_base_world @ object_transform(shape, pose, floor)
@@ -140,6 +146,12 @@ class CollisionWorld:
             keep_out_ids.append(
                 gm.addGeometryObject(pin.GeometryObject(f"hidden_{k}", 0, 0, pin.SE3(T), coal_shape(shape)))
             )
+        # What `place` moves: each kind's geometry ids and shapes, in the order given, and the pose
+        # of each geometry id.
+        kinds = ((object_ids, objects), (straddled_ids, straddled), (keep_out_ids, keep_out))
+        self._movable = tuple((tuple(ids), tuple(shape for shape, _ in items)) for ids, items in kinds)
+        self._poses = {i: pose for ids, items in kinds for i, (_, pose) in zip(ids, items)}
+        self._shape_of = {i: shape for ids, items in kinds for i, (shape, _) in zip(ids, items)}
         moving = list(arm_ids)
         if held is not None:
             shape, T_gripper_object = held
@@ -173,12 +185,52 @@ class CollisionWorld:
                     margins.append(-STRADDLE_CONTACT_M)
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
+        self._memo = segment_memo
+        self._moving_key = (
+            T_world_base.tobytes(),
+            clearance_m,
+            None if held is None else (held[0], np.asarray(held[1]).tobytes()),
+            finger_gap_m,
+        )
+        self._pairs_of: dict[int, list[int]] = {}  # obstacle geometry id -> its pair indices
+        for k, pair in enumerate(gm.collisionPairs):
+            self._pairs_of.setdefault(pair.second, []).append(k)
+        self._kind = {i: "board" for i in obstacle_ids if i not in self._poses}
+        self._kind.update(
+            {
+                i: kind
+                for kind, ids in zip(("object", "straddled", "hidden"), (object_ids, straddled_ids, keep_out_ids))
+                for i in ids
+            }
+        )
         guess = coal.GJKInitialGuess.CachedGuess if cached_gjk_guess else coal.GJKInitialGuess.DefaultGuess
         for req, margin in zip(self.geom_data.collisionRequests, margins):
             req.gjk_initial_guess = guess  # the successor of enable_cached_gjk_guess = False
             req.security_margin = margin
         self.data = model.createData()
         self.checks = 0
+
+    def layout(self) -> tuple[tuple[Shape, ...], ...]:
+        """The shapes of the objects, straddled objects and keep-out boxes, in order: the worlds
+        `place` can turn this one into."""
+        return tuple(shapes for _, shapes in self._movable)
+
+    def place(
+        self,
+        objects: Sequence[tuple[Shape, Pose2]],
+        straddled: Sequence[tuple[Shape, Pose2]] = (),
+        keep_out: Sequence[tuple[Shape, Pose2]] = (),
+    ) -> None:
+        """Move the objects, straddled objects and keep-out boxes to new poses: the world then
+        answers as one built with them (same `layout`), without building its pairs again."""
+        for (ids, shapes), items in zip(self._movable, (objects, straddled, keep_out)):
+            if tuple(shape for shape, _ in items) != shapes:
+                raise ValueError("place: the shapes must be the world's layout, in order")
+            for i, (shape, pose) in zip(ids, items):
+                if self._poses[i] != pose:  # most arrangements differ in an object or two
+                    T = self._T_base_world @ object_transform(shape, pose, self._floor_m)
+                    self.geom_model.geometryObjects[i].placement = pin.SE3(T)
+                    self._poses[i] = pose
 
     def check(self, q: np.ndarray) -> bool:
         """True when the configuration collides."""
@@ -207,4 +259,37 @@ class CollisionWorld:
         """Whether the straight joint-space segment is free, checked every `step_rad` of the largest joint."""
         q_a, q_b = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
         n = max(1, int(np.ceil(np.max(np.abs(q_b - q_a)) / step_rad)))
-        return not any(self.check(q_a + (q_b - q_a) * (k / n)) for k in range(n + 1))
+        if self._memo is None:
+            return not any(self.check(q_a + (q_b - q_a) * (k / n)) for k in range(n + 1))
+        # Each obstacle's pairs answer alone, so obstacles this segment was already found clear of
+        # (as they stand now) need no check: only the pairs of the others are active for it.
+        segment = (self._moving_key, q_a.tobytes(), q_b.tobytes(), step_rad)
+        unknown = [i for i in self._pairs_of if (segment, self._identity(i)) not in self._memo]
+        if not unknown:
+            return True
+        data, partial = self.geom_data, len(unknown) < len(self._pairs_of)
+        if partial:
+            data.deactivateAllCollisionPairs()
+            for i in unknown:
+                for k in self._pairs_of[i]:
+                    data.activateCollisionPair(k)
+        try:
+            free = not any(self.check(q_a + (q_b - q_a) * (k / n)) for k in range(n + 1))
+        finally:
+            if partial:
+                for k in range(len(self.geom_model.collisionPairs)):
+                    data.activateCollisionPair(k)
+        if free:
+            if len(self._memo) > 500_000:
+                self._memo.clear()
+            for i in unknown:
+                self._memo[(segment, self._identity(i))] = True
+        return free
+
+    def _identity(self, geometry_id: int) -> tuple:
+        """What an obstacle's collisions depend on besides the moving links: its kind (its pairs'
+        margin), and for all but a board its shape and pose."""
+        kind = self._kind[geometry_id]
+        if kind == "board":
+            return (kind, geometry_id)
+        return (kind, self._shape_of[geometry_id], self._poses[geometry_id])

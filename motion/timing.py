@@ -115,6 +115,8 @@ class MotionTimes:
         self._bounds: dict[tuple, float] = {}
         self._cache: dict[tuple, MotionTime | None] = {}
         self._worlds: dict[tuple, CollisionWorld] = {}
+        self._pool: dict[tuple, CollisionWorld] = {}
+        self._segment_memo: dict = {}  # shared by its worlds (`CollisionWorld.segment_free`)
         self.approaches = Approaches(
             robot,
             self.robot_poses,
@@ -331,7 +333,8 @@ class MotionTimes:
     def _evaluate_arm(
         self, robot_pose: int, action: Action, objects: Objects, seed: int, hidden: Objects = ()
     ) -> MotionTime | None:
-        paths = self.arm_paths(robot_pose, action, objects, seed, hidden)
+        # Timing keeps no paths: its worlds are the pooled ones, moved to each arrangement.
+        paths = self._arm_plan(robot_pose, action, objects, seed, hidden, pooled=True)[0]
         if paths is None:
             return None
         motions = [(name, path_time_s(path, self.arm_limits)) for name, path, _ in paths]
@@ -351,6 +354,11 @@ class MotionTimes:
     ) -> tuple[list | None, str | None]:
         """`arm_paths`, and when they are None which part failed: "grasp" (reaching, closing on or
         lifting the object: no placement can help) or "rest" (placing, pushing, going home)."""
+        return self._arm_plan(robot_pose, action, objects, seed, hidden, pooled=False)
+
+    def _arm_plan(
+        self, robot_pose: int, action: Action, objects: Objects, seed: int | None, hidden: Objects, pooled: bool
+    ) -> tuple[list | None, str | None]:
         objects, hidden = tuple(objects), tuple(hidden)
         if seed is None:
             seed = self._seed_of((robot_pose, action, objects) + ((hidden,) if hidden else ()))
@@ -367,7 +375,7 @@ class MotionTimes:
                 if hidden and name == "retreat with object"
                 else hidden
             )
-            world = self._world(robot_pose, *world_key, finger_gap_m=gap, keep_out=keep_out)
+            world = self._world(robot_pose, *world_key, finger_gap_m=gap, keep_out=keep_out, pooled=pooled)
             part = "grasp" if name in GRASP_MOTIONS and not isinstance(action, PushAside) else "rest"
             if free_space:
                 path = plan_joint_path(
@@ -437,32 +445,62 @@ class MotionTimes:
         straddled: Objects = (),
         finger_gap_m: float | None = None,
         keep_out: Objects = (),
+        pooled: bool = False,
     ) -> CollisionWorld:
+        """The collision world of one motion. Pooled: one world per robot pose, held object, finger
+        gap and shapes, moved to these poses (`CollisionWorld.place`), valid until the next pooled
+        request; otherwise one per arrangement, kept (the runtime re-checks the paths in it)."""
+        held_key = None if held is None else (held[0], held[1].tobytes())
+        if pooled:
+            layout = tuple(tuple(shape for shape, _ in items) for items in (obstacles, straddled, keep_out))
+            pool_key = (robot_pose, held_key, finger_gap_m, layout)
+            world = self._pool.get(pool_key)
+            if world is None:
+                if len(self._pool) > 4096:
+                    self._pool.clear()
+                world = self._pool[pool_key] = self._build_world(
+                    robot_pose, obstacles, held, straddled, finger_gap_m, keep_out
+                )
+            else:
+                world.place(obstacles, straddled, keep_out)
+            return world
         key = (
             robot_pose,
             obstacles,
-            None if held is None else (held[0], held[1].tobytes()),
+            held_key,
             straddled,
             finger_gap_m,
             keep_out,
         )
         world = self._worlds.get(key)
         if world is None:
-            world = CollisionWorld(
-                self.robot,
-                T_world_base(self.robot_poses[robot_pose]),
-                self.workspace,
-                obstacles,
-                self.clearance_m,
-                held,
-                finger_gap_m=finger_gap_m,
-                straddled=straddled,
-                keep_out=keep_out,
-            )
+            world = self._build_world(robot_pose, obstacles, held, straddled, finger_gap_m, keep_out)
             if len(self._worlds) > 4096:
                 self._worlds.clear()
             self._worlds[key] = world
         return world
+
+    def _build_world(
+        self,
+        robot_pose: int,
+        obstacles: Objects,
+        held,
+        straddled: Objects,
+        finger_gap_m: float | None,
+        keep_out: Objects,
+    ) -> CollisionWorld:
+        return CollisionWorld(
+            self.robot,
+            T_world_base(self.robot_poses[robot_pose]),
+            self.workspace,
+            obstacles,
+            self.clearance_m,
+            held,
+            finger_gap_m=finger_gap_m,
+            straddled=straddled,
+            keep_out=keep_out,
+            segment_memo=self._segment_memo,
+        )
 
     def _seed_of(self, key: tuple) -> int:
         # A stable seed per geometric question (Python's hash() is salted per process).

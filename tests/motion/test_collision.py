@@ -95,3 +95,67 @@ def test_a_held_object_may_touch_a_possible_target_pose_but_not_enter_it(setup):
     assert not hits(0.7335)  # a cell touching the bottle: where it would be drawn back from
     assert not hits(0.730)  # 3 mm: within the half cell a cell may overshoot a pose's footprint
     assert hits(0.725)  # 8 mm inside it
+
+
+def _shelf_configurations(robot, rng, n):
+    """Arm configurations reaching to random points in the shelf (many touch its objects)."""
+    out = []
+    while len(out) < n:
+        q = horizontal_ik(robot.kinematics, rng.uniform((0.6, -0.25, 1.0), (0.95, 0.25, 1.12)))
+        if q is not None:
+            out.append(q)
+    return out
+
+
+def _moved(objects, rng):
+    return [
+        (s, Pose2(p.x_m + rng.uniform(-0.08, 0.08), p.y_m + rng.uniform(-0.08, 0.08), p.yaw_deg)) for s, p in objects
+    ]
+
+
+def test_a_world_placed_anew_answers_as_one_built_there(setup):
+    scene, robot = setup
+    rng = np.random.default_rng(4)
+    objects = [(o.shape, o.pose) for o in scene.objects]
+    box = Box((0.05, 0.05, 0.1))
+    base = T_world_base(Pose2(0, 0, 0))
+    world = CollisionWorld(robot, base, scene.workspace, objects, keep_out=[(box, Pose2(0.9, 0.0, 0.0))])
+    touching = 0
+    for _ in range(8):
+        moved, keep_out = _moved(objects, rng), [(box, Pose2(*rng.uniform((0.7, -0.2, 0.0), (0.95, 0.2, 0.0))))]
+        world.place(moved, keep_out=keep_out)
+        fresh = CollisionWorld(robot, base, scene.workspace, moved, keep_out=keep_out)
+        for q in _shelf_configurations(robot, rng, 40):
+            assert world.contacts(q) == fresh.contacts(q)
+            touching += any(b.startswith(("object", "hidden")) for _, b in fresh.contacts(q))
+    assert touching > 20
+    with pytest.raises(ValueError, match="layout"):
+        world.place(objects[:-1])
+
+
+def test_segments_remembered_per_obstacle_answer_as_checked_afresh(setup):
+    scene, robot = setup
+    rng = np.random.default_rng(6)
+    objects = [(o.shape, o.pose) for o in scene.objects]
+    base = T_world_base(Pose2(0, 0, 0))
+    memo: dict = {}
+    qs = _shelf_configurations(robot, rng, 5) + [np.radians([0, -70, 140, -70, 0])]
+    segments = [(a, b) for a in qs for b in qs]
+    answers, arrangement = set(), objects
+    for step in range(7):
+        if step:  # one object moved at a time: the other obstacles stand where they were checked
+            k = int(rng.integers(len(arrangement)))
+            arrangement = arrangement[:k] + _moved(arrangement[k : k + 1], rng) + arrangement[k + 1 :]
+        remembering = CollisionWorld(robot, base, scene.workspace, arrangement, segment_memo=memo)
+        fresh = CollisionWorld(robot, base, scene.workspace, arrangement)
+        for a, b in segments:
+            expected = fresh.segment_free(a, b, 0.02)
+            assert remembering.segment_free(a, b, 0.02) == expected
+            answers.add(expected)
+    assert answers == {True, False}
+    # Every obstacle back where the free segments were found clear of it: nothing left to check.
+    free = [
+        (a, b) for a, b in segments if CollisionWorld(robot, base, scene.workspace, objects).segment_free(a, b, 0.02)
+    ]
+    again = CollisionWorld(robot, base, scene.workspace, objects, segment_memo=memo)
+    assert free and all(again.segment_free(a, b, 0.02) for a, b in free) and again.checks == 0
