@@ -1,6 +1,6 @@
 /* Compiled versions of the planner's hottest geometry kernels, bit for bit the arithmetic of
  * their Python versions (tamp/geometry.py: polygon_contains, grid_polygon_unions;
- * tamp/footprint_distance.py: polygons_closer_than; tamp/corridor_span.py: corridor_masks; the
+ * tamp/footprint_distance.py: polygons_closer_than; tamp/corridor_span.py: corridor_span and corridor_masks; the
  * shadow and reveal counts), which stay the reference and the fallback.
  *
  * The same IEEE double operations in the same order give the same bits: the build turns off
@@ -686,13 +686,11 @@ done:
     return result;
 }
 
-/* corridor_cells(sx, sy, x, y, start_x, half, far, far_side, body_half, palm_far, palm_half,
- *                finger_thickness, voxel, min_y, max_y, max_x, tolerance, cells)
- *
- * tamp.corridor_span.corridor_masks packed as bits (bit k: cell k of the flattened grid), the
- * same polygons from the same arithmetic (CorridorSpan.rectangle and .band, corridor_polygons,
- * crosses_board, grid_polygon_unions): (bytes of the whole corridor, bytes of its part up to the
- * far side), each None where a vertex lies past a board by more than the tolerance.
+/* An approach corridor's floor cells: tamp.corridor_span.corridor_masks packed as bits (bit k:
+ * cell k of the flattened grid), the same polygons from the same arithmetic (CorridorSpan.rectangle
+ * and .band, corridor_polygons, crosses_board, grid_polygon_unions): (bytes of the whole corridor,
+ * bytes of its part up to the far side), each None where a vertex lies past a board by more than
+ * the tolerance.
  */
 typedef struct {
     double sx, sy, x, y, start_x;
@@ -783,33 +781,36 @@ static PyObject *union_bits(const double *v, const double *len, const int *membe
     return out;
 }
 
-static PyObject *corridor_cells(PyObject *self, PyObject *args) {
-    Approach a;
-    double half, far, far_side, body_half, palm_far, palm_half, finger, voxel, min_y, max_y, max_x, tol;
-    PyObject *o_cells;
-    if (!PyArg_ParseTuple(args, "dddddddddddddddddO", &a.sx, &a.sy, &a.x, &a.y, &a.start_x, &half, &far, &far_side,
-                          &body_half, &palm_far, &palm_half, &finger, &voxel, &min_y, &max_y, &max_x, &tol, &o_cells))
-        return NULL;
+typedef struct {
+    double half, far, far_side, body_half, palm_far, palm_half;
+} Span;
+
+typedef struct {
+    double finger, voxel, min_y, max_y, max_x, tol;
+} Frame;
+
+static PyObject *corridor_bits_of(const Approach *a, const Span *sp, const Frame *fr, PyObject *o_cells) {
     Py_buffer b_cells;
     if (get_buffer(o_cells, &b_cells, 8, 0, "cells") < 0) return NULL;
     if (b_cells.ndim != 3 || b_cells.shape[2] != 2 || b_cells.shape[0] < 1 || b_cells.shape[1] < 1) {
         PyBuffer_Release(&b_cells);
-        PyErr_SetString(PyExc_ValueError, "corridor_cells: cells must be nx x ny x 2 float64");
+        PyErr_SetString(PyExc_ValueError, "corridor_cells_at: cells must be nx x ny x 2 float64");
         return NULL;
     }
+    const double half = sp->half, far = sp->far, far_side = sp->far_side;
     double v[8 * CORRIDOR_POLYS], len[4 * CORRIDOR_POLYS];
     int n = 0;
-    rectangle(&a, far_side < far ? far_side : far, half, v + 8 * n++);
-    if (body_half >= 0) rectangle(&a, far_side, body_half, v + 8 * n++);
+    rectangle(a, far_side < far ? far_side : far, half, v + 8 * n++);
+    if (sp->body_half >= 0) rectangle(a, far_side, sp->body_half, v + 8 * n++);
     if (far > far_side) {
-        const double inner = half - finger > 0.0 ? half - finger : 0.0, edge = half + voxel / 2;
-        band(&a, far_side, far, inner, edge, v + 8 * n++);
-        band(&a, far_side, far, -edge, -inner, v + 8 * n++);
+        const double inner = half - fr->finger > 0.0 ? half - fr->finger : 0.0, edge = half + fr->voxel / 2;
+        band(a, far_side, far, inner, edge, v + 8 * n++);
+        band(a, far_side, far, -edge, -inner, v + 8 * n++);
     }
     int near[2] = {0, -1}, n_near = 1;
     {
         double palm[8];
-        rectangle(&a, palm_far, palm_half, palm);
+        rectangle(a, sp->palm_far, sp->palm_half, palm);
         const double *p0 = v;
         if ((palm[2] - palm[0]) * (p0[2] - p0[0]) + (palm[3] - palm[1]) * (p0[3] - p0[1]) > 1e-12) {
             near[n_near++] = n;
@@ -830,8 +831,9 @@ static PyObject *corridor_cells(PyObject *self, PyObject *args) {
     const int all[CORRIDOR_POLYS] = {0, 1, 2, 3, 4};
     const double *cells = (const double *)b_cells.buf;
     const Py_ssize_t nx = b_cells.shape[0], ny = b_cells.shape[1];
-    PyObject *past = union_bits(v, len, all, n, cells, nx, ny, min_y, max_y, max_x, tol);
-    PyObject *up_to = past ? union_bits(v, len, near, n_near, cells, nx, ny, min_y, max_y, max_x, tol) : NULL;
+    PyObject *past = union_bits(v, len, all, n, cells, nx, ny, fr->min_y, fr->max_y, fr->max_x, fr->tol);
+    PyObject *up_to =
+        past ? union_bits(v, len, near, n_near, cells, nx, ny, fr->min_y, fr->max_y, fr->max_x, fr->tol) : NULL;
     PyBuffer_Release(&b_cells);
     if (!up_to) {
         Py_XDECREF(past);
@@ -843,9 +845,81 @@ static PyObject *corridor_cells(PyObject *self, PyObject *args) {
     return result;
 }
 
+/* CPython's math.degrees and math.radians: one multiplication by these. */
+static const double RAD_TO_DEG = 180.0 / 3.14159265358979323846;
+static const double DEG_TO_RAD = 3.14159265358979323846 / 180.0;
+
+/* corridor_cells_at(sx, sy, x, y, yaw_deg, radius, vertices, to_far_side, arm, frame, cells)
+ *
+ * The corridor's cells (as above) of tamp.corridor_span.corridor_span's span, computed here with its arithmetic:
+ * the approach's yaw, the object's width across it and depth along it (radius >= 0: a disc;
+ * else `vertices`, its footprint's (x, y) in the object frame), the grasp's shift
+ * (manipulation.grasp_shift_m, back_board_shift_m). arm: (palm_width, finger_thickness,
+ * fingertip_reach, palm_behind, clearance, palm_contact, fingertip_inset, hold_depth,
+ * back_board_slack); frame: (start_x, voxel, min_y, max_y, max_x, tolerance).
+ */
+static PyObject *corridor_cells_at(PyObject *self, PyObject *args) {
+    Approach a;
+    Span sp;
+    Frame fr;
+    double yaw, radius, pw, ft, reach, behind, cl, contact, inset, hold, slack;
+    int to_far;
+    PyObject *o_vertices, *o_cells;
+    if (!PyArg_ParseTuple(args, "ddddddOp(ddddddddd)(dddddd)O", &a.sx, &a.sy, &a.x, &a.y, &yaw, &radius, &o_vertices,
+                          &to_far, &pw, &ft, &reach, &behind, &cl, &contact, &inset, &hold, &slack, &a.start_x,
+                          &fr.voxel, &fr.min_y, &fr.max_y, &fr.max_x, &fr.tol, &o_cells))
+        return NULL;
+    fr.finger = ft;
+    const double approach = atan2(a.y - a.sy, a.x - a.sx) * RAD_TO_DEG;
+    double width, lo = 0.0, hi = 0.0;
+    if (radius >= 0) {
+        width = 2 * radius;
+        lo = -radius;
+        hi = radius;
+    } else {
+        double xs[MAX_VERTS], ys[MAX_VERTS];
+        const Py_ssize_t n = read_vertices(o_vertices, xs, ys);
+        if (n < 0) return NULL;
+        const double rel = yaw - approach;
+        const double c = cos(rel * DEG_TO_RAD), s = sin(rel * DEG_TO_RAD);
+        double y_lo = 0, y_hi = 0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            const double across = xs[i] * s + ys[i] * c, along = xs[i] * c + ys[i] * (-s);
+            if (i == 0 || across < y_lo) y_lo = across;
+            if (i == 0 || across > y_hi) y_hi = across;
+            if (i == 0 || along < lo) lo = along;
+            if (i == 0 || along > hi) hi = along;
+        }
+        width = y_hi - y_lo;
+    }
+    /* manipulation.grasp_shift_m */
+    const double near_face = -lo;
+    const double palm = near_face - behind - contact;
+    const double tips = reach + inset - hi, holding = near_face - hold;
+    const double shallow = holding < tips ? holding : tips;
+    double grasp_shift = 0.0;
+    if (palm > grasp_shift) grasp_shift = palm;
+    if (shallow > grasp_shift) grasp_shift = shallow;
+    const double open = width / 2 + ft + cl;
+    sp.half = open < pw / 2 ? open : pw / 2;
+    double shift = 0.0;
+    if (to_far) {
+        const double ux = cos(approach * DEG_TO_RAD);
+        const double limit = fr.max_x - cl - reach - slack; /* back_board_shift_m */
+        const double back = (a.x <= limit || ux <= 1e-6) ? 0.0 : (a.x - limit) / ux;
+        shift = back > grasp_shift ? back : grasp_shift;
+    }
+    sp.far = to_far ? reach - shift : 0.0;
+    sp.far_side = hi;
+    sp.body_half = (to_far && sp.far < hi) ? width / 2 + cl : -1.0;
+    sp.palm_far = -(behind + shift);
+    sp.palm_half = pw / 2 + cl;
+    return corridor_bits_of(&a, &sp, &fr, o_cells);
+}
+
 static PyMethodDef methods[] = {
-    {"corridor_cells", corridor_cells, METH_VARARGS,
-     "An approach corridor's floor cells as bits (tamp.corridor_span.compiled_corridor_bits)."},
+    {"corridor_cells_at", corridor_cells_at, METH_VARARGS,
+     "An approach corridor's floor cells as bits, from the object's pose (tamp.corridor_span.CorridorKernel)."},
     {"polygon_unions", polygon_unions, METH_VARARGS,
      "Points inside each group's union of convex polygons (see tamp.geometry.grid_polygon_unions)."},
     {"polygons_closer_than", polygons_closer_than, METH_VARARGS,

@@ -12,7 +12,7 @@ import numpy as np
 
 from tamp.actions import BLOCKED, MANIPULABLE, OUT_OF_REACH
 from tamp.cache import BoundedCache, CacheTables
-from tamp.corridor_span import compiled_corridor_bits, corridor_masks, corridor_span
+from tamp.corridor_span import CorridorKernel, corridor_masks, corridor_span
 from tamp.geometry import (
     Cylinder,
     Pose2,
@@ -55,6 +55,8 @@ class CorridorReach:
         self.robot_poses = tuple(robot_poses)
         self.clearance_m = clearance_m
         self._cells = workspace.cell_xy()
+        kernel = CorridorKernel(arm, workspace, clearance_m, BOARD_TOLERANCE_M)
+        self._kernel = kernel if kernel.available() else None
         self._object_masks: BoundedCache = BoundedCache(cache_entries)
         self._corridors: BoundedCache = BoundedCache(cache_entries)
         # The same masks as Python ints (bit k = floor cell k): `a & b` on ints is the hot test
@@ -134,11 +136,11 @@ class CorridorReach:
         key = (robot_pose, shape, placement_key(shape, pose), to_far_side, past_far_side)
         hit = self._corridor_bits.get(key, _UNSET)
         if hit is _UNSET:
-            span = corridor_span(
-                self.arm, self.workspace, self.clearance_m, self.robot_poses[robot_pose], shape, pose, to_far_side
-            )
-            both = compiled_corridor_bits(span, self.workspace, BOARD_TOLERANCE_M, self._cells)
-            if both is None:  # the Python reference
+            robot = self.robot_poses[robot_pose]
+            if self._kernel is not None:
+                both = self._kernel.bits(self.arm.shoulder(robot), shape, pose, to_far_side, self._cells)
+            else:  # the Python reference
+                span = corridor_span(self.arm, self.workspace, self.clearance_m, robot, shape, pose, to_far_side)
                 masks = corridor_masks(span, self.workspace, BOARD_TOLERANCE_M, self._cells)
                 both = tuple(None if m is None else mask_bits(m) for m in masks)
             for past, bits in zip((True, False), both):

@@ -8,14 +8,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tamp.geometry import Pose2, Shape, grid_polygon_unions
-from tamp.manipulation import ArmGeometry, back_board_shift_m, depth_along, width_across
+from tamp.geometry import Cylinder, Pose2, Shape, grid_polygon_unions, local_vertices
+from tamp.manipulation import (
+    BACK_BOARD_SLACK_M,
+    FINGERTIP_INSET_M,
+    HOLD_DEPTH_M,
+    PALM_CONTACT_M,
+    ArmGeometry,
+    back_board_shift_m,
+    depth_along,
+    width_across,
+)
 from tamp.world import Workspace
 
 try:
-    from tamp._geometry_kernels import corridor_cells as _compiled_cells
+    from tamp._geometry_kernels import corridor_cells_at as _compiled_at
 except ImportError:  # built without a C compiler: the Python reference below
-    _compiled_cells = None
+    _compiled_at = None
 
 
 @dataclass(frozen=True)
@@ -172,34 +181,48 @@ def corridor_masks(
     return masks.get(True), masks.get(False)
 
 
-def compiled_corridor_bits(
-    span: CorridorSpan, workspace: Workspace, tolerance_m: float, cells: np.ndarray
-) -> tuple[int | None, int | None] | None:
-    """`corridor_masks` as ints (bit k: cell k of the flattened grid) from the compiled kernel, the
-    same bits; None when the package was built without it."""
-    if _compiled_cells is None:
-        return None
-    past, near = _compiled_cells(
-        span.sx_m,
-        span.sy_m,
-        span.x_m,
-        span.y_m,
-        span.start_x_m,
-        span.half_m,
-        span.far_m,
-        span.far_side_m,
-        span.body_half_m,
-        span.palm_far_m,
-        span.palm_half_m,
-        span.finger_thickness_m,
-        span.voxel_m,
-        workspace.min_m[1],
-        workspace.max_m[1],
-        workspace.max_m[0],
-        tolerance_m,
-        cells,
-    )
-    return (
-        None if past is None else int.from_bytes(past, "little"),
-        None if near is None else int.from_bytes(near, "little"),
-    )
+class CorridorKernel:
+    """`corridor_masks` of `corridor_span`'s span as ints (bit k: cell k of the flattened grid),
+    both computed by the compiled kernel from the pose with their arithmetic: what `CorridorReach`
+    asks of every new placement. `available()` is False where the package was built without it."""
+
+    def __init__(self, arm: ArmGeometry, workspace: Workspace, clearance_m: float, tolerance_m: float) -> None:
+        self._arm = (
+            arm.palm_width_m,
+            arm.finger_thickness_m,
+            arm.fingertip_reach_m,
+            arm.palm_behind_m,
+            clearance_m,
+            PALM_CONTACT_M,
+            FINGERTIP_INSET_M,
+            HOLD_DEPTH_M,
+            BACK_BOARD_SLACK_M,
+        )
+        ws = workspace
+        self._frame = (ws.min_m[0], ws.voxel_m, ws.min_m[1], ws.max_m[1], ws.max_m[0], tolerance_m)
+
+    @staticmethod
+    def available() -> bool:
+        return _compiled_at is not None
+
+    def bits(
+        self, shoulder_xy: tuple[float, float], shape: Shape, pose: Pose2, to_far_side: bool, cells: np.ndarray
+    ) -> tuple[int | None, int | None]:
+        disc = isinstance(shape, Cylinder)
+        past, near = _compiled_at(
+            shoulder_xy[0],
+            shoulder_xy[1],
+            pose.x_m,
+            pose.y_m,
+            pose.yaw_deg,
+            shape.radius_m if disc else -1.0,
+            None if disc else local_vertices(shape),
+            to_far_side,
+            self._arm,
+            self._frame,
+            cells,
+        )
+        return (
+            None if past is None else int.from_bytes(past, "little"),
+            None if near is None else int.from_bytes(near, "little"),
+        )

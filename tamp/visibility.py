@@ -18,7 +18,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from tamp.cache import BoundedCache
-from tamp.geometry import Cylinder, Pose2, Shape, footprint_polygon, grid_footprint_mask, local_vertices, placement_key
+from tamp.geometry import (
+    Cylinder,
+    Pose2,
+    Shape,
+    footprint_polygon,
+    footprint_reach_m,
+    grid_footprint_mask,
+    placement_key,
+)
 from tamp.robot_file import CameraSpec
 from tamp.world import Workspace
 
@@ -26,6 +34,9 @@ try:  # the compiled shadow kernel (setup.py); the numpy version below gives the
     from tamp import _geometry_kernels as _compiled
 except ImportError:  # pragma: no cover - a build without a C compiler
     _compiled = None
+
+_NO_EDGES = np.zeros((0, 3))
+"""A disc's edge lines for the compiled shadow kernel: none."""
 
 
 @dataclass(frozen=True)
@@ -149,6 +160,7 @@ class VisibilityModel:
         self._static = tuple(self._static_visible(T) for T in self.T_world_camera)
         self._shadows = BoundedCache(cache_entries)
         self._polars: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._camera_floats: dict[int, tuple[float, float, float]] = {}
         nx, ny, nl = self.grid_shape
         # C-contiguous per floor cell, for the compiled kernel: the centre's xy, each layer's z
         self._cell_xy_flat = np.ascontiguousarray(self._points.reshape(nx * ny, nl, 3)[:, 0, :2])
@@ -259,10 +271,10 @@ class VisibilityModel:
             return self._shadow_grid(centre, shape, pose, self._wedge(robot_pose, shape, pose), layers)
         out = np.empty((nx * ny, max(0, stop - start)), dtype=bool)
         angle, dist, _ = self._polar(robot_pose)
-        cx, cy, cz = (float(v) for v in self.camera_centre(robot_pose))
+        cx, cy, cz = self._camera_xyz(robot_pose)
         bounds = self._wedge_bounds(robot_pose, shape, pose)
         disc = (pose.x_m, pose.y_m, shape.radius_m) if isinstance(shape, Cylinder) else None
-        edges = [] if disc else _edge_lines(footprint_polygon(shape, pose), cx, cy, 0.0)
+        edges = _NO_EDGES if disc else np.array(_edge_lines(footprint_polygon(shape, pose), cx, cy, 0.0), dtype=float)
         floor = self.workspace.min_m[2]
         _compiled.shadow_cells(
             self._cell_xy_flat,
@@ -270,7 +282,7 @@ class VisibilityModel:
             start,
             (cx, cy, cz),
             disc,
-            np.array(edges, dtype=float).reshape(-1, 3),
+            edges,
             floor,
             floor + shape.height_m,
             None if bounds is None else (angle, dist) + bounds,
@@ -293,15 +305,20 @@ class VisibilityModel:
     def _wedge_bounds(self, robot_pose: int, shape: Shape, pose: Pose2) -> tuple[float, float, float] | None:
         """`_wedge` as (bearing of the object, half its angle, least distance), None when the
         camera is over the object."""
-        _, _, centre = self._polar(robot_pose)
-        dx, dy = pose.x_m - centre[0], pose.y_m - centre[1]
+        cx, cy, _ = self._camera_xyz(robot_pose)
+        dx, dy = pose.x_m - cx, pose.y_m - cy
         d = math.hypot(dx, dy)
-        reach = (
-            shape.radius_m if isinstance(shape, Cylinder) else max(math.hypot(x, y) for x, y in local_vertices(shape))
-        )
+        reach = shape.radius_m if isinstance(shape, Cylinder) else footprint_reach_m(shape)
         if d <= reach + 1e-6:
             return None
         return float(math.atan2(dy, dx)), math.asin(reach / d) + 1e-6, float(d - reach - 1e-6)
+
+    def _camera_xyz(self, robot_pose: int) -> tuple[float, float, float]:
+        """`camera_centre` as plain floats."""
+        hit = self._camera_floats.get(robot_pose)
+        if hit is None:
+            hit = self._camera_floats[robot_pose] = tuple(float(v) for v in self.camera_centre(robot_pose))
+        return hit
 
     def _polar(self, robot_pose: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bearing and distance of every floor cell's centre from the camera (xy), per robot pose."""

@@ -80,7 +80,7 @@ def test_the_compiled_kernels_are_built():
     # `pip install` builds them (setup.py); without them the planner runs its Python kernels, slower.
     from tamp import _geometry_kernels
 
-    assert {"polygon_unions", "polygons_closer_than", "corridor_cells"} <= set(dir(_geometry_kernels))
+    assert {"polygon_unions", "polygons_closer_than", "corridor_cells_at"} <= set(dir(_geometry_kernels))
 
 
 @pytest.mark.parametrize("kernel", ["compiled", "python"])
@@ -192,7 +192,7 @@ def test_compiled_corridor_cells_equal_the_polygon_reference(name, scene_paths):
     # Every corridor of many random placements from every robot pose: grasps and pushes, bands
     # past a shallow object's far side, palms, corridors across a board.
     from tamp.corridor_reach import BOARD_TOLERANCE_M, mask_bits
-    from tamp.corridor_span import compiled_corridor_bits, corridor_masks, corridor_polygons, corridor_span
+    from tamp.corridor_span import CorridorKernel, corridor_masks, corridor_polygons, corridor_span
     from tamp.manipulation import ArmGeometry
     from tamp.problem import build_problem
     from tamp.world import load_scene
@@ -200,10 +200,16 @@ def test_compiled_corridor_cells_equal_the_polygon_reference(name, scene_paths):
     scene = load_scene(scene_paths[name])
     arm, ws = ArmGeometry.from_spec(scene.robot), scene.workspace
     cells = ws.cell_xy()
-    shapes = [o.shape for o in scene.objects] + [scene.target.shape, Cylinder(0.015, 0.1), Box((0.03, 0.03, 0.1))]
+    shapes = [o.shape for o in scene.objects] + [
+        scene.target.shape,
+        Cylinder(0.015, 0.1),
+        Box((0.03, 0.03, 0.1)),
+        SHAPES[3],
+    ]
     rng = np.random.default_rng(5)
     seen = {"crossing": 0, "bands": 0, "palm": 0}
     robots = build_problem(scene).robot_poses.poses
+    kernel = CorridorKernel(arm, ws, 0.005, BOARD_TOLERANCE_M)
     for _ in range(200):
         shape = shapes[rng.integers(len(shapes))]
         pose = Pose2(*(float(v) for v in rng.uniform((ws.min_m[0], ws.min_m[1], 0), (ws.max_m[0], ws.max_m[1], 360))))
@@ -212,7 +218,7 @@ def test_compiled_corridor_cells_equal_the_polygon_reference(name, scene_paths):
                 span = corridor_span(arm, ws, 0.005, robot, shape, pose, grasping)
                 masks = corridor_masks(span, ws, BOARD_TOLERANCE_M, cells)
                 expected = tuple(None if m is None else mask_bits(m) for m in masks)
-                assert compiled_corridor_bits(span, ws, BOARD_TOLERANCE_M, cells) == expected
+                assert kernel.bits(arm.shoulder(robot), shape, pose, grasping, cells) == expected
                 polys, near = corridor_polygons(span)
                 seen["crossing"] += expected[0] is None
                 seen["bands"] += span.far_m > span.far_side_m
