@@ -25,6 +25,7 @@ import numpy as np
 import zenoh
 
 from tamp.errors import TampError
+from tamp.heap import settled_heap
 from tamp.plan import PLAN_FORMAT
 
 log = logging.getLogger("tamp.planner_service")
@@ -52,7 +53,8 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
             timer = MotionTimes.from_spec(
                 scene.robot, build_problem(scene).robot_poses.poses, scene.workspace, options.seed
             )
-        plan = plan_scene(scene, options, timer=timer)
+        with settled_heap():
+            plan = plan_scene(scene, options, timer=timer)
         d = plan.to_dict()
         d["stats"]["worker"] = worker_id
         return json.dumps(d, indent=2)
@@ -104,7 +106,8 @@ def view_from_request(data: dict, source: str = "<tamp/plan request>") -> tuple:
 def _view_request(data: dict, worker_id: str) -> str:
     from bridge.planning_call import plan_view
 
-    _, plan = plan_view(*view_from_request(data))
+    with settled_heap():
+        _, plan = plan_view(*view_from_request(data))
     v = data["view"]
     d = plan.to_dict(timing=False)
     d["stats"]["worker"] = worker_id

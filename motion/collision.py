@@ -93,12 +93,15 @@ class CollisionWorld:
         straddled: Sequence[tuple[Shape, Pose2]] = (),
         keep_out: Sequence[tuple[Shape, Pose2]] = (),
         segment_memo: dict | None = None,
+        held_clearance_m: float | None = None,
     ) -> None:
         """`straddled`: objects the fingers may enclose (the one being grasped, or just set down):
         obstacles for every other link, palm included, which may touch them (STRADDLE_CONTACT_M).
         `keep_out`: where the target may still stand (upright boxes over its possible poses):
         obstacles for the arm and a held object, not for the fingertips, which may pass an
         object's far side into them (the thesis's model, 4.2.4; `CorridorReach` agrees).
+        `held_clearance_m`: the held object's margin from the side, top and back boards and the
+        objects (default `clearance_m`): in the hand it strays from where this model carries it.
         `segment_memo`: a dict shared by worlds of one robot, where `segment_free` keeps which
         obstacles (by kind, shape and pose) a segment was found clear of."""
         self.robot = robot
@@ -152,27 +155,24 @@ class CollisionWorld:
         self._movable = tuple((tuple(ids), tuple(shape for shape, _ in items)) for ids, items in kinds)
         self._poses = {i: pose for ids, items in kinds for i, (_, pose) in zip(ids, items)}
         self._shape_of = {i: shape for ids, items in kinds for i, (shape, _) in zip(ids, items)}
-        moving = list(arm_ids)
+        moving, held_id = list(arm_ids), None
         if held is not None:
             shape, T_gripper_object = held
             joint = model.njoints - 1  # wrist roll carries the gripper
             T_joint_gripper = robot.model.frames[robot.gripper_frame].placement.homogeneous
-            moving.append(
-                gm.addGeometryObject(
-                    pin.GeometryObject(
-                        "held",
-                        joint,
-                        robot.gripper_frame,
-                        pin.SE3(T_joint_gripper @ T_gripper_object),
-                        coal_shape(shape),
-                    )
+            held_id = gm.addGeometryObject(
+                pin.GeometryObject(
+                    "held", joint, robot.gripper_frame, pin.SE3(T_joint_gripper @ T_gripper_object), coal_shape(shape)
                 )
             )
+            moving.append(held_id)
         margins = []  # each pair's security margin, in the order the pairs are added
+        floor_id = obstacle_ids[0]  # board_boxes: the floor first; a held object is lifted off it by lift_m
         for a in moving:
             for b in obstacle_ids:
                 gm.addCollisionPair(pin.CollisionPair(a, b))
-                margins.append(clearance_m)
+                held_margin = a == held_id and b != floor_id and held_clearance_m is not None
+                margins.append(held_clearance_m if held_margin else clearance_m)
         for a in moving:
             if gm.geometryObjects[a].name.rsplit("_", 1)[0] not in FINGER_LINKS:
                 for b in keep_out_ids:
@@ -189,6 +189,7 @@ class CollisionWorld:
         self._moving_key = (
             T_world_base.tobytes(),
             clearance_m,
+            held_clearance_m,
             None if held is None else (held[0], np.asarray(held[1]).tobytes()),
             finger_gap_m,
         )

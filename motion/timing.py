@@ -88,6 +88,7 @@ class MotionTimes:
         lift_m: float = 0.02,
         spread_max_m: float = 0.11,
         hand: ArmGeometry | None = None,
+        held_clearance_m: float | None = None,
     ) -> None:
         self.robot = robot
         self.robot_poses = tuple(robot_poses)
@@ -100,6 +101,9 @@ class MotionTimes:
         self.max_grasp_height_m = max_grasp_height_m
         self.approach_offset_m = approach_offset_m
         self.clearance_m = clearance_m
+        self.held_clearance_m = clearance_m if held_clearance_m is None else held_clearance_m
+        """A held object's margin from the boards and other objects, m: in the hand it strays from
+        where the collision model carries it (benchmarks/held_in_physics.py)."""
         self.planner = planner
         self.plan_timeout_s = plan_timeout_s
         self.check_step_rad = check_step_rad
@@ -174,6 +178,7 @@ class MotionTimes:
             m.lift_m,
             spread.spread_max_m,
             ArmGeometry.from_spec(spec),
+            None if m.held_clearance_m is None else m.held_clearance_m + extra_clearance_m,
         )
 
     # -- the ActionTimer protocol --------------------------------------------------------------
@@ -500,6 +505,7 @@ class MotionTimes:
             straddled=straddled,
             keep_out=keep_out,
             segment_memo=self._segment_memo,
+            held_clearance_m=self.held_clearance_m,
         )
 
     def _seed_of(self, key: tuple) -> int:

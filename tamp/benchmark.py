@@ -24,6 +24,7 @@ from tamp.errors import TampError
 from tamp.footprint_distance import footprint_distance
 from tamp.geometry import canonical_pose
 from tamp.grasp_planner import GraspNode, GraspSearch
+from tamp.heap import settled_heap
 from tamp.manipulation import ArmGeometry
 from tamp.placement import PlacementFailed, random_placement
 from tamp.planner import PlanOptions, fixed_times, plan_scene
@@ -159,17 +160,11 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
         )
         return row
     if spec.mode == "search":
-        plan = plan_scene(
-            scene,
-            PlanOptions(
-                spec.planner,
-                "fixed",
-                spec.time_limit_s,
-                spec.max_actions,
-                spec.seed,
-                max_expansions=spec.max_expansions,
-            ),
+        options = PlanOptions(
+            spec.planner, "fixed", spec.time_limit_s, spec.max_actions, spec.seed, max_expansions=spec.max_expansions
         )
+        with settled_heap():  # earlier trials' caches out of this one's collections
+            plan = plan_scene(scene, options)
         s = plan.stats
         row.update(
             success=plan.success,
@@ -187,7 +182,8 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
             and (s["hidden_poses_never_revealed"] > 0 or (s["limit"] is None and spec.planner == "astar")),
         )
         return row
-    row.update(_grasp_trial(scene, spec))
+    with settled_heap():
+        row.update(_grasp_trial(scene, spec))
     return row
 
 

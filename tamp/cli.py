@@ -166,14 +166,17 @@ def plan(
         tree = TreeRecorder()
     observers = [o for o in (progress, tree) if o is not None]
     on_expand = (lambda event: [o(event) for o in observers]) if observers else None
-    result = plan_scene(
-        scene,
-        PlanOptions(planner, times, time_limit, max_actions, seed, max_expansions=max_expansions),
-        on_expand=on_expand,
-        timer=timer,
-        reach=checker,
-        problem=problem,
-    )
+    from tamp.heap import settled_heap
+
+    with settled_heap():
+        result = plan_scene(
+            scene,
+            PlanOptions(planner, times, time_limit, max_actions, seed, max_expansions=max_expansions),
+            on_expand=on_expand,
+            timer=timer,
+            reach=checker,
+            problem=problem,
+        )
     if tree is not None:
         from bridge.viz import write_plan_rrd
 

@@ -104,6 +104,12 @@ class MotionSpec(StrictModel):
     )
     plan_timeout_s: PositiveFloat = Field(1.0, description="time per motion query, s")
     collision_clearance_m: float = Field(0.005, ge=0, description="security margin of collision checks, m")
+    held_clearance_m: float | None = Field(
+        None,
+        ge=0,
+        description="security margin of a held object's checks against the boards and other objects, m "
+        "(what the object strays from the gripper's model of it while carried; default: collision_clearance_m)",
+    )
     check_step_deg: PositiveFloat = Field(1.0, description="joint-space resolution of segment checks, deg")
     approach_offset_m: PositiveFloat = Field(0.05, description="pre-grasp stand-off in front of the shelf, m")
     lift_m: PositiveFloat = Field(0.02, description="a held object is lifted this far off the floor before it moves, m")

@@ -97,6 +97,24 @@ def test_a_held_object_may_touch_a_possible_target_pose_but_not_enter_it(setup):
     assert hits(0.725)  # 8 mm inside it
 
 
+def test_a_held_object_keeps_its_own_clearance_from_objects_but_not_from_the_floor(setup):
+    scene, robot = setup
+    q = horizontal_ik(robot.kinematics, np.array([0.70, 0.0, 1.06]))
+    held = (Cylinder(0.033, 0.22), np.eye(4))  # lifted 2 cm above the floor; its surface at x 0.733
+    T = T_world_base(Pose2(0, 0, 0))
+    # between the fingertips, 15 mm ahead of the held bottle (and over 2 cm from the fingers)
+    beside = [(Cylinder(0.033, 0.22), Pose2(0.70 + 0.033 + 0.015 + 0.033, 0.0, 0.0))]
+
+    def hits(held_clearance_m: float | None, objects=beside) -> bool:
+        return CollisionWorld(
+            robot, T, scene.workspace, objects, clearance_m=0.005, held=held, held_clearance_m=held_clearance_m
+        ).check(q)
+
+    assert not hits(None) and not hits(0.01)  # the collision clearance, 5 mm, and 10 mm: free
+    assert hits(0.02)  # 20 mm: the neighbour 15 mm away is too close
+    assert not hits(0.03, objects=[])  # the floor 2 cm below keeps the collision clearance only
+
+
 def _shelf_configurations(robot, rng, n):
     """Arm configurations reaching to random points in the shelf (many touch its objects)."""
     out = []
