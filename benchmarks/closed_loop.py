@@ -11,6 +11,7 @@ find and to hold the target against the first plan's expectation, and re-plans.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import subprocess
 import sys
@@ -71,9 +72,11 @@ def run_trial(
     max_steps: int = 30,
     record_dir: Path | None = None,
     physics: str = "kinematic",
+    held_clearance_m: float | None = None,
 ) -> dict:
     """One draw, closed loop; with `physics="mujoco"` a run succeeds only when MuJoCo's fingers
-    hold the target off the floor at the end, nothing toppled and nothing collided."""
+    hold the target off the floor at the end, nothing toppled and nothing collided.
+    `held_clearance_m`: the runtime's robot file with this `motion.held_clearance_m`."""
     placed = redraw_until(scene, trial, 0, graspable_when_cleared)
     path = tmp / f"{scene.name}-{trial}.yaml"
     data = scene_to_dict(placed)
@@ -89,7 +92,7 @@ def run_trial(
             rt = Runtime(
                 session,
                 KEYS,
-                placed,
+                placed if held_clearance_m is None else _with_held_clearance(placed, held_clearance_m),
                 RuntimeOptions(PlanOptions(time_limit_s=time_limit_s, seed=trial), max_steps=max_steps),
                 clock=sim_clock(session, KEYS),
                 recording=recording,
@@ -128,6 +131,11 @@ def run_trial(
         "collisions": truth.get("collisions", []) if truth else None,
         "toppled": truth.get("toppled", []) if truth else None,
     }
+
+
+def _with_held_clearance(scene, held_clearance_m: float):
+    motion = scene.robot.motion.model_copy(update={"held_clearance_m": held_clearance_m})
+    return dataclasses.replace(scene, robot=scene.robot.model_copy(update={"motion": motion}))
 
 
 def _truth(session) -> dict | None:
@@ -201,6 +209,12 @@ def main() -> None:
     ap.add_argument("--max-steps", type=int, default=20, help="actions per run before it gives up")
     ap.add_argument("--out", default=None)
     ap.add_argument(
+        "--held-clearance",
+        type=float,
+        default=None,
+        help="the runtime plans with this held object's margin, m (robot file motion.held_clearance_m)",
+    )
+    ap.add_argument(
         "--record",
         type=Path,
         default=None,
@@ -224,7 +238,16 @@ def main() -> None:
         for name, draws in groups.items():
             for scene, trial in draws:
                 try:
-                    row = run_trial(scene, trial, Path(d), args.time_limit, args.max_steps, args.record, args.physics)
+                    row = run_trial(
+                        scene,
+                        trial,
+                        Path(d),
+                        args.time_limit,
+                        args.max_steps,
+                        args.record,
+                        args.physics,
+                        args.held_clearance,
+                    )
                 except PlacementFailed as exc:  # the scene admits no arrangement the benchmark accepts
                     undrawn.append(f"- {scene.name} trial {trial}: {exc}")
                     print(json.dumps({"scene": scene.name, "trial": trial, "undrawn": str(exc)}), file=sys.stderr)
@@ -250,7 +273,9 @@ def main() -> None:
     lines.append(f"| all | {len(ok)}/{len(rows)} ({100 * len(ok) / max(1, len(rows)):.0f}%) | | | | |")
     walls = [r["wall_s"] for r in rows]
     lines.append(
-        f"\nWorld: {args.physics}; draws {args.first}-{args.first + args.trials - 1}; wall clock per run median "
+        f"\nWorld: {args.physics}; draws {args.first}-{args.first + args.trials - 1}; "
+        + ("" if args.held_clearance is None else f"held objects planned {args.held_clearance * 1000:g} mm clear; ")
+        + "wall clock per run median "
         f"{np.median(walls):.0f} s, "
         f"longest {max(walls):.0f} s. Objects toppled: {sum(len(r['toppled'] or []) for r in rows)}."
     )
