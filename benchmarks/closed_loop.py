@@ -135,7 +135,7 @@ def run_trial(
 
 def _with_held_clearance(scene, held_clearance_m: float):
     motion = scene.robot.motion.model_copy(update={"held_clearance_m": held_clearance_m})
-    return dataclasses.replace(scene, robot=scene.robot.model_copy(update={"motion": motion}))
+    return dataclasses.replace(scene, robot=dataclasses.replace(scene.robot, motion=motion))
 
 
 def _truth(session) -> dict | None:
