@@ -106,8 +106,7 @@ def view_from_request(data: dict, source: str = "<tamp/plan request>") -> tuple:
 def _view_request(data: dict, worker_id: str) -> str:
     from bridge.planning_call import plan_view
 
-    with settled_heap():
-        _, plan = plan_view(*view_from_request(data))
+    _, plan = plan_view(*view_from_request(data))
     v = data["view"]
     d = plan.to_dict(timing=False)
     d["stats"]["worker"] = worker_id

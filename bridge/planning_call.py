@@ -18,6 +18,7 @@ from bridge.failure_memory import Ban, ExcludingTimes
 from motion.feasible_times import FeasibleFixedTimes
 from motion.reach import CoalReach
 from motion.timing import MotionTimes
+from tamp.heap import settled_heap
 from tamp.plan import Plan
 from tamp.planner import PlanOptions, fixed_times, plan_grasp, plan_scene
 from tamp.problem import SearchProblem, build_problem
@@ -97,13 +98,15 @@ def plan_view(
     actions found infeasible. A pure function of its inputs: `tamp replan` calls it too.
     With the corridor model, a call that leaves nothing to act on is made again with coal's
     exact approach: the corridor's straight sweep refuses grasps the arm can make (f trials 3
-    and 8 in the closed-loop benchmark: the only objects left to move were "blocked")."""
-    problem, plan = plan_once(scene, poses, seen, grasping, banned, options, workspace, on_expand)
-    if options.reach == "corridor" and not actionable(plan, grasping):
-        problem, plan = plan_once(
-            scene, poses, seen, grasping, banned, dataclasses.replace(options, reach="coal"), workspace, on_expand
-        )
-        plan = dataclasses.replace(plan, stats={**plan.stats, "reach": "coal"})
+    and 8 in the closed-loop benchmark: the only objects left to move were "blocked").
+    The run's history stays out of the search's garbage collections (`tamp.heap`)."""
+    with settled_heap():
+        problem, plan = plan_once(scene, poses, seen, grasping, banned, options, workspace, on_expand)
+        if options.reach == "corridor" and not actionable(plan, grasping):
+            problem, plan = plan_once(
+                scene, poses, seen, grasping, banned, dataclasses.replace(options, reach="coal"), workspace, on_expand
+            )
+            plan = dataclasses.replace(plan, stats={**plan.stats, "reach": "coal"})
     return problem, plan
 
 

@@ -42,7 +42,6 @@ from perception.world_model import Observation
 from tamp.actions import Move, describe
 from tamp.errors import DriverError, NoPlanFound, TampError
 from tamp.geometry import Pose2
-from tamp.heap import settled_heap
 from tamp.plan import Plan, PlanStep
 from tamp.world import RobotPoses, Scene
 
@@ -335,8 +334,7 @@ class Runtime:
             )
             where = f" by worker {worker}"
         else:
-            with settled_heap():  # the run's history out of the search's garbage collections
-                _, plan = plan_view(scene, poses, self.tracker.seen, grasping, banned, self.options, self.workspace)
+            _, plan = plan_view(scene, poses, self.tracker.seen, grasping, banned, self.options, self.workspace)
         text = plan.to_json(timing=False)
         self.session.put(self.keys.plan, text.encode())
         self.recorder.json("/tamp/plan", "tamp.Plan", text)

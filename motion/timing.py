@@ -30,6 +30,7 @@ from motion.base import lower_bound_s as base_lower_bound_s
 from motion.collision import CollisionWorld
 from motion.robot import RobotModel, horizontal_ik
 from motion.scripts import Objects, action_script, moved_object
+from motion.worlds import MotionWorlds
 from tamp.actions import Action, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.footprint_distance import footprints_overlap
 from tamp.geometry import Pose2, Shape
@@ -118,9 +119,7 @@ class MotionTimes:
         self._manip_bounds: dict[tuple, float] = {}
         self._bounds: dict[tuple, float] = {}
         self._cache: dict[tuple, MotionTime | None] = {}
-        self._worlds: dict[tuple, CollisionWorld] = {}
-        self._pool: dict[tuple, CollisionWorld] = {}
-        self._segment_memo: dict = {}  # shared by its worlds (`CollisionWorld.segment_free`)
+        self.worlds = MotionWorlds(robot, self.robot_poses, workspace, clearance_m, self.held_clearance_m)
         self.approaches = Approaches(
             robot,
             self.robot_poses,
@@ -380,7 +379,7 @@ class MotionTimes:
                 if hidden and name == "retreat with object"
                 else hidden
             )
-            world = self._world(robot_pose, *world_key, finger_gap_m=gap, keep_out=keep_out, pooled=pooled)
+            world = self.worlds.world(robot_pose, *world_key, finger_gap_m=gap, keep_out=keep_out, pooled=pooled)
             part = "grasp" if name in GRASP_MOTIONS and not isinstance(action, PushAside) else "rest"
             if free_space:
                 path = plan_joint_path(
@@ -441,72 +440,6 @@ class MotionTimes:
     def finger_gap_m(self, robot_pose: int, action: Action, objects: Objects) -> float | None:
         """`Approaches.finger_gap_m`: how far the runtime opens the fingers for this action."""
         return self.approaches.finger_gap_m(robot_pose, action, objects)
-
-    def _world(
-        self,
-        robot_pose: int,
-        obstacles: Objects,
-        held,
-        straddled: Objects = (),
-        finger_gap_m: float | None = None,
-        keep_out: Objects = (),
-        pooled: bool = False,
-    ) -> CollisionWorld:
-        """The collision world of one motion. Pooled: one world per robot pose, held object, finger
-        gap and shapes, moved to these poses (`CollisionWorld.place`), valid until the next pooled
-        request; otherwise one per arrangement, kept (the runtime re-checks the paths in it)."""
-        held_key = None if held is None else (held[0], held[1].tobytes())
-        if pooled:
-            layout = tuple(tuple(shape for shape, _ in items) for items in (obstacles, straddled, keep_out))
-            pool_key = (robot_pose, held_key, finger_gap_m, layout)
-            world = self._pool.get(pool_key)
-            if world is None:
-                if len(self._pool) > 4096:
-                    self._pool.clear()
-                world = self._pool[pool_key] = self._build_world(
-                    robot_pose, obstacles, held, straddled, finger_gap_m, keep_out
-                )
-            else:
-                world.place(obstacles, straddled, keep_out)
-            return world
-        key = (
-            robot_pose,
-            obstacles,
-            held_key,
-            straddled,
-            finger_gap_m,
-            keep_out,
-        )
-        world = self._worlds.get(key)
-        if world is None:
-            world = self._build_world(robot_pose, obstacles, held, straddled, finger_gap_m, keep_out)
-            if len(self._worlds) > 4096:
-                self._worlds.clear()
-            self._worlds[key] = world
-        return world
-
-    def _build_world(
-        self,
-        robot_pose: int,
-        obstacles: Objects,
-        held,
-        straddled: Objects,
-        finger_gap_m: float | None,
-        keep_out: Objects,
-    ) -> CollisionWorld:
-        return CollisionWorld(
-            self.robot,
-            T_world_base(self.robot_poses[robot_pose]),
-            self.workspace,
-            obstacles,
-            self.clearance_m,
-            held,
-            finger_gap_m=finger_gap_m,
-            straddled=straddled,
-            keep_out=keep_out,
-            segment_memo=self._segment_memo,
-            held_clearance_m=self.held_clearance_m,
-        )
 
     def _seed_of(self, key: tuple) -> int:
         # A stable seed per geometric question (Python's hash() is salted per process).

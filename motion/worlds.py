@@ -1,0 +1,98 @@
+"""The collision worlds of one robot's arm motions at its candidate base poses: pooled for timing
+(one world per layout, moved to each arrangement) or kept per arrangement for the runtime, which
+re-checks a path in the world it was planned in before it sends it."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from motion.collision import CollisionWorld
+from motion.robot import RobotModel
+from tamp.geometry import Pose2
+from tamp.visibility import T_world_base
+from tamp.world import Workspace
+
+Objects = tuple  # (shape, pose) pairs, as `motion.scripts.Objects`
+
+
+class MotionWorlds:
+    """Collision worlds by robot pose, obstacles, held object, straddled objects, finger gap and
+    keep-out boxes; their straight segments remembered per obstacle across all of them."""
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        robot_poses: Sequence[Pose2],
+        workspace: Workspace,
+        clearance_m: float,
+        held_clearance_m: float,
+        max_entries: int = 4096,
+    ) -> None:
+        self.robot, self.robot_poses, self.workspace = robot, tuple(robot_poses), workspace
+        self.clearance_m, self.held_clearance_m = clearance_m, held_clearance_m
+        self.max_entries = max_entries
+        self._kept: dict[tuple, CollisionWorld] = {}
+        self._pool: dict[tuple, CollisionWorld] = {}
+        self._segment_memo: dict = {}  # shared by every world (`CollisionWorld.segment_free`)
+
+    def world(
+        self,
+        robot_pose: int,
+        obstacles: Objects,
+        held,
+        straddled: Objects = (),
+        finger_gap_m: float | None = None,
+        keep_out: Objects = (),
+        pooled: bool = False,
+    ) -> CollisionWorld:
+        """The collision world of one motion. Pooled: one world per robot pose, held object, finger
+        gap and shapes, moved to these poses (`CollisionWorld.place`), valid until the next pooled
+        request; otherwise one per arrangement, kept."""
+        held_key = None if held is None else (held[0], held[1].tobytes())
+        if pooled:
+            layout = tuple(tuple(shape for shape, _ in items) for items in (obstacles, straddled, keep_out))
+            key = (robot_pose, held_key, finger_gap_m, layout)
+            world = self._pool.get(key)
+            if world is None:
+                world = self._put(
+                    self._pool, key, self._build(robot_pose, obstacles, held, straddled, finger_gap_m, keep_out)
+                )
+            else:
+                world.place(obstacles, straddled, keep_out)
+            return world
+        key = (robot_pose, obstacles, held_key, straddled, finger_gap_m, keep_out)
+        world = self._kept.get(key)
+        if world is None:
+            world = self._put(
+                self._kept, key, self._build(robot_pose, obstacles, held, straddled, finger_gap_m, keep_out)
+            )
+        return world
+
+    def _put(self, table: dict, key: tuple, world: CollisionWorld) -> CollisionWorld:
+        if len(table) > self.max_entries:
+            table.clear()
+        table[key] = world
+        return world
+
+    def _build(
+        self,
+        robot_pose: int,
+        obstacles: Objects,
+        held,
+        straddled: Objects,
+        finger_gap_m: float | None,
+        keep_out: Objects,
+    ) -> CollisionWorld:
+        return CollisionWorld(
+            self.robot,
+            T_world_base(self.robot_poses[robot_pose]),
+            self.workspace,
+            obstacles,
+            self.clearance_m,
+            held,
+            finger_gap_m=finger_gap_m,
+            straddled=straddled,
+            keep_out=keep_out,
+            segment_memo=self._segment_memo,
+            held_clearance_m=self.held_clearance_m,
+        )
