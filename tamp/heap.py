@@ -13,7 +13,7 @@ def settled_heap() -> Iterator[None]:
     among them waits for the first collection after it; a collection first would cost more than it
     saves). A search allocates nodes by the hundred thousand, and every full collection they
     trigger would otherwise walk all that lived before it again (the caches of earlier plans, the
-    scene, the robot model): a third of a small search's time in a long-lived process. Plans do not
+    scene, the robot model): a sixth of a small search's time in a long-lived process. Plans do not
     change. The setting is the process's, so only its edges use it: the command line, the
     benchmark's trials and the planning services."""
     gc.freeze()
