@@ -15,6 +15,7 @@ from tamp.manipulation import (
     HOLD_DEPTH_M,
     PALM_CONTACT_M,
     ArmGeometry,
+    approach_rectangle,
     back_board_shift_m,
     depth_along,
     width_across,
@@ -53,25 +54,8 @@ class CorridorSpan:
     voxel_m: float
 
     def rectangle(self, far_m: float, half_m: float) -> list[tuple[float, float]]:
-        """From the shelf front to `far_m` past the point, `half_m` to each side; counter-clockwise
-        (`ArmGeometry.corridor`'s arithmetic)."""
-        sx, sy = self.sx_m, self.sy_m
-        dx, dy = self.x_m - sx, self.y_m - sy
-        dist = math.sqrt(dx * dx + dy * dy)
-        ux, uy = dx / dist, dy / dist
-        nx, ny = -uy, ux
-        # Parameter along the approach where it enters the shelf; never behind the shoulder.
-        t0 = (self.start_x_m - sx) / ux if ux > 1e-9 else 0.0
-        t0 = max(0.0, min(t0, dist))
-        ax, ay = sx + ux * t0, sy + uy * t0
-        bx, by = sx + ux * (dist + far_m), sy + uy * (dist + far_m)
-        h = half_m
-        return [
-            (ax - nx * h, ay - ny * h),
-            (bx - nx * h, by - ny * h),
-            (bx + nx * h, by + ny * h),
-            (ax + nx * h, ay + ny * h),
-        ]
+        """From the shelf front to `far_m` past the point, `half_m` to each side; counter-clockwise."""
+        return approach_rectangle(self.sx_m, self.sy_m, self.x_m, self.y_m, self.start_x_m, far_m, half_m)
 
     def band(self, along_m: tuple[float, float], across_m: tuple[float, float]) -> list[tuple[float, float]]:
         """From `along_m[0]` to `along_m[1]` past the point, `across_m[0]` to `across_m[1]` to the

@@ -280,7 +280,7 @@ def _grown_reach_m(shape: Shape, margin_m: float) -> float:
         return shape.radius_m + max(0.0, margin_m)
     poly = local_vertices(shape)
     n = len(poly)
-    reach = max(math.hypot(x, y) for x, y in poly)
+    reach = footprint_reach_m(shape)
     if margin_m <= 0:
         return reach
     least = math.pi

@@ -111,6 +111,30 @@ def back_board_shift_m(
     return (x_m - limit) / approach_x
 
 
+def approach_rectangle(
+    sx_m: float, sy_m: float, x_m: float, y_m: float, start_x_m: float, far_m: float, half_m: float
+) -> list[tuple[float, float]]:
+    """The floor rectangle swept approaching (x, y) radially from the shoulder at (sx, sy): from
+    where the line crosses x = start_x (the shelf front) to `far_m` beyond the point, `half_m` to
+    each side; counter-clockwise vertices."""
+    dx, dy = x_m - sx_m, y_m - sy_m
+    dist = math.sqrt(dx * dx + dy * dy)
+    ux, uy = dx / dist, dy / dist
+    nx, ny = -uy, ux
+    # Parameter along the approach where it enters the shelf; never behind the shoulder.
+    t0 = (start_x_m - sx_m) / ux if ux > 1e-9 else 0.0
+    t0 = max(0.0, min(t0, dist))
+    ax, ay = sx_m + ux * t0, sy_m + uy * t0
+    bx, by = sx_m + ux * (dist + far_m), sy_m + uy * (dist + far_m)
+    h = half_m
+    return [
+        (ax - nx * h, ay - ny * h),
+        (bx - nx * h, by - ny * h),
+        (bx + nx * h, by + ny * h),
+        (ax + nx * h, ay + ny * h),
+    ]
+
+
 def snap_yaw(yaw_deg: float, step_deg: float) -> float:
     return (round(yaw_deg / step_deg) * step_deg) % 360.0
 
@@ -366,22 +390,4 @@ class ArmGeometry:
         From where the approach line crosses x = start_x (the shelf front) to `far_m` beyond
         the point, `half_width_m` to each side; counter-clockwise vertices.
         """
-        sx, sy = self._shoulder(robot)
-        dx, dy = x_m - sx, y_m - sy
-        dist = math.sqrt(dx * dx + dy * dy)
-        ux, uy = dx / dist, dy / dist
-        nx, ny = -uy, ux
-        # Parameter along the approach where it enters the shelf; never behind the shoulder.
-        t0 = (start_x_m - sx) / ux if ux > 1e-9 else 0.0
-        t0 = max(0.0, min(t0, dist))
-        ax, ay = sx + ux * t0, sy + uy * t0
-        bx, by = sx + ux * (dist + far_m), sy + uy * (dist + far_m)
-        h = half_width_m
-        return np.array(
-            [
-                [ax - nx * h, ay - ny * h],
-                [bx - nx * h, by - ny * h],
-                [bx + nx * h, by + ny * h],
-                [ax + nx * h, ay + ny * h],
-            ]
-        )
+        return np.array(approach_rectangle(*self._shoulder(robot), x_m, y_m, start_x_m, far_m, half_width_m))
