@@ -35,7 +35,6 @@ from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
 from motion.feasible_times import graspable_when_cleared  # noqa: E402
 from tamp.benchmark import redraw_until  # noqa: E402
 from tamp.placement import PlacementFailed  # noqa: E402
-from tamp.planner import PlanOptions  # noqa: E402
 from tamp.random_cells import suite_scene  # noqa: E402
 from tamp.robot_file import load_robot  # noqa: E402
 from tamp.world import load_scene, scene_to_dict  # noqa: E402
@@ -93,7 +92,7 @@ def run_trial(
                 session,
                 KEYS,
                 placed if held_clearance_m is None else _with_held_clearance(placed, held_clearance_m),
-                RuntimeOptions(PlanOptions(time_limit_s=time_limit_s, seed=trial), max_steps=max_steps),
+                RuntimeOptions().replace(time_limit_s=time_limit_s, seed=trial, max_steps=max_steps),
                 clock=sim_clock(session, KEYS),
                 recording=recording,
             )

@@ -26,14 +26,20 @@ from tamp.world import RobotPoses, Scene, Workspace
 
 _PLAN_FIELDS = frozenset(f.name for f in dataclasses.fields(PlanOptions))
 
+FALLBACK_WEIGHT = 3.0
+"""The runtime's `PlanOptions.fallback_weight`: on that 7-object cell, A* needs 98 s; weighted
+A* with 3 finds a plan 2% dearer in 1 s."""
+
 
 @dataclass(frozen=True)
 class RuntimeOptions:
     """How the runtime plans and checks."""
 
-    plan: PlanOptions = PlanOptions(times="fixed", time_limit_s=60.0)
+    plan: PlanOptions = PlanOptions(times="fixed", time_limit_s=60.0, fallback_weight=FALLBACK_WEIGHT)
     """The search of every planning call: planner, action times while running (fixed: fast;
-    execution always uses motion plans), time limit (s) and node budget per call, seed."""
+    execution always uses motion plans), time limit (s) and node budget per call, seed, and the
+    weighted search that answers when A* reaches half the limit (`PlanOptions.fallback_weight`):
+    a robot that waits for the optimal plan loses more time than the plan saves."""
     max_steps: int = 30
     """Actions executed before the run gives up."""
     prior_margin_m: float = 0.08
@@ -54,7 +60,14 @@ class RuntimeOptions:
     base by millimetres, and a motion planned to the millimetre is then refused."""
     grasp_feasible: bool = True
     """With fixed times, the grasp plan's edges are motion-checked as they are expanded (lazily), so
-    it holds no action the arm cannot make; the search's are not (it re-plans after every view)."""
+    it holds no action the arm cannot make."""
+    search_feasible: bool = True
+    """With fixed times, the search's arm actions before its first base move (what the runtime
+    does before it plans again from the next view) are motion-checked as they are expanded, and
+    dropped where the arm cannot make them. Without it they are checked once planned, and every
+    refusal costs a planning call:
+    on a random 66 cm cell with 7 objects, eight calls in a row had a first action the arm could
+    not make (`benchmarks/closed_loop.py --suite random`, draw 0)."""
     reach: str = "corridor"
     """Accessibility in the search: "corridor" (geometric, fast) or "coal" (IK and coal collision
     of every approach: slower, and it admits grasps the corridor's straight sweep refuses)."""
@@ -164,4 +177,13 @@ def plan_once(
                 return problem, plan
             po = half
         return problem, plan_grasp(scene, po, timer=timer, reach=reach, problem=problem)
-    return problem, plan_scene(scene, po, timer=timer, reach=reach, problem=problem, on_expand=on_expand)
+    check = None
+    if po.times == "fixed" and options.search_feasible:
+        motion = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, options.plan_clearance_m)
+
+        def check(robot_pose, action, objects, hidden) -> bool:
+            return motion.evaluate(robot_pose, action, objects, hidden) is not None
+
+    return problem, plan_scene(
+        scene, po, timer=timer, reach=reach, problem=problem, on_expand=on_expand, check_ahead=check
+    )

@@ -7,7 +7,7 @@ approach corridor on the floor grid) is `tamp.corridor_reach`.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -67,6 +67,11 @@ class GraspTarget:
 
 
 Action = Move | GraspPlace | Place | PushAside | GraspTarget
+
+MotionCheck = Callable[[int, Action, tuple, tuple], bool]
+"""Whether the arm can make an action from a robot pose among objects, keeping out of hidden
+boxes (the arguments of `ActionTimer.time_s`): a motion planner's answer."""
+
 _ACTIONS = {c.kind: c for c in (Move, GraspPlace, Place, PushAside, GraspTarget)}
 
 

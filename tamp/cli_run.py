@@ -116,7 +116,6 @@ def simulate(
     from bridge.driver_client import sim_clock, wait_for_child_driver
     from bridge.runtime import Runtime, RuntimeOptions
     from bridge.schema import Keys
-    from tamp.planner import PlanOptions
 
     check_speed(speed)
     check_physics(physics)
@@ -166,10 +165,13 @@ def simulate(
                 fail(exc)
             if worker is not None:
                 _wait_for_worker(session)
-            options = RuntimeOptions(
-                PlanOptions(
-                    planner=planner, times=times, time_limit_s=time_limit, seed=seed, max_expansions=max_expansions
-                ),
+            # the runtime's defaults (the weighted fallback search among them) with the command's choices
+            options = RuntimeOptions().replace(
+                planner=planner,
+                times=times,
+                time_limit_s=time_limit,
+                seed=seed,
+                max_expansions=max_expansions,
                 planner_via="zenoh" if remote_planner else "local",
             )
             runtime = Runtime(
@@ -267,7 +269,6 @@ def run(
     from bridge.config import from_file, loopback
     from bridge.runtime import Runtime, RuntimeOptions
     from bridge.schema import Keys
-    from tamp.planner import PlanOptions
     from tamp.world import load_scene
 
     if planner_via not in ("local", "zenoh"):
@@ -286,8 +287,11 @@ def run(
                 session,
                 Keys(robot_name),
                 scene,
-                RuntimeOptions(
-                    PlanOptions(planner=planner, time_limit_s=time_limit, seed=seed, max_expansions=max_expansions),
+                RuntimeOptions().replace(
+                    planner=planner,
+                    time_limit_s=time_limit,
+                    seed=seed,
+                    max_expansions=max_expansions,
                     planner_via=planner_via,
                 ),
                 on_event=lambda line: out.print(line, highlight=False),

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tamp.actions import ActionTimer, FixedTimes, GraspPlace, Move, Place, PushAside, ReachChecker
+from tamp.actions import ActionTimer, FixedTimes, GraspPlace, MotionCheck, Move, Place, PushAside, ReachChecker
 from tamp.baselines import greedy
 from tamp.corridor_reach import CorridorReach
 from tamp.errors import SceneError
@@ -21,7 +21,7 @@ from tamp.manipulation import ArmGeometry
 from tamp.plan import Plan, PlannedAction, PlanStep, expected_time_s
 from tamp.problem import SearchProblem, build_problem
 from tamp.robot_file import RobotSpec
-from tamp.search import Edge, ExpandEvent, Limits, SearchResult, astar
+from tamp.search import Edge, ExpandEvent, Limits, SearchResult, SearchStats, astar
 from tamp.search_planner import Node, ObjectSearch, SearchOptions
 from tamp.stuck import describe as describe_never
 from tamp.world import Scene
@@ -31,6 +31,10 @@ PLANNERS = ("proposed", "greedy", "astar")
 CLEARING_TIME_SHARE = 0.25
 """Share of the planning limits (time and node budget) a grasp problem the model proves dead gets
 to find what can be cleared of the target's way (its best partial path)."""
+
+FALLBACK_SHARE = 0.5
+"""Share of the planning limits (time and node budget) the weighted fallback search gets when
+`PlanOptions.fallback_weight` is set; A* has the rest first."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,12 @@ class PlanOptions:
     placement_step_m: float = 0.03
     max_expansions: int | None = None
     """Node budget of each search (the object search, then the grasp search); None for none."""
+    fallback_weight: float | None = None
+    """None: the thesis's A* has the whole limit. A number w >= 1: A* has half of the time and node
+    budget, and if it reaches its limit without a plan, weighted A* (f = g + w h) has the other
+    half: a plan at most about w times the optimal expected time now, rather than none. On a
+    random 66 cm cell with 7 objects, A* takes 98 s; w = 1.5, 15 s for the same plan; w = 3, 1 s
+    for one 2% dearer (docs/results.md)."""
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
@@ -56,6 +66,9 @@ class PlanOptions:
             raise SceneError(
                 "plan options", "placement_step_m", f"must be a positive length in metres, got {self.placement_step_m}"
             )
+        w = self.fallback_weight
+        if w is not None and not (isinstance(w, (int, float)) and math.isfinite(w) and w >= 1):
+            raise SceneError("plan options", "fallback_weight", f"must be a finite number, at least 1, got {w}")
 
 
 def check_limits(source: str, time_limit_s: float, max_actions: int, max_expansions: int | None) -> None:
@@ -74,6 +87,29 @@ def share(limits: Limits, fraction: float) -> Limits:
     return dataclasses.replace(limits, time_limit_s=limits.time_limit_s * fraction, max_expansions=budget)
 
 
+def search_in_time(
+    problem, limits: Limits, fallback_weight: float | None, on_expand: Callable[[ExpandEvent], None] | None = None
+) -> SearchResult:
+    """`astar` within `limits`; with `fallback_weight` (`PlanOptions.fallback_weight`), A* in
+    part of them and, if it stops at a limit, weighted A* in the rest. The result's statistics
+    are both searches' together; `weight` says which search answered."""
+    if fallback_weight is None:
+        return astar(problem, limits, on_expand)
+    first = astar(problem, share(limits, 1 - FALLBACK_SHARE), on_expand)
+    if first.success or first.limit not in ("time", "expansions"):
+        return first
+    second = astar(problem, share(limits, FALLBACK_SHARE), on_expand, weight=fallback_weight)
+    a, b = first.stats, second.stats
+    stats = SearchStats(
+        a.expanded + b.expanded,
+        a.generated + b.generated,
+        a.refined + b.refined,
+        a.dropped + b.dropped,
+        a.planning_time_s + b.planning_time_s,
+    )
+    return dataclasses.replace(second, stats=stats, partial=second.partial or first.partial, weight=fallback_weight)
+
+
 def fixed_times(robot: RobotSpec) -> FixedTimes:
     t = robot.planning.action_times_s
     return FixedTimes(t.move, t.grasp_place, t.push_aside, t.grasp_target, robot.gripper.spread_max_m)
@@ -86,15 +122,17 @@ def plan_scene(
     timer: ActionTimer | None = None,
     reach: ReachChecker | None = None,
     problem: SearchProblem | None = None,
+    check_ahead: MotionCheck | None = None,
 ) -> Plan:
-    """Plan the search for the target and, if the scene gives its true pose, the grasp after it."""
+    """Plan the search for the target and, if the scene gives its true pose, the grasp after it.
+    `check_ahead` is asked of the search's actions before its first move (`ObjectSearch`)."""
     if options.planner not in PLANNERS:
         raise ValueError(f"planner must be one of {PLANNERS}")
-    problem, arm, timer, reach, search, limits = _setup(scene, options, timer, reach, problem)
+    problem, arm, timer, reach, search, limits = _setup(scene, options, timer, reach, problem, check_ahead)
     if options.planner == "greedy":
         result = greedy(search, np.random.default_rng(options.seed), limits)
     else:
-        result = astar(search, limits, on_expand)
+        result = search_in_time(search, limits, options.fallback_weight, on_expand)
     names = [o.id for o in scene.objects]
     if search.never.bits:
         # No plan reveals all of HT; the search's plan for the rest is what an executive can do.
@@ -113,6 +151,7 @@ def plan_scene(
         "branching_factor": round(result.stats.branching_factor, 3),
         "max_expansions": options.max_expansions,
         "limit": result.limit,
+        "heuristic_weight": result.weight if options.planner != "greedy" else None,
         "hidden_poses": problem.hidden.n,
         "hidden_poses_unobservable": problem.unobservable,
         "hidden_poses_never_revealed": search.never.bits.bit_count(),
@@ -123,7 +162,16 @@ def plan_scene(
     grasp_steps: tuple = ()
     if result.success and scene.target.pose is not None:
         found, grasp, grasp_steps = _found_and_grasp(
-            scene, search, result.edges, actions, timer, reach, arm, limits, options.planner != "astar"
+            scene,
+            search,
+            result.edges,
+            actions,
+            timer,
+            reach,
+            arm,
+            limits,
+            options.planner != "astar",
+            options.fallback_weight,
         )
     return Plan(
         scene=scene.name,
@@ -158,7 +206,16 @@ def plan_grasp(
         raise ValueError("plan_grasp needs the target's pose")
     problem, arm, timer, reach, search, limits = _setup(scene, options, timer, reach, problem)
     found, grasp, grasp_steps = _found_and_grasp(
-        scene, search, [], (), timer, reach, arm, limits, options.planner != "astar"
+        scene,
+        search,
+        [],
+        (),
+        timer,
+        reach,
+        arm,
+        limits,
+        options.planner != "astar",
+        options.fallback_weight,
     )
     return Plan(
         scene=scene.name,
@@ -186,6 +243,7 @@ def _setup(
     timer: ActionTimer | None,
     reach: ReachChecker | None,
     problem: SearchProblem | None,
+    check_ahead: MotionCheck | None = None,
 ):
     """The pieces both planners start from; the defaults are the thesis's times and the corridor."""
     problem = problem or build_problem(scene)
@@ -198,6 +256,7 @@ def _setup(
         reach,
         arm,
         SearchOptions(sampling=options.planner != "astar", placement_step_m=options.placement_step_m),
+        check_ahead,
     )
     limits = Limits(
         time_limit_s=options.time_limit_s, max_depth=options.max_actions, max_expansions=options.max_expansions
@@ -275,7 +334,18 @@ def target_index(problem: SearchProblem) -> int | None:
     return int(match[0]) if len(match) else None
 
 
-def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, arm, limits, sampling: bool):
+def _found_and_grasp(
+    scene,
+    search: ObjectSearch,
+    edges,
+    actions,
+    timer,
+    reach,
+    arm,
+    limits,
+    sampling: bool,
+    fallback_weight=None,
+):
     idx = target_index(search.problem)
     node: Node = search.start()
     after, held, parent = 0, -1, node
@@ -296,7 +366,7 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
         GraspNode(node.robot_pose, poses, held)
     )
     if gs.graspable_somewhere(scene.target.pose):
-        result = astar(gs, limits)
+        result = search_in_time(gs, limits, fallback_weight)
         if not result.success and not result.partial and result.reason.startswith("no action sequence"):
             # The model proves no grasp (an object in the way is stuck): clear all else from the
             # target's way, so an executive acts, looks again and plans with what it then sees.
@@ -322,6 +392,7 @@ def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, 
         "success": result.success,
         "reason": result.reason,
         "limit": result.limit,
+        "heuristic_weight": result.weight,
         "time_s": round(total, 6),
         "total_time_s": round(found_time + total, 6),
         "actions": g_actions,

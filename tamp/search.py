@@ -103,6 +103,8 @@ class SearchResult(Generic[S]):
     limit: str | None = None
     """Which limit ended a failed search: "expansions", "time" or "memory"; None on success and
     when every path of at most `max_depth` actions was searched."""
+    weight: float = 1.0
+    """The heuristic's weight of the search that answered (`astar`'s `weight`)."""
     partial: list[Edge[S]] = field(default_factory=list)
     """On failure, for a problem with `progress(state)`: the path to the expanded node of most
     progress (least g among equals), an executive's best next steps; empty without progress."""
@@ -123,14 +125,17 @@ def astar(
     limits: Limits = Limits(),
     on_expand: Callable[[ExpandEvent], None] | None = None,
     clock: Callable[[], float] = time.perf_counter,
+    weight: float = 1.0,
 ) -> SearchResult[S]:
-    """Best-first search on f = g + h with duplicate detection by `rank`."""
+    """Best-first search on f = g + weight * h with duplicate detection by `rank`. Weight 1 is A*;
+    above 1 it is weighted A*: with an admissible h its plan costs at most `weight` times the
+    optimum, and it is found after far fewer expansions where many plans cost nearly the same."""
     progress = getattr(problem, "progress", None)
     best: tuple[float, float, int] = (0.0, 0.0, 0)  # (progress, -g, record id)
 
     def failed(reason: str, limit: str | None = None) -> SearchResult[S]:
         partial = _path(records, best[2]) if best[0] > 0 else []
-        return SearchResult([], False, reason, stats, partial=partial, limit=limit)
+        return SearchResult([], False, reason, stats, partial=partial, limit=limit, weight=weight)
 
     t0 = clock()
     stats = SearchStats()
@@ -142,7 +147,7 @@ def astar(
     h0 = problem.heuristic(start, 0.0, 0.0)
     # (f, -depth, insertion id): ties go to deeper nodes, then to the first generated. A node
     # whose heuristic is infinite has no way to the goal: it is not queued.
-    heap: list[tuple[float, int, int]] = [(h0, 0, 0)] if math.isfinite(h0) else []
+    heap: list[tuple[float, int, int]] = [(weight * h0, 0, 0)] if math.isfinite(h0) else []
     stats.generated = 1
     while heap:
         f, _, rid = heapq.heappop(heap)
@@ -167,7 +172,7 @@ def astar(
             records.append(_Record(state, g, t, rec.depth, rec.parent, edge))
             h = problem.heuristic(state, g, t)
             if math.isfinite(h):
-                heapq.heappush(heap, (g + h, -rec.depth, len(records) - 1))
+                heapq.heappush(heap, (g + weight * h, -rec.depth, len(records) - 1))
             continue
         closed.add(state)
         if progress is not None:
@@ -193,7 +198,7 @@ def astar(
                         goal=True,
                     )
                 )
-            return SearchResult(_path(records, rid), True, None, stats, state)
+            return SearchResult(_path(records, rid), True, None, stats, state, weight=weight)
         elapsed = clock() - t0
         if elapsed > limits.time_limit_s:
             stats.planning_time_s = elapsed
@@ -212,7 +217,7 @@ def astar(
                     rec.parent,
                     rec.edge.action if rec.edge else None,
                     rec.g,
-                    f - rec.g,
+                    (f - rec.g) / weight,
                     rec.elapsed_s,
                     rec.depth,
                     stats.expanded,
@@ -239,7 +244,7 @@ def astar(
             stats.generated += 1
             h = problem.heuristic(child, g, t)
             if math.isfinite(h):
-                heapq.heappush(heap, (g + h, -(rec.depth + 1), len(records) - 1))
+                heapq.heappush(heap, (g + weight * h, -(rec.depth + 1), len(records) - 1))
             elif progress is not None and edge.exact:
                 # No way to the goal from here, but its path may still be the most revealing one.
                 p = progress(child)

@@ -28,6 +28,7 @@ from tamp.actions import (
     Action,
     ActionTimer,
     GraspPlace,
+    MotionCheck,
     Move,
     ReachChecker,
     access_columns,
@@ -95,8 +96,12 @@ class ObjectSearch:
         reach: ReachChecker,
         arm: ArmGeometry,
         options: SearchOptions = SearchOptions(),
+        check_ahead: MotionCheck | None = None,
     ) -> None:
         self.problem = problem
+        self.check_ahead = check_ahead
+        """Asked of every action the plan makes before its first base move (an executive's next
+        steps, from the view it has): an action it refuses is dropped from the search."""
         self.timer = timer
         self.reach = reach
         self.arm = arm
@@ -134,6 +139,8 @@ class ObjectSearch:
         self.ways = ObjectWays(self, CACHE_ENTRIES)
         # Poses no plan reveals are settled from the start (`tamp.stuck`): the goal is the rest.
         self.start_node = Node(problem.robot_poses.start, start, self.never.bits)
+        self._ahead: set[Node] = {self.start_node}
+        """States the start reaches by arm actions `check_ahead` accepted: their actions are checked too."""
 
     # -- the search.Problem protocol ---------------------------------------------------------
 
@@ -158,7 +165,7 @@ class ObjectSearch:
 
     def successors(self, node: Node, g: float, elapsed_s: float) -> Iterator[Edge[Node]]:
         objects = tuple(self.objects(node.poses))
-        lazy = self.timer.lazy
+        lazy = self.timer.lazy or (self.check_ahead is not None and node in self._ahead)
         for action, child in self.actions(node):
             # a timer that is not lazy times the action alone (fixed times): no hidden boxes
             t = (
@@ -172,11 +179,15 @@ class ObjectSearch:
             yield Edge(action, child, delta / self.n_ht * (elapsed_s + t), t, delta, exact=not lazy)
 
     def refine(self, parent: Node, edge: Edge[Node], g: float, elapsed_s: float) -> Edge[Node] | None:
-        t = self.timer.time_s(
-            parent.robot_pose, edge.action, tuple(self.objects(parent.poses)), self.hidden_boxes(parent)
-        )
+        objects, hidden = tuple(self.objects(parent.poses)), self.hidden_boxes(parent)
+        t = self.timer.time_s(parent.robot_pose, edge.action, objects, hidden)
         if t is None:
             return None
+        if self.check_ahead is not None and parent in self._ahead:
+            if not self.check_ahead(parent.robot_pose, edge.action, objects, hidden):
+                return None
+            if not isinstance(edge.action, Move):
+                self._ahead.add(edge.child)
         return Edge(edge.action, edge.child, edge.revealed / self.n_ht * (elapsed_s + t), t, edge.revealed)
 
     # -- actions -----------------------------------------------------------------------------

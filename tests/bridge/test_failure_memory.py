@@ -10,7 +10,7 @@ import pytest
 
 from bridge.executor import first_infeasible
 from bridge.failure_memory import PLACEMENTS_BEFORE_GRASP_BAN, ExcludingTimes, FailureMemory
-from bridge.planning_call import RuntimeOptions
+from bridge.planning_call import FALLBACK_WEIGHT, RuntimeOptions
 from motion.timing import MotionTimes
 from tamp.actions import GraspPlace, Move
 from tamp.geometry import Pose2
@@ -294,7 +294,8 @@ def test_bans_travel_as_the_json_recordings_keep():
 
 
 def test_runtime_options_compose_the_plan_options_and_read_the_flat_form():
-    options = RuntimeOptions(PlanOptions(planner="astar", time_limit_s=5.0, seed=3), max_steps=7)
+    plan = PlanOptions(planner="astar", time_limit_s=5.0, seed=3, fallback_weight=FALLBACK_WEIGHT)
+    options = RuntimeOptions(plan, max_steps=7)
     assert RuntimeOptions.from_dict(json.loads(json.dumps(options.to_dict()))) == options
     flat = {"planner": "astar", "times": "fixed", "time_limit_s": 5.0, "seed": 3, "max_steps": 7}
     assert RuntimeOptions.from_dict(flat) == options

@@ -398,8 +398,35 @@ def test_a_grasp_the_model_proves_impossible_clears_all_else_from_the_target_s_w
         ("planner", "dijkstra"),
         ("times", "wall"),
         ("placement_step_m", 0.0),
+        ("fallback_weight", 0.5),
+        ("fallback_weight", float("nan")),
     ],
 )
 def test_plan_options_refuse_limits_no_search_can_keep(field, value):
     with pytest.raises(SceneError, match=f"plan options: {field}: must"):
         PlanOptions(**{field: value})
+
+
+def test_the_search_checks_its_actions_before_the_first_move_and_drops_those_refused(scene_paths):
+    scene = load_scene(scene_paths["d"])
+    options = PlanOptions(max_expansions=BUDGET, time_limit_s=SAFETY_S)
+    free = plan_scene(scene, options)
+    first = free.actions[0]
+    assert first.type == "grasp_place"  # d's best plan starts with a grasp where the robot stands
+    refused = [o.id for o in scene.objects].index(first.object)
+    asked: list[int] = []
+
+    def check(robot_pose, action, objects, hidden) -> bool:
+        asked.append(robot_pose)
+        return not (isinstance(action, GraspPlace) and action.obj == refused)
+
+    checked = plan_scene(scene, options, check_ahead=check)
+    assert checked.success and checked.expected_time_s >= free.expected_time_s
+    ahead = []
+    for a in checked.actions:
+        if a.type == "move":
+            break
+        ahead.append(a)
+    assert all(a.object != first.object for a in ahead)
+    # Only what the plan does before it moves is asked: every question is at the start's pose.
+    assert asked and set(asked) == {first.robot_pose}

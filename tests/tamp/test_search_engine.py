@@ -109,3 +109,55 @@ def test_a_node_with_an_infinite_heuristic_is_never_expanded():
     dead_start.dead = frozenset({"s"})
     result = astar(dead_start, on_expand=events.append)
     assert not result.success and result.stats.expanded == 0
+
+
+@dataclass
+class Lattice:
+    """A 10 x 10 grid of unit steps from (0, 0) to (9, 9) with a weak admissible heuristic (half
+    the Manhattan distance): every monotone path is optimal at 18, so A* expands much of the grid."""
+
+    def start(self):
+        return (0, 0)
+
+    def is_goal(self, state):
+        return state == (9, 9)
+
+    def successors(self, state, g, elapsed_s):
+        x, y = state
+        for nx, ny in ((x + 1, y), (x, y + 1), (x - 1, y), (x, y - 1)):
+            if 0 <= nx < 10 and 0 <= ny < 10:
+                yield Edge((nx, ny), (nx, ny), 1.0, 1.0)
+
+    def heuristic(self, state, g, elapsed_s):
+        return 0.5 * ((9 - state[0]) + (9 - state[1]))
+
+    def rank(self, state, g, elapsed_s):
+        return g
+
+    def refine(self, parent, edge, g, elapsed_s):
+        return edge
+
+
+def test_weighted_astar_finds_a_plan_within_its_bound_after_fewer_expansions():
+    optimal = astar(Lattice())
+    weighted = astar(Lattice(), weight=2.0)
+    assert optimal.success and weighted.success and weighted.weight == 2.0
+    cost = sum(e.cost for e in weighted.edges)
+    assert sum(e.cost for e in optimal.edges) == 18.0 and 18.0 <= cost <= 2.0 * 18.0
+    # Twice half the Manhattan distance is the exact distance: the weighted search walks one path.
+    assert weighted.stats.expanded == 18 < optimal.stats.expanded
+
+
+def test_the_fallback_search_answers_when_astar_reaches_its_share_of_the_budget():
+    from tamp.planner import search_in_time
+
+    need = astar(Lattice()).stats.expanded
+    budget = Limits(max_expansions=need)  # A* gets half of it and stops; weighted A* needs 18 of the rest
+    alone = search_in_time(Lattice(), budget, None)
+    assert alone.success and alone.weight == 1.0
+    both = search_in_time(Lattice(), budget, 2.0)
+    assert both.success and both.weight == 2.0 and sum(e.cost for e in both.edges) == 18.0
+    assert both.stats.expanded == need // 2 + 18
+    # A* that finishes in its share answers alone
+    roomy = search_in_time(Lattice(), Limits(max_expansions=2 * need), 2.0)
+    assert roomy.weight == 1.0 and roomy.stats.expanded == need
