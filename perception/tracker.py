@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from perception.fusion import ObjectPoints, fuse_views, refit, standing
 from perception.render import TARGET_RGB, T_world_optical, camera_for
 from perception.workspace import WorkspacePrior
 from perception.world_model import Observation, observe, scene_from_observation, target_model
@@ -55,6 +56,11 @@ class WorldTracker:
         self.remembered: tuple[SceneObject, ...] = ()
         """What the next view keeps where it cannot see: the objects of the last view that entered
         the world model, or where the robot has since put them."""
+        self._points: tuple[ObjectPoints, ...] = ()
+        """What the views so far saw of the objects, as of the last view that entered the world
+        model; the next view uses those of objects `remembered` where they were seen."""
+        self._fresh: tuple[ObjectPoints, ...] | None = None
+        """The last perceived view's, until `remember` takes them."""
 
     def place(self, points_optical: np.ndarray, T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A cloud's valid points in the world frame, and the mask of them in the (h, w) image."""
@@ -88,6 +94,7 @@ class WorldTracker:
         )
         if self.workspace is None:
             self.workspace = obs.workspace
+        obs = self._fused(obs, points_optical, T_world_camera)
         scene = scene_from_observation(obs, self.template, name=f"{self.template.name}-run")
         scene = self._with_remembered(scene, points_optical, T_world_camera)
         if self.poses is None:
@@ -97,8 +104,27 @@ class WorldTracker:
 
     def remember(self, objects: Sequence[tuple[Shape, Pose2]]) -> None:
         """The objects later views keep where they cannot see: a view's that entered the world
-        model (`perceive`'s scene), or where an action put them."""
+        model (`perceive`'s scene), or where an action put them. The next view is fitted with the
+        points seen of those still where they were seen (`perception.fusion.standing`): what the
+        runtime remembers last before a view is recorded with it, so a replay fits the same."""
         self.remembered = tuple(SceneObject(f"object_{k + 1}", s, p) for k, (s, p) in enumerate(objects))
+        if self._fresh is not None:
+            self._points, self._fresh = self._fresh, None
+
+    def _fused(self, obs: Observation, points_optical: np.ndarray, T_world_camera: np.ndarray) -> Observation:
+        """The view's objects fitted with what earlier views saw of them (`perception.fusion`)."""
+
+        def still_there(points: np.ndarray) -> np.ndarray:
+            depth, measured = self._measured(points, points_optical, T_world_camera)
+            with np.errstate(invalid="ignore"):
+                return ~(np.isfinite(measured) & (measured > depth + DEPTH_TOLERANCE_M))
+
+        fit = refit(
+            self.workspace.min_m[2], T_world_camera[:3, 3], self.seed, self.template.robot.planning.yaw_step_deg
+        )
+        earlier = standing(self._points, [(o.shape, o.pose) for o in self.remembered])
+        objects, self._fresh = fuse_views(obs.objects, obs.target_index, earlier, still_there, fit)
+        return dataclasses.replace(obs, objects=objects)
 
     def _with_remembered(self, scene: Scene, points_optical: np.ndarray, T_world_camera: np.ndarray) -> Scene:
         """The scene with every remembered object this view neither perceived again (no perceived
