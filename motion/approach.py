@@ -130,6 +130,13 @@ class Approaches:
             ),
         )
 
+    def grasp_holds(self, robot_pose: int, shape: Shape, pose: Pose2) -> bool:
+        """Whether a grasp of the object standing at `pose` closes on it: the fingers, stopped short
+        for the back board, stay HOLD_DEPTH_M inside its near face (`ArmGeometry.holds_before_back`)."""
+        return self.hand.holds_before_back(
+            self.robot_poses[robot_pose], shape, pose, self.workspace.max_m[0], self.clearance_m
+        )
+
     def held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
         """The held object in the gripper frame: its centre ahead of the gripper centre by the
         grasp's shift, turned by its relative yaw once settled by the closing fingers (3.5.1; a

@@ -32,6 +32,8 @@ def action_script(
     pre_up, grasp_up = approaches.approach(robot_pose, shape, pose, lift_m)
     if pre is None or grasp is None or pre_up is None or grasp_up is None:
         return None
+    if isinstance(action, (GraspPlace, GraspTarget)) and not approaches.grasp_holds(robot_pose, shape, pose):
+        return None  # the fingers would close in front of it
     held = approaches.held(shape, pose, robot_pose)
     if isinstance(action, (GraspPlace, Place)):
         place_pre, place_q = approaches.approach(robot_pose, shape, action.place)

@@ -245,6 +245,7 @@ class MotionTimes:
             pre, grasp = self.approaches.approach(robot_pose, shape, pose)
             pre_up, grasp_up = self.approaches.approach(robot_pose, shape, pose, self.lift_m)
             fits = 2 * shape.bounding_radius_m <= self.spread_max_m
+            fits = fits and self.approaches.grasp_holds(robot_pose, shape, pose)
             if fits and all(q is not None for q in (pre, grasp, pre_up, grasp_up)):
                 own = sum(
                     segment_time_s(a, b, self.arm_limits)
@@ -421,7 +422,9 @@ class MotionTimes:
         shape, pose = objects[len(objects) - 1 if isinstance(action, GraspTarget) else action.obj]
         pre, grasp = self.approaches.approach(robot_pose, shape, pose)
         pre_up, grasp_up = self.approaches.approach(robot_pose, shape, pose, self.lift_m)
-        return "grasp" if any(q is None for q in (pre, grasp, pre_up, grasp_up)) else "rest"
+        if any(q is None for q in (pre, grasp, pre_up, grasp_up)):
+            return "grasp"
+        return "rest" if self.approaches.grasp_holds(robot_pose, shape, pose) else "grasp"
 
     def _overheads(self, action: Action, n_motions: int) -> float:
         o = self.overheads

@@ -95,9 +95,8 @@ class GraspSearch:
 
     def _graspable_from(self, robot_pose: int, target_pose: Pose2) -> bool:
         """Whether the target could be grasped from a robot pose with every other object gone."""
-        robot = self.search.problem.robot_poses.poses[robot_pose]
         shape = self.shapes[self.target]
-        return self.arm.grasp(robot, shape, target_pose) is not None and self._movable_from(
+        return self.search.grasp_at_rest(robot_pose, shape, target_pose) is not None and self._movable_from(
             robot_pose, shape, target_pose
         )
 
@@ -316,15 +315,16 @@ class GraspSearch:
         for r in range(self.n_poses):
             if r != node.robot_pose:
                 out.append((Move(r), GraspNode(r, node.poses)))
+        target = (self.shapes[self.target], node.poses[self.target])
         if (
             self._access(node, self.target) == MANIPULABLE
-            and self.arm.grasp(robot, self.shapes[self.target], node.poses[self.target]) is not None
+            and self.search.grasp_at_rest(node.robot_pose, *target) is not None
         ):
             out.append((GraspTarget(), GraspNode(node.robot_pose, node.poses, done=True)))
         for j in range(self.target):
             if self._access(node, j) != MANIPULABLE:
                 continue
-            rel = self.arm.grasp(robot, self.shapes[j], node.poses[j])
+            rel = self.search.grasp_at_rest(node.robot_pose, self.shapes[j], node.poses[j])
             if rel is not None and (
                 not self.arm.is_large(self.shapes[j]) or self._access(node, j, grasping=True) == MANIPULABLE
             ):

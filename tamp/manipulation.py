@@ -342,6 +342,16 @@ class ArmGeometry:
         """Large when the gripper cannot surround its minimum bounding circle (3.2)."""
         return 2 * shape.bounding_radius_m > self.spread_max_m
 
+    def holds_before_back(self, robot: Pose2, shape: Shape, pose: Pose2, back_x_m: float, clearance_m: float) -> bool:
+        """Whether the fingers, stopped short for the back board (`back_board_shift_m`), still close
+        on the object: the grasp point stays HOLD_DEPTH_M inside its near face. A small object
+        standing against the back board is out of a horizontal grasp's reach (the kinematic and
+        the MuJoCo simulators close such a grasp in front of it, on nothing)."""
+        approach = self.approach_yaw_deg(robot, pose.x_m, pose.y_m)
+        ux = math.cos(math.radians(approach))
+        shift = back_board_shift_m(pose.x_m, ux, back_x_m, clearance_m, self.fingertip_reach_m)
+        return shift <= -depth_along(shape, pose.yaw_deg - approach)[0] - HOLD_DEPTH_M + 1e-9 or shift <= 1e-9
+
     def grasp(self, robot: Pose2, shape: Shape, pose: Pose2) -> float | None:
         """The object's yaw relative to the gripper once grasped, or None if no grasp fits (3.4.1)."""
         approach = self.approach_yaw_deg(robot, pose.x_m, pose.y_m)

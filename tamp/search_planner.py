@@ -99,6 +99,8 @@ class ObjectSearch:
         check_ahead: MotionCheck | None = None,
     ) -> None:
         self.problem = problem
+        self._back_x_m = problem.scene.workspace.max_m[0]
+        self._clearance_m = problem.scene.robot.motion.collision_clearance_m
         self.check_ahead = check_ahead
         """Asked of every action the plan makes before its first base move (an executive's next
         steps, from the view it has): an action it refuses is dropped from the search."""
@@ -191,6 +193,15 @@ class ObjectSearch:
         return Edge(edge.action, edge.child, edge.revealed / self.n_ht * (elapsed_s + t), t, edge.revealed)
 
     # -- actions -----------------------------------------------------------------------------
+
+    def grasp_at_rest(self, robot_pose: int, shape: Shape, pose: Pose2) -> float | None:
+        """`ArmGeometry.grasp` of an object standing at `pose`, None too where the fingers, stopped
+        short for the back board, would close in front of it (`ArmGeometry.holds_before_back`)."""
+        robot = self.problem.robot_poses.poses[robot_pose]
+        rel = self.arm.grasp(robot, shape, pose)
+        if rel is None or not self.arm.holds_before_back(robot, shape, pose, self._back_x_m, self._clearance_m):
+            return None
+        return rel
 
     def objects(self, poses: Sequence[Pose2], skip: int = -1) -> list[tuple[Shape, Pose2]]:
         return [(s, p) for k, (s, p) in enumerate(zip(self.shapes, poses)) if k != skip]
@@ -349,8 +360,7 @@ class ObjectSearch:
         return out
 
     def _grasp_place(self, node: Node, j: int) -> list[tuple[Action, Node]]:
-        robot = self.problem.robot_poses.poses[node.robot_pose]
-        rel = self.arm.grasp(robot, self.shapes[j], node.poses[j])
+        rel = self.grasp_at_rest(node.robot_pose, self.shapes[j], node.poses[j])
         large = self.arm.is_large(self.shapes[j])
         if rel is None or (large and self.access(node.robot_pose, node.poses, j, node.revealed, True) != MANIPULABLE):
             return []

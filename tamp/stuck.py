@@ -130,8 +130,7 @@ def graspable_from(
 ) -> bool:
     """Whether the fingers close on the object at `pose` from a robot pose: a grasp fits, and for a
     large object the fingers' way in past its near side is clear too (the push's is asked apart)."""
-    robot = search.problem.robot_poses.poses[robot_pose]
-    if search.arm.grasp(robot, shape, pose) is None:
+    if search.grasp_at_rest(robot_pose, shape, pose) is None:
         return False
     return (
         not search.arm.is_large(shape)

@@ -163,3 +163,26 @@ def test_a_large_object_s_own_bound_holds_for_each_of_its_pushes():
                 assert t is None or own <= t + 1e-9
                 pushes += 1
     assert pushes >= 6
+
+
+def test_a_small_target_against_the_back_board_has_no_grasp_a_little_in_front_it_has():
+    # A 4 cm target straight ahead. Against the back board the fingertips' clearance from it stops
+    # the grasp 2.5 cm short of the target's centre: in front of it, where the simulators close
+    # the fingers on nothing. 3 cm in front they reach it.
+    from motion.feasible_times import graspable_when_cleared
+    from tamp.geometry import Cylinder
+    from tamp.planner import plan_grasp
+    from tamp.world import Target
+
+    a = load_scene(ROOT / "configs/scenes/a.yaml")
+    small = Cylinder(0.02, 0.12)
+
+    def at(x_m):
+        return dataclasses.replace(a, objects=(), target=Target(small, Pose2(x_m, 0.0, 0.0)))
+
+    back = a.workspace.max_m[0] - 0.02 - 0.005
+    assert not graspable_when_cleared(at(back))
+    assert graspable_when_cleared(at(back - 0.03))
+    plan = plan_grasp(at(back), PlanOptions(max_expansions=BUDGET, time_limit_s=SAFETY_S))
+    assert not plan.grasp["success"] and "cannot be grasped from any robot pose" in plan.grasp["reason"]
+    assert plan_grasp(at(back - 0.03), PlanOptions(max_expansions=BUDGET, time_limit_s=SAFETY_S)).grasp["success"]

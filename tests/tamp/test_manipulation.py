@@ -154,3 +154,22 @@ def test_a_push_starts_the_gap_clear_of_the_object_and_no_farther(shape, upright
                 sx + rho * math.cos(back), sy + rho * math.sin(back), back, shape, pose, upright
             )
             assert closer < 0.01
+
+
+@pytest.mark.parametrize(
+    ("gap_m", "holds"),
+    [
+        # A 4 cm bottle straight ahead, its back `gap_m` from the back board at x = 1.0. The default
+        # fingertips reach 4 cm past the grasp point and keep 5 mm clearance + 5 mm slack from the
+        # board, so the grasp point may go no deeper than x = 0.95; it must stay 1.5 cm inside the
+        # bottle's near face (x - 0.02), so the bottle's centre may be at most 0.955.
+        (0.025, True),  # centre 0.955: stopped 5 mm short, 1.5 cm inside the near face
+        (0.024, False),  # centre 0.956: 6 mm short, 1.4 cm inside
+        (0.005, False),  # against the board: the fingers would close in front of it
+        (0.10, True),  # far from the board: not stopped at all
+    ],
+)
+def test_a_small_object_against_the_back_board_is_not_graspable(gap_m, holds):
+    bottle = Cylinder(0.02, 0.15)
+    x = 1.0 - gap_m - 0.02
+    assert ARM.holds_before_back(ROBOT, bottle, Pose2(x, ARM.shoulder_y_m, 0.0), 1.0, 0.005) is holds
