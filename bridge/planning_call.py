@@ -27,8 +27,8 @@ from tamp.world import RobotPoses, Scene, Workspace
 _PLAN_FIELDS = frozenset(f.name for f in dataclasses.fields(PlanOptions))
 
 FALLBACK_WEIGHT = 3.0
-"""The runtime's `PlanOptions.fallback_weight`: on that 7-object cell, A* needs 98 s; weighted
-A* with 3 finds a plan 2% dearer in 1 s."""
+"""The runtime's `PlanOptions.fallback_weight`: on random draw 0's 7-object cell weighted A* with 3
+plans in under a second, 2.1% dearer than A*'s optimum, which takes 97 s (`benchmarks/fallback.py`)."""
 
 
 @dataclass(frozen=True)

@@ -52,9 +52,9 @@ class PlanOptions:
     fallback_weight: float | None = None
     """None: the thesis's A* has the whole limit. A number w >= 1: A* has half of the time and node
     budget, and if it reaches its limit without a plan, weighted A* (f = g + w h) has the other
-    half: a plan at most about w times the optimal expected time now, rather than none. On a
-    random 66 cm cell with 7 objects, A* takes 98 s; w = 1.5, 15 s for the same plan; w = 3, 1 s
-    for one 2% dearer (docs/results.md)."""
+    half: a plan at most about w times the optimal expected time now, rather than none. Random
+    draw 0 (66 cm cell, 7 objects) with a 20 s limit: A* alone has no plan; with w = 3 a plan
+    2.1% dearer than A*'s optimum (which takes 97 s) in 10.5 s (`benchmarks/fallback.py`)."""
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
