@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,6 +43,7 @@ from tamp.problem import SearchProblem
 from tamp.removal_bound import MAX_MASK_OBJECTS, UNSEEABLE, RemovalBound
 from tamp.reveal import RevealModel
 from tamp.search import Edge
+from tamp.search_state import Node, SearchOptions
 from tamp.stuck import NeverRevealed, never_revealed
 
 CACHE_ENTRIES = 200_000
@@ -52,38 +52,6 @@ CACHE_ENTRIES = 200_000
 UNITS_PER_MANIPULATION = 8
 """The heuristic counts manipulation time in whole eighths of the cheapest object's: rounding down
 loses at most that much per pose, and the several-cells rule's histogram stays small."""
-
-
-@dataclass(frozen=True, slots=True)
-class Node:
-    """A search state (4.7)."""
-
-    robot_pose: int
-    """Index into the robot pose candidates."""
-    poses: tuple[Pose2, ...]
-    """Object poses, ordered as the scene's objects."""
-    revealed: int
-    """Reveal state (4.4) as a bitset over HT."""
-
-
-@dataclass(frozen=True)
-class SearchOptions:
-    """How the search samples actions."""
-
-    sampling: bool = True
-    """Keep one representative per accessibility class (4.2.7); False: exhaustive A*."""
-    placement_step_m: float = 0.03
-    """Grid step of candidate placement positions (rounded to whole voxels)."""
-    placement_clearance_m: float = 0.02
-    """Least free distance between a placed object and any other object."""
-    wall_clearance_m: float = 0.01
-    """Least free distance between a placed object and the boards."""
-    widen: bool = True
-    """Also keep, per class, the representative that frees the most blocked objects (beyond the thesis)."""
-    settle_never_revealed: bool = True
-    """Settle from the start the poses no plan reveals (`tamp.stuck`); False: the thesis's goal, all of HT."""
-    prerequisite_bound: bool = True
-    """Add to the heuristic's removal bound the moves the objects in the way need first (`tamp.blockers`)."""
 
 
 class ObjectSearch:
