@@ -162,16 +162,7 @@ def plan_scene(
     grasp_steps: tuple = ()
     if result.success and scene.target.pose is not None:
         found, grasp, grasp_steps = _found_and_grasp(
-            scene,
-            search,
-            result.edges,
-            actions,
-            timer,
-            reach,
-            arm,
-            limits,
-            options.planner != "astar",
-            options.fallback_weight,
+            scene, search, result.edges, actions, timer, reach, arm, limits, options
         )
     return Plan(
         scene=scene.name,
@@ -205,18 +196,7 @@ def plan_grasp(
     if scene.target.pose is None:
         raise ValueError("plan_grasp needs the target's pose")
     problem, arm, timer, reach, search, limits = _setup(scene, options, timer, reach, problem)
-    found, grasp, grasp_steps = _found_and_grasp(
-        scene,
-        search,
-        [],
-        (),
-        timer,
-        reach,
-        arm,
-        limits,
-        options.planner != "astar",
-        options.fallback_weight,
-    )
+    found, grasp, grasp_steps = _found_and_grasp(scene, search, [], (), timer, reach, arm, limits, options)
     return Plan(
         scene=scene.name,
         planner=options.planner,
@@ -334,18 +314,7 @@ def target_index(problem: SearchProblem) -> int | None:
     return int(match[0]) if len(match) else None
 
 
-def _found_and_grasp(
-    scene,
-    search: ObjectSearch,
-    edges,
-    actions,
-    timer,
-    reach,
-    arm,
-    limits,
-    sampling: bool,
-    fallback_weight=None,
-):
+def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, arm, limits, options: PlanOptions):
     idx = target_index(search.problem)
     node: Node = search.start()
     after, held, parent = 0, -1, node
@@ -362,11 +331,11 @@ def _found_and_grasp(
     poses = (parent.poses if held >= 0 else node.poses) + (scene.target.pose,)
     # Grasp planning places on the search's grid: a coarser one wastes the room a packed shelf
     # has, and the five bottles of h could then not all be put aside.
-    gs = GraspSearch(search, scene.target.shape, timer, reach, arm, sampling).with_start(
+    gs = GraspSearch(search, scene.target.shape, timer, reach, arm, options.planner != "astar").with_start(
         GraspNode(node.robot_pose, poses, held)
     )
     if gs.graspable_somewhere(scene.target.pose):
-        result = search_in_time(gs, limits, fallback_weight)
+        result = search_in_time(gs, limits, options.fallback_weight)
         if not result.success and not result.partial and result.reason.startswith("no action sequence"):
             # The model proves no grasp (an object in the way is stuck): clear all else from the
             # target's way, so an executive acts, looks again and plans with what it then sees.
