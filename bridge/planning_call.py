@@ -65,9 +65,9 @@ class RuntimeOptions:
     """With fixed times, the search's arm actions before its first base move (what the runtime
     does before it plans again from the next view) are motion-checked as they are expanded, and
     dropped where the arm cannot make them. Without it they are checked once planned, and every
-    refusal costs a planning call:
-    on a random 66 cm cell with 7 objects, eight calls in a row had a first action the arm could
-    not make (`benchmarks/closed_loop.py --suite random`, draw 0)."""
+    refusal costs a planning call: on a random 66 cm cell with 7 objects, six of the seven calls
+    before the robot first moved planned an arm action it could not make there
+    (`benchmarks/closed_loop.py --suite random`, draw 0)."""
     reach: str = "corridor"
     """Accessibility in the search: "corridor" (geometric, fast) or "coal" (IK and coal collision
     of every approach: slower, and it admits grasps the corridor's straight sweep refuses)."""
