@@ -59,28 +59,28 @@ def test_a_box_a_placed_bottle_hides_in_part_keeps_its_whole_model(box_pose, bot
     assert _corner_miss_m(fused, box) < 0.002
 
 
-def test_an_object_the_robot_moved_keeps_none_of_its_old_points():
+def _box_moved(to_y_m: float, told: bool):
+    """A box seen at y = 0.05, then moved to `to_y_m` (the tracker told where, or not): the model
+    the second view gives of it, and the true box."""
     old = SceneObject("box", BOX, Pose2(0.80, 0.05, 30.0))
-    new = dataclasses.replace(old, pose=Pose2(0.80, -0.08, 30.0))
+    new = dataclasses.replace(old, pose=Pose2(0.80, to_y_m, 30.0))
     before, after = _scene(old), _scene(new)
     base = build_problem(before).robot_poses.poses[1]
     tracker = WorldTracker(before, 0, 0.08)
-    _view(tracker, before, base)
-    tracker.remember([(new.shape, new.pose)])  # where the action put it
-    (model,) = _view(tracker, after, base).objects
+    first = _view(tracker, before, base)
+    tracker.remember([(new.shape, new.pose)] if told else [(o.shape, o.pose) for o in first.objects])
+    models = _view(tracker, after, base).objects
+    (model,) = [o for o in models if footprint_distance(o.shape, o.pose, new.shape, new.pose) < 0.005]
+    return model, new
+
+
+def test_an_object_the_robot_moved_keeps_none_of_its_old_points():
+    model, new = _box_moved(-0.08, told=True)  # the tracker is told where the action put it
     assert _corner_miss_m(_scene(model), new) < 0.002
     assert np.hypot(model.pose.x_m - new.pose.x_m, model.pose.y_m - new.pose.y_m) < 0.005
 
 
 def test_an_object_knocked_aside_unseen_by_the_plan_is_not_dragged_back_by_its_old_points():
     # Nothing told the tracker: the view sees through where the old points were, so they go.
-    old = SceneObject("box", BOX, Pose2(0.80, 0.05, 30.0))
-    new = dataclasses.replace(old, pose=Pose2(0.80, -0.02, 30.0))
-    before, after = _scene(old), _scene(new)
-    base = build_problem(before).robot_poses.poses[1]
-    tracker = WorldTracker(before, 0, 0.08)
-    first = _view(tracker, before, base)
-    tracker.remember([(o.shape, o.pose) for o in first.objects])
-    models = _view(tracker, after, base).objects
-    (model,) = [o for o in models if footprint_distance(o.shape, o.pose, new.shape, new.pose) < 0.005]
+    model, new = _box_moved(-0.02, told=False)
     assert np.hypot(model.pose.x_m - new.pose.x_m, model.pose.y_m - new.pose.y_m) < 0.005
