@@ -12,10 +12,11 @@ import numpy as np
 from perception.objects import PerceivedObject, perceive_objects
 from perception.registration import DatabaseObject, ObjectCloud, describe, register
 from perception.render import RenderItem, SyntheticCamera
+from perception.target_fit import target_pose
 from perception.workspace import WorkspacePrior, estimate_cell
 from tamp.errors import PerceptionError, SceneError
 from tamp.footprint_distance import footprint_distance
-from tamp.geometry import Cylinder, Pose2, Shape, canonical_pose, footprint_polygon
+from tamp.geometry import Pose2, Shape, canonical_pose, footprint_polygon
 from tamp.world import Scene, SceneObject, Target, Workspace, fits_inside, scene_from_dict, scene_to_dict
 
 MAX_SHIFT_M = 0.015
@@ -121,29 +122,9 @@ def observe(
     index = hits[0] if hits else None
     pose = None
     if index is not None:
-        pose = target_pose(objects[index], target_shape, camera_centre)
+        obj = objects[index]
+        pose = target_pose(obj.points, target_shape, camera_centre, obj.pose, ws.min_m[2], points_world)
     return Observation(ws, tuple(objects), clouds, index, pose, from_prior)
-
-
-def target_pose(obj: PerceivedObject, shape: Shape, camera_centre: np.ndarray) -> Pose2:
-    """The target's pose from its points and its known shape: a known-radius circle for a
-    cylinder (good from a sliver), the fitted model's pose otherwise."""
-    if not isinstance(shape, Cylinder):
-        return obj.pose
-    side = obj.points[obj.points[:, 2] < obj.points[:, 2].max() - 0.01, :2]
-    xy = side if len(side) >= 5 else obj.points[:, :2]
-    # The camera sees the near side: start the centre behind the points, away from the camera.
-    mean = xy.mean(axis=0)
-    away = mean - np.asarray(camera_centre[:2])
-    c = mean + 0.7 * shape.radius_m * away / max(float(np.linalg.norm(away)), 1e-9)
-    for _ in range(30):  # Gauss-Newton on the centre, radius fixed
-        diff = xy - c
-        d = np.maximum(np.linalg.norm(diff, axis=1), 1e-9)
-        step, *_ = np.linalg.lstsq(-diff / d[:, None], -(d - shape.radius_m), rcond=None)
-        c = c + step
-        if np.abs(step).max() < 1e-7:
-            break
-    return canonical_pose(c[0], c[1], 0.0)
 
 
 def snap_workspace(ws: Workspace) -> Workspace:
