@@ -64,7 +64,7 @@ class Measured(PhysicsWorld):
     def commanded_gripper(self) -> np.ndarray:
         """The gripper's pose at the commanded joint angles (the arm where the plan puts it)."""
         self._scratch.qpos[:] = self.data.qpos
-        self._scratch.qpos[self._arm_qadr] = self.data.ctrl[self._arm_act]
+        self._scratch.qpos[self._arm_qadr] = self.q_commanded
         mujoco.mj_kinematics(self.model, self._scratch)
         return _pose_of(self._scratch, self._gripper)
 

@@ -64,6 +64,12 @@ BASE_KP, BASE_KV = 1e5, 6e3
 BASE_YAW_KP, BASE_YAW_KV = 1e4, 500.0
 ARM_KP, ARM_KV = 400.0, 20.0
 """Position gains of the arm joints (N m / rad, N m s / rad)."""
+ARM_DAMPING = 2.0
+"""Viscous friction of an arm joint, N m s / rad."""
+ARM_FEEDFORWARD_S = (ARM_KV + ARM_DAMPING) / ARM_KP
+"""A position servo with velocity gain and joint friction lags a reference moving at v by this
+times v (at 0.5 rad/s, 16 mm at the hand); the arm's trajectory controller feeds the velocity
+forward, as a joint trajectory controller on the robot does, so the arm follows the commanded path."""
 FINGER_KP, FINGER_KV = 2000.0, 50.0
 """Position gains of a finger (N / m, N s / m): it presses with FINGER_FORCE_N once 1 cm short of its target."""
 
@@ -119,6 +125,12 @@ class PhysicsWorld:
         home = np.radians(np.asarray(scene.robot.arm.home_deg, dtype=float))
         self.data.qpos[self._arm_qadr] = home
         self.data.ctrl[self._arm_act] = home
+        self.q_commanded = home
+        """Where the trajectory being followed puts the arm now (joint angles, rad)."""
+        self.tracking_m = 0.0
+        """The gripper's largest distance from its commanded path during the last arm command, m."""
+        self._commanded = mujoco.MjData(self.model)
+        self._gripper = self.model.body("gripper_link").id
         self.held: str | None = None
         self._set_base(start, teleport=True)
         mujoco.mj_forward(self.model, self.data)
@@ -165,7 +177,7 @@ class PhysicsWorld:
         for name in ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_link", "gripper_link"):
             spec.body(name).gravcomp = 1.0
         for joint in self.scene.robot.arm.joints:
-            spec.joint(joint).damping = [2.0, 0.0, 0.0]
+            spec.joint(joint).damping = [ARM_DAMPING, 0.0, 0.0]
             spec.joint(joint).armature = 0.05
             _position_actuator(spec, joint, ARM_KP, ARM_KV, effort.get(joint, 50.0))
         hand = spec.body("gripper_link")
@@ -394,13 +406,18 @@ class PhysicsWorld:
         """Follow a joint trajectory (q rad, t s) with the position controllers."""
         q0, t0 = self.q, 0.0
         hits: list[str] = []
+        self.tracking_m = 0.0
         for q, t in points:
             q1 = np.asarray(q, dtype=float)
             span = max(t - t0, TIMESTEP_S)
             start = q0
 
             def each(tk: float, start=start, q1=q1, span=span) -> None:
-                self.data.ctrl[self._arm_act] = start + (q1 - start) * min(1.0, tk / span)
+                if round(tk / TIMESTEP_S) % 10 == 0:
+                    self.tracking_m = max(self.tracking_m, self._hand_off_path_m())
+                self.q_commanded = start + (q1 - start) * min(1.0, tk / span)
+                velocity = (q1 - start) / span if tk < span else 0.0
+                self.data.ctrl[self._arm_act] = self.q_commanded + ARM_FEEDFORWARD_S * velocity
 
             self._run(span, hits, each)
             q0, t0 = q1, t
@@ -408,6 +425,13 @@ class PhysicsWorld:
         self._note(hits, f"arm motion ending at q = {np.round(q0, 3).tolist()}")
         self._check_hold()
         return t0
+
+    def _hand_off_path_m(self) -> float:
+        """How far the gripper is from where the commanded joint angles put it, m."""
+        self._commanded.qpos[:] = self.data.qpos
+        self._commanded.qpos[self._arm_qadr] = self.q_commanded
+        mujoco.mj_kinematics(self.model, self._commanded)
+        return float(np.linalg.norm(self.data.xpos[self._gripper] - self._commanded.xpos[self._gripper]))
 
     def _check_hold(self) -> None:
         if self.held is not None and self._holding() != self.held:
@@ -454,6 +478,7 @@ class PhysicsWorld:
         self.data.qpos[:] = state["qpos"]
         self.data.qvel[:] = state["qvel"]
         self.data.ctrl[:] = state["ctrl"]
+        self.q_commanded = np.asarray(state["ctrl"], dtype=float)[self._arm_act]
         self.base, self.odom = Pose2(*state["base"]), Pose2(*state["odom"])
         mujoco.mj_forward(self.model, self.data)
         self.held, self.collisions = state["held"], list(state["collisions"])

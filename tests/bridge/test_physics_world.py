@@ -123,3 +123,21 @@ def test_tamp_simulate_with_mujoco_physics_ends_with_the_target_held():
     )
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert "target grasped and held" in res.stdout
+
+
+def test_the_hand_follows_its_commanded_path_at_the_arms_speed():
+    # A reach across the cell at the arm's joint speed limits (the motion layer's timing): a
+    # position servo without velocity feed-forward would trail it by (kv + friction) / kp times
+    # the joint speed, 0.055 s x 0.6 rad/s x 0.6 m = 2 cm at the hand.
+    from motion.arm import segment_time_s
+    from motion.timing import MotionTimes
+
+    w = _world([])
+    z = w.scene.workspace.min_m[2] + 0.1
+    a, b = np.array(_ik(w, 0.70, 0.20, z)), np.array(_ik(w, 0.70, -0.20, z))
+    limits = MotionTimes.from_spec(w.scene.robot, [Pose2(0.0, 0.0, 0.0)], w.scene.workspace).arm_limits
+    w.execute([(w.q.tolist(), 0.0), (a.tolist(), 3.0)])
+    duration_s = segment_time_s(a, b, limits)
+    assert np.max(np.abs(b - a)) / duration_s > 0.3  # rad/s: a fast move, not a crawl
+    w.execute([(a.tolist(), 0.0), (b.tolist(), duration_s)])
+    assert w.tracking_m < 0.004
