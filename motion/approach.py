@@ -90,24 +90,26 @@ class Approaches:
         return max(z, self.hand.palm_width_m / 2 + 2 * self.clearance_m) if self.hand.push_upright else z
 
     def approach(
-        self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float = 0.0
+        self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float = 0.0, shift_m: float | None = None
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
         """IK of the pre-grasp (in front of the shelf on the approach line) and the grasp, `lift_m`
-        up (read-only arrays, kept per question)."""
-        key = (robot_pose, shape, pose, lift_m)
+        up (read-only arrays, kept per question). `shift_m`: the gripper centre this far short of
+        the object's centre (a placement: where the grasp that picked it holds it), not the grasp's
+        own shift for `pose`."""
+        key = (robot_pose, shape, pose, lift_m, shift_m)
         hit = self._approach_cache.get(key)
         if hit is None:
-            hit = self._approach_cache.put(key, _read_only(self._approach_of(robot_pose, shape, pose, lift_m)))
+            hit = self._approach_cache.put(key, _read_only(self._approach_of(robot_pose, shape, pose, lift_m, shift_m)))
         return hit
 
     def _approach_of(
-        self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float
+        self, robot_pose: int, shape: Shape, pose: Pose2, lift_m: float, shift_m: float | None
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
         T_base_world = np.linalg.inv(T_world_base(self.robot_poses[robot_pose]))
         z = self.workspace.min_m[2] + self.grasp_height(shape) + lift_m
         grasp = np.array([pose.x_m, pose.y_m, z])
         u, shift = self.grasp_shift(robot_pose, shape, pose)
-        grasp[:2] -= u * shift
+        grasp[:2] -= u * (shift if shift_m is None else shift_m)
         a = horizontal_approach(
             self.robot.kinematics, T_base_world, grasp, self.workspace.min_m[0] - self.approach_offset_m
         )
@@ -137,14 +139,17 @@ class Approaches:
             self.robot_poses[robot_pose], shape, pose, self.workspace.max_m[0], self.clearance_m
         )
 
-    def held(self, shape: Shape, pose: Pose2, robot_pose: int) -> tuple[Shape, np.ndarray]:
+    def held(
+        self, shape: Shape, pose: Pose2, robot_pose: int, shift_m: float | None = None
+    ) -> tuple[Shape, np.ndarray]:
         """The held object in the gripper frame: its centre ahead of the gripper centre by the
-        grasp's shift, turned by its relative yaw once settled by the closing fingers (3.5.1; a
-        placement's yaw is already settled, so the grasp and the place hold it alike)."""
+        grasp's shift (`shift_m`: that of the grasp that picked it, for a placement), turned by its
+        relative yaw once settled by the closing fingers (3.5.1; a placement's yaw is already
+        settled, so the grasp and the place turn it alike)."""
         rel = math.radians(squeeze(shape, math.degrees(pose.yaw_rad - self.approach_yaw_rad(robot_pose, pose))))
         T = np.eye(4)
         T[:2, :2] = [[math.cos(rel), -math.sin(rel)], [math.sin(rel), math.cos(rel)]]
-        T[0, 3] = self.grasp_shift(robot_pose, shape, pose)[1]
+        T[0, 3] = self.grasp_shift(robot_pose, shape, pose)[1] if shift_m is None else shift_m
         T[2, 3] = shape.height_m / 2 - self.grasp_height(shape)
         return shape, T
 

@@ -36,12 +36,15 @@ def action_script(
         return None  # the fingers would close in front of it
     held = approaches.held(shape, pose, robot_pose)
     if isinstance(action, (GraspPlace, Place)):
-        place_pre, place_q = approaches.approach(robot_pose, shape, action.place)
-        place_pre_up, place_up = approaches.approach(robot_pose, shape, action.place, lift_m)
+        # The object stays where the grasp took it in the hand: a box grasped across a corner sits
+        # deeper in the fingers than a grasp of it settled would put it, and is placed so.
+        shift = approaches.grasp_shift(robot_pose, shape, pose)[1]
+        place_pre, place_q = approaches.approach(robot_pose, shape, action.place, shift_m=shift)
+        place_pre_up, place_up = approaches.approach(robot_pose, shape, action.place, lift_m, shift_m=shift)
         if place_pre is None or place_q is None or place_pre_up is None or place_up is None:
             return None
         placed = others + ((shape, action.place),)
-        held_place = approaches.held(shape, action.place, robot_pose)
+        held_place = approaches.held(shape, action.place, robot_pose, shift_m=shift)
         # The object is lifted straight up off the floor before it moves and lowered straight
         # down at the end: those two short segments sweep only its own volume.
         grasp_part = [

@@ -13,8 +13,8 @@ from motion.robot import RobotModel
 from motion.timing import MotionTimes
 from tamp.actions import GraspPlace
 from tamp.corridor_reach import CorridorReach
-from tamp.geometry import Pose2, canonical_pose
-from tamp.manipulation import ArmGeometry
+from tamp.geometry import Box, Pose2, canonical_pose
+from tamp.manipulation import ArmGeometry, squeeze
 from tamp.planner import fixed_times
 from tamp.problem import build_problem
 from tamp.search_planner import ObjectSearch, SearchOptions
@@ -296,3 +296,31 @@ def test_the_wrist_camera_sees_the_object_ahead_at_the_pre_grasp():
     labels, counts = np.unique(centre[centre >= 0], return_counts=True)
     assert cloud.names[labels[np.argmax(counts)]] == scene.objects[action.obj].id
     assert cam.min_range_m < np.nanmedian(cloud.points[cy - 10 : cy + 10, cx - 10 : cx + 10, 2]) < 0.4  # close, m
+
+
+def test_a_box_grasped_across_a_corner_lands_where_the_plan_puts_it():
+    # The palm stops at the near corner, deeper from the box's centre than at a face: closing
+    # turns the box about its centre, so it sits that far ahead of the gripper until it is placed.
+    scene, problem, world, timer, search = _setup("a")
+    box = dataclasses.replace(scene.objects[0], id="box", shape=Box((0.08, 0.12, 0.12)), pose=Pose2(0.76, 0.0, 0.0))
+    robot_pose = problem.robot_poses.start
+    approach = math.degrees(timer.approaches.approach_yaw_rad(robot_pose, box.pose))
+    box = dataclasses.replace(box, pose=canonical_pose(0.76, 0.0, approach + 45.0))
+    world.objects = {"box": (box.shape, box.pose), "target": world.objects["target"]}
+    objects = ((box.shape, box.pose),)
+    settled = approach + squeeze(box.shape, box.pose.yaw_deg - approach)
+    corner_shift = timer.approaches.grasp_shift(robot_pose, box.shape, box.pose)[1]
+    face_shift = timer.approaches.grasp_shift(robot_pose, box.shape, Pose2(0.76, 0.0, settled))[1]
+    assert corner_shift - face_shift > 0.01  # the case this is about
+    place = None
+    for x, y in ((0.72, 0.12), (0.72, -0.12), (0.70, 0.10)):
+        turn = math.degrees(timer.approaches.approach_yaw_rad(robot_pose, Pose2(x, y, 0.0))) - approach
+        action = GraspPlace(0, canonical_pose(x, y, settled + turn))
+        if timer.evaluate(robot_pose, action, objects) is not None:
+            place = action
+            break
+    assert place is not None
+    assert _run(world, timer, robot_pose, place, objects, scene.robot.gripper.spread_max_m, 0.0)
+    end = world.objects["box"][1]
+    assert math.hypot(end.x_m - place.place.x_m, end.y_m - place.place.y_m) < 0.003
+    assert world.collisions == []
