@@ -1,7 +1,7 @@
 """How far a held object strays in MuJoCo from where the motion layer's collision model carries it.
 
 The motion layer checks a grasped object as rigidly fixed in the gripper where the planner's model
-puts it (`Approaches.held`: centred between the fingers, turned by the closing fingers' settling).
+puts it (`Approaches.held`: centred between the fingers, as it stood).
 In MuJoCo the closing fingers move it, it slips under its weight and the arm's position servos lag
 the commanded path. This runs each draw's plan (fixed times, the robot file's reveal rule) arm
 action by arm action in MuJoCo, no noise, and measures at every physics step of every motion with
@@ -34,7 +34,6 @@ from motion.timing import MotionTimes  # noqa: E402
 from tamp.actions import GraspPlace, GraspTarget, Move, PushAside  # noqa: E402
 from tamp.benchmark import trial_scene  # noqa: E402
 from tamp.geometry import Cylinder, footprint_reach_m  # noqa: E402
-from tamp.manipulation import squeeze  # noqa: E402
 from tamp.planner import PlanOptions, plan_scene  # noqa: E402
 from tamp.problem import build_problem  # noqa: E402
 from tamp.world import load_scene  # noqa: E402
@@ -109,9 +108,8 @@ def carry(world: Measured, timer: MotionTimes, step, names: list[str], rows: lis
             shape, pose = objects[j]
             if world.held != names[j]:
                 return
-            # The model's object once the fingers have closed: where it stood, turned by the settling.
-            approach = math.degrees(timer.approaches.approach_yaw_rad(step.robot_pose, pose))
-            yaw = math.radians(approach + squeeze(shape, pose.yaw_deg - approach))
+            # The model's object once the fingers have closed: where it stood (they do not turn it).
+            yaw = pose.yaw_rad
             T_wo = np.eye(4)
             T_wo[:2, :2] = [[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]
             T_wo[:3, 3] = [pose.x_m, pose.y_m, world.scene.workspace.min_m[2] + shape.height_m / 2]

@@ -23,7 +23,7 @@ from motion.collision import CollisionWorld, object_transform
 from motion.robot import RobotModel
 from perception.render import T_BODY_OPTICAL, Cloud, SensorNoise, T_world_optical, camera_for, render_items
 from tamp.geometry import Pose2, Shape, canonical_pose, footprint_contains
-from tamp.manipulation import ArmGeometry, squeeze
+from tamp.manipulation import ArmGeometry
 from tamp.visibility import T_world_base, transform_from_xyz_rpy
 from tamp.world import Scene
 
@@ -191,12 +191,8 @@ class SimWorld:
             for oid, (shape, pose) in self.objects.items():
                 if _inside(shape, pose, g[:2], 0.0) and g[2] < self.scene.workspace.min_m[2] + shape.height_m:
                     self.held = oid
-                    # Closing turns it to where it stops slipping (the thesis's settle rotation,
-                    # 3.5.1, as the planner predicts it), about its centre.
+                    # The pads hold it as it stands (MuJoCo's fingers do not turn a box either).
                     T_wg = T_world_base(self.base) @ self.robot.forward(self.q)
-                    rel = pose.yaw_deg - math.degrees(math.atan2(T_wg[1, 0], T_wg[0, 0]))
-                    pose = canonical_pose(pose.x_m, pose.y_m, pose.yaw_deg + squeeze(shape, rel) - rel)
-                    self.objects[oid] = (shape, pose)
                     # Where it sits in the hand, from the floor it stood on (lifted by HELD_LIFT_M:
                     # resting on the floor when set down again is no collision).
                     self._T_gripper_held = np.linalg.inv(T_wg) @ object_transform(

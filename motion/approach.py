@@ -18,7 +18,7 @@ from motion.robot import RobotModel, grasp_height_m, horizontal_approach, horizo
 from tamp.actions import Action, GraspTarget, PushAside
 from tamp.cache import BoundedCache
 from tamp.geometry import Pose2, Shape
-from tamp.manipulation import ArmGeometry, back_board_shift_m, squeeze
+from tamp.manipulation import ArmGeometry, back_board_shift_m
 from tamp.visibility import T_world_base
 from tamp.world import Workspace
 
@@ -143,10 +143,9 @@ class Approaches:
         self, shape: Shape, pose: Pose2, robot_pose: int, shift_m: float | None = None
     ) -> tuple[Shape, np.ndarray]:
         """The held object in the gripper frame: its centre ahead of the gripper centre by the
-        grasp's shift (`shift_m`: that of the grasp that picked it, for a placement), turned by its
-        relative yaw once settled by the closing fingers (3.5.1; a placement's yaw is already
-        settled, so the grasp and the place turn it alike)."""
-        rel = math.radians(squeeze(shape, math.degrees(pose.yaw_rad - self.approach_yaw_rad(robot_pose, pose))))
+        grasp's shift (`shift_m`: that of the grasp that picked it, for a placement), at its yaw
+        relative to the approach (`ArmGeometry.grasp`: the fingers do not turn it)."""
+        rel = pose.yaw_rad - self.approach_yaw_rad(robot_pose, pose)
         T = np.eye(4)
         T[:2, :2] = [[math.cos(rel), -math.sin(rel)], [math.sin(rel), math.cos(rel)]]
         T[0, 3] = self.grasp_shift(robot_pose, shape, pose)[1] if shift_m is None else shift_m

@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from motion.robot import RobotModel
 from tamp.geometry import Box, Cylinder, Pose2, Shape
-from tamp.manipulation import squeeze, width_across
+from tamp.manipulation import width_across
 from tamp.world import Workspace
 
 ARM_LINKS = (
@@ -43,9 +43,9 @@ millimetres off the straight line) would otherwise "collide" with it."""
 
 
 def pre_shaped_gap_m(shape: Shape, yaw_deg: float, approach_yaw_deg: float, clearance_m: float) -> float:
-    """Finger opening for a grasp: the object's width across the fingers once it settles (3.5.1),
-    plus the clearance on each side (what the planner's approach corridor assumes)."""
-    return width_across(shape, squeeze(shape, yaw_deg - approach_yaw_deg)) + 2 * clearance_m
+    """Finger opening for a grasp: the object's width across the fingers as it stands, plus the
+    clearance on each side (what the planner's approach corridor assumes)."""
+    return width_across(shape, yaw_deg - approach_yaw_deg) + 2 * clearance_m
 
 
 def coal_shape(shape: Shape):

@@ -36,8 +36,8 @@ def action_script(
         return None  # the fingers would close in front of it
     held = approaches.held(shape, pose, robot_pose)
     if isinstance(action, (GraspPlace, Place)):
-        # The object stays where the grasp took it in the hand: a box grasped across a corner sits
-        # deeper in the fingers than a grasp of it settled would put it, and is placed so.
+        # The object stays where the grasp took it in the hand, however the place's yaw is rounded:
+        # a box grasped across a corner sits deeper in the fingers than one grasped at a face.
         shift = approaches.grasp_shift(robot_pose, shape, pose)[1]
         place_pre, place_q = approaches.approach(robot_pose, shape, action.place, shift_m=shift)
         place_pre_up, place_up = approaches.approach(robot_pose, shape, action.place, lift_m, shift_m=shift)

@@ -34,7 +34,7 @@ from motion.worlds import MotionWorlds
 from tamp.actions import Action, GraspPlace, GraspTarget, Move, Place, PushAside
 from tamp.footprint_distance import footprints_overlap
 from tamp.geometry import Pose2, Shape
-from tamp.manipulation import ArmGeometry, squeeze
+from tamp.manipulation import ArmGeometry
 from tamp.robot_file import RobotSpec
 from tamp.visibility import T_world_base
 from tamp.world import Workspace
@@ -405,16 +405,9 @@ class MotionTimes:
 
     def _turned_clear(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects) -> Objects:
         """The possible target poses a grasped object is drawn back past: not those its own
-        footprint covers, as it stands or as the closing fingers turn it (3.5.1; the thesis's
-        model, like the planner's corridor, does not count a target touched by that turn)."""
+        footprint covers (the planner's corridor does not count them either)."""
         shape, pose = objects[action.obj]
-        approach = math.degrees(self.approaches.approach_yaw_rad(robot_pose, pose))
-        turned = Pose2(pose.x_m, pose.y_m, approach + squeeze(shape, pose.yaw_deg - approach))
-        return tuple(
-            (box, p)
-            for box, p in hidden
-            if not (footprints_overlap(shape, pose, box, p) or footprints_overlap(shape, turned, box, p))
-        )
+        return tuple((box, p) for box, p in hidden if not footprints_overlap(shape, pose, box, p))
 
     def _ik_failure(self, robot_pose: int, action: Action, objects: Objects) -> str:
         if isinstance(action, (PushAside, Place)):

@@ -2,11 +2,11 @@
 
 The arm is a 5-DOF arm with horizontal grasps: its gripper points radially from the
 shoulder-yaw axis, so the approach direction to a point is fixed by the robot pose. In the
-gripper frame (x along the approach, y across, the fingers closing along y) a non-round
-object turns about its grasp point by the contact-quadrant rule of 3.5.1 until two contacts
-meet in neighbouring quadrants: that is a local minimum of its width along y, reached by
-turning the way the contact torque turns it. A push with the flat plate of 3.5.2 turns the
-object the same way about its centre until a face lies against the plate, i.e. to a local
+gripper frame (x along the approach, y across, the fingers closing along y) the thesis turns a
+grasped object by the contact-quadrant rule of 3.5.1 to a local minimum of its width along y;
+the fingers here hold it at the yaw they find it, which is what MuJoCo's pads do (`squeeze` is
+that turn, and `ArmGeometry.grasp` says why it is not applied). A push with the flat plate of
+3.5.2 turns the object about its centre until a face lies against the plate, i.e. to a local
 minimum of its extent along the push direction, which in the arm frame is also y.
 """
 
@@ -353,9 +353,14 @@ class ArmGeometry:
         return shift <= -depth_along(shape, pose.yaw_deg - approach)[0] - HOLD_DEPTH_M + 1e-9 or shift <= 1e-9
 
     def grasp(self, robot: Pose2, shape: Shape, pose: Pose2) -> float | None:
-        """The object's yaw relative to the gripper once grasped, or None if no grasp fits (3.4.1)."""
+        """The object's yaw relative to the gripper once grasped, or None if no grasp fits (3.4.1).
+
+        The fingers close on the object as it stands: its width across them must fit the opening.
+        The thesis lets the closing fingers turn a box to its narrow side first (3.5.1); in MuJoCo
+        the pads hold a box at the yaw they find it, and fingers opened only to the turned width
+        push it 3-6 cm deeper before they close (benchmarks/grasp_in_physics.py)."""
         approach = self.approach_yaw_deg(robot, pose.x_m, pose.y_m)
-        rel = squeeze(shape, pose.yaw_deg - approach)
+        rel = pose.yaw_deg - approach
         w = width_across(shape, rel)
         if not (self.spread_min_m <= w <= self.spread_max_m):
             return None

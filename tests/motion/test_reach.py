@@ -151,7 +151,9 @@ def test_a_large_objects_grasp_is_judged_by_its_fingers_not_by_its_push(cell, ro
     arm, corridor, timer, none = cell.arm, cell.corridor, cell.timer, cell.none
     box, bottle = Box((0.058, 0.103, 0.2)), Cylinder(0.02, 0.15)
     assert arm.is_large(box)
-    grasped = Pose2(0.80, 0.0, 70.0 if robot_pose == 0 else 110.0)  # its narrow side to the hand
+    # Its narrow side across the fingers: they hold it as it stands.
+    approach = arm.approach_yaw_deg(cell.poses[robot_pose], 0.80, 0.0)
+    grasped = Pose2(0.80, 0.0, round(approach + 90.0) % 180.0)
     admitted = {False: 0, True: 0}
     refused = {False: 0, True: 0}
     for dx in np.arange(-0.06, 0.08, 0.02):

@@ -206,5 +206,15 @@ def test_planner_succeeds_on_the_perceived_scene(view, name):
         assert truth.success, truth.reason
         assert result.success or result.partial_revealed >= 0.9
         return
-    result = plan_scene(scene, PlanOptions("proposed", "fixed", SAFETY_S, 20, 0, max_expansions=BUDGET))
+    options = PlanOptions("proposed", "fixed", SAFETY_S, 20, 0, max_expansions=BUDGET)
+    result = plan_scene(scene, options)
+    if name == "i":
+        # i's tray as shipped is wider than the open fingers across every approach, with no room
+        # to push it (tests/tamp/test_stuck.py): perceived as in truth, what it alone hides is
+        # never revealed, and the plan reveals the rest.
+        truth = plan_scene(v.scene, options)
+        assert "tray can be neither grasped nor pushed" in truth.reason
+        assert not result.success and "can never be revealed" in result.reason
+        assert result.partial_revealed == pytest.approx(truth.partial_revealed, abs=0.05)
+        return
     assert result.success, result.reason

@@ -347,13 +347,14 @@ def test_a_grasp_the_model_proves_impossible_clears_all_else_from_the_target_s_w
     from tamp.grasp_planner import GraspNode, GraspSearch
     from tamp.planner import plan_grasp
 
-    # a, and a card 1.2 cm thin right in front of the target: narrower than the gripper holds
-    # (2 cm) and too small to push, it can be moved from nowhere, so no grasp exists in this model.
+    # a, and a stick 1.5 x 1.2 cm right in front of the target: narrower than the gripper holds
+    # (2 cm) across any approach and too small to push, it can be moved from nowhere, so no grasp
+    # exists in this model.
     # (In a run such a sliver is mostly an object seen in part.) The plan's partial path clears all
     # else from the target's way, for an executive to act and look again.
     data = yaml.safe_load(scene_paths["a"].read_text())
     data["objects"].append(
-        {"id": "card", "shape": {"type": "box", "size": [0.06, 0.012, 0.15]}, "pose": [0.85, -0.03, 0.0]}
+        {"id": "card", "shape": {"type": "box", "size": [0.015, 0.012, 0.15]}, "pose": [0.85, -0.03, 0.0]}
     )
     scene = scene_from_dict(data, scene_paths["a"])
     plan = plan_grasp(scene, PlanOptions("proposed", "fixed", SAFETY_S, 20, 0, max_expansions=BUDGET))

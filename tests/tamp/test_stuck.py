@@ -54,9 +54,27 @@ def test_a_plan_says_what_can_never_be_revealed_and_reveals_the_rest(wedged_tray
     assert plan.partial_revealed == pytest.approx(1 - never.bits.bit_count() / n)
 
 
-@pytest.mark.parametrize("name", list("abcdefghi"))
+@pytest.mark.parametrize("name", list("abcdefgh"))
 def test_nothing_is_stuck_in_the_shipped_scenes(scene_paths, name):
     assert corridor_search(load_scene(scene_paths[name])).never.bits == 0
+
+
+def test_the_tray_of_scene_i_as_shipped_is_stuck_wider_than_the_fingers_open(scene_paths):
+    # The fingers hold an object as it stands: the tray is 15.7-16.8 cm across every approach
+    # against the 11 cm they open, and the bottles beside it leave no room to push it.
+    from tamp.manipulation import ArmGeometry, width_across
+    from tamp.problem import build_problem
+
+    scene = load_scene(scene_paths["i"])
+    never = corridor_search(scene).never
+    names = [o.id for o in scene.objects]
+    assert [names[k] for k in never.stuck] == ["tray"]
+    arm = ArmGeometry.from_spec(scene.robot)
+    tray = scene.objects[names.index("tray")]
+    for robot in build_problem(scene).robot_poses.poses:
+        approach = arm.approach_yaw_deg(robot, tray.pose.x_m, tray.pose.y_m)
+        assert width_across(tray.shape, tray.pose.yaw_deg - approach) > arm.spread_max_m + 0.04
+        assert arm.grasp(robot, tray.shape, tray.pose) is None
 
 
 def test_the_benchmark_counts_a_draw_no_plan_exists_for_apart(scene_paths):
