@@ -24,6 +24,7 @@ from tamp.robot_file import RobotSpec
 from tamp.search import Edge, ExpandEvent, Limits, SearchResult, SearchStats, astar
 from tamp.search_planner import Node, ObjectSearch, SearchOptions
 from tamp.stuck import describe as describe_never
+from tamp.stuck import revealable
 from tamp.world import Scene
 
 PLANNERS = ("proposed", "greedy", "astar")
@@ -312,6 +313,22 @@ def target_index(problem: SearchProblem) -> int | None:
         & (np.abs(ht.yaw_deg - yaw) < 1e-6)
     )[0]
     return int(match[0]) if len(match) else None
+
+
+def target_never_revealed(scene: Scene) -> bool | None:
+    """Whether no plan reveals the target where it truly stands: only objects no robot pose can
+    grasp or push hide it there, or no view sees it even with the shelf empty (`tamp.stuck`), so
+    the draw admits no solution with this robot. None when the scene gives no target pose or the
+    start view already sees it. Poses given up among pushes only (`NeverRevealed.pushed_only`)
+    are not counted: another sequence of pushes may reveal them."""
+    if scene.target.pose is None:
+        return None
+    _, _, _, _, search, _ = _setup(scene, PlanOptions(), None, None, None)
+    idx = target_index(search.problem)
+    if idx is None:
+        return None
+    start = tuple(o.pose for o in scene.objects)
+    return not revealable(search, start, search.never.stuck) >> idx & 1
 
 
 def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, arm, limits, options: PlanOptions):

@@ -77,6 +77,24 @@ def test_the_tray_of_scene_i_as_shipped_is_stuck_wider_than_the_fingers_open(sce
         assert arm.grasp(robot, tray.shape, tray.pose) is None
 
 
+@pytest.mark.parametrize(
+    "target_xy, never",
+    [
+        ((0.95, 0.17), True),  # against the back board, straight behind the stuck tray
+        ((0.93, -0.13), False),  # as shipped: behind bottle_1, which the arm can take away
+    ],
+)
+def test_a_target_only_a_stuck_object_hides_admits_no_solution(scene_paths, target_xy, never):
+    import dataclasses
+
+    from tamp.geometry import Pose2
+    from tamp.planner import target_never_revealed
+
+    scene = load_scene(scene_paths["i"])
+    target = dataclasses.replace(scene.target, pose=Pose2(*target_xy, 0.0))
+    assert target_never_revealed(dataclasses.replace(scene, target=target)) is never
+
+
 def test_the_benchmark_counts_a_draw_no_plan_exists_for_apart(scene_paths):
     spec = TrialSpec(str(scene_paths["i"]), 7, "proposed", 0, SAFETY_S, 20, max_expansions=200, reveal_min_area_m2=0)
     row = run_trial(spec)
