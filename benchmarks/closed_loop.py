@@ -35,7 +35,7 @@ from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
 from motion.feasible_times import graspable_when_cleared  # noqa: E402
 from tamp.benchmark import redraw_until  # noqa: E402
 from tamp.placement import PlacementFailed  # noqa: E402
-from tamp.planner import target_never_revealed  # noqa: E402
+from tamp.planner import stuck_truth  # noqa: E402
 from tamp.random_cells import suite_scene  # noqa: E402
 from tamp.robot_file import load_robot  # noqa: E402
 from tamp.world import load_scene, scene_to_dict  # noqa: E402
@@ -78,7 +78,7 @@ def run_trial(
     hold the target off the floor at the end, nothing toppled and nothing collided.
     `held_clearance_m`: the runtime's robot file with this `motion.held_clearance_m`."""
     placed = redraw_until(scene, trial, 0, graspable_when_cleared)
-    unsolvable = target_never_revealed(placed) is True
+    no_solution = _no_solution(placed)
     path = tmp / f"{scene.name}-{trial}.yaml"
     data = scene_to_dict(placed)
     data["robot"] = str(scene.robot.source)
@@ -131,8 +131,19 @@ def run_trial(
         "wall_s": time.perf_counter() - start,
         "collisions": truth.get("collisions", []) if truth else None,
         "toppled": truth.get("toppled", []) if truth else None,
-        "unsolvable": unsolvable,
+        "no_solution": no_solution,
     }
+
+
+def _no_solution(placed) -> str | None:
+    """Why no plan can succeed on the true arrangement, if it cannot: what the robot can never move
+    keeps the target hidden, or out of the arm's reach once everything else is cleared."""
+    truth = stuck_truth(placed)
+    if truth.target_hidden:
+        return "hidden only by objects no robot pose can grasp or push"
+    if truth.stuck and not graspable_when_cleared(placed, kept=truth.stuck):
+        return "ungraspable beside objects no robot pose can grasp or push"
+    return None
 
 
 def _with_held_clearance(scene, held_clearance_m: float):
@@ -299,14 +310,16 @@ def main() -> None:
         text += (
             "\nDraws with no arrangement the benchmark accepts (not run, counted apart):\n" + "\n".join(undrawn) + "\n"
         )
-    solvable = [r for r in rows if not r["unsolvable"]]
+    solvable = [r for r in rows if not r["no_solution"]]
     text += (
-        f"\nDraws whose target no plan can reveal on the true arrangement (only objects no robot pose can grasp or "
-        f"push hide it, `tamp.planner.target_never_revealed`): {len(rows) - len(solvable)} of {len(rows)}; "
+        f"\nDraws no plan can solve on the true arrangement (objects no robot pose can grasp or push keep the target "
+        f"hidden or out of reach, `tamp.planner.stuck_truth`): {len(rows) - len(solvable)} of {len(rows)}; "
         f"of the others {sum(r['success'] for r in solvable)}/{len(solvable)} succeed.\n"
     )
     fails = [
-        f"- {r['scene']} trial {r['trial']}{' (no solution)' if r['unsolvable'] else ''}: {r['reason']}"
+        f"- {r['scene']} trial {r['trial']}"
+        + (f" (no solution: {r['no_solution']})" if r["no_solution"] else "")
+        + f": {r['reason']}"
         for r in rows
         if not r["success"]
     ]

@@ -315,20 +315,30 @@ def target_index(problem: SearchProblem) -> int | None:
     return int(match[0]) if len(match) else None
 
 
-def target_never_revealed(scene: Scene) -> bool | None:
-    """Whether no plan reveals the target where it truly stands: only objects no robot pose can
-    grasp or push hide it there, or no view sees it even with the shelf empty (`tamp.stuck`), so
-    the draw admits no solution with this robot. None when the scene gives no target pose or the
-    start view already sees it. Poses given up among pushes only (`NeverRevealed.pushed_only`)
-    are not counted: another sequence of pushes may reveal them."""
+@dataclass(frozen=True)
+class StuckTruth:
+    """What no plan changes in a scene whose target's true pose is known (`tamp.stuck`)."""
+
+    stuck: tuple[int, ...]
+    """Objects no robot pose can grasp or push, in scene order: they stay where they stand."""
+    target_hidden: bool | None
+    """Whether only they hide the target's true pose, or no view sees it even with the shelf empty:
+    then no plan reveals it. None when the start view already sees it. Poses given up among pushes
+    only (`NeverRevealed.pushed_only`) are not counted: another sequence of pushes may reveal them."""
+
+
+def stuck_truth(scene: Scene) -> StuckTruth:
+    """The objects of `scene` nothing moves, and whether they alone keep its target hidden: a draw
+    whose target they hide admits no solution with this robot."""
     if scene.target.pose is None:
-        return None
+        raise SceneError(f"scene {scene.name!r}: target.pose is needed to know what hides the target")
     _, _, _, _, search, _ = _setup(scene, PlanOptions(), None, None, None)
+    stuck = search.never.stuck
     idx = target_index(search.problem)
     if idx is None:
-        return None
+        return StuckTruth(stuck, None)
     start = tuple(o.pose for o in scene.objects)
-    return not revealable(search, start, search.never.stuck) >> idx & 1
+    return StuckTruth(stuck, not revealable(search, start, stuck) >> idx & 1)
 
 
 def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, arm, limits, options: PlanOptions):

@@ -80,7 +80,7 @@ def test_the_tray_of_scene_i_as_shipped_is_stuck_wider_than_the_fingers_open(sce
 @pytest.mark.parametrize(
     "target_xy, never",
     [
-        ((0.95, 0.17), True),  # against the back board, straight behind the stuck tray
+        ((0.94, 0.15), True),  # behind the stuck tray
         ((0.93, -0.13), False),  # as shipped: behind bottle_1, which the arm can take away
     ],
 )
@@ -88,11 +88,13 @@ def test_a_target_only_a_stuck_object_hides_admits_no_solution(scene_paths, targ
     import dataclasses
 
     from tamp.geometry import Pose2
-    from tamp.planner import target_never_revealed
+    from tamp.planner import stuck_truth
 
     scene = load_scene(scene_paths["i"])
     target = dataclasses.replace(scene.target, pose=Pose2(*target_xy, 0.0))
-    assert target_never_revealed(dataclasses.replace(scene, target=target)) is never
+    truth = stuck_truth(dataclasses.replace(scene, target=target))
+    assert [scene.objects[k].id for k in truth.stuck] == ["tray"]
+    assert truth.target_hidden is never
 
 
 def test_the_benchmark_counts_a_draw_no_plan_exists_for_apart(scene_paths):
