@@ -138,6 +138,8 @@ def plan_scene(
     if search.never.bits:
         # No plan reveals all of HT; the search's plan for the rest is what an executive can do.
         reason = describe_never(search.never, search.n_ht, names)
+        if not result.success:  # and the rest cannot be revealed either, or not within the limits
+            reason += f"; of the others, {result.reason}"
         partial = result.edges if result.success else result.partial
         result = dataclasses.replace(result, edges=[], success=False, reason=reason, partial=partial)
     actions = _planned(result.edges, search, names, timer)
