@@ -35,6 +35,12 @@ CIRCLE_INLIER_M = 0.003
 CYLINDER_RMS_M = 0.0025
 """E_rms threshold (3.2): a few times the depth noise at shelf range."""
 CYLINDER_RADIUS_M = (0.01, 0.09)
+CURVED_OVER_FLAT = 1.5
+"""A cylinder's side points sit this many times farther (rms) from their best line than from its
+circle, at least: a flat face seen across a few centimetres fits a wide circle just as well."""
+MAX_ARC_GAP_DEG = 45.0
+"""The side points a cylinder is fitted to cover their arc without a gap wider than this: a face
+and a fragment of another object a circle happens to pass through are not one round object."""
 LINE_INLIER_M = 0.002
 CUBOID_ANGLE_DEG = 3.0
 CUBOID_SCORE = 0.9
@@ -134,7 +140,12 @@ def fit_object(
     side = np.abs(n[:, 2]) < 0.3
     side_xy = points[side, :2] if side.sum() >= 10 else points[:, :2]
     centre, radius, rms, inliers = fit_circle(side_xy, rng)
-    if CYLINDER_RADIUS_M[0] <= radius <= CYLINDER_RADIUS_M[1] and rms < CYLINDER_RMS_M and inliers > 0.9:
+    if (
+        CYLINDER_RADIUS_M[0] <= radius <= CYLINDER_RADIUS_M[1]
+        and rms < CYLINDER_RMS_M
+        and inliers > 0.9
+        and round_from(side_xy, centre, camera_centre[:2], rms)
+    ):
         shape: Shape = Cylinder(round(radius, 4), height)
         return PerceivedObject(points, rgb, "cylinder", shape, canonical_pose(centre[0], centre[1], 0.0), rms)
     normal_deg, score = major_side_plane(side_xy, rng)
@@ -156,6 +167,21 @@ def fit_object(
     return PerceivedObject(
         points, rgb, "prism", Prism(height, local), canonical_pose(centroid[0], centroid[1], 0.0), rms
     )
+
+
+def round_from(xy: np.ndarray, centre: np.ndarray, camera_xy: np.ndarray, circle_rms_m: float) -> bool:
+    """Whether side points a circle fits are of a round object: the circle's centre lies beyond
+    them from the camera (a view sees the near side of a round object), they curve (farther from
+    their best line than from the circle, `CURVED_OVER_FLAT`), and they cover their arc without a
+    gap (`MAX_ARC_GAP_DEG`)."""
+    if np.linalg.norm(centre - camera_xy) <= float(np.median(np.linalg.norm(xy - camera_xy, axis=1))):
+        return False
+    spread = np.linalg.svd(xy - xy.mean(axis=0), compute_uv=False)
+    if spread[1] / math.sqrt(len(xy)) < CURVED_OVER_FLAT * circle_rms_m:
+        return False
+    angles = np.sort(np.degrees(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0])))
+    gaps = np.sort(np.diff(np.append(angles, angles[0] + 360.0)))
+    return len(gaps) < 2 or float(gaps[-2]) <= MAX_ARC_GAP_DEG  # the widest gap is the side no view saw
 
 
 def fit_circle(

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from perception.evaluation import match_objects
-from perception.objects import fit_circle, perceive_objects
+from perception.objects import CYLINDER_RADIUS_M, CYLINDER_RMS_M, fit_circle, perceive_objects, round_from
 from perception.workspace import WorkspacePrior, detect_workspace
 from perception.world_model import observe, scene_from_observation, snap_workspace, target_model
 from tamp.errors import PerceptionError
@@ -22,6 +22,48 @@ def test_circle_fit_recovers_a_hand_made_arc():
     centre, radius, rms, inliers = fit_circle(xy, np.random.default_rng(1))
     assert np.linalg.norm(centre - [0.8, 0.05]) < 0.001 and abs(radius - 0.033) < 0.001
     assert rms < 0.001 and inliers > 0.95
+
+
+CAMERA_XY = np.array([0.0, 0.0])
+
+
+def _arc(centre, radius_m, from_deg, to_deg, n=200, noise_m=0.0005, seed=0):
+    rng = np.random.default_rng(seed)
+    a = np.radians(rng.uniform(from_deg, to_deg, n))
+    return np.column_stack([centre[0] + radius_m * np.cos(a), centre[1] + radius_m * np.sin(a)]) + rng.normal(
+        0, noise_m, (n, 2)
+    )
+
+
+FLAT_FACE = np.column_stack([np.full(300, 0.86), np.linspace(0.026, 0.049, 300)]) + np.random.default_rng(0).normal(
+    0, 0.0009, (300, 2)
+)
+"""2.3 cm of a box's face seen across, as in a recorded view of random draw 3."""
+
+
+@pytest.mark.parametrize(
+    "what, xy, circle, round_",
+    [
+        # a 3.3 cm bottle 80 cm ahead, its front 120 degrees (facing the camera at the origin)
+        ("a bottle's near side", _arc((0.8, 0.0), 0.033, 120, 240), None, True),
+        # the same arc with the camera behind the bottle's centre: the view would see its other side
+        ("an arc bulging away from the camera", _arc((0.8, 0.0), 0.033, -60, 60), None, False),
+        # the circle the view's fit put through the flat face: 6.5 cm, its centre 6.5 cm behind it
+        ("a flat face", FLAT_FACE, (0.86 + 0.065, 0.0375), False),
+        # two patches 70 degrees apart on one circle: a face and a fragment of something else
+        ("two patches", np.vstack([_arc((0.9, 0.0), 0.08, 140, 160), _arc((0.9, 0.0), 0.08, 230, 250)]), None, False),
+    ],
+)
+def test_only_points_of_a_round_object_make_a_cylinder(what, xy, circle, round_):
+    if circle is None:
+        centre, radius, rms, inliers = fit_circle(xy, np.random.default_rng(1))
+        assert CYLINDER_RADIUS_M[0] <= radius <= CYLINDER_RADIUS_M[1] and rms < CYLINDER_RMS_M and inliers > 0.9
+    else:
+        centre = np.array(circle)
+        d = np.linalg.norm(xy - centre, axis=1)
+        rms = float(np.sqrt(np.mean((d - d.mean()) ** 2)))
+        assert rms < CYLINDER_RMS_M
+    assert round_from(xy, centre, CAMERA_XY, rms) is round_, what
 
 
 @pytest.mark.parametrize("name", SCENE_NAMES)
