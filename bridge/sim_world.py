@@ -161,8 +161,12 @@ class SimWorld:
                         self.collisions.append(
                             f"{hit[0].rsplit('_', 1)[0]} touched {what} at q = {np.round(qk, 3).tolist()}"
                         )
+                before = dict(self.objects)
                 self._move_gripper(T_wb, self.q, qk)
                 self.q = qk
+                if hit is None and self.held is None and self.objects != before:
+                    # A push carried an object: the arm is checked against where it now stands.
+                    world, ids = self._truth_world(T_wb)
             prev_q, prev_t = q, t
         return prev_t
 

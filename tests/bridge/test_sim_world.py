@@ -109,6 +109,25 @@ def test_a_push_carries_the_object_along_the_arc():
     assert world.collisions == []  # pushing is the hand on the box, not a collision
 
 
+def test_a_push_is_checked_against_the_box_where_it_has_carried_it():
+    # Draw 12 of scene g: the box turned 125 degrees in the middle of the shelf, pushed 10 degrees
+    # from pose 0 with the hand upright. As the box is carried along, the wrist trails the hand
+    # through where the box stood: only a check against the box where it then stands finds that
+    # nothing but the hand touched it.
+    scene, problem, world, timer, search = _setup("g")
+    box = next(o for o in scene.objects if o.id == "box")
+    box = dataclasses.replace(box, pose=Pose2(0.83, 0.017, 125.0))
+    objects = ((box.shape, box.pose),)
+    free = np.zeros(scene.workspace.shape[:2], dtype=bool)
+    push = next(p for p in search.moves.pushes(0, [box.shape], [box.pose], 0, free) if p.angle_deg == 10.0)
+    assert timer.evaluate(0, push, objects) is not None
+    w = SimWorld(scene, world.robot, np.random.default_rng(0), NO_NOISE, start=problem.robot_poses.poses[0])
+    w.objects = {"box": (box.shape, box.pose), "target": w.objects["target"]}
+    _run(w, timer, 0, push, objects, scene.robot.gripper.spread_max_m, 0.0)
+    assert math.hypot(w.objects["box"][1].x_m - box.pose.x_m, w.objects["box"][1].y_m - box.pose.y_m) > 0.03
+    assert w.collisions == []
+
+
 def test_a_box_near_a_side_board_is_pushed_away_from_it_with_the_hand_upright():
     """g trial 1 of the closed-loop benchmark: the box's right face 13.5 cm from the right board. With the palm
     flat the closed hand is 14 cm across the push and cannot get in beside it, and a push the
