@@ -2,9 +2,10 @@
 requests, so a fleet shares planners, and `tamp bench --via zenoh` spreads trials over them.
 
 A request is {"scene": <tamp-scene/1 as JSON>, "options": {"planner", "times", "time_limit_s",
-"max_actions", "seed", "max_expansions"}}; the reply a tamp-plan/1 (a failed one, with the reason, for a bad
-request). Besides `tamp/plan`, each worker serves `tamp/plan/<id>` and declares the liveliness
-token `tamp/worker/<id>`, so a client can address workers one by one (the spec's extension).
+"max_actions", "seed", "max_expansions", "view_while_holding"}}; the reply a tamp-plan/1 (a failed
+one, with the reason, for a bad request). Besides `tamp/plan`, each worker serves `tamp/plan/<id>`
+and declares the liveliness token `tamp/worker/<id>`, so a client can address workers one by one
+(the spec's extension).
 
 A runtime planning mid-run adds "view": {"robot_poses": [[x, y, yaw_deg], ...], "start",
 "seen_empty": {"shape", "bits" (base64 of the packed bools)}, "grasping", "banned"} and gets
@@ -30,7 +31,16 @@ from tamp.plan import PLAN_FORMAT
 
 log = logging.getLogger("tamp.planner_service")
 PLAN_KEY = "tamp/plan"
-_PLAN_FIELDS = ("planner", "times", "time_limit_s", "max_actions", "seed", "placement_step_m", "max_expansions")
+_PLAN_FIELDS = (
+    "planner",
+    "times",
+    "time_limit_s",
+    "max_actions",
+    "seed",
+    "placement_step_m",
+    "max_expansions",
+    "view_while_holding",
+)
 WORKER_TOKENS = "tamp/worker"
 
 
@@ -71,12 +81,21 @@ def plan_request(payload: bytes, worker_id: str = "") -> str:
 
 
 def request_options(o: dict):
-    """A request's options over the runtime's planning defaults (fixed times, 60 s per call)."""
+    """A request's options over the runtime's planning defaults (fixed times, 60 s per call), but
+    for the thesis's grasp-and-place, as `tamp plan` and `tamp bench` have it (a scene request
+    plans a scene; a runtime's view request sends all of its options)."""
     from bridge.planning_call import RuntimeOptions
+    from tamp.planner import PlanOptions
 
-    casts = {"time_limit_s": float, "max_actions": int, "seed": int, "placement_step_m": float}
+    casts = {
+        "time_limit_s": float,
+        "max_actions": int,
+        "seed": int,
+        "placement_step_m": float,
+        "view_while_holding": bool,
+    }
     plan = {k: (casts[k](v) if k in casts else v) for k, v in o.items() if k in _PLAN_FIELDS}
-    return RuntimeOptions().replace(**plan).plan
+    return RuntimeOptions().replace(**{"view_while_holding": PlanOptions.view_while_holding, **plan}).plan
 
 
 def view_from_request(data: dict, source: str = "<tamp/plan request>") -> tuple:

@@ -35,11 +35,16 @@ plans in under a second, 2.1% dearer than A*'s optimum, which takes 97 s (`bench
 class RuntimeOptions:
     """How the runtime plans and checks."""
 
-    plan: PlanOptions = PlanOptions(times="fixed", time_limit_s=60.0, fallback_weight=FALLBACK_WEIGHT)
+    plan: PlanOptions = PlanOptions(
+        times="fixed", time_limit_s=60.0, fallback_weight=FALLBACK_WEIGHT, view_while_holding=False
+    )
     """The search of every planning call: planner, action times while running (fixed: fast;
     execution always uses motion plans), time limit (s) and node budget per call, seed, and the
     weighted search that answers when A* reaches half the limit (`PlanOptions.fallback_weight`):
-    a robot that waits for the optimal plan loses more time than the plan saves."""
+    a robot that waits for the optimal plan loses more time than the plan saves. A grasp-and-place
+    reveals what the view after it sees (`PlanOptions.view_while_holding` False): the executor
+    looks once the object is put down, so a plan that counted on a view while holding placed
+    objects where no view had looked (random draw 20: a held prism lowered onto the hidden target)."""
     max_steps: int = 30
     """Actions executed before the run gives up."""
     prior_margin_m: float = 0.08

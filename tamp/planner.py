@@ -50,6 +50,9 @@ class PlanOptions:
     placement_step_m: float = 0.03
     max_expansions: int | None = None
     """Node budget of each search (the object search, then the grasp search); None for none."""
+    view_while_holding: bool = True
+    """`SearchOptions.view_while_holding`: True, the thesis's grasp-and-place (a view while the
+    object is held); False, the view after it is put down."""
     fallback_weight: float | None = None
     """None: the thesis's A* has the whole limit. A number w >= 1: A* has half of the time and node
     budget, and if it reaches its limit without a plan, weighted A* (f = g + w h) has the other
@@ -238,7 +241,11 @@ def _setup(
         timer,
         reach,
         arm,
-        SearchOptions(sampling=options.planner != "astar", placement_step_m=options.placement_step_m),
+        SearchOptions(
+            sampling=options.planner != "astar",
+            placement_step_m=options.placement_step_m,
+            view_while_holding=options.view_while_holding,
+        ),
         check_ahead,
     )
     limits = Limits(

@@ -332,27 +332,35 @@ class ObjectSearch:
         large = self.arm.is_large(self.shapes[j])
         if rel is None or (large and self.access(node.robot_pose, node.poses, j, node.revealed, True) != MANIPULABLE):
             return []
-        held_bits = node.revealed | self.reveal_bits(node.robot_pose, node.poses, skip=j)
+        r = node.robot_pose
+        held = self.options.view_while_holding
+        held_bits = node.revealed | self.reveal_bits(r, node.poses, skip=j) if held else node.revealed
         children = []
-        hidden = self.hidden_cells(held_bits)
-        for pose in self.moves.placements(node.robot_pose, self.shapes, node.poses, j, rel, hidden):
+        for pose in self.moves.placements(r, self.shapes, node.poses, j, rel, self.hidden_cells(held_bits)):
             poses = _replace(node.poses, j, pose)
-            children.append((GraspPlace(j, pose), Node(node.robot_pose, poses, held_bits)))
+            children.append(
+                (GraspPlace(j, pose), Node(r, poses, held_bits if held else held_bits | self.reveal_bits(r, poses)))
+            )
+        # a large object's class is its push's, which its grasp's placements do not imply
+        own = -1 if large else r
 
         def classes() -> list:
-            base = self._acs_without(node.poses, j, held_bits)
-            return [
-                ((), acs)
-                for acs in self._acs_moved(
-                    base,
-                    node.poses,
-                    j,
-                    [child.poses[j] for _, child in children],
-                    held_bits,
-                    # a large object's class is its push's, which its grasp's placements do not imply
-                    -1 if large else node.robot_pose,
-                )
-            ]
+            if held:  # the view is the same for every placement: classes by accessibility (4.2.7)
+                base = self._acs_without(node.poses, j, held_bits)
+                moved = self._acs_moved(base, node.poses, j, [child.poses[j] for _, child in children], held_bits, own)
+                return [((), acs) for acs in moved]
+            # the view depends on the placement, as a push's does: classes by what it reveals too
+            # (asked in one batch per reveal state)
+            base = self._acs_without(node.poses, j, node.revealed)
+            by_state: dict[int, list[int]] = {}
+            for i, (_, child) in enumerate(children):
+                by_state.setdefault(child.revealed, []).append(i)
+            keys: list = [None] * len(children)
+            for revealed, members in by_state.items():
+                placed = [children[i][1].poses[j] for i in members]
+                for i, acs in zip(members, self._acs_moved(base, node.poses, j, placed, revealed, own)):
+                    keys[i] = (revealed, acs)
+            return keys
 
         return self._sample(children, j, classes)
 

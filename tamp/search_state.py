@@ -38,3 +38,9 @@ class SearchOptions:
     """Settle from the start the poses no plan reveals (`tamp.stuck`); False: the thesis's goal, all of HT."""
     prerequisite_bound: bool = True
     """Add to the heuristic's removal bound the moves the objects in the way need first (`tamp.blockers`)."""
+    view_while_holding: bool = True
+    """The thesis's grasp-and-place (4.2.7): the robot looks while it holds the object, so the
+    action reveals what the object hid and its placement may go where that view saw no target.
+    False: it looks once the object is put down, so the action reveals what that view sees and
+    the placement keeps clear of every pose still possible before the grasp (what a robot that
+    does not look while holding can vouch for)."""

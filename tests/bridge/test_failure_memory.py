@@ -294,7 +294,9 @@ def test_bans_travel_as_the_json_recordings_keep():
 
 
 def test_runtime_options_compose_the_plan_options_and_read_the_flat_form():
-    plan = PlanOptions(planner="astar", time_limit_s=5.0, seed=3, fallback_weight=FALLBACK_WEIGHT)
+    plan = PlanOptions(
+        planner="astar", time_limit_s=5.0, seed=3, fallback_weight=FALLBACK_WEIGHT, view_while_holding=False
+    )
     options = RuntimeOptions(plan, max_steps=7)
     assert RuntimeOptions.from_dict(json.loads(json.dumps(options.to_dict()))) == options
     flat = {"planner": "astar", "times": "fixed", "time_limit_s": 5.0, "seed": 3, "max_steps": 7}

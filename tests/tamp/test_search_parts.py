@@ -221,3 +221,30 @@ def test_compiled_removal_counts_equal_the_numpy_counts(scene_paths, name, rule,
     expected = counts()
     assert all(np.array_equal(a, b) for a, b in zip(compiled, expected))
     assert any(int((a > 0).sum()) for a in compiled)
+
+
+@pytest.mark.parametrize("name", ["a", "h"])
+def test_a_robot_that_looks_once_it_has_put_an_object_down_puts_it_only_where_no_target_can_stand(scene_paths, name):
+    # The thesis's robot looks while it holds the object, and may put it where that view saw no
+    # target; one that looks only after putting it down may put it only where no pose is still
+    # possible, and the action reveals what that later view sees.
+    from tamp.actions import GraspPlace
+
+    scene = load_scene(scene_paths[name])
+    after, held = _search(scene, sampling=False, view_while_holding=False), _search(scene, sampling=False)
+    start = after.start()
+    hidden = after.hidden_cells(start.revealed)
+
+    def on_hidden(search) -> tuple[int, int]:
+        places = [(a, c) for a, c in search.actions(start) if isinstance(a, GraspPlace)]
+        landed = sum(
+            bool((search.grid.footprint_cells(search.shapes[a.obj], a.place) & hidden).any()) for a, _ in places
+        )
+        return landed, len(places)
+
+    landed, placed = on_hidden(after)
+    assert placed > 0 and landed == 0
+    assert on_hidden(held)[0] > 0
+    for action, child in after.actions(start):
+        if isinstance(action, GraspPlace):
+            assert child.revealed == start.revealed | after.reveal_bits(start.robot_pose, child.poses)
