@@ -136,14 +136,9 @@ def run_trial(
 
 
 def _no_solution(placed) -> str | None:
-    """Why no plan can succeed on the true arrangement, if it cannot: what the robot can never move
-    keeps the target hidden, or out of the arm's reach once everything else is cleared."""
-    truth = stuck_truth(placed)
-    if truth.target_hidden:
-        return "hidden only by objects no robot pose can grasp or push"
-    if truth.stuck and not graspable_when_cleared(placed, kept=truth.stuck):
-        return "ungraspable beside objects no robot pose can grasp or push"
-    return None
+    """Why no plan can succeed on the true arrangement, if it cannot: only what the robot can never
+    move keeps the target hidden (`tamp.planner.stuck_truth`)."""
+    return "hidden only by objects no robot pose can grasp or push" if stuck_truth(placed).target_hidden else None
 
 
 def _with_held_clearance(scene, held_clearance_m: float):
@@ -312,8 +307,8 @@ def main() -> None:
         )
     solvable = [r for r in rows if not r["no_solution"]]
     text += (
-        f"\nDraws no plan can solve on the true arrangement (objects no robot pose can grasp or push keep the target "
-        f"hidden or out of reach, `tamp.planner.stuck_truth`): {len(rows) - len(solvable)} of {len(rows)}; "
+        f"\nDraws no plan can solve on the true arrangement (only objects no robot pose can grasp or push hide the "
+        f"target, `tamp.planner.stuck_truth`): {len(rows) - len(solvable)} of {len(rows)}; "
         f"of the others {sum(r['success'] for r in solvable)}/{len(solvable)} succeed.\n"
     )
     fails = [

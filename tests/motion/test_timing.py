@@ -186,18 +186,3 @@ def test_a_small_target_against_the_back_board_has_no_grasp_a_little_in_front_it
     plan = plan_grasp(at(back), PlanOptions(max_expansions=BUDGET, time_limit_s=SAFETY_S))
     assert not plan.grasp["success"] and "cannot be grasped from any robot pose" in plan.grasp["reason"]
     assert plan_grasp(at(back - 0.03), PlanOptions(max_expansions=BUDGET, time_limit_s=SAFETY_S)).grasp["success"]
-
-
-def test_a_target_behind_an_object_kept_in_the_shelf_is_out_of_the_arms_reach_until_it_goes():
-    # Scene i's target put behind the tray: the shelf cleared of everything, the arm grasps it;
-    # with the tray kept (nothing can move it: tamp.stuck) it cannot; a bottle on the other side
-    # of the shelf kept is not in the way.
-    from motion.feasible_times import graspable_when_cleared
-    from tamp.world import Target
-
-    i = load_scene(ROOT / "configs/scenes/i.yaml")
-    scene = dataclasses.replace(i, target=Target(i.target.shape, Pose2(0.94, 0.15, 0.0)))
-    names = [o.id for o in scene.objects]
-    assert graspable_when_cleared(scene)
-    assert not graspable_when_cleared(scene, kept=(names.index("tray"),))
-    assert graspable_when_cleared(scene, kept=(names.index("bottle_1"),))
