@@ -21,8 +21,12 @@ from tamp.world import Scene, SceneObject, Target, Workspace, fits_inside, scene
 
 MAX_SHIFT_M = 0.015
 """A perceived footprint sticking out of the cell by less than this is moved inside, m."""
-TARGET_MAX_COST = 0.4
-"""D_F (4.17) below which an observation is the target (same object across views: ~0.1, others >= 0.6)."""
+TARGET_MAX_COST = 0.6
+"""D_F (4.17) below which an observation is the target: midway between the target's clusters
+(0.17-0.47, the worst a target seen in part behind another object) and every other object's
+(0.78 and more), over 3 views of random draws 0-29 (seed 0) and of the nine shipped scenes, noise
+on. At 0.4 random draw 3's target, seen in part behind a bottle (0.44), became an obstacle that
+erased its own pose from the possible ones."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -123,6 +123,31 @@ def test_target_detected_exactly_when_it_is_in_view(view, name, pose):
         assert math.hypot(obs.target_pose.x_m - t.x_m, obs.target_pose.y_m - t.y_m) < 0.01
 
 
+def test_a_target_seen_in_part_behind_another_object_is_the_target_not_an_obstacle(robot_spec):
+    # Random draw 22 (seed 0) from pose 2: about 580 pixels of the target beside a prism in front of
+    # it. Taken for an ordinary object, it would occupy its own pose and no plan would look for it.
+    from perception.render import SensorNoise, T_world_optical, camera_for, render_items
+    from tamp.benchmark import redraw_until
+    from tamp.problem import build_problem
+    from tamp.random_cells import suite_scene
+
+    scene = redraw_until(suite_scene(robot_spec, 22, 0), 22, 0, lambda s: True)
+    cam = scene.robot.head_camera
+    T = T_world_optical(cam, build_problem(scene).robot_poses.poses[2])
+    items = render_items([(o.id, o.shape, o.pose) for o in scene.objects], (scene.target.shape, scene.target.pose))
+    frame = camera_for(cam, scene.workspace, items).render(T, np.random.default_rng(2), SensorNoise())
+    points, rgb, labels = frame.world_points(T)
+    target_pixels = int(np.sum(labels == frame.names.index("target")))
+    assert 300 < target_pixels < 1000  # in part: a whole one shows 1,400-2,000
+    model = target_model(scene.workspace, scene.target.shape, (220, 30, 40), camera_for(cam, scene.workspace, []), T)
+    prior = WorkspacePrior.around(scene.workspace, 0.08)
+    shape = scene.target.shape
+    obs = observe(points, rgb.astype(float), T[:3, 3], prior, 0.01, model, shape, np.random.default_rng(0))
+    t = scene.target.pose
+    assert obs.target_pose is not None
+    assert math.hypot(obs.target_pose.x_m - t.x_m, obs.target_pose.y_m - t.y_m) < 0.01
+
+
 def _camera(v):
     from perception.render import camera_for
 
