@@ -52,14 +52,10 @@ class FeasibleFixedTimes:
         return self.fixed.min_action_s()
 
 
-def graspable_when_cleared(scene, seed: int = 0, kept: tuple[int, ...] = ()) -> bool:
+def graspable_when_cleared(scene, seed: int = 0) -> bool:
     """Whether the arm has a collision-free grasp motion to the scene's true target from some
-    robot pose candidate with every other object gone but those indexed by `kept` (the shelf's
-    boards stay)."""
+    robot pose candidate with every other object gone (the shelf's boards stay)."""
     poses = build_problem(scene).robot_poses.poses
     timer = MotionTimes.from_spec(scene.robot, poses, scene.workspace, seed)
-    objects = (
-        *((scene.objects[k].shape, scene.objects[k].pose) for k in kept),
-        (scene.target.shape, scene.target.pose),
-    )
-    return any(timer.evaluate(r, GraspTarget(), objects) is not None for r in range(len(poses)))
+    target = ((scene.target.shape, scene.target.pose),)
+    return any(timer.evaluate(r, GraspTarget(), target) is not None for r in range(len(poses)))

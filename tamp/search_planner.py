@@ -333,34 +333,24 @@ class ObjectSearch:
         if rel is None or (large and self.access(node.robot_pose, node.poses, j, node.revealed, True) != MANIPULABLE):
             return []
         r = node.robot_pose
-        held = self.options.view_while_holding
-        held_bits = node.revealed | self.reveal_bits(r, node.poses, skip=j) if held else node.revealed
+        holding_view = self.options.view_while_holding
+        # What is seen when the placement is chosen: with the thesis's view while holding, what j hid too.
+        seen = node.revealed | self.reveal_bits(r, node.poses, skip=j) if holding_view else node.revealed
         children = []
-        for pose in self.moves.placements(r, self.shapes, node.poses, j, rel, self.hidden_cells(held_bits)):
+        for pose in self.moves.placements(r, self.shapes, node.poses, j, rel, self.hidden_cells(seen)):
             poses = _replace(node.poses, j, pose)
-            children.append(
-                (GraspPlace(j, pose), Node(r, poses, held_bits if held else held_bits | self.reveal_bits(r, poses)))
-            )
+            revealed = seen if holding_view else seen | self.reveal_bits(r, poses)
+            children.append((GraspPlace(j, pose), Node(r, poses, revealed)))
         # a large object's class is its push's, which its grasp's placements do not imply
         own = -1 if large else r
 
         def classes() -> list:
-            if held:  # the view is the same for every placement: classes by accessibility (4.2.7)
-                base = self._acs_without(node.poses, j, held_bits)
-                moved = self._acs_moved(base, node.poses, j, [child.poses[j] for _, child in children], held_bits, own)
+            if holding_view:  # one view for every placement: classes by accessibility alone (4.2.7)
+                base = self._acs_without(node.poses, j, seen)
+                moved = self._acs_moved(base, node.poses, j, [child.poses[j] for _, child in children], seen, own)
                 return [((), acs) for acs in moved]
             # the view depends on the placement, as a push's does: classes by what it reveals too
-            # (asked in one batch per reveal state)
-            base = self._acs_without(node.poses, j, node.revealed)
-            by_state: dict[int, list[int]] = {}
-            for i, (_, child) in enumerate(children):
-                by_state.setdefault(child.revealed, []).append(i)
-            keys: list = [None] * len(children)
-            for revealed, members in by_state.items():
-                placed = [children[i][1].poses[j] for i in members]
-                for i, acs in zip(members, self._acs_moved(base, node.poses, j, placed, revealed, own)):
-                    keys[i] = (revealed, acs)
-            return keys
+            return self._classes_by_view(node, j, [child for _, child in children], own)
 
         return self._sample(children, j, classes)
 
@@ -371,21 +361,28 @@ class ObjectSearch:
             children.append(
                 (push, Node(node.robot_pose, poses, node.revealed | self.reveal_bits(node.robot_pose, poses)))
             )
+        return self._sample(children, j, lambda: self._classes_by_view(node, j, [child for _, child in children]))
 
-        def classes() -> list:
-            base = self._acs_without(node.poses, j, node.revealed)
-            return [
-                (child.revealed, self._acs_moved(base, node.poses, j, [child.poses[j]], child.revealed)[0])
-                for _, child in children
-            ]
-
-        return self._sample(children, j, classes)
+    def _classes_by_view(self, node: Node, j: int, children: Sequence[Node], placed_from: int = -1) -> list:
+        """Each child's class (its reveal state, its ACS) where object j's new pose changes what the
+        view after the action reveals (a push, 4.2.7): the ACS asked in one batch per reveal state."""
+        base = self._acs_without(node.poses, j, node.revealed)
+        by_state: dict[int, list[int]] = {}
+        for i, child in enumerate(children):
+            by_state.setdefault(child.revealed, []).append(i)
+        keys: list = [None] * len(children)
+        for revealed, members in by_state.items():
+            placed = [children[i].poses[j] for i in members]
+            for i, acs in zip(members, self._acs_moved(base, node.poses, j, placed, revealed, placed_from)):
+                keys[i] = (revealed, acs)
+        return keys
 
     def _sample(self, children: list[tuple[Action, Node]], j: int, classes_of) -> list[tuple[Action, Node]]:
         """One representative per class: the placement hiding the fewest remaining poses (4.2.7).
 
         `classes_of()` gives each child's class, a pair (extra, ACS): extra is () for
-        grasp-and-place and the reveal state for pushes (4.2.7).
+        grasp-and-place with the view while holding, and the reveal state for pushes (4.2.7) and a
+        grasp-and-place viewed once the object is down.
         Beyond the thesis (its Figure 5.2 failures), when every representative leaves some object
         inaccessible from every pose, the child that leaves the fewest such objects is kept too.
         """
