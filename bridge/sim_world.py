@@ -161,10 +161,9 @@ class SimWorld:
                         self.collisions.append(
                             f"{hit[0].rsplit('_', 1)[0]} touched {what} at q = {np.round(qk, 3).tolist()}"
                         )
-                before = dict(self.objects)
-                self._move_gripper(T_wb, self.q, qk)
+                carried = self._move_gripper(T_wb, self.q, qk)
                 self.q = qk
-                if hit is None and self.held is None and self.objects != before:
+                if hit is None and carried:
                     # A push carried an object: the arm is checked against where it now stands.
                     world, ids = self._truth_world(T_wb)
             prev_q, prev_t = q, t
@@ -230,7 +229,9 @@ class SimWorld:
         T = T_world_base(self.base) @ self.robot.forward(self.q if q is None else q)
         return T[:3, 3]
 
-    def _move_gripper(self, T_wb: np.ndarray, q_from: np.ndarray, q_to: np.ndarray) -> None:
+    def _move_gripper(self, T_wb: np.ndarray, q_from: np.ndarray, q_to: np.ndarray) -> bool:
+        """Move what the hand holds or carries from `q_from` to `q_to`; True when the closed hand
+        carried an object it does not hold (a push)."""
         Ta, Tb = T_wb @ self.robot.forward(q_from), T_wb @ self.robot.forward(q_to)
         a, b = Ta[:3, 3], Tb[:3, 3]
         turn = math.atan2(Tb[1, 0], Tb[0, 0]) - math.atan2(Ta[1, 0], Ta[0, 0])
@@ -243,12 +244,13 @@ class SimWorld:
                 shape,
                 canonical_pose(T[0, 3], T[1, 3], math.degrees(math.atan2(T[1, 0], T[0, 0]))),
             )
-            return
+            return False
         if self.width_m > self.scene.robot.gripper.spread_min_m + 1e-6:
-            return  # an open gripper's fingers straddle what they approach
+            return False  # an open gripper's fingers straddle what they approach
         floor = self.scene.workspace.min_m[2]
         yaw_b = math.atan2(Tb[1, 0], Tb[0, 0])
         upright = abs(Tb[2, 1]) > math.sqrt(0.5)  # the fingers close up and down: the wrist rolled a quarter turn
+        carried = False
         for oid, (shape, pose) in self.objects.items():
             # The closed hand (palm and fingers) carries what it touches along (moving away from
             # an object does not pull it).
@@ -265,6 +267,8 @@ class SimWorld:
                     shape,
                     canonical_pose(b[0] + c * rx - s * ry, b[1] + s * rx + c * ry, pose.yaw_deg),
                 )
+                carried = True
+        return carried
 
 
 def wrist_cloud(
