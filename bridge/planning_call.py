@@ -18,8 +18,9 @@ from bridge.failure_memory import Ban, ExcludingTimes
 from motion.feasible_times import FeasibleFixedTimes
 from motion.reach import CoalReach
 from motion.timing import MotionTimes
+from tamp.errors import NoPlanFound
 from tamp.heap import settled_heap
-from tamp.plan import Plan
+from tamp.plan import Plan, PlanStep
 from tamp.planner import PlanOptions, fixed_times, plan_grasp, plan_scene
 from tamp.problem import SearchProblem, build_problem
 from tamp.world import RobotPoses, Scene, Workspace
@@ -135,6 +136,48 @@ def actionable(plan: Plan, grasping: bool) -> bool:
             plan.grasp["success"] or bool(plan.grasp.get("best_partial") and plan.grasp_steps)
         )
     return plan.success or bool(plan.partial)
+
+
+@dataclass(frozen=True)
+class Followed:
+    """The plan the runtime follows from one view, and how it came to it."""
+
+    plan: Plan
+    calls: int
+    """Planning calls made."""
+    note: str | None = None
+    """Why an earlier plan is followed up to its infeasible action, if it is."""
+
+
+def plan_ahead(
+    plan_call: Callable[[], Plan],
+    infeasible_at: Callable[[tuple[PlanStep, ...]], int | None],
+    grasping: bool,
+    tries: int,
+) -> Followed:
+    """The plan to follow: planned again, up to `tries` times, while a later arm action of it has
+    no motion plan (`infeasible_at` bans that action and gives its index). Where the plans made
+    without such actions leave nothing to do, the first one is followed up to its infeasible
+    action: the robot acts and plans again from the view that leaves it, rather than stop while a
+    first step it can make is known."""
+    plan, calls, prefix = plan_call(), 1, None
+    for _ in range(tries):
+        steps = plan.grasp_steps if grasping else plan.steps
+        at = infeasible_at(steps)
+        if at is None:
+            break
+        prefix = prefix or dataclasses.replace(plan, **{"grasp_steps" if grasping else "steps": steps[:at]})
+        try:
+            plan = plan_call()
+        except NoPlanFound as exc:
+            plan = dataclasses.replace(plan, success=False, reason=str(exc), steps=(), partial=(), grasp_steps=())
+        calls += 1
+    if prefix is not None and not (plan.grasp_steps if grasping else plan.steps):
+        n = len(prefix.grasp_steps if grasping else prefix.steps)
+        return Followed(
+            prefix, calls, f"the plans without it leave nothing to do ({plan.reason}); following the first {n} actions"
+        )
+    return Followed(plan, calls)
 
 
 def plan_once(

@@ -18,7 +18,6 @@ import dataclasses
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import zenoh
@@ -27,8 +26,9 @@ from bridge.driver_client import DriverClient
 from bridge.executor import Executor, Outcome, Result, first_infeasible
 from bridge.failure_memory import PLACEMENTS_BEFORE_GRASP_BAN, FailureMemory, bans_to_json
 from bridge.localise import Localiser, correction, offset
+from bridge.look import Look
 from bridge.planner_service import plan_view_remotely
-from bridge.planning_call import RuntimeOptions, actionable, plan_view
+from bridge.planning_call import RuntimeOptions, actionable, plan_ahead, plan_view
 from bridge.prediction_check import match_prediction
 from bridge.recording import RunRecording
 from bridge.run_recorder import RunRecorder
@@ -38,7 +38,6 @@ from motion.timing import MotionTimes
 from perception.render import T_world_optical
 from perception.tracker import WorldTracker
 from perception.workspace import prior_warning
-from perception.world_model import Observation
 from tamp.actions import Move, describe
 from tamp.errors import DriverError, NoPlanFound, TampError
 from tamp.geometry import Pose2
@@ -54,27 +53,6 @@ SEARCH_RESTARTS = 1
 again from the current view alone (what earlier views saw empty is forgotten)."""
 MAX_RESUMES = 3
 """Times a run resumes after losing its driver."""
-
-
-@dataclass(frozen=True, eq=False)
-class Look:
-    """One view as the runtime used it."""
-
-    stamp_ns: int
-    base: Pose2
-    """Where the runtime believed the base stood when it placed the cloud."""
-    obs: Observation
-    scene: Scene
-    points_world: np.ndarray
-    rgb: np.ndarray
-    points_optical: np.ndarray
-    """The organised cloud as it came, (h, w, 3): its depth confirms what the view saw empty."""
-    T_world_camera: np.ndarray
-    rgb_image: np.ndarray
-
-    @property
-    def objects(self) -> tuple:
-        return tuple((o.shape, o.pose) for o in self.scene.objects)
 
 
 class Runtime:
@@ -242,19 +220,18 @@ class Runtime:
         raise NoPlanFound(f"the target is not held after {opts.max_steps} actions")
 
     def _plan_ahead(self, scene: Scene, grasping: bool) -> Plan:
-        """A plan to follow: re-planned while a later arm action of it has no motion plan."""
-        plan = self._plan(scene, grasping)
-        self.report.plans += 1
-        for _ in range(LOOKAHEAD_PLANS):
-            if self._feasible_ahead(plan.grasp_steps if grasping else plan.steps):
-                break
-            plan = self._plan(scene, grasping)
-            self.report.plans += 1
+        """A plan to follow (`bridge.planning_call.plan_ahead`): none is followed into a later arm
+        action known to have no motion plan."""
+        followed = plan_ahead(lambda: self._plan(scene, grasping), self._infeasible_ahead, grasping, LOOKAHEAD_PLANS)
+        plan = followed.plan
+        self.report.plans += followed.calls
+        if followed.note:
+            self._event(followed.note)
         if self.report.expected_found_s is None and plan.expected_time_s is not None:
             self.report.expected_found_s = plan.expected_time_s
         if grasping and (plan.grasp is None or not plan.grasp["success"]):
             if not actionable(plan, grasping):
-                raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
+                raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no plan")
             self._event(
                 f"no grasp plan ({plan.grasp['reason']}); following the grasp search's path that clears most of "
                 f"the target's way ({len(plan.grasp_steps)} actions), then planning again"
@@ -361,20 +338,20 @@ class Runtime:
             raise NoPlanFound(plan.reason or "no plan")
         return plan
 
-    def _feasible_ahead(self, steps: tuple[PlanStep, ...]) -> bool:
-        """Whether the plan's arm actions after the first, up to its next move, have motion plans
-        in the worlds the plan predicts for them; the first that has none is banned. A plan is
-        not followed into a step known to fail."""
+    def _infeasible_ahead(self, steps: tuple[PlanStep, ...]) -> int | None:
+        """The index of the plan's first arm action after the first, up to its next move, that has
+        no motion plan in the world the plan predicts for it (it is banned), or None. A plan is not
+        followed into a step known to fail."""
         infeasible = first_infeasible(steps, self._timer_here())
         if infeasible is None:
-            return True
+            return None
         step, failed = infeasible
         self._ban(step, failed)
         self._event(
             f"{describe(step.action)} (later in the plan): no collision-free arm motion in the predicted world; "
             "re-planning without it"
         )
-        return False
+        return next(i for i, s in enumerate(steps) if s is step)
 
     def _ban(self, step: PlanStep, failed: str) -> bool:
         """The failure remembered; True when it bans the whole grasp of a grasp-and-place."""
