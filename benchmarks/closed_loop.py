@@ -35,7 +35,7 @@ from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
 from motion.feasible_times import graspable_when_cleared  # noqa: E402
 from tamp.benchmark import redraw_until  # noqa: E402
 from tamp.placement import PlacementFailed  # noqa: E402
-from tamp.planner import stuck_truth  # noqa: E402
+from tamp.planner import solvable_knowing_target, stuck_truth  # noqa: E402
 from tamp.random_cells import suite_scene  # noqa: E402
 from tamp.robot_file import load_robot  # noqa: E402
 from tamp.world import load_scene, scene_to_dict  # noqa: E402
@@ -137,8 +137,13 @@ def run_trial(
 
 def _no_solution(placed) -> str | None:
     """Why no plan can succeed on the true arrangement, if it cannot: only what the robot can never
-    move keeps the target hidden (`tamp.planner.stuck_truth`)."""
-    return "hidden only by objects no robot pose can grasp or push" if stuck_truth(placed).target_hidden else None
+    move keeps the target hidden (`tamp.planner.stuck_truth`), or no plan of the model's actions
+    reveals and grasps it even told where it stands (`tamp.planner.solvable_knowing_target`)."""
+    if stuck_truth(placed).target_hidden:
+        return "hidden only by objects no robot pose can grasp or push"
+    if solvable_knowing_target(placed) is False:
+        return "no plan of the model's actions reveals and grasps it, even told where it stands"
+    return None
 
 
 def _with_held_clearance(scene, held_clearance_m: float):
@@ -308,7 +313,8 @@ def main() -> None:
     solvable = [r for r in rows if not r["no_solution"]]
     text += (
         f"\nDraws no plan can solve on the true arrangement (only objects no robot pose can grasp or push hide the "
-        f"target, `tamp.planner.stuck_truth`): {len(rows) - len(solvable)} of {len(rows)}; "
+        f"target, `tamp.planner.stuck_truth`, or no plan reveals and grasps it even told where it stands, "
+        f"`tamp.planner.solvable_knowing_target`): {len(rows) - len(solvable)} of {len(rows)}; "
         f"of the others {sum(r['success'] for r in solvable)}/{len(solvable)} succeed.\n"
     )
     fails = [

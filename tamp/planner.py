@@ -350,6 +350,28 @@ def stuck_truth(scene: Scene) -> StuckTruth:
     return StuckTruth(stuck, not revealable(search, start, stuck) >> idx & 1)
 
 
+def solvable_knowing_target(scene: Scene, max_expansions: int = 20000) -> bool | None:
+    """Whether some plan of the model's actions reveals and grasps the target of `scene` when it is
+    told where the target stands (only its true pose possible): exhaustive A*, `max_expansions`
+    nodes for the search and as many for the grasp. False proves that no plan reaches the target
+    without that knowledge either (more possible poses only block more approaches and
+    placements); None: a node budget ended first."""
+    if scene.target.pose is None:
+        raise SceneError(f"scene {scene.name!r}: target.pose is needed to plan as if it were known")
+    problem = build_problem(scene)
+    idx = target_index(problem)
+    only = np.zeros(problem.hidden.n, dtype=bool)
+    if idx is not None:  # None: the start view sees the target, so only its grasp is planned
+        only[idx] = True
+    problem = dataclasses.replace(problem, hidden=problem.hidden.subset(only))
+    plan = plan_scene(scene, PlanOptions(planner="astar", max_expansions=max_expansions), problem=problem)
+    if not plan.success:
+        return None if plan.stats["limit"] is not None else False
+    if plan.grasp["success"]:
+        return True
+    return None if plan.grasp["limit"] is not None else False
+
+
 def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, arm, limits, options: PlanOptions):
     idx = target_index(search.problem)
     node: Node = search.start()

@@ -126,3 +126,24 @@ def test_only_a_proof_counts_a_draw_without_a_plan(scene_paths):
     # the draw A* proved has no plan for the greedy planner either
     table = summarise([greedy, astar], ["greedy", "astar"])
     assert "| g | 0 / 1 (1 without a plan) | 0 / 1 (1 without a plan) |" in table
+
+
+@pytest.mark.parametrize(
+    "target_y, solvable",
+    [
+        # 5 mm from the right board: no room for a 15 mm finger between them, from any pose
+        (-0.275 + 0.033 + 0.005, False),
+        (-0.03, True),  # as shipped, behind bottle_1
+    ],
+)
+def test_a_plan_told_where_the_target_stands_proves_a_draw_has_none(scene_paths, target_y, solvable):
+    """Nothing is stuck in scene a, so only a plan can say whether its target can be had."""
+    import dataclasses
+
+    from tamp.geometry import Pose2
+    from tamp.planner import solvable_knowing_target, stuck_truth
+
+    scene = load_scene(scene_paths["a"])
+    scene = dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=Pose2(0.93, target_y, 0.0)))
+    assert stuck_truth(scene).stuck == ()
+    assert solvable_knowing_target(scene, max_expansions=2000) is solvable
