@@ -33,9 +33,11 @@ from bridge.recording import RunRecording  # noqa: E402
 from bridge.runtime import Runtime, RuntimeOptions  # noqa: E402
 from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
 from motion.feasible_times import graspable_when_cleared  # noqa: E402
+from motion.reach import CoalReach  # noqa: E402
 from tamp.benchmark import redraw_until  # noqa: E402
 from tamp.placement import PlacementFailed  # noqa: E402
 from tamp.planner import solvable_knowing_target, stuck_truth  # noqa: E402
+from tamp.problem import build_problem  # noqa: E402
 from tamp.random_cells import suite_scene  # noqa: E402
 from tamp.robot_file import load_robot  # noqa: E402
 from tamp.world import load_scene, scene_to_dict  # noqa: E402
@@ -142,7 +144,10 @@ def _no_solution(placed) -> str | None:
     if stuck_truth(placed).target_hidden:
         return "hidden only by objects no robot pose can grasp or push"
     if solvable_knowing_target(placed) is False:
-        return "no plan of the model's actions reveals and grasps it, even told where it stands"
+        # the runtime plans with coal's exact reach where the corridor's leaves nothing to do
+        poses = build_problem(placed).robot_poses.poses
+        if solvable_knowing_target(placed, reach=CoalReach.from_spec(placed.robot, poses, placed.workspace)) is False:
+            return "no plan of the model's actions reveals and grasps it, even told where it stands"
     return None
 
 

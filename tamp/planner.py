@@ -350,12 +350,15 @@ def stuck_truth(scene: Scene) -> StuckTruth:
     return StuckTruth(stuck, not revealable(search, start, stuck) >> idx & 1)
 
 
-def solvable_knowing_target(scene: Scene, max_expansions: int = 20000) -> bool | None:
+def solvable_knowing_target(
+    scene: Scene, max_expansions: int = 20000, reach: ReachChecker | None = None
+) -> bool | None:
     """Whether some plan of the model's actions reveals and grasps the target of `scene` when it is
     told where the target stands (only its true pose possible): exhaustive A*, `max_expansions`
     nodes for the search and as many for the grasp. False proves that no plan reaches the target
     without that knowledge either (more possible poses only block more approaches and
-    placements); None: a node budget ended first."""
+    placements); None: a node budget ended first. The proof holds for the `reach` model (default
+    the corridor); an executive that also plans with another (coal's exact reach) asks of it too."""
     if scene.target.pose is None:
         raise SceneError(f"scene {scene.name!r}: target.pose is needed to plan as if it were known")
     problem = build_problem(scene)
@@ -364,7 +367,7 @@ def solvable_knowing_target(scene: Scene, max_expansions: int = 20000) -> bool |
     if idx is not None:  # None: the start view sees the target, so only its grasp is planned
         only[idx] = True
     problem = dataclasses.replace(problem, hidden=problem.hidden.subset(only))
-    plan = plan_scene(scene, PlanOptions(planner="astar", max_expansions=max_expansions), problem=problem)
+    plan = plan_scene(scene, PlanOptions(planner="astar", max_expansions=max_expansions), reach=reach, problem=problem)
     if not plan.success:
         return None if plan.stats["limit"] is not None else False
     if plan.grasp["success"]:

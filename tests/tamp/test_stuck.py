@@ -147,3 +147,9 @@ def test_a_plan_told_where_the_target_stands_proves_a_draw_has_none(scene_paths,
     scene = dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=Pose2(0.93, target_y, 0.0)))
     assert stuck_truth(scene).stuck == ()
     assert solvable_knowing_target(scene, max_expansions=2000) is solvable
+    # and coal's exact reach, which the runtime plans with where the corridor leaves nothing to do
+    from motion.reach import CoalReach
+    from tamp.problem import build_problem
+
+    coal = CoalReach.from_spec(scene.robot, build_problem(scene).robot_poses.poses, scene.workspace)
+    assert solvable_knowing_target(scene, max_expansions=2000, reach=coal) is solvable
