@@ -137,16 +137,21 @@ def run_trial(
     }
 
 
+PROOF_NODES = 3000
+"""Node budget of each exhaustive search that may prove a draw has no plan: a proof takes tens to
+hundreds of nodes; a draw that has a plan may take more than the budget (unproven, run as any)."""
+
+
 def _no_solution(placed) -> str | None:
     """Why no plan can succeed on the true arrangement, if it cannot: only what the robot can never
     move keeps the target hidden (`tamp.planner.stuck_truth`), or no plan of the model's actions
     reveals and grasps it even told where it stands (`tamp.planner.solvable_knowing_target`)."""
     if stuck_truth(placed).target_hidden:
         return "hidden only by objects no robot pose can grasp or push"
-    if solvable_knowing_target(placed) is False:
+    if solvable_knowing_target(placed, PROOF_NODES) is False:
         # the runtime plans with coal's exact reach where the corridor's leaves nothing to do
-        poses = build_problem(placed).robot_poses.poses
-        if solvable_knowing_target(placed, reach=CoalReach.from_spec(placed.robot, poses, placed.workspace)) is False:
+        coal = CoalReach.from_spec(placed.robot, build_problem(placed).robot_poses.poses, placed.workspace)
+        if solvable_knowing_target(placed, PROOF_NODES, coal) is False:
             return "no plan of the model's actions reveals and grasps it, even told where it stands"
     return None
 
