@@ -80,7 +80,12 @@ class GraspAloneKey:
 
 BanKey = MoveKey | PushKey | PlaceKey | TargetGraspKey | GraspKey | GraspAloneKey
 _TOLERANT = (MoveKey, GraspKey, GraspAloneKey)
-"""Keys matched in worlds within REVISIT_TOLERANCE_M (the others need the same centimetres)."""
+"""Keys matched in worlds within REVISIT_TOLERANCE_M; the others within ROUNDING_TOLERANCE_M."""
+ROUNDING_TOLERANCE_M = 0.01
+"""How far apart the centimetres of two worlds may be for a ban of an action by its exact poses (a
+placement, a push, the target's grasp) to hold in both, m: perception re-estimates poses by
+millimetres, and one millimetre across a centimetre's boundary moves a rounded pose by one (random
+draw 17: the same infeasible placement planned four times, until the planning time ran out)."""
 
 
 @dataclass(frozen=True)
@@ -118,9 +123,9 @@ def rounded_world(objects) -> World:
     return tuple((round(p.x_m, 2), round(p.y_m, 2)) for _, p in objects)
 
 
-def same_world(world: World, other: World) -> bool:
+def same_world(world: World, other: World, tolerance_m: float = REVISIT_TOLERANCE_M) -> bool:
     return len(world) == len(other) and all(
-        abs(a - b) <= REVISIT_TOLERANCE_M + 1e-9 for p, q in zip(world, other) for a, b in zip(p, q)
+        abs(a - b) <= tolerance_m + 1e-9 for p, q in zip(world, other) for a, b in zip(p, q)
     )
 
 
@@ -224,17 +229,13 @@ class ExcludingTimes:
 
     def __init__(self, inner, bans: Iterable[Ban]) -> None:
         self.inner = inner
-        self.exact = frozenset(bans)
-        self.tolerant: dict[tuple[int, BanKey], list[World]] = {}
-        for b in self.exact:
-            if isinstance(b.key, _TOLERANT):
-                self.tolerant.setdefault((b.robot_pose, b.key), []).append(b.world)
+        self.worlds: dict[tuple[int, BanKey], list[World]] = {}
+        for b in frozenset(bans):
+            self.worlds.setdefault((b.robot_pose, b.key), []).append(b.world)
 
     def time_s(self, robot_pose, action, objects=(), hidden=()):
         world = rounded_world(objects)
-        if Ban(robot_pose, action_key(action), world) in self.exact:
-            return None
-        if isinstance(action, Move) and self._near(robot_pose, MoveKey(action.to_pose), world):
+        if self._near(robot_pose, action_key(action), world):
             return None
         if isinstance(action, GraspPlace) and self._near(robot_pose, GraspKey(action.obj), world):
             return None  # the object cannot be grasped from here, wherever it would go
@@ -244,7 +245,8 @@ class ExcludingTimes:
         return self.inner.time_s(robot_pose, action, objects, hidden)
 
     def _near(self, robot_pose: int, key: BanKey, world: World) -> bool:
-        return any(same_world(world, seen) for seen in self.tolerant.get((robot_pose, key), ()))
+        tolerance_m = REVISIT_TOLERANCE_M if isinstance(key, _TOLERANT) else ROUNDING_TOLERANCE_M
+        return any(same_world(world, seen, tolerance_m) for seen in self.worlds.get((robot_pose, key), ()))
 
     def lower_bound_s(self, robot_pose, action, objects):
         return self.inner.lower_bound_s(robot_pose, action, objects)

@@ -61,6 +61,23 @@ def test_a_later_step_without_a_motion_plan_is_banned_before_the_first_is_execut
     assert excluding.time_s(0, tight, after_first) is None and excluding.time_s(0, roomy, after_first) is not None
 
 
+def test_a_ban_holds_in_the_world_the_next_view_re_estimates_by_millimetres(at_pose_0):
+    """Random draw 17 of the closed-loop benchmark: a placement with no arm motion was planned four
+    times over, each view re-estimating the objects by millimetres, some across a centimetre's
+    boundary, until the planning time ran out. It stays banned in such a world, not in one where
+    an object stands 3 cm away."""
+    scene, problem, _, memory = at_pose_0
+    objects = tuple(problem.objects())
+    s0, p0 = objects[0]
+    at = lambda x, y: ((s0, Pose2(x, y, p0.yaw_deg)),) + objects[1:]  # noqa: E731
+    place = GraspPlace(1, Pose2(0.71, -0.125, 0.0))
+    memory.record_failure(0, place, at(0.7448, 0.0348), "rest", lambda action, objects: False)
+    timer = ExcludingTimes(fixed_times(scene.robot), memory.bans)
+    assert timer.time_s(0, place, at(0.7453, 0.0352)) is None  # 0.74 -> 0.75 and 0.03 -> 0.04 rounded
+    assert timer.time_s(0, place, at(0.7748, 0.0348)) is not None
+    assert timer.time_s(1, place, at(0.7448, 0.0348)) is not None  # from another pose
+
+
 def test_a_grasp_that_fails_with_the_shelf_empty_is_banned_whatever_stands_around_it(at_pose_0):
     scene, problem, timer, memory = at_pose_0
     objects = list(problem.objects())
