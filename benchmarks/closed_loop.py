@@ -143,9 +143,10 @@ hundreds of nodes; a draw that has a plan may take more than the budget (unprove
 
 
 def _no_solution(placed) -> str | None:
-    """Why no plan can succeed on the true arrangement, if it cannot: only what the robot can never
-    move keeps the target hidden (`tamp.planner.stuck_truth`), or no plan of the model's actions
-    reveals and grasps it even told where it stands (`tamp.planner.solvable_knowing_target`)."""
+    """Why the planner's model has no plan on the true arrangement, if it has none: only what it
+    can never move keeps the target hidden (`tamp.planner.stuck_truth`), or no plan of the model's
+    actions reveals and grasps it even told where it stands (`tamp.planner.solvable_knowing_target`).
+    A statement about the model: the closed loop may still grasp the target."""
     if stuck_truth(placed).target_hidden:
         return "hidden only by objects no robot pose can grasp or push"
     if solvable_knowing_target(placed, PROOF_NODES) is False:
@@ -321,11 +322,14 @@ def main() -> None:
             "\nDraws with no arrangement the benchmark accepts (not run, counted apart):\n" + "\n".join(undrawn) + "\n"
         )
     solvable = [r for r in rows if not r["no_solution"]]
+    proven = [r for r in rows if r["no_solution"]]
     text += (
-        f"\nDraws no plan can solve on the true arrangement (only objects no robot pose can grasp or push hide the "
-        f"target, `tamp.planner.stuck_truth`, or no plan reveals and grasps it even told where it stands, "
-        f"`tamp.planner.solvable_knowing_target`): {len(rows) - len(solvable)} of {len(rows)}; "
-        f"of the others {sum(r['success'] for r in solvable)}/{len(solvable)} succeed.\n"
+        f"\nDraws the planner's model has no plan for on the true arrangement (only objects no robot pose can grasp "
+        f"or push hide the target, `tamp.planner.stuck_truth`, or no plan reveals and grasps it even told where it "
+        f"stands, `tamp.planner.solvable_knowing_target`): {len(proven)} of {len(rows)}, of which the closed loop "
+        f"grasps {sum(r['success'] for r in proven)} all the same (the detector sees more of a target than the "
+        f"model's reveal rule counts, or the objects as perceived can be moved); of the others "
+        f"{sum(r['success'] for r in solvable)}/{len(solvable)} succeed.\n"
     )
     fails = [
         f"- {r['scene']} trial {r['trial']}"
