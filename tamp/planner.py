@@ -354,11 +354,15 @@ def solvable_knowing_target(
     scene: Scene, max_expansions: int = 20000, reach: ReachChecker | None = None
 ) -> bool | None:
     """Whether some plan of the model's actions reveals and grasps the target of `scene` when it is
-    told where the target stands (only its true pose possible): exhaustive A*, `max_expansions`
-    nodes for the search and as many for the grasp. False proves that no plan reaches the target
-    without that knowledge either (more possible poses only block more approaches and
-    placements); None: a node budget ended first. The proof holds for the `reach` model (default
-    the corridor); an executive that also plans with another (coal's exact reach) asks of it too."""
+    told where the target stands (only its true pose possible), by exhaustive A* within
+    `max_expansions` nodes per search; None where that proves nothing. False is a proof that no
+    plan reaches the target without that knowledge either (more possible poses only block more
+    approaches and placements): no sequence reveals it, only stuck objects hide it
+    (`stuck_truth`), or it is in view at the start and no grasp plan reaches it. A grasp that
+    fails after the search's plan proves nothing (another revealing plan may leave the shelf
+    graspable), nor does a pose given up among pushes, nor a budget's end. The proof holds for
+    the `reach` model (default the corridor); an executive that also plans with another (coal's
+    exact reach) asks of it too."""
     if scene.target.pose is None:
         raise SceneError(f"scene {scene.name!r}: target.pose is needed to plan as if it were known")
     problem = build_problem(scene)
@@ -369,10 +373,14 @@ def solvable_knowing_target(
     problem = dataclasses.replace(problem, hidden=problem.hidden.subset(only))
     plan = plan_scene(scene, PlanOptions(planner="astar", max_expansions=max_expansions), reach=reach, problem=problem)
     if not plan.success:
-        return None if plan.stats["limit"] is not None else False
+        if plan.stats["limit"] is not None:
+            return None
+        if plan.stats["hidden_poses_never_revealed"]:
+            return False if stuck_truth(scene).target_hidden else None
+        return False
     if plan.grasp["success"]:
         return True
-    return None if plan.grasp["limit"] is not None else False
+    return False if not plan.actions and plan.grasp["limit"] is None else None
 
 
 def _found_and_grasp(scene, search: ObjectSearch, edges, actions, timer, reach, arm, limits, options: PlanOptions):
