@@ -161,19 +161,20 @@ def plan_ahead(
     action: the robot acts and plans again from the view that leaves it, rather than stop while a
     first step it can make is known."""
     plan, calls, prefix = plan_call(), 1, None
+    field = "grasp_steps" if grasping else "steps"
     for _ in range(tries):
-        steps = plan.grasp_steps if grasping else plan.steps
+        steps = getattr(plan, field)
         at = infeasible_at(steps)
         if at is None:
             break
-        prefix = prefix or dataclasses.replace(plan, **{"grasp_steps" if grasping else "steps": steps[:at]})
+        prefix = prefix or dataclasses.replace(plan, **{field: steps[:at]})
         try:
             plan = plan_call()
         except NoPlanFound as exc:
             plan = dataclasses.replace(plan, success=False, reason=str(exc), steps=(), partial=(), grasp_steps=())
         calls += 1
-    if prefix is not None and not (plan.grasp_steps if grasping else plan.steps):
-        n = len(prefix.grasp_steps if grasping else prefix.steps)
+    if prefix is not None and not getattr(plan, field):
+        n = len(getattr(prefix, field))
         return Followed(
             prefix, calls, f"the plans without it leave nothing to do ({plan.reason}); following the first {n} actions"
         )

@@ -231,7 +231,7 @@ class Runtime:
             self.report.expected_found_s = plan.expected_time_s
         if grasping and (plan.grasp is None or not plan.grasp["success"]):
             if not actionable(plan, grasping):
-                raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no plan")
+                raise NoPlanFound(plan.grasp["reason"] if plan.grasp else plan.reason or "no grasp plan")
             self._event(
                 f"no grasp plan ({plan.grasp['reason']}); following the grasp search's path that clears most of "
                 f"the target's way ({len(plan.grasp_steps)} actions), then planning again"
