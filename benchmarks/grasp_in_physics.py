@@ -9,11 +9,16 @@ admits the grasp. For
 each it prints how far the approach moved the box before the fingers closed, the box's yaw to the
 gripper once closed against what the rule predicts, and how far from the planned place it landed.
 
-Run: `.venv/bin/python benchmarks/grasp_in_physics.py`.
+With `--shape snack` it grasps scene e's snack, a four-sided prism whose faces are not parallel,
+at twelve yaws instead, as-standing only, and prints how far the closing fingers turned it
+(the motion layer checks a held prism at up to 30 degrees either way, `motion.worlds`).
+
+Run: `.venv/bin/python benchmarks/grasp_in_physics.py [--shape box|snack]`.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
 import statistics
@@ -31,7 +36,7 @@ from motion.arm import segment_time_s  # noqa: E402
 from motion.robot import RobotModel  # noqa: E402
 from motion.timing import MotionTimes  # noqa: E402
 from tamp.actions import GraspPlace  # noqa: E402
-from tamp.geometry import Box, Pose2, canonical_pose  # noqa: E402
+from tamp.geometry import Box, Pose2, Shape, canonical_pose  # noqa: E402
 from tamp.manipulation import ArmGeometry, squeeze, width_across  # noqa: E402
 from tamp.problem import build_problem  # noqa: E402
 from tamp.world import load_scene  # noqa: E402
@@ -41,7 +46,7 @@ REL_YAWS_DEG = (0.0, 20.0, 45.0, 70.0)
 PLACES_XY = ((0.72, 0.12), (0.72, -0.12), (0.70, 0.10), (0.74, 0.14))
 
 
-def _trial(scene, problem, timer, shape: Box, rel_deg: float, opening: str) -> str:
+def _trial(scene, problem, timer, shape: Shape, rel_deg: float, opening: str) -> str:
     robot_pose = problem.robot_poses.start
     at = Pose2(0.76, 0.0, 0.0)
     approach = math.degrees(timer.approaches.approach_yaw_rad(robot_pose, at))
@@ -91,17 +96,48 @@ def _trial(scene, problem, timer, shape: Box, rel_deg: float, opening: str) -> s
     end = world.objects["box"][1]
     landed_mm = 1000 * math.hypot(end.x_m - action.place.x_m, end.y_m - action.place.y_m)
     held = "held" if closed is not None and world.held is None and landed_mm < 60 else "lost"
+    if not isinstance(shape, Box):  # no half-turn symmetry: the signed turn in the fingers
+        turn = (closed.yaw_deg - pose.yaw_deg + 180.0) % 360.0 - 180.0
+        return (
+            f"opened {open_m * 100:4.1f} cm, moved {moved_mm:3.0f} mm by the approach, turned {turn:+4.0f} deg "
+            f"by the fingers, landed {landed_mm:3.0f} mm off ({held})"
+        )
     return (
         f"opened {open_m * 100:4.1f} cm, moved {moved_mm:3.0f} mm by the approach, yaw to the gripper "
         f"{yaw_closed:3.0f} (rule {predicted % 180:3.0f}), landed {landed_mm:3.0f} mm off ({held})"
     )
 
 
+def _snack(scene, problem, timer, arm) -> None:
+    """Scene e's snack at twelve yaws to the approach, as-standing grasps."""
+    snack = load_scene(ROOT / "configs/scenes/e.yaml").objects[0].shape
+    robot = problem.robot_poses.poses[problem.robot_poses.start]
+    approach = arm.approach_yaw_deg(robot, 0.76, 0.0)
+    turns = []
+    for rel in range(0, 360, 30):
+        across = width_across(snack, rel)
+        if arm.grasp(robot, snack, Pose2(0.76, 0.0, approach + rel)) is None:
+            print(f"snack at {rel:3d} deg: {across * 100:.1f} cm across, refused")
+            continue
+        line = _trial(scene, problem, timer, snack, float(rel), "as standing")
+        print(f"snack at {rel:3d} deg: {across * 100:.1f} cm across, {line}", flush=True)
+        if "turned" in line:
+            turns.append(abs(float(line.split("turned")[1].split("deg")[0])))
+    if turns:
+        print(f"turned by the fingers: median {statistics.median(turns):.0f} deg, most {max(turns):.0f} deg")
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--shape", choices=("box", "snack"), default="box")
+    args = ap.parse_args()
     scene = load_scene(ROOT / "configs/scenes/a.yaml")
     problem = build_problem(scene)
     timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, 0)
     arm = ArmGeometry.from_spec(scene.robot)
+    if args.shape == "snack":
+        _snack(scene, problem, timer, arm)
+        return
     landed: dict[str, list[float]] = {"thesis": [], "as standing": []}
     for size in SIZES_M:
         for rel in REL_YAWS_DEG:
