@@ -10,8 +10,8 @@ each it prints how far the approach moved the box before the fingers closed, the
 gripper once closed against what the rule predicts, and how far from the planned place it landed.
 
 With `--shape snack` it grasps scene e's snack, a four-sided prism whose faces are not parallel,
-at twelve yaws instead, as-standing only, and prints how far the closing fingers turned it
-(the motion layer checks a held prism at up to 30 degrees either way, `motion.worlds`).
+at twelve yaws instead, as-standing only, and prints how far the closing fingers turned it (the
+motion layer holds every object as it stood).
 
 Run: `.venv/bin/python benchmarks/grasp_in_physics.py [--shape box|snack]`.
 """

@@ -94,7 +94,6 @@ class CollisionWorld:
         keep_out: Sequence[tuple[Shape, Pose2]] = (),
         segment_memo: dict | None = None,
         held_clearance_m: float | None = None,
-        held_turns_deg: Sequence[float] = (),
     ) -> None:
         """`straddled`: objects the fingers may enclose (the one being grasped, or just set down):
         obstacles for every other link, palm included, which may touch them (STRADDLE_CONTACT_M).
@@ -103,8 +102,6 @@ class CollisionWorld:
         object's far side into them (the thesis's model, 4.2.4; `CorridorReach` agrees).
         `held_clearance_m`: the held object's margin from the side, top and back boards and the
         objects (default `clearance_m`): in the hand it strays from where this model carries it.
-        `held_turns_deg`: yaws about its own vertical axis at which the held object is checked too,
-        beside the one it is held at (where the fingers may turn it: `motion.worlds`).
         `segment_memo`: a dict shared by worlds of one robot, where `segment_free` keeps which
         obstacles (by kind, shape and pose) a segment was found clear of."""
         self.robot = robot
@@ -169,25 +166,12 @@ class CollisionWorld:
                 )
             )
             moving.append(held_id)
-            for k, turn_deg in enumerate(held_turns_deg):
-                T_turn = np.eye(4)
-                cos_t, sin_t = np.cos(np.radians(turn_deg)), np.sin(np.radians(turn_deg))
-                T_turn[:2, :2] = [[cos_t, -sin_t], [sin_t, cos_t]]
-                turned = pin.GeometryObject(
-                    f"held_turned_{k}",
-                    joint,
-                    robot.gripper_frame,
-                    pin.SE3(T_joint_gripper @ T_gripper_object @ T_turn),
-                    coal_shape(shape),
-                )
-                moving.append(gm.addGeometryObject(turned))
-        held_ids = set(moving[len(arm_ids) :])
         margins = []  # each pair's security margin, in the order the pairs are added
         floor_id = obstacle_ids[0]  # board_boxes: the floor first; a held object is lifted off it by lift_m
         for a in moving:
             for b in obstacle_ids:
                 gm.addCollisionPair(pin.CollisionPair(a, b))
-                held_margin = a in held_ids and b != floor_id and held_clearance_m is not None
+                held_margin = a == held_id and b != floor_id and held_clearance_m is not None
                 margins.append(held_clearance_m if held_margin else clearance_m)
         for a in moving:
             if gm.geometryObjects[a].name.rsplit("_", 1)[0] not in FINGER_LINKS:
@@ -208,7 +192,6 @@ class CollisionWorld:
             held_clearance_m,
             None if held is None else (held[0], np.asarray(held[1]).tobytes()),
             finger_gap_m,
-            tuple(held_turns_deg),
         )
         self._pairs_of: dict[int, list[int]] = {}  # obstacle geometry id -> its pair indices
         for k, pair in enumerate(gm.collisionPairs):

@@ -8,18 +8,11 @@ from collections.abc import Sequence
 
 from motion.collision import CollisionWorld
 from motion.robot import RobotModel
-from tamp.geometry import Pose2, Prism
+from tamp.geometry import Pose2
 from tamp.visibility import T_world_base
 from tamp.world import Workspace
 
 Objects = tuple  # (shape, pose) pairs, as `motion.scripts.Objects`
-
-HELD_PRISM_TURNS_DEG = (-30.0, -15.0, 15.0, 30.0)
-"""The yaws, about its own vertical axis, at which a held prism is checked beside the one the grasp
-model holds it at: a polygon's faces under the fingers need not be parallel, and closing fingers
-turn it. Scene e's snack grasped at 12 yaws in MuJoCo turned up to 29 degrees either way, a box
-never (`benchmarks/grasp_in_physics.py`, `--shape snack`); in the closed loop its corners then met
-the boards and bottles a 5 mm margin kept them clear of (e draws 11-19, 6-66 N)."""
 
 
 class MotionWorlds:
@@ -102,5 +95,4 @@ class MotionWorlds:
             keep_out=keep_out,
             segment_memo=self._segment_memo,
             held_clearance_m=self.held_clearance_m,
-            held_turns_deg=HELD_PRISM_TURNS_DEG if held is not None and isinstance(held[0], Prism) else (),
         )

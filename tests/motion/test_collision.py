@@ -177,26 +177,3 @@ def test_segments_remembered_per_obstacle_answer_as_checked_afresh(setup):
     ]
     again = CollisionWorld(robot, base, scene.workspace, objects, segment_memo=memo)
     assert free and all(again.segment_free(a, b, 0.02) for a, b in free) and again.checks == 0
-
-
-def test_a_held_prism_is_checked_turned_in_the_fingers_a_held_box_as_it_is_held(setup):
-    """A prism's faces under the fingers need not be parallel, and the fingers turn it (scene e's
-    snack up to 29 degrees in MuJoCo); a box they do not turn. A thin post 12 mm past the held
-    object's far face, where its 30-degree turn reaches, collides with the prism only."""
-    from motion.worlds import HELD_PRISM_TURNS_DEG, MotionWorlds
-    from tamp.geometry import Prism
-
-    scene, robot = setup
-    q = horizontal_ik(robot.kinematics, np.array([0.70, 0.0, 1.06]))
-    # 2 cm along the approach, 10 cm across the fingers, centred in the gripper frame
-    box = Box((0.02, 0.10, 0.22))
-    prism = Prism(0.22, ((-0.01, -0.05), (0.01, -0.05), (0.01, 0.05), (-0.01, 0.05)))
-    # (0, -4.5 cm) of the object turned 30 degrees: (2.25 cm, -3.9 cm)
-    post = ((Cylinder(0.003, 0.22), Pose2(0.70 + 0.0225, -0.039, 0.0)),)
-    worlds = MotionWorlds(robot, [Pose2(0, 0, 0)], scene.workspace, 0.005, 0.005)
-    assert max(abs(t) for t in HELD_PRISM_TURNS_DEG) == 30.0
-    assert not worlds.world(0, (), (prism, np.eye(4))).check(q)  # nothing in the way
-    assert not worlds.world(0, post, (box, np.eye(4))).check(q)
-    assert worlds.world(0, post, (prism, np.eye(4))).check(q)
-    unturned = CollisionWorld(robot, T_world_base(Pose2(0, 0, 0)), scene.workspace, post, held=(prism, np.eye(4)))
-    assert not unturned.check(q)  # as held, the prism is 12 mm clear of the post
