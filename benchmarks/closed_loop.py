@@ -75,10 +75,12 @@ def run_trial(
     record_dir: Path | None = None,
     physics: str = "kinematic",
     held_clearance_m: float | None = None,
+    max_expansions: int | None = None,
 ) -> dict:
     """One draw, closed loop; with `physics="mujoco"` a run succeeds only when MuJoCo's fingers
     hold the target off the floor at the end, nothing toppled and nothing collided.
-    `held_clearance_m`: the runtime's robot file with this `motion.held_clearance_m`."""
+    `held_clearance_m`: the runtime's robot file with this `motion.held_clearance_m`.
+    `max_expansions`: the node budget of each planning call's searches (`PlanOptions`)."""
     placed = redraw_until(scene, trial, 0, graspable_when_cleared)
     no_solution = _no_solution(placed)
     path = tmp / f"{scene.name}-{trial}.yaml"
@@ -96,7 +98,9 @@ def run_trial(
                 session,
                 KEYS,
                 placed if held_clearance_m is None else _with_held_clearance(placed, held_clearance_m),
-                RuntimeOptions().replace(time_limit_s=time_limit_s, seed=trial, max_steps=max_steps),
+                RuntimeOptions().replace(
+                    time_limit_s=time_limit_s, seed=trial, max_steps=max_steps, max_expansions=max_expansions
+                ),
                 clock=sim_clock(session, KEYS),
                 recording=recording,
             )
@@ -231,6 +235,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="the random suite's seed")
     ap.add_argument("--time-limit", type=float, default=30.0, help="per planning call, s")
     ap.add_argument("--max-steps", type=int, default=20, help="actions per run before it gives up")
+    ap.add_argument(
+        "--max-expansions",
+        type=int,
+        default=None,
+        help="node budget of each planning call's searches: with a time limit they do not reach, "
+        "the runs plan the same however busy the machine is",
+    )
     ap.add_argument("--out", default=None)
     ap.add_argument(
         "--held-clearance",
@@ -271,6 +282,7 @@ def main() -> None:
                         args.record,
                         args.physics,
                         args.held_clearance,
+                        args.max_expansions,
                     )
                 except PlacementFailed as exc:  # the scene admits no arrangement the benchmark accepts
                     undrawn.append(f"- {scene.name} trial {trial}: {exc}")
@@ -299,6 +311,7 @@ def main() -> None:
     lines.append(
         f"\nWorld: {args.physics}; draws {args.first}-{args.first + args.trials - 1}; "
         + ("" if args.held_clearance is None else f"held objects planned {args.held_clearance * 1000:g} mm clear; ")
+        + ("" if args.max_expansions is None else f"{args.max_expansions} nodes per search; ")
         + "wall clock per run median "
         f"{np.median(walls):.0f} s, "
         f"longest {max(walls):.0f} s. Objects toppled: {sum(len(r['toppled'] or []) for r in rows)}."

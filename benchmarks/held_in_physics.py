@@ -161,7 +161,7 @@ def main() -> None:
             for step in steps:
                 if isinstance(step.action, Move):
                     p = problem.robot_poses.poses[step.action.to_pose]
-                    world.goto([(p.x_m, p.y_m, p.yaw_deg)])
+                    world.goto([(p.x_m, p.y_m, p.yaw_rad)])  # waypoints in radians
                 elif isinstance(step.action, (GraspPlace, GraspTarget, PushAside)):
                     if not carry(world, timer, step, names, rows):
                         break
