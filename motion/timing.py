@@ -90,6 +90,7 @@ class MotionTimes:
         spread_max_m: float = 0.11,
         hand: ArmGeometry | None = None,
         held_clearance_m: float | None = None,
+        held_prism_clearance_m: float | None = None,
     ) -> None:
         self.robot = robot
         self.robot_poses = tuple(robot_poses)
@@ -119,7 +120,9 @@ class MotionTimes:
         self._manip_bounds: dict[tuple, float] = {}
         self._bounds: dict[tuple, float] = {}
         self._cache: dict[tuple, MotionTime | None] = {}
-        self.worlds = MotionWorlds(robot, self.robot_poses, workspace, clearance_m, self.held_clearance_m)
+        self.worlds = MotionWorlds(
+            robot, self.robot_poses, workspace, clearance_m, self.held_clearance_m, held_prism_clearance_m
+        )
         self.approaches = Approaches(
             robot,
             self.robot_poses,
@@ -178,6 +181,7 @@ class MotionTimes:
             spread.spread_max_m,
             ArmGeometry.from_spec(spec),
             None if m.held_clearance_m is None else m.held_clearance_m + extra_clearance_m,
+            None if m.held_prism_clearance_m is None else m.held_prism_clearance_m + extra_clearance_m,
         )
 
     # -- the ActionTimer protocol --------------------------------------------------------------

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 from motion.collision import CollisionWorld
 from motion.robot import RobotModel
-from tamp.geometry import Pose2
+from tamp.geometry import Pose2, Prism
 from tamp.visibility import T_world_base
 from tamp.world import Workspace
 
@@ -26,10 +26,13 @@ class MotionWorlds:
         workspace: Workspace,
         clearance_m: float,
         held_clearance_m: float,
+        held_prism_clearance_m: float | None = None,
         max_entries: int = 4096,
     ) -> None:
+        """`held_prism_clearance_m`: a held prism's margin instead of `held_clearance_m` (None: the same)."""
         self.robot, self.robot_poses, self.workspace = robot, tuple(robot_poses), workspace
         self.clearance_m, self.held_clearance_m = clearance_m, held_clearance_m
+        self.held_prism_clearance_m = held_clearance_m if held_prism_clearance_m is None else held_prism_clearance_m
         self.max_entries = max_entries
         self._kept: dict[tuple, CollisionWorld] = {}
         self._pool: dict[tuple, CollisionWorld] = {}
@@ -94,5 +97,9 @@ class MotionWorlds:
             straddled=straddled,
             keep_out=keep_out,
             segment_memo=self._segment_memo,
-            held_clearance_m=self.held_clearance_m,
+            held_clearance_m=(
+                self.held_prism_clearance_m
+                if held is not None and isinstance(held[0], Prism)
+                else self.held_clearance_m
+            ),
         )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -177,3 +179,28 @@ def test_segments_remembered_per_obstacle_answer_as_checked_afresh(setup):
     ]
     again = CollisionWorld(robot, base, scene.workspace, objects, segment_memo=memo)
     assert free and all(again.segment_free(a, b, 0.02) for a, b in free) and again.checks == 0
+
+
+def test_a_held_prism_keeps_the_robot_files_prism_margin_a_held_box_its_own(setup):
+    """`motion.held_prism_clearance_m`: the fingers may turn a prism, so it is carried further from
+    its neighbours than a box of the same footprint; a neighbour 15 mm ahead of both is inside a
+    20 mm prism margin and outside the 5 mm one of the box."""
+    from motion.timing import MotionTimes
+    from motion.worlds import MotionWorlds
+    from tamp.geometry import Prism
+
+    scene, robot = setup
+    q = horizontal_ik(robot.kinematics, np.array([0.70, 0.0, 1.06]))
+    half = 0.033  # 6.6 cm square footprints centred in the gripper frame: their far face at x 0.733
+    box = Box((2 * half, 2 * half, 0.22))
+    prism = Prism(0.22, ((-half, -half), (half, -half), (half, half), (-half, half)))
+    beside = ((Cylinder(0.033, 0.22), Pose2(0.70 + half + 0.015 + 0.033, 0.0, 0.0)),)
+    motion = scene.robot.motion.model_copy(update={"held_prism_clearance_m": 0.02})
+    worlds = MotionTimes.from_spec(
+        dataclasses.replace(scene.robot, motion=motion), [Pose2(0, 0, 0)], scene.workspace
+    ).worlds  # the robot file's margin, as the planner and the runtime build their worlds
+    assert worlds.world(0, beside, (prism, np.eye(4))).check(q)
+    assert not worlds.world(0, beside, (box, np.eye(4))).check(q)
+    assert not worlds.world(0, (), (prism, np.eye(4))).check(q)  # the floor 2 cm below keeps the collision clearance
+    same = MotionWorlds(robot, [Pose2(0, 0, 0)], scene.workspace, 0.005, 0.005)
+    assert not same.world(0, beside, (prism, np.eye(4))).check(q)  # unset: the held clearance, 5 mm
