@@ -28,6 +28,17 @@ def _driver(port: int, speed: float) -> subprocess.Popen:
     )
 
 
+def _stop(proc: subprocess.Popen) -> None:
+    """End a driver as the benchmark does: asked first, killed if it has not exited in 10 s (its
+    shutdown is not what these tests judge)."""
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(10)
+
+
 def _wait_driver(session, timeout_s: float = 30.0) -> None:
     deadline = time.time() + timeout_s
     while time.time() < deadline and not list(session.liveliness().get(KEYS.driver_token, timeout=1.0)):
@@ -60,8 +71,7 @@ def test_the_driver_stops_a_motion_when_the_runtime_vanishes():
         assert replies and replies[0]["ok"] is False and replies[0]["error"] == "stopped"
         assert elapsed < 5.0  # stopped, not driven to the end (8 s)
     finally:
-        proc.terminate()
-        proc.wait(10)
+        _stop(proc)
 
 
 @pytest.mark.slow
@@ -122,8 +132,7 @@ def test_tamp_run_grasps_the_target_with_a_separate_driver_process(tmp_path):
             timeout=300,
         )
     finally:
-        proc.terminate()
-        proc.wait(10)
+        _stop(proc)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "grasped the target" in r.stdout
     # The robot's clock is its odometry's: the account's times are the driver's, not zero.
