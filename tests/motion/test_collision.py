@@ -9,7 +9,9 @@ import pytest
 
 from motion.collision import CollisionWorld
 from motion.robot import RobotModel, horizontal_ik
-from tamp.geometry import Box, Cylinder, Pose2
+from motion.timing import MotionTimes
+from motion.worlds import MotionWorlds
+from tamp.geometry import Box, Cylinder, Pose2, Prism
 from tamp.visibility import T_world_base
 from tamp.world import load_scene
 from tests.conftest import ROOT
@@ -185,10 +187,6 @@ def test_a_held_prism_keeps_the_robot_files_prism_margin_a_held_box_its_own(setu
     """`motion.held_prism_clearance_m`: the fingers may turn a prism, so it is carried further from
     its neighbours than a box of the same footprint; a neighbour 15 mm ahead of both is inside a
     20 mm prism margin and outside the 5 mm one of the box."""
-    from motion.timing import MotionTimes
-    from motion.worlds import MotionWorlds
-    from tamp.geometry import Prism
-
     scene, robot = setup
     q = horizontal_ik(robot.kinematics, np.array([0.70, 0.0, 1.06]))
     half = 0.033  # 6.6 cm square footprints centred in the gripper frame: their far face at x 0.733
