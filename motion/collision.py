@@ -1,4 +1,5 @@
-"""coal collision checking of the arm (and a held object) against the shelf's boards and objects.
+"""coal collision checking of the arm (and a held object) against the shelf's boards and objects
+and the robot's own body.
 
 The robot is modelled fixed at its base; the world is expressed in the base frame of the
 robot pose being checked. Every collision request has `enable_cached_gjk_guess = False`:
@@ -31,6 +32,9 @@ ARM_LINKS = (
     "finger_right_link",
 )
 FINGER_LINKS = ("finger_left_link", "finger_right_link")
+BODY_CLEAR_LINKS = ARM_LINKS[1:]
+"""The links checked against the robot's own body (base, torso, head): all but the shoulder,
+which turns on its mount beside the torso, 5 cm from it whatever the joints (ario.urdf)."""
 STRADDLE_CONTACT_M = 0.005
 """How deep the palm may press into an object it grasps (contact, not collision), m: a 66 mm
 bottle centred between the fingers touches the palm face 3 mm deep (ario.urdf)."""
@@ -75,7 +79,8 @@ def board_boxes(workspace: Workspace) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 class CollisionWorld:
-    """The arm at one robot base pose among the boards and objects, optionally holding an object.
+    """The arm at one robot base pose among the boards and objects, beside its own base, torso and
+    head, optionally holding an object.
 
     `check(q)` answers "is this arm configuration in collision (within the clearance)?".
     """
@@ -109,6 +114,8 @@ class CollisionWorld:
         gm = robot.collision_model.copy()  # its own objects and placements: the URDF is parsed once
         T_base_world = np.linalg.inv(T_world_base)
         arm_ids = [i for i, g in enumerate(gm.geometryObjects) if g.name.rsplit("_", 1)[0] in ARM_LINKS]
+        # The robot's own body: a joint-space path may fold the hand back into the torso or the base.
+        body_ids = [i for i, g in enumerate(gm.geometryObjects) if g.name.rsplit("_", 1)[0] not in ARM_LINKS]
         if finger_gap_m is not None:
             # The URDF's fingers stand fully open; a pre-shaped grasp opens them just past the object.
             for g in gm.geometryObjects:
@@ -174,6 +181,11 @@ class CollisionWorld:
                 held_margin = a == held_id and b != floor_id and held_clearance_m is not None
                 margins.append(held_clearance_m if held_margin else clearance_m)
         for a in moving:
+            if a == held_id or gm.geometryObjects[a].name.rsplit("_", 1)[0] in BODY_CLEAR_LINKS:
+                for b in body_ids:
+                    gm.addCollisionPair(pin.CollisionPair(a, b))
+                    margins.append(clearance_m)
+        for a in moving:
             if gm.geometryObjects[a].name.rsplit("_", 1)[0] not in FINGER_LINKS:
                 for b in keep_out_ids:
                     gm.addCollisionPair(pin.CollisionPair(a, b))
@@ -197,6 +209,7 @@ class CollisionWorld:
         for k, pair in enumerate(gm.collisionPairs):
             self._pairs_of.setdefault(pair.second, []).append(k)
         self._kind = {i: "board" for i in obstacle_ids if i not in self._poses}
+        self._kind.update({i: "body" for i in body_ids})
         self._kind.update(
             {
                 i: kind
@@ -244,7 +257,8 @@ class CollisionWorld:
 
     def contacts(self, q: np.ndarray) -> list[tuple[str, str]]:
         """(moving, obstacle) geometry names of every pair in collision: links are `<link>_<k>`,
-        obstacles `board_<k>`, `object_<k>` and `hidden_<k>` (in the order given), a held object `held`."""
+        obstacles `board_<k>`, `object_<k>` and `hidden_<k>` (in the order given) or the robot's own
+        body's links (`torso_link_0`), a held object `held`."""
         self.checks += 1
         pin.computeCollisions(
             self.robot.model, self.data, self.geom_model, self.geom_data, np.asarray(q, dtype=float), False
@@ -291,6 +305,6 @@ class CollisionWorld:
         """What an obstacle's collisions depend on besides the moving links: its kind (its pairs'
         margin), and for all but a board its shape and pose."""
         kind = self._kind[geometry_id]
-        if kind == "board":
+        if kind in ("board", "body"):
             return (kind, geometry_id)
         return (kind, self._shape_of[geometry_id], self._poses[geometry_id])

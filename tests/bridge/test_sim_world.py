@@ -44,9 +44,9 @@ def _setup(name: str, noise=NO_NOISE):
     return scene, problem, world, timer, search
 
 
-def _run(world, timer, robot_pose, action, objects, open_w, closed_w):
-    """Execute an arm action's planned paths with the runtime's gripper sequence."""
-    paths = timer.arm_paths(robot_pose, action, objects)
+def _run(world, timer, robot_pose, action, objects, open_w, closed_w, paths=None):
+    """Execute an arm action's planned paths (planned here unless given) with the runtime's gripper sequence."""
+    paths = timer.arm_paths(robot_pose, action, objects) if paths is None else paths
     assert paths is not None
     open_w = min(open_w, timer.finger_gap_m(robot_pose, action, objects) or open_w)  # pre-shaped, as planned
     world.gripper(closed_w if action.kind == "push_aside" else open_w)
@@ -250,8 +250,13 @@ def test_every_grasp_the_motion_layer_accepts_on_scene_g_runs_collision_free_in_
         for action, _ in search.actions(dataclasses.replace(start, robot_pose=r)):
             if not isinstance(action, GraspPlace) or timer.evaluate(r, action, objects) is None:
                 continue
+            # Planned again for execution, as the runtime does; OMPL's random stream is process-wide,
+            # so a motion found once may not be found again (the runtime then re-plans).
+            paths = timer.arm_paths(r, action, objects)
+            if paths is None:
+                continue
             w = SimWorld(scene, world.robot, np.random.default_rng(0), NO_NOISE, start=problem.robot_poses.poses[r])
-            _run(w, timer, r, action, objects, scene.robot.gripper.spread_max_m, 0.0)
+            _run(w, timer, r, action, objects, scene.robot.gripper.spread_max_m, 0.0, paths)
             assert w.collisions == [], (r, action, w.collisions)
             accepted += 1
     assert accepted > 0

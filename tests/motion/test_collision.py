@@ -202,3 +202,32 @@ def test_a_held_prism_keeps_the_robot_files_prism_margin_a_held_box_its_own(setu
     assert not worlds.world(0, (), (prism, np.eye(4))).check(q)  # the floor 2 cm below keeps the collision clearance
     same = MotionWorlds(robot, [Pose2(0, 0, 0)], scene.workspace, 0.005, 0.005)
     assert not same.world(0, beside, (prism, np.eye(4))).check(q)  # unset: the held clearance, 5 mm
+
+
+def test_the_hand_folded_into_the_robots_own_body_collides(setup):
+    """A joint-space path may fold the arm back into the torso or down onto the base: every
+    configuration of a joint grid whose gripper frame lies 2 cm deep inside the torso box or the
+    base cylinder (read from ario.urdf, found by forward kinematics alone) collides, with no board
+    or object anywhere near; home, and home holding a bottle, do not."""
+    scene, robot = setup
+    far = T_world_base(Pose2(-5.0, 0.0, 0.0))  # the shelf 5 m behind the robot
+    world = CollisionWorld(robot, far, scene.workspace, [])
+    held = CollisionWorld(robot, far, scene.workspace, [], held=(Cylinder(0.033, 0.22), np.eye(4)))
+
+    def inside_body(p: np.ndarray, depth_m: float = 0.02) -> bool:
+        torso = np.all(np.abs(p - np.array([-0.05, 0.0, 0.75])) < np.array([0.1, 0.15, 0.35]) - depth_m)
+        base = np.hypot(p[0], p[1]) < 0.28 - depth_m and p[2] < 0.4 - depth_m
+        return bool(torso or base)
+
+    grid = [
+        np.array([yaw, pitch, elbow, wrist, 0.0])
+        for yaw in (0.0, np.radians(45.0))
+        for pitch in np.radians(np.arange(-90.0, 91.0, 15.0))
+        for elbow in np.radians(np.arange(-150.0, 151.0, 15.0))
+        for wrist in np.radians(np.arange(-105.0, 106.0, 35.0))
+    ]
+    folded = [q for q in grid if inside_body(robot.forward(q)[:3, 3])]
+    assert len(folded) >= 10
+    assert all(world.check(q) for q in folded)
+    home = np.radians([0, -70, 140, -70, 0])
+    assert not world.check(home) and not held.check(home)
