@@ -32,7 +32,7 @@ ARM_LINKS = (
     "finger_right_link",
 )
 FINGER_LINKS = ("finger_left_link", "finger_right_link")
-BODY_CLEAR_LINKS = ARM_LINKS[1:]
+BODY_CLEAR_LINKS = tuple(link for link in ARM_LINKS if link != "shoulder_link")
 """The links checked against the robot's own body (base, torso, head): all but the shoulder,
 which turns on its mount beside the torso, 5 cm from it whatever the joints (ario.urdf)."""
 STRADDLE_CONTACT_M = 0.005

@@ -251,7 +251,7 @@ def test_every_grasp_the_motion_layer_accepts_on_scene_g_runs_collision_free_in_
             if not isinstance(action, GraspPlace) or timer.evaluate(r, action, objects) is None:
                 continue
             # Planned again for execution, as the runtime does; OMPL's random stream is process-wide,
-            # so a motion found once may not be found again (the runtime then re-plans).
+            # so a motion found once may not be found again (the executor then reports no motion).
             paths = timer.arm_paths(r, action, objects)
             if paths is None:
                 continue

@@ -210,7 +210,7 @@ def test_the_hand_folded_into_the_robots_own_body_collides(setup):
     base cylinder (read from ario.urdf, found by forward kinematics alone) collides, with no board
     or object anywhere near; home, and home holding a bottle, do not."""
     scene, robot = setup
-    far = T_world_base(Pose2(-5.0, 0.0, 0.0))  # the shelf 5 m behind the robot
+    far = T_world_base(Pose2(-5.0, 0.0, 0.0))  # the shelf 5 m in front of the robot
     world = CollisionWorld(robot, far, scene.workspace, [])
     held = CollisionWorld(robot, far, scene.workspace, [], held=(Cylinder(0.033, 0.22), np.eye(4)))
 
