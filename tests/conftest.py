@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -70,3 +71,15 @@ def head_view(truth, base, seed: int = 0):
     T = T_world_optical(truth.robot.head_camera, base)
     frame = cam.render(T, np.random.default_rng(seed), SensorNoise())
     return frame, T, dataclasses.replace(truth, target=dataclasses.replace(truth.target, pose=None))
+
+
+def stop_process(proc: subprocess.Popen) -> None:
+    """End a driver or service process the tests started: asked first, killed if it has not exited in
+    10 s (its shutdown is not what the tests judge); its piped log is drained, so a full pipe cannot
+    hold it up."""
+    proc.terminate()
+    try:
+        proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()

@@ -14,7 +14,7 @@ import zenoh
 
 from bridge.config import free_port, loopback_dict, with_auth
 from bridge.schema import Keys, decode_odometry, dumps, encode_odometry
-from tests.conftest import ROOT
+from tests.conftest import ROOT, stop_process
 
 KEYS = Keys()
 
@@ -82,8 +82,7 @@ def secured(tmp_path_factory):
     yield runtime, session
     token.undeclare()
     runtime.close()
-    proc.terminate()
-    proc.wait(10)
+    stop_process(proc)
 
 
 def _replies(session, key, payload=b"", timeout=3.0):

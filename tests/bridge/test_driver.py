@@ -24,7 +24,7 @@ from bridge.schema import (
     encode_odometry,
     parse_request,
 )
-from tests.conftest import ROOT
+from tests.conftest import ROOT, stop_process
 
 KEYS = Keys()
 
@@ -53,12 +53,7 @@ def driver():
         time.sleep(0.2)
     yield session, proc
     session.close()
-    proc.terminate()
-    try:
-        proc.communicate(timeout=10)  # drains its log, so a full pipe cannot hold it up
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
+    stop_process(proc)
 
 
 def _ask(session, key, payload: bytes) -> dict:

@@ -16,7 +16,7 @@ from bridge.runtime import Runtime, RuntimeOptions
 from bridge.schema import Keys, dumps
 from tamp.planner import PlanOptions
 from tamp.world import load_scene
-from tests.conftest import BUDGET, ROOT, SAFETY_S
+from tests.conftest import BUDGET, ROOT, SAFETY_S, stop_process
 
 KEYS = Keys()
 SCENE = ROOT / "configs/scenes/a.yaml"
@@ -26,17 +26,6 @@ def _driver(port: int, speed: float) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "tamp.cli", "sim-driver", str(SCENE), "--listen", str(port), "--speed", str(speed)]
     )
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    """End a driver as the benchmark does: asked first, killed if it has not exited in 10 s (its
-    shutdown is not what these tests judge)."""
-    proc.terminate()
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait(10)
 
 
 def _wait_driver(session, timeout_s: float = 30.0) -> None:
@@ -71,7 +60,7 @@ def test_the_driver_stops_a_motion_when_the_runtime_vanishes():
         assert replies and replies[0]["ok"] is False and replies[0]["error"] == "stopped"
         assert elapsed < 5.0  # stopped, not driven to the end (8 s)
     finally:
-        _stop(proc)
+        stop_process(proc)
 
 
 @pytest.mark.slow
@@ -132,7 +121,7 @@ def test_tamp_run_grasps_the_target_with_a_separate_driver_process(tmp_path):
             timeout=300,
         )
     finally:
-        _stop(proc)
+        stop_process(proc)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "grasped the target" in r.stdout
     # The robot's clock is its odometry's: the account's times are the driver's, not zero.

@@ -20,7 +20,7 @@ import zenoh
 from bridge.config import free_port, loopback
 from bridge.driver_client import DriverClient
 from bridge.schema import Keys, dumps, encode_cloud, encode_joint_state, encode_odometry
-from tests.conftest import ROOT
+from tests.conftest import ROOT, stop_process
 
 KEYS = Keys()
 PER_KEY = 200
@@ -153,11 +153,7 @@ def driver(tmp_path_factory):
     yield session, proc, log_path
     token.undeclare()
     session.close()
-    proc.terminate()
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
+    stop_process(proc)
 
 
 def test_refused_commands_change_nothing_and_the_driver_serves_on(driver):
