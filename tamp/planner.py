@@ -340,7 +340,7 @@ def stuck_truth(scene: Scene) -> StuckTruth:
     """The objects of `scene` nothing moves, and whether they alone keep its target hidden: a draw
     whose target they hide admits no solution with this robot."""
     if scene.target.pose is None:
-        raise SceneError(f"scene {scene.name!r}: target.pose is needed to know what hides the target")
+        raise SceneError(scene.name, "target.pose", "is needed to know what hides the target")
     _, _, _, _, search, _ = _setup(scene, PlanOptions(), None, None, None)
     stuck = search.never.stuck
     idx = target_index(search.problem)
@@ -364,7 +364,7 @@ def solvable_knowing_target(
     the `reach` model (default the corridor); an executive that also plans with another (coal's
     exact reach) asks of it too."""
     if scene.target.pose is None:
-        raise SceneError(f"scene {scene.name!r}: target.pose is needed to plan as if it were known")
+        raise SceneError(scene.name, "target.pose", "is needed to plan as if the target were known")
     problem = build_problem(scene)
     idx = target_index(problem)
     only = np.zeros(problem.hidden.n, dtype=bool)

@@ -97,6 +97,19 @@ def test_a_target_only_a_stuck_object_hides_admits_no_solution(scene_paths, targ
     assert truth.target_hidden is never
 
 
+def test_asking_what_hides_a_target_of_unknown_pose_names_the_field(scene_paths):
+    import dataclasses
+
+    from tamp.errors import SceneError
+    from tamp.planner import solvable_knowing_target, stuck_truth
+
+    scene = load_scene(scene_paths["i"])
+    scene = dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=None))
+    for ask in (stuck_truth, solvable_knowing_target):
+        with pytest.raises(SceneError, match="target.pose: is needed"):
+            ask(scene)
+
+
 def test_the_benchmark_counts_a_draw_no_plan_exists_for_apart(scene_paths):
     spec = TrialSpec(str(scene_paths["i"]), 7, "proposed", 0, SAFETY_S, 20, max_expansions=200, reveal_min_area_m2=0)
     row = run_trial(spec)
