@@ -384,7 +384,9 @@ class MotionTimes:
                 if hidden and name == "retreat with object"
                 else hidden
             )
-            world = self.worlds.world(robot_pose, *world_key, finger_gap_m=gap, keep_out=keep_out, pooled=pooled)
+            world = self.worlds.world(
+                robot_pose, *world_key, finger_gap_m=gap, keep_out=keep_out, pooled=pooled, carry=free_space
+            )
             part = "grasp" if name in GRASP_MOTIONS and not isinstance(action, PushAside) else "rest"
             if free_space:
                 path = plan_joint_path(

@@ -29,10 +29,14 @@ class MotionWorlds:
         held_prism_clearance_m: float | None = None,
         max_entries: int = 4096,
     ) -> None:
-        """`held_prism_clearance_m`: a held prism's margin instead of `held_clearance_m` (None: the same)."""
+        """`held_clearance_m`: a held object's margin on a carry, the motions planned through free
+        space, where it strays in the fingers; on the straight moves out of and into its place
+        it keeps the collision clearance, as the planner's reach and placements do.
+        `held_prism_clearance_m`: a held prism's margin on every motion, as the fingers may turn it
+        when they close (None: as any other object's)."""
         self.robot, self.robot_poses, self.workspace = robot, tuple(robot_poses), workspace
         self.clearance_m, self.held_clearance_m = clearance_m, held_clearance_m
-        self.held_prism_clearance_m = held_clearance_m if held_prism_clearance_m is None else held_prism_clearance_m
+        self.held_prism_clearance_m = held_prism_clearance_m
         self.max_entries = max_entries
         self._kept: dict[tuple, CollisionWorld] = {}
         self._pool: dict[tuple, CollisionWorld] = {}
@@ -47,29 +51,38 @@ class MotionWorlds:
         finger_gap_m: float | None = None,
         keep_out: Objects = (),
         pooled: bool = False,
+        carry: bool = True,
     ) -> CollisionWorld:
         """The collision world of one motion. Pooled: one world per robot pose, held object, finger
         gap and shapes, moved to these poses (`CollisionWorld.place`), valid until the next pooled
-        request; otherwise one per arrangement, kept."""
+        request; otherwise one per arrangement, kept. `carry`: a motion through free space, on
+        which a held object keeps `held_clearance_m` (else a straight move out of or into its place)."""
         held_key = None if held is None else (held[0], held[1].tobytes())
+        margin = self.held_margin_m(held, carry)
         if pooled:
             layout = tuple(tuple(shape for shape, _ in items) for items in (obstacles, straddled, keep_out))
-            key = (robot_pose, held_key, finger_gap_m, layout)
+            key = (robot_pose, held_key, margin, finger_gap_m, layout)
             world = self._pool.get(key)
             if world is None:
                 world = self._put(
-                    self._pool, key, self._build(robot_pose, obstacles, held, straddled, finger_gap_m, keep_out)
+                    self._pool, key, self._build(robot_pose, obstacles, held, straddled, finger_gap_m, keep_out, margin)
                 )
             else:
                 world.place(obstacles, straddled, keep_out)
             return world
-        key = (robot_pose, obstacles, held_key, straddled, finger_gap_m, keep_out)
+        key = (robot_pose, obstacles, held_key, margin, straddled, finger_gap_m, keep_out)
         world = self._kept.get(key)
         if world is None:
             world = self._put(
-                self._kept, key, self._build(robot_pose, obstacles, held, straddled, finger_gap_m, keep_out)
+                self._kept, key, self._build(robot_pose, obstacles, held, straddled, finger_gap_m, keep_out, margin)
             )
         return world
+
+    def held_margin_m(self, held, carry: bool) -> float:
+        """A held object's margin from the boards and the other objects, m."""
+        if held is not None and isinstance(held[0], Prism) and self.held_prism_clearance_m is not None:
+            return self.held_prism_clearance_m
+        return self.held_clearance_m if carry else self.clearance_m
 
     def _put(self, table: dict, key: tuple, world: CollisionWorld) -> CollisionWorld:
         if len(table) > self.max_entries:
@@ -85,6 +98,7 @@ class MotionWorlds:
         straddled: Objects,
         finger_gap_m: float | None,
         keep_out: Objects,
+        held_clearance_m: float,
     ) -> CollisionWorld:
         return CollisionWorld(
             self.robot,
@@ -97,9 +111,5 @@ class MotionWorlds:
             straddled=straddled,
             keep_out=keep_out,
             segment_memo=self._segment_memo,
-            held_clearance_m=(
-                self.held_prism_clearance_m
-                if held is not None and isinstance(held[0], Prism)
-                else self.held_clearance_m
-            ),
+            held_clearance_m=held_clearance_m,
         )

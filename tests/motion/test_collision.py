@@ -231,3 +231,21 @@ def test_the_hand_folded_into_the_robots_own_body_collides(setup):
     assert all(world.check(q) for q in folded)
     home = np.radians([0, -70, 140, -70, 0])
     assert not world.check(home) and not held.check(home)
+
+
+def test_a_held_object_keeps_its_carry_margin_through_free_space_and_a_prism_its_own_everywhere(setup):
+    """A held object strays in the fingers while it is carried, so the motions planned through
+    free space keep `held_clearance_m`; the straight moves out of and into its place keep the
+    collision clearance, as the planner's reach and placements do. A prism, which the closing
+    fingers may turn, keeps its margin on every motion."""
+    scene, robot = setup
+    q = horizontal_ik(robot.kinematics, np.array([0.70, 0.0, 1.06]))
+    half = 0.033
+    bottle = Cylinder(half, 0.22)
+    prism = Prism(0.22, ((-half, -half), (half, -half), (half, half), (-half, half)))
+    beside = ((Cylinder(0.033, 0.22), Pose2(0.70 + half + 0.015 + 0.033, 0.0, 0.0)),)  # 15 mm ahead
+    worlds = MotionWorlds(robot, [Pose2(0, 0, 0)], scene.workspace, 0.005, 0.02, held_prism_clearance_m=0.02)
+    assert worlds.world(0, beside, (bottle, np.eye(4)), carry=True).check(q)  # 15 mm < 20 mm
+    assert not worlds.world(0, beside, (bottle, np.eye(4)), carry=False).check(q)  # 15 mm > 5 mm
+    assert worlds.world(0, beside, (prism, np.eye(4)), carry=False).check(q)
+    assert worlds.held_margin_m((bottle, np.eye(4)), carry=False) == 0.005
