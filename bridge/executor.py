@@ -123,11 +123,13 @@ class Executor:
             # Re-checked with coal before it is sent (at the resolution the motion layer verified it).
             if not all(world.segment_free(a, b, timer.verify_step_rad) for a, b in zip(path[:-1], path[1:])):
                 raise NoPlanFound(f"{describe(action)}: {name} collides with the current world model; not sent")
-            self.arm(path, timer.arm_limits)
+            self.arm(path, timer.arm_limits, f"{describe(action)}: {name}")
             if name == "approach" and isinstance(action, (GraspPlace, GraspTarget)):
                 holding = self.gripper(0.0)
                 if not holding:
-                    self.arm(path[::-1], timer.arm_limits)
+                    self.arm(
+                        path[::-1], timer.arm_limits, f"{describe(action)}: back out, the fingers closed on nothing"
+                    )
                     self.gripper(open_w)
                     return Outcome(Result.CLOSED_ON_NOTHING, failed="closed")
             if name == "lower":
@@ -138,13 +140,15 @@ class Executor:
             return Outcome(Result.HOLDING if holding else Result.DONE)
         return Outcome(Result.DONE, predicted=predicted_after(step))
 
-    def arm(self, path: list[np.ndarray], arm_limits) -> None:
+    def arm(self, path: list[np.ndarray], arm_limits, motion: str = "") -> None:
+        """Send a joint path, timed at the arm's limits; `motion` names it for the driver's logs."""
         t, points = 0.0, [{"q": [float(v) for v in path[0]], "t": 0.0}]
         for a, b in zip(path[:-1], path[1:]):
             t += segment_time_s(a, b, arm_limits)
             points.append({"q": [float(v) for v in b], "t": t})
         self.client.command(
-            self.keys.arm_execute, {"joint_names": list(self.robot.arm.joints), "points": points, "timeout_s": t + 30.0}
+            self.keys.arm_execute,
+            {"joint_names": list(self.robot.arm.joints), "points": points, "timeout_s": t + 30.0, "motion": motion},
         )
 
     def gripper(self, width_m: float) -> bool:

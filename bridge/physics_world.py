@@ -402,8 +402,9 @@ class PhysicsWorld:
         self._check_hold()
         return duration
 
-    def execute(self, points: list[tuple[list[float], float]]) -> float:
-        """Follow a joint trajectory (q rad, t s) with the position controllers."""
+    def execute(self, points: list[tuple[list[float], float]], motion: str = "") -> float:
+        """Follow a joint trajectory (q rad, t s) with the position controllers. `motion`: what the
+        runtime says the motion is, named in the contacts it reports."""
         q0, t0 = self.q, 0.0
         hits: list[str] = []
         self.tracking_m = 0.0
@@ -422,7 +423,7 @@ class PhysicsWorld:
             self._run(span, hits, each)
             q0, t0 = q1, t
         self._run(SETTLE_S, hits)
-        self._note(hits, f"arm motion ending at q = {np.round(q0, 3).tolist()}")
+        self._note(hits, f"{motion or 'arm motion'} ending at q = {np.round(q0, 3).tolist()}")
         self._check_hold()
         return t0
 

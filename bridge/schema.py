@@ -121,6 +121,7 @@ class ArmRequest(_Command):
     joint_names: list[str] = Field(max_length=64)
     points: list[TrajectoryPoint] = Field(min_length=1, max_length=MAX_TRAJECTORY_POINTS)
     timeout_s: float = Field(60.0, gt=0, le=MAX_TIMEOUT_S)
+    motion: str = Field("", max_length=200, description="what the motion is, for logs and reports (optional)")
 
 
 class GripperRequest(_Command):

@@ -178,7 +178,7 @@ class SimDriver:
                 "odom": [w.odom.x_m, w.odom.y_m, w.odom.yaw_rad],
             }
         if isinstance(req, ArmRequest):
-            duration = w.execute([(p.q, p.t) for p in req.points])
+            duration = w.execute([(p.q, p.t) for p in req.points], req.motion)
             ok = self._wait(duration)
             self.moves += 1
             # The wrist camera's view where the motion ended (spec: wrist/points during grasps).

@@ -143,8 +143,9 @@ class SimWorld:
         )
         return duration
 
-    def execute(self, points: list[tuple[list[float], float]]) -> float:
-        """Follow a joint trajectory (q rad, t s); objects respond along the way."""
+    def execute(self, points: list[tuple[list[float], float]], motion: str = "") -> float:
+        """Follow a joint trajectory (q rad, t s); objects respond along the way. `motion`: what
+        the runtime says the motion is, named in the collision it reports."""
         T_wb = T_world_base(self.base)
         world, ids = self._truth_world(T_wb)
         hit = None
@@ -160,6 +161,7 @@ class SimWorld:
                         what = ids[int(hit[1].split("_")[1])] if hit[1].startswith("object_") else hit[1]
                         self.collisions.append(
                             f"{hit[0].rsplit('_', 1)[0]} touched {what} at q = {np.round(qk, 3).tolist()}"
+                            + (f" ({motion})" if motion else "")
                         )
                 carried = self._move_gripper(T_wb, self.q, qk)
                 self.q = qk

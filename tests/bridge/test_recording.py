@@ -121,6 +121,9 @@ def test_simulate_grasps_the_target_and_records_every_channel(run_a):
         )
     assert decoded["/tamp/status"][-1]["phase"] == "done"
     assert all(c["reply"] is not None and c["reply"]["ok"] for c in decoded["/tamp/commands"])
+    # Each arm command says which motion of which action it is: the target's grasp ends the run.
+    motions = [c["request"]["motion"] for c in decoded["/tamp/commands"] if c["key"].endswith("arm/execute")]
+    assert motions and motions[-1] == "grasp the target: home" and all(": " in m for m in motions)
     assert len(decoded["/tamp/plan"]) == len(decoded["/tamp/plan_request"]) >= 2
     config = decoded["/tamp/config"][0]
     assert config["format"] == "tamp-run/1" and config["scene"]["name"] == "a"

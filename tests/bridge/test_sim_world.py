@@ -180,10 +180,10 @@ def test_an_arm_motion_into_a_board_is_counted_as_a_collision():
             inside = q
             break
     assert inside is not None
-    world.execute([(list(world.q), 0.0), (list(inside), 1.0)])
-    assert (
-        len(world.collisions) == 1 and "board_0" in world.collisions[0]
-    )  # one line per command, naming the floor board
+    world.execute([(list(world.q), 0.0), (list(inside), 1.0)], "grasp object 1: approach")
+    # one line per command, naming the floor board and the motion the runtime said it was
+    assert len(world.collisions) == 1 and "board_0" in world.collisions[0]
+    assert world.collisions[0].endswith("(grasp object 1: approach)")
 
 
 def test_base_drift_is_unseen_by_odometry():
