@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 import zenoh  # noqa: E402
 
 from bridge.config import free_port, loopback  # noqa: E402
-from bridge.driver_client import sim_clock, wait_for_child_driver  # noqa: E402
+from bridge.driver_client import sim_clock, sim_driver_argv, wait_for_child_driver  # noqa: E402
 from bridge.recording import RunRecording  # noqa: E402
 from bridge.runtime import Runtime, RuntimeOptions  # noqa: E402
 from bridge.schema import Keys, decode_cloud, dumps, encode_cloud  # noqa: E402
@@ -47,22 +47,7 @@ KEYS = Keys()
 
 def _start_driver(scene_path: Path, port: int, speed: float, seed: int, physics: str = "kinematic") -> subprocess.Popen:
     return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "tamp.cli",
-            "sim-driver",
-            str(scene_path),
-            "--listen",
-            str(port),
-            "--speed",
-            str(speed),
-            "--seed",
-            str(seed),
-            "--physics",
-            physics,
-        ],
-        stderr=subprocess.DEVNULL,
+        sim_driver_argv(scene_path, speed, port, "--seed", str(seed), "--physics", physics), stderr=subprocess.DEVNULL
     )
 
 

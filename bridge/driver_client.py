@@ -10,10 +10,12 @@ from __future__ import annotations
 import itertools
 import json
 import logging
+import sys
 import threading
 import time
 import uuid
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import zenoh
@@ -214,6 +216,13 @@ def sim_clock(session: zenoh.Session, keys: Keys) -> Callable[[], float]:
         return 0.0
 
     return now
+
+
+def sim_driver_argv(scene_path: Path, speed: float, listen_port: int | None = None, *options: str) -> list[str]:
+    """The command line of the simulated driver (`tamp sim-driver`) for a scene, at `speed` times
+    real time, listening on `listen_port` (None: the zenoh config among `options` says where)."""
+    argv = [sys.executable, "-m", "tamp.cli", "sim-driver", str(scene_path), "--speed", str(speed)]
+    return argv + (["--listen", str(listen_port)] if listen_port is not None else []) + list(options)
 
 
 CHILD_DRIVER_WAIT_S = 600.0

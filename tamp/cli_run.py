@@ -113,7 +113,7 @@ def simulate(
     import zenoh
 
     from bridge.config import free_port, loopback
-    from bridge.driver_client import sim_clock, wait_for_child_driver
+    from bridge.driver_client import sim_clock, sim_driver_argv, wait_for_child_driver
     from bridge.runtime import Runtime, RuntimeOptions
     from bridge.schema import Keys
 
@@ -126,23 +126,7 @@ def simulate(
         fail(exc)
         return
     port = free_port()
-    driver = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "tamp.cli",
-            "sim-driver",
-            str(scene_path),
-            "--listen",
-            str(port),
-            "--speed",
-            str(speed),
-            "--seed",
-            str(seed),
-            "--physics",
-            physics,
-        ]
-    )
+    driver = subprocess.Popen(sim_driver_argv(scene_path, speed, port, "--seed", str(seed), "--physics", physics))
     # zenoh peers do not route for each other: the worker connects to the runtime's own port.
     runtime_port = free_port() if remote_planner else None
     worker = (

@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 import time
 
 import pytest
 import zenoh
 
 from bridge.config import free_port, loopback_dict, with_auth
+from bridge.driver_client import sim_driver_argv
 from bridge.schema import Keys, decode_odometry, dumps, encode_odometry
 from tests.conftest import ROOT, stop_process
 
@@ -45,19 +45,7 @@ def secured(tmp_path_factory):
     cfg["access_control"] = acl
     path = tmp / "driver.json5"
     path.write_text(json.dumps(cfg))
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "tamp.cli",
-            "sim-driver",
-            str(ROOT / "configs/scenes/a.yaml"),
-            "--zenoh-config",
-            str(path),
-            "--speed",
-            "100",
-        ]
-    )
+    proc = subprocess.Popen(sim_driver_argv(ROOT / "configs/scenes/a.yaml", 100, None, "--zenoh-config", str(path)))
 
     def session(user: str, password: str) -> zenoh.Session:
         cfg = with_auth(loopback_dict(connect_port=port), user, password)

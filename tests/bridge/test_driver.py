@@ -12,6 +12,7 @@ import pytest
 import zenoh
 
 from bridge.config import free_port, loopback
+from bridge.driver_client import sim_driver_argv
 from bridge.schema import (
     Keys,
     MessageError,
@@ -33,19 +34,7 @@ KEYS = Keys()
 def driver():
     port = free_port()
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "tamp.cli",
-            "sim-driver",
-            str(ROOT / "configs/scenes/a.yaml"),
-            "--listen",
-            str(port),
-            "--speed",
-            "100",
-        ],
-        stderr=subprocess.PIPE,
-        text=True,
+        sim_driver_argv(ROOT / "configs/scenes/a.yaml", 100, port), stderr=subprocess.PIPE, text=True
     )
     session = zenoh.open(loopback(connect_port=port))
     deadline = time.time() + 30

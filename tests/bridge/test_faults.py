@@ -12,6 +12,7 @@ import pytest
 import zenoh
 
 from bridge.config import free_port, loopback
+from bridge.driver_client import sim_driver_argv
 from bridge.runtime import Runtime, RuntimeOptions
 from bridge.schema import Keys, dumps
 from tamp.planner import PlanOptions
@@ -23,9 +24,7 @@ SCENE = ROOT / "configs/scenes/a.yaml"
 
 
 def _driver(port: int, speed: float) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "tamp.cli", "sim-driver", str(SCENE), "--listen", str(port), "--speed", str(speed)]
-    )
+    return subprocess.Popen(sim_driver_argv(SCENE, speed, port))
 
 
 def _wait_driver(session, timeout_s: float = 30.0) -> None:
@@ -141,22 +140,7 @@ def test_a_driver_killed_mid_drive_and_restarted_is_resumed_to_a_grasp(tmp_path)
     port = free_port()
 
     def start(speed: float) -> subprocess.Popen:
-        return subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "tamp.cli",
-                "sim-driver",
-                str(SCENE),
-                "--listen",
-                str(port),
-                "--speed",
-                str(speed),
-                "--state",
-                str(state),
-            ],
-            stderr=subprocess.DEVNULL,
-        )
+        return subprocess.Popen(sim_driver_argv(SCENE, speed, port, "--state", str(state)), stderr=subprocess.DEVNULL)
 
     proc = start(0.5)  # slow at first: a drive takes seconds, time to kill it during one
     try:

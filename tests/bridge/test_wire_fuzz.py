@@ -10,7 +10,6 @@ import copy
 import json
 import math
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -18,7 +17,7 @@ import pytest
 import zenoh
 
 from bridge.config import free_port, loopback
-from bridge.driver_client import DriverClient
+from bridge.driver_client import DriverClient, sim_driver_argv
 from bridge.schema import Keys, dumps, encode_cloud, encode_joint_state, encode_odometry
 from tests.conftest import ROOT, stop_process
 
@@ -130,20 +129,7 @@ def driver(tmp_path_factory):
     port = free_port()
     log_path = tmp_path_factory.mktemp("fuzz") / "driver.log"
     with log_path.open("w") as log:
-        proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "tamp.cli",
-                "sim-driver",
-                str(ROOT / "configs/scenes/a.yaml"),
-                "--listen",
-                str(port),
-                "--speed",
-                "1000",
-            ],
-            stderr=log,
-        )
+        proc = subprocess.Popen(sim_driver_argv(ROOT / "configs/scenes/a.yaml", 1000, port), stderr=log)
     session = zenoh.open(loopback(connect_port=port))
     deadline = time.time() + 30
     while time.time() < deadline and not list(session.liveliness().get(KEYS.driver_token, timeout=1.0)):
