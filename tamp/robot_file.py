@@ -107,15 +107,17 @@ class MotionSpec(StrictModel):
     held_clearance_m: float | None = Field(
         None,
         ge=0,
-        description="security margin of a held object's checks against the boards and other objects, m "
-        "(what the object strays from the gripper's model of it while carried; default: collision_clearance_m)",
+        description="security margin of a held object's checks against the boards and other objects on the "
+        "motions planned through free space, m (what the object strays from the gripper's model of it while "
+        "carried; the straight moves out of and into its place keep collision_clearance_m, as the planner's reach "
+        "and placements do; default: collision_clearance_m)",
     )
     held_prism_clearance_m: float | None = Field(
         None,
         ge=0,
-        description="the same for a held prism, m: the closing fingers may turn a polygon whose faces are not "
-        "parallel, and in MuJoCo a held snack strays a median 12 mm, a bottle 6 mm (benchmarks/held_in_physics.py); "
-        "default: held_clearance_m",
+        description="a held prism's margin on every motion, m: the closing fingers may turn a polygon whose faces "
+        "are not parallel, and in MuJoCo a held snack strays a median 12 mm, a bottle 6 mm "
+        "(benchmarks/held_in_physics.py); default: as any other object's",
     )
     check_step_deg: PositiveFloat = Field(1.0, description="joint-space resolution of segment checks, deg")
     approach_offset_m: PositiveFloat = Field(0.05, description="pre-grasp stand-off in front of the shelf, m")
