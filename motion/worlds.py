@@ -32,8 +32,9 @@ class MotionWorlds:
         """`held_clearance_m`: a held object's margin on a carry, the motions planned through free
         space, where it strays in the fingers; on the straight moves out of and into its place
         it keeps the collision clearance, as the planner's reach and placements do.
-        `held_prism_clearance_m`: a held prism's margin on every motion, as the fingers may turn it
-        when they close (None: as any other object's)."""
+        `held_prism_clearance_m`: a held prism's margin on a carry, as the closing fingers may turn
+        it and it strays further (None: as any other object's); on the straight moves it keeps
+        `held_clearance_m`."""
         self.robot, self.robot_poses, self.workspace = robot, tuple(robot_poses), workspace
         self.clearance_m, self.held_clearance_m = clearance_m, held_clearance_m
         self.held_prism_clearance_m = held_prism_clearance_m
@@ -80,9 +81,10 @@ class MotionWorlds:
 
     def held_margin_m(self, held, carry: bool) -> float:
         """A held object's margin from the boards and the other objects, m."""
-        if held is not None and isinstance(held[0], Prism) and self.held_prism_clearance_m is not None:
-            return self.held_prism_clearance_m
-        return self.held_clearance_m if carry else self.clearance_m
+        prism = held is not None and isinstance(held[0], Prism) and self.held_prism_clearance_m is not None
+        if carry:
+            return self.held_prism_clearance_m if prism else self.held_clearance_m
+        return self.held_clearance_m if prism else self.clearance_m
 
     def _put(self, table: dict, key: tuple, world: CollisionWorld) -> CollisionWorld:
         if len(table) > self.max_entries:

@@ -115,9 +115,10 @@ class MotionSpec(StrictModel):
     held_prism_clearance_m: float | None = Field(
         None,
         ge=0,
-        description="a held prism's margin on every motion, m: the closing fingers may turn a polygon whose faces "
-        "are not parallel, and in MuJoCo a held snack strays a median 12 mm, a bottle 6 mm "
-        "(benchmarks/held_in_physics.py); default: as any other object's",
+        description="a held prism's margin on the motions planned through free space, m: the closing fingers may "
+        "turn a polygon whose faces are not parallel, and in MuJoCo a held snack strays a median 12 mm, a bottle "
+        "6 mm (benchmarks/held_in_physics.py); on the straight moves it keeps held_clearance_m; default: as any "
+        "other object's",
     )
     check_step_deg: PositiveFloat = Field(1.0, description="joint-space resolution of segment checks, deg")
     approach_offset_m: PositiveFloat = Field(0.05, description="pre-grasp stand-off in front of the shelf, m")

@@ -73,7 +73,7 @@ motion:                               # motion-planned action times (--times mot
   plan_timeout_s: 1.0                 # per motion query
   collision_clearance_m: 0.005        # security margin of every collision check
   held_clearance_m: 0.01              # a held object's margin from boards and objects: a bottle strays 6 mm (median)
-  held_prism_clearance_m: 0.01        # the same for a held prism, which the fingers may turn (in MuJoCo it strays ~12 mm)
+  held_prism_clearance_m: 0.02        # a held prism's on carries: the fingers may turn it (in MuJoCo it strays ~12 mm)
   check_step_deg: 1.0                 # joint-space resolution of segment checks
   approach_offset_m: 0.05             # pre-grasp stand-off in front of the shelf's open face
   lift_m: 0.02                        # a held object is lifted off the floor before it moves

@@ -233,11 +233,12 @@ def test_the_hand_folded_into_the_robots_own_body_collides(setup):
     assert not world.check(home) and not held.check(home)
 
 
-def test_a_held_object_keeps_its_carry_margin_through_free_space_and_a_prism_its_own_everywhere(setup):
+def test_a_held_object_keeps_its_carry_margin_through_free_space_and_a_prism_a_wider_one(setup):
     """A held object strays in the fingers while it is carried, so the motions planned through
     free space keep `held_clearance_m`; the straight moves out of and into its place keep the
     collision clearance, as the planner's reach and placements do. A prism, which the closing
-    fingers may turn, keeps its margin on every motion."""
+    fingers may turn, keeps `held_prism_clearance_m` on a carry and `held_clearance_m` on the
+    straight moves."""
     scene, robot = setup
     q = horizontal_ik(robot.kinematics, np.array([0.70, 0.0, 1.06]))
     half = 0.033
@@ -247,5 +248,9 @@ def test_a_held_object_keeps_its_carry_margin_through_free_space_and_a_prism_its
     worlds = MotionWorlds(robot, [Pose2(0, 0, 0)], scene.workspace, 0.005, 0.02, held_prism_clearance_m=0.02)
     assert worlds.world(0, beside, (bottle, np.eye(4)), carry=True).check(q)  # 15 mm < 20 mm
     assert not worlds.world(0, beside, (bottle, np.eye(4)), carry=False).check(q)  # 15 mm > 5 mm
-    assert worlds.world(0, beside, (prism, np.eye(4)), carry=False).check(q)
+    assert worlds.world(0, beside, (prism, np.eye(4)), carry=True).check(q)
     assert worlds.held_margin_m((bottle, np.eye(4)), carry=False) == 0.005
+    # on the straight moves a prism keeps the held clearance: 15 mm is clear of 10 mm, not of 20 mm
+    straight = MotionWorlds(robot, [Pose2(0, 0, 0)], scene.workspace, 0.005, 0.01, held_prism_clearance_m=0.02)
+    assert not straight.world(0, beside, (prism, np.eye(4)), carry=False).check(q)
+    assert straight.world(0, beside, (prism, np.eye(4)), carry=True).check(q)
