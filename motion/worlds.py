@@ -80,8 +80,11 @@ class MotionWorlds:
         return world
 
     def held_margin_m(self, held, carry: bool) -> float:
-        """A held object's margin from the boards and the other objects, m."""
-        prism = held is not None and isinstance(held[0], Prism) and self.held_prism_clearance_m is not None
+        """A held object's margin from the boards and the other objects, m (with none held, one
+        value: it keys the pooled worlds, which need not differ by it)."""
+        if held is None:
+            return self.clearance_m
+        prism = isinstance(held[0], Prism) and self.held_prism_clearance_m is not None
         if carry:
             return self.held_prism_clearance_m if prism else self.held_clearance_m
         return self.held_clearance_m if prism else self.clearance_m
