@@ -99,7 +99,7 @@ def carry(world: Measured, timer: MotionTimes, step, names: list[str], rows: lis
     g = world.scene.robot.gripper
     open_w = min(g.spread_max_m, timer.finger_gap_m(step.robot_pose, action, objects) or g.spread_max_m)
     world.gripper(0.0 if isinstance(action, PushAside) else open_w)
-    for name, path, _ in paths:
+    for k, (name, path, _) in enumerate(paths):
         t, points = 0.0, [(path[0].tolist(), 0.0)]
         for a, b in zip(path[:-1], path[1:]):
             t += segment_time_s(a, b, timer.arm_limits)
@@ -126,7 +126,8 @@ def carry(world: Measured, timer: MotionTimes, step, names: list[str], rows: lis
             world.carried_kind = type(shape).__name__.lower()
             rows.append({"motion": "closing", "shape": world.carried_kind, "deviation_m": world.deviation_m()})
         if name == "lower":
-            world.gripper(open_w)
+            after = paths[k + 1][2].finger_gap_m if k + 1 < len(paths) else None
+            world.gripper(open_w if after is None else after)
             world.carried = None
     world.carried = None
     return True

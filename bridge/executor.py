@@ -119,7 +119,7 @@ class Executor:
         elif not isinstance(action, Place):
             self.gripper(open_w)
         holding = False
-        for name, path, world in paths:
+        for k, (name, path, world) in enumerate(paths):
             # Re-checked with coal before it is sent (at the resolution the motion layer verified it).
             if not all(world.segment_free(a, b, timer.verify_step_rad) for a, b in zip(path[:-1], path[1:])):
                 raise NoPlanFound(f"{describe(action)}: {name} collides with the current world model; not sent")
@@ -133,7 +133,9 @@ class Executor:
                     self.gripper(open_w)
                     return Outcome(Result.CLOSED_ON_NOTHING, failed="closed")
             if name == "lower":
-                self.gripper(open_w)
+                # as wide as the way out was planned for (`MotionTimes.arm_plan`)
+                after = paths[k + 1][2].finger_gap_m if k + 1 < len(paths) else None
+                self.gripper(open_w if after is None else min(g.spread_max_m, after))
         if isinstance(action, PushAside):
             self.gripper(open_w)
         if isinstance(action, GraspTarget):

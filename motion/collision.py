@@ -110,6 +110,8 @@ class CollisionWorld:
         `segment_memo`: a dict shared by worlds of one robot, where `segment_free` keeps which
         obstacles (by kind, shape and pose) a segment was found clear of."""
         self.robot = robot
+        self.finger_gap_m = finger_gap_m
+        """How far apart the fingers stand in this world, m (None: the URDF's, fully open)."""
         model = robot.model
         gm = robot.collision_model.copy()  # its own objects and placements: the URDF is parsed once
         T_base_world = np.linalg.inv(T_world_base)

@@ -374,11 +374,46 @@ class MotionTimes:
         script = self._script(robot_pose, action, objects)
         if script is None:
             return None, self._ik_failure(robot_pose, action, objects)
-        out = []
         # A push is made with the gripper closed (the runtime closes it first): the hand the
         # planner's push contact is computed for.
         gap = 0.0 if isinstance(action, PushAside) else self.finger_gap_m(robot_pose, action, objects)
-        for k, (name, q_a, q_b, world_key, free_space) in enumerate(script):
+        released = next((k + 1 for k, s in enumerate(script) if s[0] == "lower"), len(script))
+        out, failed = self._segments(robot_pose, action, objects, hidden, script, 0, released, gap, seed, pooled)
+        if out is None or released == len(script):
+            return out, failed
+        # A bottle set down leans a few degrees as the fingers let go (MuJoCo): fingers opened
+        # only just past it catch it on the way out and tip it over. They open as wide as they
+        # can where the way out is clear for that, else as far as they were.
+        for release_gap in self._release_gaps(gap):
+            rest, failed = self._segments(
+                robot_pose, action, objects, hidden, script, released, len(script), release_gap, seed, pooled
+            )
+            if rest is not None:
+                return out + rest, None
+        return None, failed
+
+    def _release_gaps(self, gap: float | None) -> tuple[float | None, ...]:
+        """The finger gaps a placement may let go of its object with, widest first."""
+        return (gap,) if gap is None or gap >= self.spread_max_m else (self.spread_max_m, gap)
+
+    def _segments(
+        self,
+        robot_pose: int,
+        action: Action,
+        objects: Objects,
+        hidden: Objects,
+        script: list,
+        first: int,
+        stop: int,
+        gap: float | None,
+        seed: int,
+        pooled: bool,
+    ) -> tuple[list | None, str | None]:
+        """Motions `first` to `stop` of an action's script, the fingers opened `gap` apart: each
+        (name, path, world), or None and the part that failed."""
+        out = []
+        for k in range(first, stop):
+            name, q_a, q_b, world_key, free_space = script[k]
             keep_out = (
                 self._turned_clear(robot_pose, action, objects, hidden)
                 if hidden and name == "retreat with object"

@@ -186,3 +186,39 @@ def test_a_small_target_against_the_back_board_has_no_grasp_a_little_in_front_it
     plan = plan_grasp(at(back), PlanOptions(max_expansions=BUDGET, time_limit_s=SAFETY_S))
     assert not plan.grasp["success"] and "cannot be grasped from any robot pose" in plan.grasp["reason"]
     assert plan_grasp(at(back - 0.03), PlanOptions(max_expansions=BUDGET, time_limit_s=SAFETY_S)).grasp["success"]
+
+
+def test_a_placed_bottle_is_let_go_with_the_fingers_wide_unless_a_neighbour_stands_in_their_way(world):
+    # In MuJoCo a bottle set down leans a few degrees as the fingers let go; fingers opened only
+    # just past it catch it on the way out and tip it over. They open as wide as they can where
+    # the way out is clear for that, else only as far as they were.
+    import math
+
+    from tamp.actions import GraspPlace
+    from tamp.geometry import Cylinder
+
+    scene, problem, search = world
+    timer = MotionTimes.from_spec(scene.robot, problem.robot_poses.poses, scene.workspace, seed=0)
+    r = problem.robot_poses.start
+    bottle = Cylinder(0.033, 0.22)
+    start, place = Pose2(0.70, -0.15, 0.0), Pose2(0.74, 0.10, 0.0)
+    action = GraspPlace(0, place)
+    spread = scene.robot.gripper.spread_max_m
+    pre_shaped = timer.finger_gap_m(r, action, ((bottle, start),))
+    assert pre_shaped < spread
+
+    def gaps(objects):
+        paths, failed = timer.arm_plan(r, action, objects)
+        assert failed is None
+        return {name: w.finger_gap_m for name, _, w in paths}
+
+    alone = gaps(((bottle, start),))
+    assert alone["lower"] == pre_shaped and alone["retreat"] == alone["home"] == spread
+    # A neighbour beside the place, across the approach: 100 mm centre to centre leaves the
+    # pre-shaped fingers' outer faces 14 mm clear of it, the wide ones 3 mm into it (by hand, below).
+    yaw = math.radians(search.arm.approach_yaw_deg(problem.robot_poses.poses[r], place.x_m, place.y_m))
+    side = Pose2(round(place.x_m - 0.095 * math.sin(yaw), 4), round(place.y_m + 0.095 * math.cos(yaw), 4), 0.0)
+    thickness = search.arm.finger_thickness_m
+    assert 0.10 - 0.033 - (pre_shaped / 2 + thickness) > 0.01 and 0.10 - 0.033 - (spread / 2 + thickness) < 0
+    beside = gaps(((bottle, start), (bottle, side)))
+    assert beside["retreat"] == beside["home"] == pre_shaped
