@@ -398,8 +398,11 @@ def main() -> None:
     finally:
         # The process ends here and its memory goes back to the OS as a whole: frozen objects are
         # left out of the interpreter's final garbage collection, which otherwise walks every
-        # cached corridor and view (a quarter of a second after a short plan).
-        gc.freeze()
+        # cached corridor and view (a quarter of a second after a short plan). Not after OMPL ran:
+        # its bindings (nanobind) count what the final collection did not free and print every
+        # such object to stderr as a leak.
+        if "ompl" not in sys.modules:
+            gc.freeze()
 
 
 if __name__ == "__main__":

@@ -176,6 +176,8 @@ def test_same_seed_same_json_bytes(tmp_path):
             timeout=300,
         )
         assert res.returncode == 0, res.stderr
+        # nothing but the command's own words: no report of OMPL objects left alive at exit
+        assert res.stderr == ""
         outs.append(path.read_bytes())
     assert outs[0] == outs[1]
     d = json.loads(outs[0])
