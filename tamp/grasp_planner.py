@@ -248,7 +248,7 @@ class GraspSearch:
 
     def _in_the_way_of(self, robot_pose: int, poses: tuple[Pose2, ...], k: int, held: int) -> int | None:
         shape, pose = self.shapes[k], poses[k]
-        if not self._movable_from(robot_pose, shape, pose):
+        if not self._movable_from(robot_pose, shape, pose, poses[self.target]):
             return None
         bits = 0
         for m in range(len(self.shapes)):
@@ -258,12 +258,17 @@ class GraspSearch:
                 bits |= 1 << m
         return bits
 
-    def _movable_from(self, robot_pose: int, shape: Shape, pose: Pose2) -> bool:
-        key = (robot_pose, shape, pose)
+    def _movable_from(self, robot_pose: int, shape: Shape, pose: Pose2, target_pose: Pose2 | None = None) -> bool:
+        """Whether the object could be grasped or pushed from a robot pose with nothing beside it
+        but the target at `target_pose`, which stands there until it is grasped: a push whose arc
+        or hand would cross it is never made (scene g, draws 0, 8 and 17: the box has no push that
+        misses the target, and the search, told it could be pushed, spent its whole limit)."""
+        key = (robot_pose, shape, pose, target_pose)
         hit = self._movable.get(key)
         if hit is None:
             # a large object pushed against a board may have no push left
-            hit = self._movable.put(key, movable_from(self.search, robot_pose, shape, pose, [], self._none))
+            beside = [] if target_pose is None else [(self.shapes[self.target], target_pose)]
+            hit = self._movable.put(key, movable_from(self.search, robot_pose, shape, pose, beside, self._none))
         return hit
 
     def _manipulation_bound(self, shape: Shape, pose: Pose2) -> float:
