@@ -235,6 +235,13 @@ def main() -> None:
         help="the runtime plans with this held object's margin, m (robot file motion.held_clearance_m)",
     )
     ap.add_argument(
+        "--side-poses",
+        type=float,
+        default=None,
+        help="plan with two more robot pose candidates this far beyond the cell's side boards, m "
+        "(robot file planning.side_pose_offset_m; default the robot file's)",
+    )
+    ap.add_argument(
         "--record",
         type=Path,
         default=None,
@@ -252,6 +259,10 @@ def main() -> None:
                 for k in range(args.first, args.first + args.trials)
             ]
             for name in args.scenes.split(",")
+        }
+    if args.side_poses is not None:
+        groups = {
+            name: [(scene.with_side_poses(args.side_poses), k) for scene, k in draws] for name, draws in groups.items()
         }
     rows, undrawn = [], []
     with tempfile.TemporaryDirectory() as d:
@@ -296,6 +307,7 @@ def main() -> None:
     lines.append(
         f"\nWorld: {args.physics}; draws {args.first}-{args.first + args.trials - 1}; "
         + ("" if args.held_clearance is None else f"held objects planned {args.held_clearance * 1000:g} mm clear; ")
+        + ("" if args.side_poses is None else f"robot pose candidates {args.side_poses:g} m beside the cell; ")
         + ("" if args.max_expansions is None else f"{args.max_expansions} nodes per search; ")
         + "wall clock per run median "
         f"{np.median(walls):.0f} s, "

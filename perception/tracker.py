@@ -99,7 +99,7 @@ class WorldTracker:
         scene = self._with_remembered(scene, points_optical, T_world_camera)
         if self.poses is None:
             p = self.template.robot.planning
-            self.poses = robot_pose_candidates(self.workspace, scene.objects, p.n_poses, p.d_wr_m)
+            self.poses = robot_pose_candidates(self.workspace, scene.objects, p.n_poses, p.d_wr_m, p.side_pose_offset_m)
         return obs, scene, points_world, rgb[ok]
 
     def remember(self, objects: Sequence[tuple[Shape, Pose2]]) -> None:

@@ -57,7 +57,9 @@ def build_problem(
     robot may stand turned from it, as at the start of a run).
     """
     planning = scene.robot.planning
-    poses = robot_poses or robot_pose_candidates(scene.workspace, scene.objects, planning.n_poses, planning.d_wr_m)
+    poses = robot_poses or robot_pose_candidates(
+        scene.workspace, scene.objects, planning.n_poses, planning.d_wr_m, planning.side_pose_offset_m
+    )
     vis = visibility_model(scene, poses)
     view = vis.view(poses.start, [(o.shape, o.pose) for o in scene.objects])
     unknown = view.unknown if seen_empty is None else ~seen_empty[:, :, : view.unknown.shape[2]] & ~view.occupied

@@ -154,6 +154,16 @@ class PlanningSpec(StrictModel):
         "it, is the thesis's one voxel. ario.yaml gives where perception's detector recognises a target seen in part "
         "(benchmarks/reveal_detector.py)",
     )
+    side_pose_offset_m: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=1.0,
+        description="two more robot pose candidates, on the candidates' line this far beyond each side board, "
+        "facing the objects, m: the arm's approach is radial from the shoulder (no wrist yaw), so only another base "
+        "pose meets an object turned another way, and a box too wide across the fingers as it stands, or a push "
+        "whose arc sweeps where only it hides, from in front of the cell may fit from beside it. 0, the default and "
+        "ario.yaml's: the thesis's N_r candidates only",
+    )
 
 
 class RobotFile(StrictModel):
@@ -190,6 +200,12 @@ class RobotSpec:
 def with_reveal_min_area(robot: RobotSpec, area_m2: float) -> RobotSpec:
     """The robot planning under another reveal rule (0: the thesis's one voxel)."""
     planning = robot.planning.model_copy(update={"reveal_min_area_m2": float(area_m2)})
+    return dataclasses.replace(robot, planning=planning)
+
+
+def with_side_poses(robot: RobotSpec, offset_m: float) -> RobotSpec:
+    """The robot planning with candidates this far beside the cell (0: the thesis's N_r only)."""
+    planning = robot.planning.model_copy(update={"side_pose_offset_m": float(offset_m)})
     return dataclasses.replace(robot, planning=planning)
 
 

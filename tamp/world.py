@@ -38,7 +38,7 @@ from tamp.geometry import (
     footprint_vertices,
     is_convex_ccw,
 )
-from tamp.robot_file import RobotSpec, load_robot, with_reveal_min_area
+from tamp.robot_file import RobotSpec, load_robot, with_reveal_min_area, with_side_poses
 
 SCENE_FORMAT = "tamp-scene/1"
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
@@ -185,6 +185,10 @@ class Scene:
     def with_reveal_min_area(self, area_m2: float) -> Scene:
         """The scene planned under another reveal rule (0: the thesis's one voxel)."""
         return replace(self, robot=with_reveal_min_area(self.robot, area_m2))
+
+    def with_side_poses(self, offset_m: float) -> Scene:
+        """The scene planned with robot pose candidates this far beside the cell (0: the thesis's only)."""
+        return replace(self, robot=with_side_poses(self.robot, offset_m))
 
 
 class _CylinderModel(StrictModel):
@@ -425,18 +429,21 @@ class RobotPoses:
     """The robot pose candidates a plan may use, and which one the robot starts at."""
 
     poses: tuple[Pose2, ...]
-    """Candidates of (4.1)-(4.3), left to right; possibly the start pose appended."""
+    """Candidates of (4.1)-(4.3), left to right; possibly the start pose appended, then the
+    candidates beside the cell (`robot_pose_candidates`'s `side_m`)."""
     start: int
     """Index of the start pose in `poses`."""
 
 
 def robot_pose_candidates(
-    workspace: Workspace, objects: tuple[SceneObject, ...], n_poses: int, d_wr_m: float
+    workspace: Workspace, objects: tuple[SceneObject, ...], n_poses: int, d_wr_m: float, side_m: float = 0.0
 ) -> RobotPoses:
     """Candidates at d_wr in front of the workspace, each facing the mean object position (4.1-4.2).
 
     The start pose is the global origin facing the objects; where a candidate stands within
-    1 cm of it (the middle one for odd N_r), the robot starts at that candidate.
+    1 cm of it (the middle one for odd N_r), the robot starts at that candidate. With `side_m` > 0
+    two candidates follow those, on the same line `side_m` beyond each side board (right, then
+    left), facing the objects too (`PlanningSpec.side_pose_offset_m`).
     """
     if objects:
         mean = np.mean([[o.pose.x_m, o.pose.y_m] for o in objects], axis=0)
@@ -453,4 +460,7 @@ def robot_pose_candidates(
     if start is None:
         poses.append(canonical_pose(0.0, 0.0, math.degrees(math.atan2(mean[1], mean[0]))))
         start = len(poses) - 1
+    if side_m > 0:
+        for y_r in (y_min - side_m, y_max + side_m):
+            poses.append(canonical_pose(x_r, y_r, math.degrees(math.atan2(mean[1] - y_r, mean[0] - x_r))))
     return RobotPoses(tuple(poses), start)

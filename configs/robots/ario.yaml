@@ -84,6 +84,7 @@ motion:                               # motion-planned action times (--times mot
 
 planning:
   n_poses: 3                          # N_r, robot pose candidates (thesis 4.1)
+  side_pose_offset_m: 0.0             # > 0: two more candidates this far beyond the side boards (docs/contracts.md)
   d_wr_m: 0.635                       # distance robot -> shallower bound of the workspace
   yaw_step_deg: 5.0                   # the orientation unit of object and target poses (thesis 3.3)
   action_times_s:                     # the thesis's fixed times (5.1); grasp_target as grasp_place

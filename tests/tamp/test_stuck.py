@@ -166,3 +166,52 @@ def test_a_plan_told_where_the_target_stands_proves_a_draw_has_none(scene_paths,
 
     coal = CoalReach.from_spec(scene.robot, build_problem(scene).robot_poses.poses, scene.workspace)
     assert solvable_knowing_target(scene, max_expansions=2000, reach=coal) is solvable
+
+
+def test_a_box_too_wide_across_the_fingers_from_in_front_of_the_cell_is_moved_from_beside_it():
+    """A 6 x 13 cm box turned -50 degrees hides the target: the arm's approach is radial from the
+    shoulder, so from the thesis's candidates the fingers meet it 11.8-14 cm across (11 cm open)
+    and it is stuck; a candidate 0.2 m beyond the right side board meets it 8 cm across."""
+    import math
+
+    from tamp.geometry import Box, Cylinder, Pose2
+    from tamp.manipulation import ArmGeometry
+    from tamp.planner import stuck_truth
+    from tamp.problem import build_problem
+    from tamp.robot_file import load_robot
+    from tamp.world import Placement, Scene, SceneObject, Target, Workspace
+
+    robot = load_robot("configs/robots/ario.yaml")
+    box = SceneObject("box_1", Box((0.06, 0.13, 0.20)), Pose2(0.76, 0.0, -50.0))
+    scene = Scene(
+        name="turned-box",
+        description="a turned box in front of the target",
+        workspace=Workspace((0.635, -0.25, 0.95), (1.0, 0.25, 1.30), 0.01),
+        robot=robot,
+        objects=(box,),
+        target=Target(Cylinder(0.02, 0.10), Pose2(0.89, 0.005, 0.0)),
+        placement=Placement(gap_m=(0.03, 0.06), target_hidden=True, jitter_m=0.0),
+    )
+    beside = scene.with_side_poses(0.2)
+    arm = ArmGeometry.from_spec(robot)
+
+    def across_m(robot_pose: Pose2) -> float:  # a rectangle's width across the approach, by hand
+        turn = math.radians(box.pose.yaw_deg - arm.approach_yaw_deg(robot_pose, box.pose.x_m, box.pose.y_m))
+        return 0.13 * abs(math.cos(turn)) + 0.06 * abs(math.sin(turn))
+
+    poses = build_problem(beside).robot_poses.poses
+    assert all(across_m(p) > arm.spread_max_m for p in poses[:3])
+    assert across_m(poses[3]) < arm.spread_max_m - 0.02  # the right one (y = -0.45)
+
+    truth = stuck_truth(scene)
+    assert truth.stuck == (0,) and truth.target_hidden
+    plan = plan_scene(scene, PlanOptions(times="fixed", time_limit_s=SAFETY_S, max_expansions=100))
+    assert not plan.success and "box_1 can be neither grasped nor pushed" in plan.reason
+
+    assert stuck_truth(beside).stuck == ()
+    plan = plan_scene(beside, PlanOptions(times="fixed", time_limit_s=SAFETY_S, max_expansions=100))
+    assert plan.success and plan.grasp["success"]
+    # the box is moved, and the target grasped, only from beside the cell
+    found = [a.robot_pose for a in plan.actions if a.type != "move"]
+    grasped = [a["robot_pose"] for a in plan.grasp["actions"] if a["type"] != "move"]
+    assert grasped and all(r >= 3 for r in found + grasped)

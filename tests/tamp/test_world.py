@@ -169,6 +169,20 @@ def test_pose_candidates_follow_equation_4_1(scene_paths):
     assert poses.start == 1  # the middle candidate stands at the start position
 
 
+def test_side_candidates_stand_beyond_the_side_boards_after_the_thesis_candidates(scene_paths):
+    scene = load_scene(scene_paths["g"])
+    thesis = robot_pose_candidates(scene.workspace, scene.objects, 3, 0.635)
+    poses = robot_pose_candidates(scene.workspace, scene.objects, 3, 0.635, side_m=0.2)
+    assert poses.poses[:3] == thesis.poses and poses.start == thesis.start == 1
+    # On the candidates' line, 0.2 m beyond the side boards at y = -+0.275, facing the mean object.
+    assert [c for p in poses.poses[3:] for c in (p.x_m, p.y_m)] == pytest.approx([0.0, -0.475, 0.0, 0.475])
+    mx = (0.70 + 0.70 + 0.82) / 3
+    for p in poses.poses[3:]:
+        assert p.yaw_deg == pytest.approx(math.degrees(math.atan2(-p.y_m, mx)) % 360, abs=1e-5)
+    # the robot file's default is the thesis's candidates only
+    assert scene.robot.planning.side_pose_offset_m == 0.0
+
+
 def test_even_pose_count_appends_start_pose(scene_paths):
     scene = load_scene(scene_paths["g"])
     poses = robot_pose_candidates(scene.workspace, scene.objects, 2, 0.635)
