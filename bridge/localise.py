@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from perception.relocalize import Relocalizer
+from perception.relocalize import Relocalizer, ViewCoverage
 from tamp.errors import PerceptionError
 from tamp.geometry import Pose2
 from tamp.visibility import T_world_base
@@ -71,10 +71,14 @@ class Localiser:
         max_correction_m: float,
         max_correction_deg: float,
         relocalizer: Relocalizer | None = None,
+        coverage: ViewCoverage | None = None,
     ) -> None:
         self.workspace = workspace
         self.max_correction_m, self.max_correction_deg = max_correction_m, max_correction_deg
         self.relocalizer = relocalizer or Relocalizer()
+        self.coverage = coverage
+        """What the start view could see (`ViewCoverage`): a view is judged by the share of that
+        part of it on the map; None judges it by the share of all of it."""
         self.static_map = start_points_world[~self.in_cell(start_points_world)]
         """The start view's static structure, in the world frame it defines."""
 
@@ -92,7 +96,7 @@ class Localiser:
         scan_base = points_world @ T_bw[:3, :3].T + T_bw[:3, 3]
         map_world = np.vstack([self.static_map, previous_world[self.in_cell(previous_world)]])
         try:
-            r = self.relocalizer.relocalize(map_world, scan_base, placed_at)
+            r = self.relocalizer.relocalize(map_world, scan_base, placed_at, coverage=self.coverage)
         except PerceptionError as exc:
             return Fix(None, f"relocalisation failed ({exc}); keeping odometry")
         if r.correction_m > self.max_correction_m or r.correction_deg > self.max_correction_deg:

@@ -35,6 +35,7 @@ from bridge.run_recorder import RunRecorder
 from bridge.run_report import RunReport
 from bridge.schema import Keys, dumps
 from motion.timing import MotionTimes
+from perception.relocalize import ViewCoverage
 from perception.render import T_world_optical
 from perception.tracker import WorldTracker
 from perception.workspace import prior_warning
@@ -158,7 +159,11 @@ class Runtime:
         relocalisation, so base errors do not chain from view to view."""
         self.workspace = self.tracker.workspace
         self.localiser = Localiser(
-            self.workspace, look.points_world, self.options.max_correction_m, self.options.max_correction_deg
+            self.workspace,
+            look.points_world,
+            self.options.max_correction_m,
+            self.options.max_correction_deg,
+            coverage=ViewCoverage.of_view(look.points_optical, look.T_world_camera, self.robot.head_camera),
         )
         self.current = self.tracker.pose_index(look.base)
         self.poses = self.tracker.poses

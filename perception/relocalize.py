@@ -21,10 +21,57 @@ from scipy.spatial import cKDTree
 from perception.pointcloud import PlaneTarget
 from tamp.errors import PerceptionError
 from tamp.geometry import Pose2, canonical_pose
+from tamp.robot_file import CameraSpec
 from tamp.visibility import T_world_base
 
 GROUND_CUT_M = 0.05
 """Points lower than this above the floor are ground."""
+
+
+@dataclass(frozen=True, eq=False)
+class ViewCoverage:
+    """What the map's view could see: its depth image, where it stood and its pinhole. A scan point
+    outside that image, or behind the surface it saw there, cannot lie on the map however well the
+    scan is placed; a view from beside the cell sees the room and the shelf's outer side the start
+    view never did, so only the rest says how well it is placed."""
+
+    depth_m: np.ndarray
+    """(h, w) optical-frame depth of the view, NaN where it had no return, m."""
+    T_optical_world: np.ndarray
+    fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
+    behind_m: float = 0.03
+    """A scan point this far behind what the view saw along its ray was hidden from it, m."""
+
+    @classmethod
+    def of_view(cls, points_optical: np.ndarray, T_world_optical: np.ndarray, camera: CameraSpec) -> ViewCoverage:
+        """The coverage of an organised cloud (h, w, 3) taken from `T_world_optical`."""
+        return cls(
+            np.asarray(points_optical[..., 2], dtype=np.float64),
+            np.linalg.inv(T_world_optical),
+            camera.fx_px,
+            camera.fy_px,
+            camera.cx_px,
+            camera.cy_px,
+        )
+
+    def covers(self, points_world: np.ndarray) -> np.ndarray:
+        """Which points (n, 3, world frame) the view could have seen."""
+        p = points_world @ self.T_optical_world[:3, :3].T + self.T_optical_world[:3, 3]
+        z = p[:, 2]
+        h, w = self.depth_m.shape
+        ahead = z > 1e-3
+        u = np.full(len(p), -1)
+        v = np.full(len(p), -1)
+        u[ahead] = np.round(self.fx_px * p[ahead, 0] / z[ahead] + self.cx_px).astype(int)
+        v[ahead] = np.round(self.fy_px * p[ahead, 1] / z[ahead] + self.cy_px).astype(int)
+        inside = ahead & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        depth = np.full(len(p), np.nan)
+        depth[inside] = self.depth_m[v[inside], u[inside]]
+        with np.errstate(invalid="ignore"):
+            return inside & np.isfinite(depth) & (z <= depth + self.behind_m)
 
 
 @dataclass(frozen=True)
@@ -37,7 +84,8 @@ class Relocalization:
     correction_deg: float
     """Yaw difference between the guess and the result, deg."""
     inliers: float
-    """Share of the scan's points within 1 cm of the map."""
+    """Share of the scan's points within 1 cm of the map: of those the map's view could see, given
+    its coverage (`ViewCoverage`), else of all."""
 
 
 class Relocalizer:
@@ -66,9 +114,17 @@ class Relocalizer:
         )
         + ((0.0, 0.0, 0.0),),
         min_inliers: float = 0.3,
+        min_covered_inliers: float = 0.5,
+        min_covered: float = 0.1,
     ) -> None:
         self.starts = starts
         self.min_inliers = min_inliers
+        """Least share of all the scan's points on the map, where the map's coverage is unknown."""
+        self.min_covered_inliers = min_covered_inliers
+        """Least share on the map of the scan's points its view could see (a view from in front of
+        the cell placed right: 0.8-0.9; a degree or 2 cm off: 0.5-0.8, 3 degrees: 0.1-0.45)."""
+        self.min_covered = min_covered
+        """Least share of the scan's points the map's view could see at all."""
         self.voxel_m = voxel_m
         self.coarse_voxel_m = coarse_voxel_m
         self.coarse_stages_m = coarse_stages_m
@@ -81,8 +137,12 @@ class Relocalizer:
         scan_points_base: np.ndarray,
         guess: Pose2,
         movable: tuple[np.ndarray, np.ndarray] | None = None,
+        coverage: ViewCoverage | None = None,
     ) -> Relocalization:
         """The base pose that puts the scan onto the map, starting from the odometry `guess`.
+
+        With the `coverage` of the view the map was taken from, the scan is judged by the share of
+        what that view could see of it that lies on the map; without, by the share of all of it.
 
         `movable` is a world box (lo, hi) whose contents may have moved since the map was taken
         (the shelf cell): its points are left out of both clouds, the scan's placed at the guess.
@@ -134,7 +194,21 @@ class Relocalizer:
                 best = (score, p)
         assert best is not None
         score, pose = best
-        if score < self.min_inliers:
+        if coverage is not None:
+            T = T_world_base(pose)
+            seen = coverage.covers(fine_scan @ T[:3, :3].T + T[:3, 3])
+            if seen.mean() < self.min_covered:
+                raise PerceptionError(
+                    f"relocalisation: only {seen.mean():.0%} of the scan is where the start view saw "
+                    f"(need {self.min_covered:.0%})"
+                )
+            score = _inliers(tree, fine_scan[seen], T)
+            if score < self.min_covered_inliers:
+                raise PerceptionError(
+                    f"relocalisation: only {score:.0%} of what the start view could see of the scan lies on it "
+                    f"(need {self.min_covered_inliers:.0%})"
+                )
+        elif score < self.min_inliers:
             raise PerceptionError(
                 f"relocalisation: only {score:.0%} of the scan lies on the previous view (need {self.min_inliers:.0%})"
             )

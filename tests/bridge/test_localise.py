@@ -22,7 +22,7 @@ class _Relocalizer:
     def __init__(self, found: Pose2) -> None:
         self.found, self.calls = found, 0
 
-    def relocalize(self, map_world, scan_base, guess: Pose2) -> Relocalization:
+    def relocalize(self, map_world, scan_base, guess: Pose2, coverage=None) -> Relocalization:
         self.calls += 1
         if self.calls > 1:
             raise PerceptionError("relocalisation: only 10% of the scan lies on the previous view (need 30%)")

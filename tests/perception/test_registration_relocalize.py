@@ -218,3 +218,62 @@ def test_planner_succeeds_on_the_perceived_scene(view, name):
         assert result.partial_revealed == pytest.approx(truth.partial_revealed, abs=0.05)
         return
     assert result.success, result.reason
+
+
+def test_a_view_covers_what_lies_in_its_image_and_not_behind_what_it_saw():
+    from perception.relocalize import ViewCoverage
+
+    # A 4 x 4 px pinhole looking down +z at a wall 1 m away (optical frame = world frame); one pixel without a return.
+    depth = np.ones((4, 4))
+    depth[0, 0] = np.nan
+    coverage = ViewCoverage(depth, np.eye(4), fx_px=4.0, fy_px=4.0, cx_px=1.5, cy_px=1.5)
+    points = np.array(
+        [
+            [0.0, 0.0, 0.5],  # in front of the wall: seen
+            [0.0, 0.0, 1.02],  # on the wall, within the 3 cm behind it noise may put it
+            [0.0, 0.0, 1.10],  # 10 cm behind the wall: hidden from the view
+            [2.0, 0.0, 1.00],  # outside the image (u = 9.5)
+            [0.0, 0.0, -1.0],  # behind the camera
+            [-0.375, -0.375, 1.0],  # on the pixel (0, 0) with no return
+        ]
+    )
+    assert coverage.covers(points).tolist() == [True, True, False, False, False, False]
+
+
+@pytest.mark.parametrize("candidate", [3, 4])
+def test_a_view_from_beside_the_cell_relocalises_on_what_the_start_view_saw_of_it(candidate):
+    """From the candidates 0.2 m beyond g's side boards the head sees the room and the shelf's outer
+    side the start view never did: 26-29% of the scan lies on the start view's map, below the 30% a
+    view from in front keeps, so judged by all of it the relocalisation fails and odometry's 2 cm /
+    2 degrees stay; judged by what the start view could see of it (`ViewCoverage`) it is placed
+    to within 1 cm and 0.3 degrees."""
+    from bridge.localise import Localiser
+    from perception.relocalize import ViewCoverage
+    from perception.render import SensorNoise, T_world_optical, camera_for, render_items
+    from tamp.problem import build_problem
+    from tamp.visibility import T_world_base
+    from tamp.world import load_scene
+
+    scene = load_scene(ROOT / "configs/scenes/g.yaml").with_side_poses(0.2)
+    camera = scene.robot.head_camera
+    items = render_items([(o.id, o.shape, o.pose) for o in scene.objects], (scene.target.shape, scene.target.pose))
+    poses = build_problem(scene).robot_poses
+
+    def render(base: Pose2, seed: int):
+        T = T_world_optical(camera, base)
+        return T, camera_for(camera, scene.workspace, items).render(T, np.random.default_rng(seed), SensorNoise())
+
+    T_start, start = render(poses.poses[poses.start], 0)
+    truth = poses.poses[candidate]
+    T, view = render(truth, 10 + candidate)
+    placed_at = Pose2(truth.x_m + 0.014, truth.y_m - 0.014, truth.yaw_deg + 2.0)  # odometry's guess
+    T_placed_true = T_world_base(placed_at) @ np.linalg.inv(T_world_base(truth))
+    points = view.world_points(T)[0] @ T_placed_true[:3, :3].T + T_placed_true[:3, 3]  # as the runtime places them
+
+    start_points = start.world_points(T_start)[0]
+    assert Localiser(scene.workspace, start_points, 0.05, 5.0).locate(start_points, points, placed_at).pose is None
+    coverage = ViewCoverage.of_view(start.points, T_start, camera)
+    fix = Localiser(scene.workspace, start_points, 0.05, 5.0, coverage=coverage).locate(start_points, points, placed_at)
+    assert fix.pose is not None
+    assert math.hypot(fix.pose.x_m - truth.x_m, fix.pose.y_m - truth.y_m) < 0.01
+    assert abs((fix.pose.yaw_deg - truth.yaw_deg + 180) % 360 - 180) < 0.3
