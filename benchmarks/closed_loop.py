@@ -61,12 +61,17 @@ def run_trial(
     physics: str = "kinematic",
     held_clearance_m: float | None = None,
     max_expansions: int | None = None,
+    side_poses_m: float | None = None,
 ) -> dict:
     """One draw, closed loop; with `physics="mujoco"` a run succeeds only when MuJoCo's fingers
     hold the target off the floor at the end, nothing toppled and nothing collided.
     `held_clearance_m`: the runtime's robot file with this `motion.held_clearance_m`.
-    `max_expansions`: the node budget of each planning call's searches (`PlanOptions`)."""
+    `max_expansions`: the node budget of each planning call's searches (`PlanOptions`).
+    `side_poses_m`: the runtime plans with robot pose candidates this far beside the cell; the
+    draw is the robot file's, so runs with and without them face the same arrangements."""
     placed = redraw_until(scene, trial, 0, graspable_when_cleared)
+    if side_poses_m is not None:
+        placed = placed.with_side_poses(side_poses_m)
     no_solution = _no_solution(placed)
     path = tmp / f"{scene.name}-{trial}.yaml"
     data = scene_to_dict(placed)
@@ -260,10 +265,6 @@ def main() -> None:
             ]
             for name in args.scenes.split(",")
         }
-    if args.side_poses is not None:
-        groups = {
-            name: [(scene.with_side_poses(args.side_poses), k) for scene, k in draws] for name, draws in groups.items()
-        }
     rows, undrawn = [], []
     with tempfile.TemporaryDirectory() as d:
         for name, draws in groups.items():
@@ -279,6 +280,7 @@ def main() -> None:
                         args.physics,
                         args.held_clearance,
                         args.max_expansions,
+                        args.side_poses,
                     )
                 except PlacementFailed as exc:  # the scene admits no arrangement the benchmark accepts
                     undrawn.append(f"- {scene.name} trial {trial}: {exc}")
