@@ -141,8 +141,10 @@ class Relocalizer:
     ) -> Relocalization:
         """The base pose that puts the scan onto the map, starting from the odometry `guess`.
 
-        With the `coverage` of the view the map was taken from, the scan is judged by the share of
-        what that view could see of it that lies on the map; without, by the share of all of it.
+        With the `coverage` of the view the map was taken from, the scan is registered and judged by
+        what that view could see of it (the share of that on the map); without, by all of it. Seen
+        from beside the cell, the start view's objects show other faces: registered on all of the
+        scan, those pull a side view 3-17 mm off, the same for every guess.
 
         `movable` is a world box (lo, hi) whose contents may have moved since the map was taken
         (the shelf cell): its points are left out of both clouds, the scan's placed at the guess.
@@ -188,7 +190,12 @@ class Relocalizer:
         best: tuple[float, Pose2] | None = None
         for p in candidates:
             for max_distance in self.fine_stages_m:
-                p = _planar(target.align(fine_scan, T_world_base(p), max_distance))
+                part = fine_scan
+                if coverage is not None:
+                    T = T_world_base(p)
+                    seen = coverage.covers(fine_scan @ T[:3, :3].T + T[:3, 3])
+                    part = fine_scan[seen] if seen.sum() >= 100 else fine_scan
+                p = _planar(target.align(part, T_world_base(p), max_distance))
             score = _inliers(tree, fine_scan, T_world_base(p))
             if best is None or score > best[0] + 1e-9:
                 best = (score, p)

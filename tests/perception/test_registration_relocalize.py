@@ -245,8 +245,8 @@ def test_a_view_from_beside_the_cell_relocalises_on_what_the_start_view_saw_of_i
     """From the candidates 0.2 m beyond g's side boards the head sees the room and the shelf's outer
     side the start view never did: 26-29% of the scan lies on the start view's map, below the 30% a
     view from in front keeps, so judged by all of it the relocalisation fails and odometry's 2 cm /
-    2 degrees stay; judged by what the start view could see of it (`ViewCoverage`) it is placed
-    to within 1 cm and 0.3 degrees."""
+    2 degrees stay; judged and registered by what the start view could see of it (`ViewCoverage`)
+    it is placed within 4 mm and 0.3 degrees."""
     from bridge.localise import Localiser
     from perception.relocalize import ViewCoverage
     from perception.render import SensorNoise, T_world_optical, camera_for, render_items
@@ -275,5 +275,6 @@ def test_a_view_from_beside_the_cell_relocalises_on_what_the_start_view_saw_of_i
     coverage = ViewCoverage.of_view(start.points, T_start, camera)
     fix = Localiser(scene.workspace, start_points, 0.05, 5.0, coverage=coverage).locate(start_points, points, placed_at)
     assert fix.pose is not None
-    assert math.hypot(fix.pose.x_m - truth.x_m, fix.pose.y_m - truth.y_m) < 0.01
+    # registered on all of the scan, the start view's objects seen from another side pull it 5-7 mm off
+    assert math.hypot(fix.pose.x_m - truth.x_m, fix.pose.y_m - truth.y_m) < 0.004
     assert abs((fix.pose.yaw_deg - truth.yaw_deg + 180) % 360 - 180) < 0.3
