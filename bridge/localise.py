@@ -77,8 +77,8 @@ class Localiser:
         self.max_correction_m, self.max_correction_deg = max_correction_m, max_correction_deg
         self.relocalizer = relocalizer or Relocalizer()
         self.coverage = coverage
-        """What the start view could see (`ViewCoverage`): a view is judged by the share of that
-        part of it on the map; None judges it by the share of all of it."""
+        """What the start view could see (`ViewCoverage`): a view is registered on that part of it
+        and judged by the share of it on the map; None uses all of the view for both."""
         self.static_map = start_points_world[~self.in_cell(start_points_world)]
         """The start view's static structure, in the world frame it defines."""
 

@@ -190,12 +190,12 @@ class Relocalizer:
         best: tuple[float, Pose2] | None = None
         for p in candidates:
             for max_distance in self.fine_stages_m:
+                T = T_world_base(p)
                 part = fine_scan
                 if coverage is not None:
-                    T = T_world_base(p)
-                    seen = coverage.covers(fine_scan @ T[:3, :3].T + T[:3, 3])
+                    seen = _seen(coverage, fine_scan, T)
                     part = fine_scan[seen] if seen.sum() >= 100 else fine_scan
-                p = _planar(target.align(part, T_world_base(p), max_distance))
+                p = _planar(target.align(part, T, max_distance))
             score = _inliers(tree, fine_scan, T_world_base(p))
             if best is None or score > best[0] + 1e-9:
                 best = (score, p)
@@ -203,7 +203,7 @@ class Relocalizer:
         score, pose = best
         if coverage is not None:
             T = T_world_base(pose)
-            seen = coverage.covers(fine_scan @ T[:3, :3].T + T[:3, 3])
+            seen = _seen(coverage, fine_scan, T)
             if seen.mean() < self.min_covered:
                 raise PerceptionError(
                     f"relocalisation: only {seen.mean():.0%} of the scan is where the start view saw "
@@ -221,6 +221,11 @@ class Relocalizer:
             )
         dyaw = (pose.yaw_deg - guess.yaw_deg + 180.0) % 360.0 - 180.0
         return Relocalization(pose, math.hypot(pose.x_m - guess.x_m, pose.y_m - guess.y_m), abs(dyaw), score)
+
+
+def _seen(coverage: ViewCoverage, scan_base: np.ndarray, T_world_base_: np.ndarray) -> np.ndarray:
+    """Which scan points, placed by `T_world_base_`, the map's view could see."""
+    return coverage.covers(scan_base @ T_world_base_[:3, :3].T + T_world_base_[:3, 3])
 
 
 def _inliers(tree: cKDTree, scan_base: np.ndarray, T_world_base_: np.ndarray, within_m: float = 0.01) -> float:
