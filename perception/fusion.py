@@ -43,38 +43,74 @@ class ObjectPoints:
     pose: Pose2
 
 
+@dataclass(frozen=True, eq=False)
+class FusedView:
+    """A view's objects fitted with what earlier views saw of them."""
+
+    objects: tuple[PerceivedObject, ...]
+    from_view: tuple[int, ...]
+    """Which of the view's clusters each object is (the first, where several were fitted as one)."""
+    target_index: int | None
+    """Which of `objects` is the target, if the view saw it."""
+    points: tuple[ObjectPoints, ...]
+    """What to keep: the objects' points, then the earlier objects no cluster continued (they may stand hidden)."""
+
+
 def fuse_views(
     objects: Sequence[PerceivedObject],
     skip: int | None,
     earlier: Sequence[ObjectPoints],
     still_there: Callable[[np.ndarray], np.ndarray],
     fit: Callable[[np.ndarray, np.ndarray, int], PerceivedObject],
-) -> tuple[tuple[PerceivedObject, ...], tuple[ObjectPoints, ...]]:
+) -> FusedView:
     """Every object of a view (but `skip`, the target) fitted again with the earlier points of
     the one earlier object it continues, where there is exactly one; `still_there(points)` is
     the mask of earlier points this view has not seen through; `fit(points, rgb, k)` fits a
-    cluster. Returns the view's objects and what to keep: theirs, then the earlier objects no
-    object of this view continued (they may stand hidden)."""
-    out, kept, used = [], [], set()
-    for k, obj in enumerate(objects):
-        if k == skip:
-            out.append(obj)
-            continue
-        match = [
+    cluster.
+
+    Clusters that continue the same one earlier object are its parts: an object placed in front
+    of a box splits the box's image in two, and each part fitted alone with the box's old points
+    would give the box twice (the next view's parts then continue two objects, none is fitted
+    with the old points, and the box becomes two slivers the arm may be planned into). They are
+    fitted as one, with the old points."""
+    matches = {
+        k: [
             i
             for i, e in enumerate(earlier)
             if footprint_distance(e.shape, e.pose, obj.shape, obj.pose) <= SAME_OBJECT_M
         ]
+        for k, obj in enumerate(objects)
+        if k != skip
+    }
+    parts: dict[int, list[int]] = {}
+    for k, match in matches.items():
         if len(match) == 1:
-            old = earlier[match[0]]
-            used.add(match[0])
+            parts.setdefault(match[0], []).append(k)
+    out, from_view, kept, used, target = [], [], [], set(), None
+    for k, obj in enumerate(objects):
+        if k == skip:
+            target = len(out)
+            out.append(obj)
+            from_view.append(k)
+            continue
+        if len(matches[k]) == 1:
+            i = matches[k][0]
+            group = parts[i]
+            if k != group[0]:
+                continue  # fitted with the first part
+            used.add(i)
+            old = earlier[i]
             stay = still_there(old.points)
-            points, rgb = thin(np.vstack([obj.points, old.points[stay]]), np.vstack([obj.rgb, old.rgb[stay]]))
+            points, rgb = thin(
+                np.vstack([objects[j].points for j in group] + [old.points[stay]]),
+                np.vstack([objects[j].rgb for j in group] + [old.rgb[stay]]),
+            )
             obj = fit(points, rgb, k)
         out.append(obj)
+        from_view.append(k)
         kept.append(ObjectPoints(obj.points, obj.rgb, obj.shape, obj.pose))
     kept += [e for i, e in enumerate(earlier) if i not in used]
-    return tuple(out), tuple(kept)
+    return FusedView(tuple(out), tuple(from_view), target, tuple(kept))
 
 
 def standing(kept: Sequence[ObjectPoints], objects: Sequence[tuple[Shape, Pose2]]) -> tuple[ObjectPoints, ...]:

@@ -123,8 +123,14 @@ class WorldTracker:
             self.workspace.min_m[2], T_world_camera[:3, 3], self.seed, self.template.robot.planning.yaw_step_deg
         )
         earlier = standing(self._points, [(o.shape, o.pose) for o in self.remembered])
-        objects, self._fresh = fuse_views(obs.objects, obs.target_index, earlier, still_there, fit)
-        return dataclasses.replace(obs, objects=objects)
+        fused = fuse_views(obs.objects, obs.target_index, earlier, still_there, fit)
+        self._fresh = fused.points
+        return dataclasses.replace(
+            obs,
+            objects=fused.objects,
+            clouds=tuple(obs.clouds[k] for k in fused.from_view),
+            target_index=fused.target_index,
+        )
 
     def _with_remembered(self, scene: Scene, points_optical: np.ndarray, T_world_camera: np.ndarray) -> Scene:
         """The scene with every remembered object this view neither perceived again (no perceived

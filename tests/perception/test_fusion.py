@@ -84,3 +84,25 @@ def test_an_object_knocked_aside_unseen_by_the_plan_is_not_dragged_back_by_its_o
     # Nothing told the tracker: the view sees through where the old points were, so they go.
     model, new = _box_moved(-0.02, told=False)
     assert np.hypot(model.pose.x_m - new.pose.x_m, model.pose.y_m - new.pose.y_m) < 0.005
+
+
+def test_a_box_a_bottle_splits_in_two_stays_one_box_view_after_view():
+    # Random draw 20's box and the bottle the robot placed in front of its middle: from
+    # candidate 2 the box shows a sliver either side of the bottle, two clusters that both
+    # continue the box. Fitted each with the box's points, the box was kept twice, and the next
+    # view's slivers, continuing two objects, became two thin prisms a held object then touched.
+    box = SceneObject("box", Box((0.102, 0.091, 0.113)), Pose2(0.834, 0.004, 160.0))
+    bottle = SceneObject("bottle", Cylinder(0.04, 0.183), Pose2(0.72, -0.01, 0.0))
+    alone, hidden = _scene(box), _scene(box, bottle)
+    base = build_problem(alone).robot_poses.poses[2]
+    single = _view(WorldTracker(hidden, 0, 0.08), hidden, base)
+    slivers = [o for o in single.objects if footprint_distance(o.shape, o.pose, box.shape, box.pose) <= 0.0]
+    assert len(slivers) == 2  # what this view alone makes of the box
+    tracker = WorldTracker(alone, 0, 0.08)
+    first = _view(tracker, alone, base)
+    tracker.remember([(o.shape, o.pose) for o in first.objects] + [(bottle.shape, bottle.pose)])
+    for _ in range(3):
+        scene = _view(tracker, hidden, base)
+        assert len([o for o in scene.objects if footprint_distance(o.shape, o.pose, box.shape, box.pose) <= 0.0]) == 1
+        assert _corner_miss_m(scene, box) < 0.002
+        tracker.remember([(o.shape, o.pose) for o in scene.objects])
