@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from pydantic import ValidationError
 
 from bridge.failure_memory import bans_from_json
 from bridge.planning_call import RuntimeOptions, plan_view
@@ -41,6 +42,7 @@ from tamp.errors import LogError, SceneError
 from tamp.geometry import Pose2
 from tamp.plan import Plan
 from tamp.problem import SearchProblem
+from tamp.robot_file import MotionSpec, PlanningSpec
 from tamp.visibility import T_world_base
 from tamp.world import CONFIG_DIR, RobotPoses, Scene, Target, scene_from_dict, scene_to_dict
 
@@ -102,7 +104,39 @@ def _cloud(log: RunLog, msg: LogMessage):
 def _recorded_template(log: RunLog, config: dict) -> tuple[Scene, tuple[str, ...]]:
     """The run's scene template with the robot file as it was recorded: read from its path when
     that still holds the recorded text, else (recorded on another machine, or the file changed
-    since) from the recorded text, its URDF from beside the shipped robot file of that name."""
+    since) from the recorded text, its URDF from beside the shipped robot file of that name; its
+    planning and motion settings as the run used them, where they were recorded."""
+    scene, notes = _recorded_robot_file(log, config)
+    settings = config.get("robot_settings")
+    if not settings:
+        return scene, notes
+    robot = scene.robot
+    specs = {}
+    for section, model in (("planning", PlanningSpec), ("motion", MotionSpec)):
+        try:
+            specs[section] = model.model_validate(settings[section])
+        except KeyError:
+            raise LogError(log.path, f"/tamp/config: robot_settings has no {section}") from None
+        except ValidationError as exc:
+            e = exc.errors()[0]
+            where = ".".join(str(k) for k in e["loc"])
+            raise LogError(log.path, f"/tamp/config: robot_settings.{section}.{where}: {e['msg']}") from None
+    planning, motion = specs["planning"], specs["motion"]
+    changed = [
+        f"{section}.{name}"
+        for section, ours, theirs in (("planning", robot.planning, planning), ("motion", robot.motion, motion))
+        for name in type(ours).model_fields
+        if getattr(ours, name) != getattr(theirs, name)
+    ]
+    if not changed:
+        return scene, notes
+    robot = dataclasses.replace(robot, planning=planning, motion=motion)
+    return dataclasses.replace(scene, robot=robot), notes + (
+        f"the run planned with {', '.join(changed)} other than its robot file's: using the run's",
+    )
+
+
+def _recorded_robot_file(log: RunLog, config: dict) -> tuple[Scene, tuple[str, ...]]:
     source = f"{log.path}:/tamp/config"
     recorded = config.get("robot_file") or {}
     path = Path(recorded.get("path") or config["scene"]["robot"])

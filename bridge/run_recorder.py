@@ -71,6 +71,13 @@ class RunRecorder:
                     "path": str(robot_file),
                     "text": robot_file.read_text() if robot_file.is_file() else None,
                 },
+                # What the run planned and moved with, where a caller changed the file's in
+                # memory (candidates beside the cell, a held object's clearance): a replay
+                # without them would plan with other candidates.
+                "robot_settings": {
+                    "planning": template.robot.planning.model_dump(mode="json"),
+                    "motion": template.robot.motion.model_dump(mode="json"),
+                },
             }
         )
         T_base_optical = T_world_optical(template.robot.head_camera, Pose2(0.0, 0.0, 0.0))

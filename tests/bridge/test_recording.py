@@ -405,3 +405,42 @@ def test_each_view_gets_the_cloud_it_perceived_among_clouds_with_one_stamp(tmp_p
     plain = view_clouds(log, [{"stamp_ns": 7}] * 3)
     assert [log.topic("/head/points").index(m) for m in plain] == [0, 1, 2]
     assert view_clouds(log, [{"stamp_ns": 8, "cloud_sha1": cloud_digest(clouds[0])}]) == [None]
+
+
+@pytest.mark.slow
+def test_a_run_given_candidates_beside_the_cell_in_memory_replans_with_them(tmp_path):
+    # A caller (the closed-loop benchmark) gives the runtime a robot whose planning differs from
+    # the robot file on disk: the recording keeps what the run planned with, and `tamp replan`
+    # makes every plan again byte for byte from the run's five candidates, not the file's three.
+    import zenoh
+
+    from bridge.config import free_port, loopback
+    from bridge.driver_client import sim_driver_argv
+    from bridge.runtime import Runtime, RuntimeOptions
+    from bridge.schema import Keys
+    from tamp.planner import PlanOptions
+    from tamp.world import load_scene
+    from tests.conftest import stop_process
+
+    keys, port, path = Keys(), free_port(), tmp_path / "side.mcap"
+    scene = load_scene(SCENE_A).with_side_poses(0.2)
+    proc = subprocess.Popen(sim_driver_argv(SCENE_A, 50.0, port), stderr=subprocess.DEVNULL)
+    try:
+        with zenoh.open(loopback(connect_port=port)) as session:
+            recording = RunRecording(path)
+            try:
+                options = RuntimeOptions(PlanOptions(time_limit_s=SAFETY_S, max_expansions=BUDGET), driver_wait_s=30.0)
+                report = Runtime(session, keys, scene, options, recording=recording).run()
+            finally:
+                recording.close()
+    finally:
+        stop_process(proc)
+    assert report.success, "\n".join(report.events)
+    log = read_log(path)
+    recorded = [m.data.decode() for m in log.topic("/tamp/plan")]
+    assert recorded
+    for k in range(len(recorded)):
+        result = replan(path, plan_index=k)
+        assert len(result.problem.robot_poses.poses) == 5
+        assert result.matches, f"plan {k}"
+        assert any("side_pose_offset_m" in n for n in result.notes)
