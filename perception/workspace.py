@@ -89,15 +89,27 @@ class _Bounds:
             return float((self.fallback.max_m if upper else self.fallback.min_m)[axis])
 
 
-def _floor_heights(up: np.ndarray, width_m: float, window_m: float = 0.005) -> np.ndarray:
-    """The heights of the upward points for the floor's mode: all of them, or none when their most
-    common level covers at most half the opening's width in 1 cm cells. The floor board spans the
-    opening; the tops of objects standing on a floor the camera cannot see are each an object wide."""
-    if len(up) < 20:
-        return up[:, 2]
-    level = _mode(up[:, 2], "shelf floor")
-    at = np.abs(up[:, 2] - level) <= window_m
-    return up[:, 2] if len(np.unique(np.floor(up[at, 1] / 0.01))) > 0.5 * width_m / 0.01 else up[:0, 2]
+def _floor_heights(up: np.ndarray, width_m: float, depth_m: float, window_m: float = 0.005) -> np.ndarray:
+    """The heights of the upward points for the floor's mode: those at the lowest level that spans
+    more than half the opening's width or half the cell's depth in 1 cm cells, or none when no
+    level does. The floor board spans the cell and everything stands on it. Behind the objects a
+    view sees it in strips: in random draw 36 over 17 of the 36 centimetres across, but 29 of the
+    30 in depth, while the top of a 20 cm wide box at the front, higher, spans 21 across and showed
+    more points. The tops of objects on a floor the camera cannot see are each an object wide."""
+    z = up[:, 2]
+    if len(z) < 20:
+        return z
+    bins = np.floor((z - z.min()) / BIN_M).astype(int)
+    for b in np.unique(bins):  # from the lowest
+        at = np.abs(z - (z.min() + (b + 0.5) * BIN_M)) <= window_m
+        if at.sum() < 20:
+            continue
+        across = len(np.unique(np.floor(up[at, 1] / 0.01))) > 0.5 * width_m / 0.01
+        deep = len(np.unique(np.floor(up[at, 0] / 0.01))) > 0.5 * depth_m / 0.01
+        if across or deep:
+            # the whole of that level (its noise spreads a few millimetres) for the mode
+            return z[np.abs(z - np.median(z[at])) <= 2 * window_m]
+    return z[:0]
 
 
 def detect_workspace(
@@ -132,9 +144,12 @@ def estimate_cell(
     mid = (lo + hi) / 2
     up = n[:, 2] > AXIS_COS
     lower = pts[:, 2] < mid[2]
-    width_m = (hi[1] - lo[1]) - 2 * prior.margin_m
+    width_m, depth_m = (hi[:2] - lo[:2]) - 2 * prior.margin_m
     z0 = bounds.find(
-        "shelf floor (upward surfaces in the lower half)", 2, False, _floor_heights(pts[up & lower], width_m)
+        "shelf floor (upward surfaces in the lower half)",
+        2,
+        False,
+        _floor_heights(pts[up & lower], float(width_m), float(depth_m)),
     )
     inside_z = (pts[:, 2] > z0 + 0.01) & (pts[:, 2] < hi[2] - 0.01)
     y1 = bounds.find("left wall", 1, True, pts[(n[:, 1] < -AXIS_COS) & (pts[:, 1] > mid[1]) & inside_z, 1])

@@ -18,8 +18,9 @@ import pytest
 from perception.tracker import WorldTracker
 from perception.workspace import WorkspacePrior, estimate_cell, prior_warning
 from tamp.errors import PerceptionError
-from tamp.geometry import Pose2
-from tamp.world import Workspace, load_scene
+from tamp.geometry import Box, Cylinder, Pose2, Prism
+from tamp.problem import build_problem
+from tamp.world import SceneObject, Target, Workspace, load_scene
 from tests.conftest import ROOT, head_view
 
 SHIFT_M = 0.007
@@ -91,3 +92,27 @@ def test_the_run_starts_on_a_cell_with_a_board_out_of_view(floor_z_m):
         assert len(scene.objects) == len(truth.objects)
     # At 0.5 m the camera looks down on the objects' tops from 0.8 m above (the head has no tilt
     # joint): the cell is known, its objects only in part.
+
+
+def test_the_top_of_a_box_half_as_wide_as_the_opening_is_not_the_floor():
+    # Random draw 36 (seed 0): a 36 cm wide, 30 cm deep cell with its floor at 0.896 m and a
+    # 20 cm wide, 11.8 cm tall box 1.3 cm behind the front edge. From the start pose the box's
+    # top shows more upward points than the floor, which the view sees between the objects over
+    # 17 of the 36 centimetres across (but 29 of the 30 in depth). Taken as the floor, the top
+    # put every bound 118 mm off and the box out of the world model.
+    a = load_scene(ROOT / "configs" / "scenes" / "a.yaml")
+    cell = Workspace((0.635, -0.18, 0.896), (0.935, 0.18, 1.256), a.workspace.voxel_m)
+    prism = Prism(0.187, ((0.0646, 0.016), (0.0601, 0.025), (-0.0091, 0.054), (-0.0642, -0.0171), (0.0018, -0.0545)))
+    objects = (
+        SceneObject("bottle_1", Cylinder(0.0266, 0.215), Pose2(0.7918, -0.099, 0.0)),
+        SceneObject("box_2", Box((0.078, 0.199, 0.118)), Pose2(0.6872, 0.0582, 5.0)),
+        SceneObject("prism_3", prism, Pose2(0.8391, 0.0274, 295.0)),
+        SceneObject("bottle_4", Cylinder(0.0338, 0.165), Pose2(0.6824, -0.1309, 0.0)),
+    )
+    target = Target(Box((0.041, 0.041, 0.137)), Pose2(0.88, -0.115, 75.0))
+    truth = dataclasses.replace(a, workspace=cell, objects=objects, target=target)
+    frame, T, _ = head_view(truth, build_problem(truth).robot_poses.poses[1])
+    points, _, _ = frame.world_points(T)
+    found = estimate_cell(points, T[:3, 3], WorkspacePrior.around(cell, 0.08), 0.01).workspace
+    assert np.abs(np.subtract(found.min_m, cell.min_m)).max() < 0.005
+    assert np.abs(np.subtract(found.max_m, cell.max_m)).max() < 0.005
