@@ -30,3 +30,14 @@ class Look:
     @property
     def objects(self) -> tuple:
         return tuple((o.shape, o.pose) for o in self.scene.objects)
+
+
+def next_view(poses: tuple[Pose2, ...], current: int, looked_from: frozenset[int]) -> int | None:
+    """The candidate to look from next when the search has nothing left but the target is not in
+    view: the nearest one no view has been taken from since the search began again (ties to the
+    lower index), or None when every one has."""
+    here = poses[current]
+    unlooked = [k for k in range(len(poses)) if k not in looked_from and k != current]
+    if not unlooked:
+        return None
+    return min(unlooked, key=lambda k: (np.hypot(poses[k].x_m - here.x_m, poses[k].y_m - here.y_m), k))

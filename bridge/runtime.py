@@ -26,7 +26,7 @@ from bridge.driver_client import DriverClient
 from bridge.executor import Executor, Outcome, Result, first_infeasible
 from bridge.failure_memory import PLACEMENTS_BEFORE_GRASP_BAN, FailureMemory, bans_to_json
 from bridge.localise import Localiser, correction, offset
-from bridge.look import Look
+from bridge.look import Look, next_view
 from bridge.planner_service import plan_view_remotely
 from bridge.planning_call import RuntimeOptions, actionable, plan_ahead, plan_view
 from bridge.prediction_check import match_prediction
@@ -92,6 +92,8 @@ class Runtime:
         self._seen_since = 0
         """The first view whose empty space the world model still counts (`SEARCH_RESTARTS`)."""
         self._restarts = 0
+        self._looked_from: set[int] = set()
+        """The candidates whose views entered the world model since the search began (again)."""
         self._here: tuple | None = None
         """(candidate, relocalised base) and the motion layer planned from there."""
         self._target_pose: Pose2 | None = None
@@ -191,6 +193,8 @@ class Runtime:
                 if not queue and not grasping and self._restarts < SEARCH_RESTARTS:
                     self._restart_search(look)
                     continue
+                if not queue and not grasping:
+                    queue = self._look_elsewhere(scene)
                 if not queue:
                     raise NoPlanFound("the plan has no action left but the target is not in view")
             step = queue.pop(0)
@@ -248,6 +252,7 @@ class Runtime:
         for empty that was not. Search again from this view alone."""
         self._restarts += 1
         self._seen_since = self._views - 1
+        self._looked_from = {self.current}
         self.tracker.forget()
         self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)
         self.memory.restart_views(self.current, look.objects)
@@ -255,6 +260,20 @@ class Runtime:
             "every possible target pose is revealed but the target is not in view: "
             "forgetting what earlier views saw empty and searching again"
         )
+
+    def _look_elsewhere(self, scene: Scene) -> list[PlanStep]:
+        """A move to the nearest candidate not looked from since the search began again, when the
+        search found nothing left: a view from elsewhere may part a target from the object its
+        points merged with, or show what this one's sensor took for empty. Empty when every
+        candidate has looked."""
+        to = next_view(self.poses.poses, self.current, frozenset(self._looked_from))
+        if to is None:
+            return []
+        self._event(
+            f"nothing left to search but the target is not in view: looking from pose {to}, "
+            "which has not looked since the search began again"
+        )
+        return [PlanStep(self.current, Move(to), tuple((o.shape, o.pose) for o in scene.objects))]
 
     def _with_known_target(self, scene: Scene) -> Scene:
         """The scene with the target where it was last seen, while no view has seen through that
@@ -288,6 +307,7 @@ class Runtime:
         """A view enters the world model (from where it stood: it may face away from its
         candidate): its empty space is kept, and it is recorded."""
         self.tracker.look(look.scene, look.base, look.points_optical, look.T_world_camera)
+        self._looked_from.add(self.current)
         self._previous = look
         self.memory.viewed(self.current, look.objects)
         self.recorder.view(self._views, look, self.current, self.workspace, self.tracker.remembered)
