@@ -6,10 +6,11 @@ left), the back wall (-x); the front edges of the boards face the robot (-x). Ea
 the mode of the coordinate over the points of the surfaces with that normal, refined by a
 median of the points near the mode, so objects' faces (smaller than the boards) do not pull
 it; the floor's is the lowest upward level that spans half the cell across or in depth (a wide
-box's top can show more points than the floor behind the objects). The top bound is the lower edge of the top board's front face: its underside is not in
-view from a camera above it. A fixed head camera does not see every board of every cell (a
-floor far below it, a top board above it): `estimate_cell` then takes those bounds from the
-scene file's cell and names them, so a run warns and goes on rather than ending.
+box's top can show more points than the floor behind the objects). The top bound is the lower
+edge of the top board's front face: its underside is not in view from a camera above it. A
+fixed head camera does not see every board of every cell (a floor far below it, a top board
+above it): `estimate_cell` then takes those bounds from the scene file's cell and names them,
+so a run warns and goes on rather than ending.
 """
 
 from __future__ import annotations
