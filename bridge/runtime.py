@@ -262,18 +262,12 @@ class Runtime:
         )
 
     def _look_elsewhere(self, scene: Scene) -> list[PlanStep]:
-        """A move to the nearest candidate not looked from since the search began again, when the
-        search found nothing left: a view from elsewhere may part a target from the object its
-        points merged with, or show what this one's sensor took for empty. Empty when every
-        candidate has looked."""
+        """The search found nothing left: a move to look from the nearest candidate not looked from
+        since it began again (another view may part the target from what hides it), or none."""
         to = next_view(self.poses.poses, self.current, frozenset(self._looked_from))
-        if to is None:
-            return []
-        self._event(
-            f"nothing left to search but the target is not in view: looking from pose {to}, "
-            "which has not looked since the search began again"
-        )
-        return [PlanStep(self.current, Move(to), tuple((o.shape, o.pose) for o in scene.objects))]
+        if to is not None:
+            self._event(f"nothing left to search but the target is not in view: looking from pose {to}")
+        return [] if to is None else [PlanStep(self.current, Move(to), tuple((o.shape, o.pose) for o in scene.objects))]
 
     def _with_known_target(self, scene: Scene) -> Scene:
         """The scene with the target where it was last seen, while no view has seen through that
