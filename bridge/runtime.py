@@ -194,7 +194,7 @@ class Runtime:
                     self._restart_search(look)
                     continue
                 if not queue and not grasping:
-                    queue = self._look_elsewhere(scene)
+                    queue = self._look_elsewhere(look.objects)
                 if not queue:
                     raise NoPlanFound("the plan has no action left but the target is not in view")
             step = queue.pop(0)
@@ -261,13 +261,13 @@ class Runtime:
             "forgetting what earlier views saw empty and searching again"
         )
 
-    def _look_elsewhere(self, scene: Scene) -> list[PlanStep]:
+    def _look_elsewhere(self, objects: tuple) -> list[PlanStep]:
         """The search found nothing left: a move to look from the nearest candidate not looked from
         since it began again (another view may part the target from what hides it), or none."""
         to = next_view(self.poses.poses, self.current, frozenset(self._looked_from))
         if to is not None:
             self._event(f"nothing left to search but the target is not in view: looking from pose {to}")
-        return [] if to is None else [PlanStep(self.current, Move(to), tuple((o.shape, o.pose) for o in scene.objects))]
+        return [] if to is None else [PlanStep(self.current, Move(to), objects)]
 
     def _with_known_target(self, scene: Scene) -> Scene:
         """The scene with the target where it was last seen, while no view has seen through that

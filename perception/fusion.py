@@ -86,7 +86,7 @@ def fuse_views(
     for k, match in matches.items():
         if len(match) == 1:
             parts.setdefault(match[0], []).append(k)
-    out, from_view, kept, used, target = [], [], [], set(), None
+    out, from_view, kept, target = [], [], [], None
     for k, obj in enumerate(objects):
         if k == skip:
             target = len(out)
@@ -98,7 +98,6 @@ def fuse_views(
             group = parts[i]
             if k != group[0]:
                 continue  # fitted with the first part
-            used.add(i)
             old = earlier[i]
             stay = still_there(old.points)
             points, rgb = thin(
@@ -109,7 +108,7 @@ def fuse_views(
         out.append(obj)
         from_view.append(k)
         kept.append(ObjectPoints(obj.points, obj.rgb, obj.shape, obj.pose))
-    kept += [e for i, e in enumerate(earlier) if i not in used]
+    kept += [e for i, e in enumerate(earlier) if i not in parts]  # continued by none
     return FusedView(tuple(out), tuple(from_view), target, tuple(kept))
 
 
