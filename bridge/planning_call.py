@@ -9,15 +9,17 @@ the same view, byte for byte.
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from bridge.failure_memory import Ban, ExcludingTimes
-from motion.feasible_times import FeasibleFixedTimes
+from motion.feasible_times import FeasibleFixedTimes, WithoutRefused
 from motion.reach import CoalReach
 from motion.timing import MotionTimes
+from tamp.actions import Move
 from tamp.errors import NoPlanFound
 from tamp.heap import settled_heap
 from tamp.plan import Plan, PlanStep
@@ -181,6 +183,39 @@ def plan_ahead(
     return Followed(plan, calls)
 
 
+CHECKED_PLANS = 6
+"""Grasp plans `plan_grasp_checked` makes at most, each without the steps the checks of the ones
+before it found infeasible."""
+
+
+def plan_grasp_checked(
+    plan_with: Callable[[object, PlanOptions], Plan], timer, motion: MotionTimes, options: PlanOptions
+) -> Plan:
+    """A grasp plan made with `timer` (fixed times: no motion planned in the search), checked step by
+    step with `motion` once made, and made again without the step found infeasible, up to
+    CHECKED_PLANS plans within the options' time limit (lazy checking of the path alone, as in
+    LazyPRM): the motion layer is asked of a few plans' steps, not of every edge a search expands.
+    Without it, each step the arm cannot make costs the runtime a planning call of its own."""
+    start = time.perf_counter()
+    without = WithoutRefused(timer, motion)
+    plan, made = None, 0
+    while made < CHECKED_PLANS:
+        left_s = None if options.time_limit_s is None else options.time_limit_s - (time.perf_counter() - start)
+        if plan is not None and left_s is not None and left_s <= 0:
+            break
+        again = plan_with(without, options if left_s is None else dataclasses.replace(options, time_limit_s=left_s))
+        made += 1
+        if plan is not None and not again.grasp_steps:
+            break  # without the refused steps nothing is left: the runtime follows the plan up to one
+        plan = again
+        if all(
+            isinstance(s.action, Move) or motion.evaluate(s.robot_pose, s.action, s.objects, s.hidden) is not None
+            for s in plan.grasp_steps
+        ):
+            break
+    return dataclasses.replace(plan, stats={**plan.stats, "checked_plans": made})
+
+
 def plan_once(
     scene: Scene,
     poses: RobotPoses,
@@ -213,18 +248,16 @@ def plan_once(
                 max_expansions=None if po.max_expansions is None else max(1, po.max_expansions // 2),
             )
             for extra_m in dict.fromkeys((options.plan_clearance_m, 0.0)):
-                feasible = ExcludingTimes(
-                    FeasibleFixedTimes(
-                        inner, MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, extra_m)
-                    ),
-                    banned,
-                )
+                motion = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed, extra_m)
+                feasible = ExcludingTimes(FeasibleFixedTimes(inner, motion), banned)
                 plan = plan_grasp(scene, half, timer=feasible, reach=reach, problem=problem)
                 if plan.grasp is None or plan.grasp["success"] or plan.grasp.get("limit") is not None:
                     break
             if plan.grasp is None or plan.grasp["success"] or plan.grasp.get("limit") is None:
                 return problem, plan
-            po = half
+            return problem, plan_grasp_checked(
+                lambda t, po: plan_grasp(scene, po, timer=t, reach=reach, problem=problem), timer, motion, half
+            )
         return problem, plan_grasp(scene, po, timer=timer, reach=reach, problem=problem)
     check = None
     if po.times == "fixed" and options.search_feasible:

@@ -1,6 +1,6 @@
-"""The thesis's fixed action times on motion-feasible edges (`FeasibleFixedTimes`), and whether a
-scene's target can be grasped at all once the shelf is cleared (`graspable_when_cleared`, the
-re-placement rule of thesis 5.3)."""
+"""The thesis's fixed action times on motion-feasible edges (`FeasibleFixedTimes`), or on all but
+those a motion layer has refused (`WithoutRefused`), and whether a scene's target can be grasped at
+all once the shelf is cleared (`graspable_when_cleared`, the re-placement rule of thesis 5.3)."""
 
 from __future__ import annotations
 
@@ -50,6 +50,43 @@ class FeasibleFixedTimes:
 
     def min_action_s(self) -> float:
         return self.fixed.min_action_s()
+
+
+class WithoutRefused:
+    """A planner's timer without the edges a motion layer has already found infeasible (asked of
+    it, nothing planned here): what a plan checked after it is made learns from the checks of the
+    plans before it (`bridge.planning_call.plan_grasp_checked`)."""
+
+    lazy = True
+
+    def __init__(self, inner, motion: MotionTimes) -> None:
+        self.inner, self.motion = inner, motion
+
+    @property
+    def motion_plans(self) -> int:
+        return self.inner.motion_plans
+
+    def time_s(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> float | None:
+        if self.motion.refused(robot_pose, action, objects, hidden):
+            return None
+        return self.inner.time_s(robot_pose, action, objects, hidden)
+
+    def lower_bound_s(self, robot_pose: int, action: Action, objects: Objects) -> float:
+        return self.inner.lower_bound_s(robot_pose, action, objects)
+
+    def motions(
+        self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()
+    ) -> tuple[tuple[str, float], ...]:
+        return self.inner.motions(robot_pose, action, objects, hidden)
+
+    def min_manipulation_s(self) -> float:
+        return self.inner.min_manipulation_s()
+
+    def manipulation_lower_bound_s(self, robot_pose: int, shape: Shape, pose: Pose2) -> float:
+        return self.inner.manipulation_lower_bound_s(robot_pose, shape, pose)
+
+    def min_action_s(self) -> float:
+        return self.inner.min_action_s()
 
 
 def graspable_when_cleared(scene, seed: int = 0) -> bool:

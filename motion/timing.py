@@ -312,13 +312,7 @@ class MotionTimes:
         """The action's motion-planned time, or None when some motion of it is infeasible; the
         arm keeps out of `hidden` (where the target may still stand)."""
         hidden = tuple(hidden)
-        # The geometric question: a base motion between candidates meets only the shelf, never
-        # the objects in it (the footprint stays outside), so their poses are not part of it.
-        key = (
-            (robot_pose, action)
-            if isinstance(action, Move)
-            else (robot_pose, action, tuple(objects)) + ((hidden,) if hidden else ())
-        )
+        key = _question(robot_pose, action, objects, hidden)
         if key in self._cache:
             return self._cache[key]
         self.motion_plans += 1
@@ -338,6 +332,12 @@ class MotionTimes:
             result = self._evaluate_arm(robot_pose, action, objects, seed, hidden)
         self._cache[key] = result
         return result
+
+    def refused(self, robot_pose: int, action: Action, objects: Objects, hidden: Objects = ()) -> bool:
+        """Whether `evaluate` was asked this question and found some motion of it infeasible
+        (nothing is planned here)."""
+        key = _question(robot_pose, action, objects, hidden)
+        return key in self._cache and self._cache[key] is None
 
     def _evaluate_arm(
         self, robot_pose: int, action: Action, objects: Objects, seed: int, hidden: Objects = ()
@@ -482,3 +482,13 @@ class MotionTimes:
         # A stable seed per geometric question (Python's hash() is salted per process).
         digest = hashlib.sha256(repr((self.seed, key)).encode()).digest()
         return int.from_bytes(digest[:4], "little")
+
+
+def _question(robot_pose: int, action: Action, objects: Objects, hidden: Objects) -> tuple:
+    """The geometric question an action's motions answer, the key of their cache: a base motion
+    between candidates meets only the shelf, never the objects in it (the footprint stays
+    outside), so their poses are not part of it."""
+    if isinstance(action, Move):
+        return (robot_pose, action)
+    hidden = tuple(hidden)
+    return (robot_pose, action, tuple(objects)) + ((hidden,) if hidden else ())

@@ -222,3 +222,26 @@ def test_a_placed_bottle_is_let_go_with_the_fingers_wide_unless_a_neighbour_stan
     assert 0.10 - 0.033 - (pre_shaped / 2 + thickness) > 0.01 and 0.10 - 0.033 - (spread / 2 + thickness) < 0
     beside = gaps(((bottle, start), (bottle, side)))
     assert beside["retreat"] == beside["home"] == pre_shaped
+
+
+def test_only_questions_found_infeasible_are_refused_and_the_timer_without_them_drops_just_those():
+    # The grasp of a 4 cm target against the back board has no motion; 3 cm in front it has
+    # (the test above). Nothing is refused before it is asked; once asked, only the first is.
+    from motion.feasible_times import WithoutRefused
+    from tamp.actions import GraspTarget
+    from tamp.geometry import Cylinder
+
+    a = load_scene(ROOT / "configs/scenes/a.yaml")
+    poses = build_problem(a).robot_poses.poses
+    motion = MotionTimes.from_spec(a.robot, poses, a.workspace, seed=0)
+    fixed = fixed_times(a.robot)
+    without = WithoutRefused(fixed, motion)
+    back = a.workspace.max_m[0] - 0.02 - 0.005
+    at_back, in_front = (((Cylinder(0.02, 0.12), Pose2(x, 0.0, 0.0)),) for x in (back, back - 0.03))
+    assert not motion.refused(1, GraspTarget(), at_back)
+    assert without.time_s(1, GraspTarget(), at_back) == fixed.time_s(1, GraspTarget(), at_back)
+    assert motion.evaluate(1, GraspTarget(), at_back) is None
+    assert motion.evaluate(1, GraspTarget(), in_front) is not None
+    assert motion.refused(1, GraspTarget(), at_back) and not motion.refused(1, GraspTarget(), in_front)
+    assert without.time_s(1, GraspTarget(), at_back) is None
+    assert without.time_s(1, GraspTarget(), in_front) == fixed.time_s(1, GraspTarget(), in_front)

@@ -1,0 +1,51 @@
+"""A grasp plan made without motion plans, after the motion-checked grasp search ran out, is checked
+step by step and made again without the steps the arm cannot make."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+from bridge.planner_service import view_from_request
+from bridge.planning_call import plan_once
+from motion.timing import MotionTimes
+from tamp.actions import Move
+from tamp.planner import plan_grasp
+from tamp.problem import build_problem
+from tests.conftest import ROOT, SAFETY_S
+
+# Random draw 20's first grasp planning call with candidates 0.2 m beside the cell
+# (`benchmarks/closed_loop.py --suite random --side-poses 0.2`), as the runtime made it: the target
+# was seen from candidate 4, behind a box. The motion-checked grasp search runs out of its budget.
+RECORDED = ROOT / "tests/data/random20-view1.json"
+BUDGET = 200
+"""Expansions of the call: the motion-checked search, then the plans without motion plans, half each."""
+
+
+def _without_motion(plan, timer: MotionTimes) -> list:
+    """The plan's arm steps the motion layer (IK, OMPL, coal) finds no motion for, in the world the
+    plan predicts for each."""
+    return [
+        s.action
+        for s in plan.grasp_steps
+        if not isinstance(s.action, Move) and timer.arm_plan(s.robot_pose, s.action, s.objects)[1] is not None
+    ]
+
+
+def test_the_grasp_plan_after_the_motion_checked_search_ran_out_has_a_motion_for_every_arm_step():
+    scene, poses, seen, grasping, banned, options, workspace = view_from_request(
+        json.loads(RECORDED.read_text()), str(RECORDED)
+    )
+    options = options.replace(time_limit_s=SAFETY_S, max_expansions=BUDGET)
+    assert grasping and not banned
+    motion = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)
+    # What the same budget gives without the check: a plan whose grasp of the target the arm
+    # cannot make from where its placements leave the objects.
+    unchecked = plan_grasp(
+        scene, dataclasses.replace(options.plan, max_expansions=BUDGET // 2), problem=build_problem(scene, poses, seen)
+    )
+    assert unchecked.grasp["success"] and _without_motion(unchecked, motion)
+    _, plan = plan_once(scene, poses, seen, grasping, banned, options, workspace)
+    assert plan.grasp_steps and not _without_motion(plan, motion)
+    again = plan_once(scene, poses, seen, grasping, banned, options, workspace)[1]
+    assert again.to_json(timing=False) == plan.to_json(timing=False)
