@@ -37,6 +37,7 @@ from bridge.recording import (
     view_clouds,
 )
 from perception.render import T_world_optical
+from perception.target_fit import with_target_at
 from perception.tracker import WorldTracker
 from tamp.errors import LogError, SceneError
 from tamp.geometry import Pose2
@@ -213,9 +214,10 @@ def _replan_run(log: RunLog, at_s, plan_index, template, overrides, on_expand, n
             tracker.look(scene, base, points, T)
     if scene is None:
         raise LogError(log.path, "no /tamp/view message before the plan")
-    if request.get("target") is not None and scene.target.pose is None:
-        # The runtime planned with the target where it was last seen (it is hidden now).
-        scene = dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=Pose2(*request["target"])))
+    if scene.target.pose is not None or request.get("target") is not None:
+        # The runtime planned with the target where it was last seen when it is hidden now, and
+        # without the objects standing inside it, as `Runtime._with_known_target` does.
+        scene = with_target_at(scene, scene.target.pose or Pose2(*request["target"]))[0]
     problem, plan = plan_view(
         scene,
         RobotPoses(tracker.poses.poses, request["robot_pose"]),

@@ -37,6 +37,7 @@ from bridge.schema import Keys, dumps
 from motion.timing import MotionTimes
 from perception.relocalize import ViewCoverage
 from perception.render import T_world_optical
+from perception.target_fit import with_target_at
 from perception.tracker import WorldTracker
 from perception.workspace import prior_warning
 from tamp.actions import Move, describe
@@ -271,17 +272,20 @@ class Runtime:
 
     def _with_known_target(self, scene: Scene) -> Scene:
         """The scene with the target where it was last seen, while no view has seen through that
-        place since: a grasp plan may move the robot where an object hides the target."""
+        place since (a grasp plan may move the robot where an object hides the target), without
+        the objects standing inside it (`with_target_at`: the target seen in part)."""
         if scene.target.pose is not None:
             self._target_pose = scene.target.pose
+        elif self._target_pose is None:
             return scene
-        if self._target_pose is None:
-            return scene
-        if self.tracker.seen_through(self._target_pose.x_m, self._target_pose.y_m):
+        elif self.tracker.seen_through(self._target_pose.x_m, self._target_pose.y_m):
             self._event("the target is not where it was seen (a view saw through that place); searching again")
             self._target_pose = None
             return scene
-        return dataclasses.replace(scene, target=dataclasses.replace(scene.target, pose=self._target_pose))
+        placed, parts = with_target_at(scene, self._target_pose)
+        if parts:
+            self._event(f"{', '.join(parts)} inside the target's footprint: the target seen in part")
+        return placed
 
     # -- steps ------------------------------------------------------------------------------------
 

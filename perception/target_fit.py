@@ -5,11 +5,13 @@ sliver fixes where the box or cylinder is, and the rest of the view says where i
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
-from tamp.geometry import Box, Cylinder, Pose2, Shape, canonical_pose
+from tamp.geometry import Box, Cylinder, Pose2, Shape, canonical_pose, footprint_contains, footprint_polygon
+from tamp.world import Scene
 
 SIDE_BELOW_TOP_M = 0.01
 """Points this far below the target's top are on its sides, m."""
@@ -47,6 +49,34 @@ def target_pose(
         pose = _box_pose(points, shape, np.asarray(camera_centre, dtype=float), floor_z_m, view_points)
         return fallback if pose is None else pose
     return fallback
+
+
+PART_TOLERANCE_M = 0.01
+"""How far past the target's footprint and top an object seen where the target stands may reach
+and still be taken for part of it (the fit of a few points errs by millimetres), m."""
+
+
+def within_target(shape: Shape, pose: Pose2, target_shape: Shape, target_pose: Pose2) -> bool:
+    """Whether an object fits inside the space the target takes at `target_pose` (its footprint
+    and height grown by PART_TOLERANCE_M): nothing else can stand there, so it is the target seen
+    in part (a sliver beside what hides it does not register as the target and is fitted as an
+    unknown object)."""
+    if shape.height_m > target_shape.height_m + PART_TOLERANCE_M:
+        return False
+    corners = footprint_polygon(shape, pose)
+    return bool(footprint_contains(target_shape, target_pose, corners, PART_TOLERANCE_M).all())
+
+
+def with_target_at(scene: Scene, pose: Pose2) -> tuple[Scene, tuple[str, ...]]:
+    """The scene with its target at `pose` and without the objects that are part of it
+    (`within_target`), and their ids. Planned with both, the target's grasp meets an object
+    standing inside it, and no plan reaches it (random draw 0: the target, found, then hidden in
+    part by a bottle placed beside it)."""
+    target = scene.target.shape
+    parts = tuple(o.id for o in scene.objects if within_target(o.shape, o.pose, target, pose))
+    objects = tuple(o for o in scene.objects if o.id not in parts)
+    placed = dataclasses.replace(scene, objects=objects, target=dataclasses.replace(scene.target, pose=pose))
+    return placed, parts
 
 
 def _cylinder_pose(points: np.ndarray, shape: Cylinder, camera_centre: np.ndarray) -> Pose2:

@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 
 from perception.render import TARGET_RGB, SensorNoise, T_world_optical, camera_for, render_items
+from perception.target_fit import with_target_at, within_target
 from perception.workspace import WorkspacePrior
 from perception.world_model import observe, target_model
-from tamp.geometry import Box, Cylinder, Pose2
+from tamp.geometry import Box, Cylinder, Pose2, Prism
 from tamp.problem import build_problem
 from tamp.world import SceneObject, Target, load_scene
 from tests.conftest import ROOT
@@ -90,3 +91,54 @@ def test_a_box_target_in_full_view_keeps_its_pose(yaw_deg):
     distance_m, yaw_error_deg = _errors(scene, observation.target_pose)
     assert distance_m < 0.002
     assert yaw_error_deg < 3.0
+
+
+# Random draw 0 (closed-loop suite): the target, a 3.44 cm bottle 9.6 cm tall, seen beside a bottle
+# placed in front of it; its sliver did not register as the target and was fitted as this prism.
+SLIVER = Prism(
+    0.097,
+    (
+        (0.0136, 0.0094),
+        (0.0132, 0.0126),
+        (-0.0172, -0.0028),
+        (-0.0133, -0.0072),
+        (-0.007, -0.0088),
+        (0.0015, -0.0073),
+        (0.0099, -0.0026),
+    ),
+)
+SLIVER_AT = Pose2(0.863373, 0.25622, 0.0)
+BOTTLE_TARGET = Cylinder(0.0172, 0.096)
+TARGET_AT = Pose2(0.859091, 0.265529, 0.0)
+
+
+@pytest.mark.parametrize(
+    "shape, pose, inside",
+    [
+        # the sliver's farthest corner is 18.0 mm from the target's axis: inside 17.2 + 10 mm
+        (SLIVER, SLIVER_AT, True),
+        # as tall as the target plus 2 cm: not part of it
+        (dataclasses.replace(SLIVER, height_m=0.117), SLIVER_AT, False),
+        # a 1 cm cube 15 mm off the axis: its corners at most 22.1 mm from it
+        (Box((0.01, 0.01, 0.05)), Pose2(0.874091, 0.265529, 0.0), True),
+        # a 2 cm cube 20 mm off: corners 34.1 mm away, past 27.2 mm
+        (Box((0.02, 0.02, 0.05)), Pose2(0.879091, 0.265529, 0.0), False),
+        # a bottle beside the target, 45 mm centre to centre
+        (Cylinder(0.025, 0.09), Pose2(0.859091, 0.220529, 0.0), False),
+    ],
+)
+def test_an_object_inside_the_target_s_footprint_and_height_is_part_of_it(shape, pose, inside):
+    assert within_target(shape, pose, BOTTLE_TARGET, TARGET_AT) is inside
+
+
+def test_the_scene_with_the_target_placed_keeps_every_object_but_its_part():
+    scene = load_scene(ROOT / "configs/scenes/a.yaml")
+    scene = dataclasses.replace(
+        scene,
+        objects=(*scene.objects, SceneObject("sliver", SLIVER, SLIVER_AT)),
+        target=Target(BOTTLE_TARGET, None),
+    )
+    placed, parts = with_target_at(scene, TARGET_AT)
+    assert parts == ("sliver",)
+    assert [o.id for o in placed.objects] == [o.id for o in scene.objects[:-1]]
+    assert placed.target.pose == TARGET_AT
