@@ -195,10 +195,12 @@ def plan_grasp_checked(
     step with `motion` once made, and made again without the step found infeasible, up to
     CHECKED_PLANS plans within the options' time limit (lazy checking of the path alone, as in
     LazyPRM): the motion layer is asked of a few plans' steps, not of every edge a search expands.
-    Without it, each step the arm cannot make costs the runtime a planning call of its own."""
+    Where the last still has a step the arm cannot make, the steps before it are the plan (a
+    partial one), for the runtime to act and plan again from what it then sees. Without it, each
+    step the arm cannot make costs the runtime a planning call of its own."""
     start = time.perf_counter()
     without = WithoutRefused(timer, motion)
-    plan, made = None, 0
+    plan, made, at = None, 0, None
     while made < CHECKED_PLANS:
         left_s = None if options.time_limit_s is None else options.time_limit_s - (time.perf_counter() - start)
         if plan is not None and left_s is not None and left_s <= 0:
@@ -206,14 +208,31 @@ def plan_grasp_checked(
         again = plan_with(without, options if left_s is None else dataclasses.replace(options, time_limit_s=left_s))
         made += 1
         if plan is not None and not again.grasp_steps:
-            break  # without the refused steps nothing is left: the runtime follows the plan up to one
+            break  # without the refused steps nothing is left
         plan = again
-        if all(
-            isinstance(s.action, Move) or motion.evaluate(s.robot_pose, s.action, s.objects, s.hidden) is not None
-            for s in plan.grasp_steps
-        ):
+        at = next(
+            (
+                k
+                for k, s in enumerate(plan.grasp_steps)
+                if not isinstance(s.action, Move)
+                and motion.evaluate(s.robot_pose, s.action, s.objects, s.hidden) is None
+            ),
+            None,
+        )
+        if at is None:
             break
+    if at:  # a first step without a motion is left to the runtime, which bans it and plans again
+        plan = _up_to(plan, at)
     return dataclasses.replace(plan, stats={**plan.stats, "checked_plans": made})
+
+
+def _up_to(plan: Plan, k: int) -> Plan:
+    """A grasp plan cut before its step k, as a partial plan."""
+    done = plan.grasp["actions"] if plan.grasp["success"] else plan.grasp.get("best_partial", [])
+    what = " ".join(str(done[k][f]) for f in ("type", "object") if f in done[k])
+    reason = f"the arm has no motion for step {k + 1} of the grasp plan ({what})"
+    grasp = {**plan.grasp, "success": False, "reason": reason, "best_partial": done[:k]}
+    return dataclasses.replace(plan, success=False, reason=reason, grasp=grasp, grasp_steps=plan.grasp_steps[:k])
 
 
 def plan_once(
@@ -255,8 +274,14 @@ def plan_once(
                     break
             if plan.grasp is None or plan.grasp["success"] or plan.grasp.get("limit") is None:
                 return problem, plan
+            # Checked as execution checks, without the planning margin: a plan the arm can make is
+            # not refused for clearing by less (scene g's draw 0: its one step, the grasp of the
+            # target, refused with the margin, made way for four actions, the last of which failed).
+            exact = (
+                motion if extra_m == 0.0 else MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)
+            )
             return problem, plan_grasp_checked(
-                lambda t, po: plan_grasp(scene, po, timer=t, reach=reach, problem=problem), timer, motion, half
+                lambda t, po: plan_grasp(scene, po, timer=t, reach=reach, problem=problem), timer, exact, half
             )
         return problem, plan_grasp(scene, po, timer=timer, reach=reach, problem=problem)
     check = None
