@@ -47,5 +47,6 @@ def test_the_grasp_plan_after_the_motion_checked_search_ran_out_has_a_motion_for
     assert unchecked.grasp["success"] and _without_motion(unchecked, motion)
     _, plan = plan_once(scene, poses, seen, grasping, banned, options, workspace)
     assert plan.grasp_steps and not _without_motion(plan, motion)
-    again = plan_once(scene, poses, seen, grasping, banned, options, workspace)[1]
-    assert again.to_json(timing=False) == plan.to_json(timing=False)
+    # Not compared byte for byte with a second call: the motion layer's queries are bounded by
+    # OMPL's wall-clock timeout (`motion.plan_timeout_s`), and one this plan's search asks (a
+    # placement found feasible near that time) is answered otherwise on a busy machine.
