@@ -48,5 +48,5 @@ def test_the_grasp_plan_after_the_motion_checked_search_ran_out_has_a_motion_for
     _, plan = plan_once(scene, poses, seen, grasping, banned, options, workspace)
     assert plan.grasp_steps and not _without_motion(plan, motion)
     # Not compared byte for byte with a second call: the motion layer's queries are bounded by
-    # OMPL's wall-clock timeout (`motion.plan_timeout_s`), and one this plan's search asks (a
-    # placement found feasible near that time) is answered otherwise on a busy machine.
+    # OMPL's wall-clock timeout (`motion.plan_timeout_s`), and on a busy machine (CI's two test
+    # workers) two calls ended with different last plans.
