@@ -38,7 +38,10 @@ def test_the_grasp_plan_after_the_motion_checked_search_ran_out_has_a_motion_for
     )
     options = options.replace(time_limit_s=SAFETY_S, max_expansions=BUDGET)
     assert grasping and not banned
-    motion = MotionTimes.from_spec(scene.robot, poses.poses, workspace, options.seed)
+    # The independent check gives OMPL ten times the robot file's time per query: seeded, it finds
+    # what the planner's check found in time, whatever the machine's load.
+    robot = dataclasses.replace(scene.robot, motion=scene.robot.motion.model_copy(update={"plan_timeout_s": 10.0}))
+    motion = MotionTimes.from_spec(robot, poses.poses, workspace, options.seed)
     # What the same budget gives without the check: a plan whose grasp of the target the arm
     # cannot make from where its placements leave the objects.
     unchecked = plan_grasp(
@@ -47,6 +50,6 @@ def test_the_grasp_plan_after_the_motion_checked_search_ran_out_has_a_motion_for
     assert unchecked.grasp["success"] and _without_motion(unchecked, motion)
     _, plan = plan_once(scene, poses, seen, grasping, banned, options, workspace)
     assert plan.grasp_steps and not _without_motion(plan, motion)
-    # Not compared byte for byte with a second call: the motion layer's queries are bounded by
+    # Not compared byte for byte with a second call: the planner's motion queries are bounded by
     # OMPL's wall-clock timeout (`motion.plan_timeout_s`), and on a busy machine (CI's two test
     # workers) two calls ended with different last plans.
