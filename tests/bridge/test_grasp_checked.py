@@ -28,7 +28,7 @@ def _without_motion(plan, timer: MotionTimes) -> list:
     return [
         s.action
         for s in plan.grasp_steps
-        if not isinstance(s.action, Move) and timer.arm_plan(s.robot_pose, s.action, s.objects)[1] is not None
+        if not isinstance(s.action, Move) and timer.evaluate(s.robot_pose, s.action, s.objects, s.hidden) is None
     ]
 
 
